@@ -1,0 +1,896 @@
+//! The GL 3.3 dialect: course GLSL in, text naga reads out, with a [`SpanMap`] back to the
+//! student's bytes.
+//!
+//! In: the GLSL files of one program (`#version 330`..`430`, core or no profile, or Vulkan-style
+//! `440`..`460`). Out: one [`Rewritten`] unit per file, the program's [`DefaultBlock`], and the
+//! varyings as declared. Rules, as a GL 3.3 linker applies them:
+//! - loose non-opaque uniforms (`uniform vec3 Ks;`) become one instance-less std140 uniform block
+//!   `_DefaultUniforms` at group 0, binding 0, holding every loose uniform of the program (one member
+//!   per name, shared by all stages, so both stages see the same layout); the same name with
+//!   different types in two stages is `uniform-type-mismatch`;
+//! - opaque uniforms and uniform/buffer blocks without `binding` get one (the same for the same
+//!   name in every stage);
+//! - vertex inputs without a location get them in declaration order; fragment inputs take the
+//!   location of the vertex output with the same name (GL links varyings by name), unmatched ones a
+//!   fresh location so the link check can name them; fragment outputs in declaration order;
+//! - `#version 330`..`430` is read as `450` (same length, so columns do not move on that line).
+//!
+//! Every byte of the rewritten text maps back to a byte of a user's file: copied text to its
+//! source, synthesized text to the declaration it stands for. Vulkan-style files pass through
+//! unchanged, except that an `in`/`out` without a location is an error there (`location`), since
+//! naga would silently give all of them location 0.
+
+pub mod scan;
+
+use std::collections::{BTreeMap, HashMap};
+use std::ops::Range;
+
+use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
+use crate::source::Stage;
+use scan::{Decl, Storage};
+
+/// Name of the synthesized block for loose uniforms (an identifier no course shader uses).
+pub const DEFAULT_BLOCK: &str = "_DefaultUniforms";
+
+/// One piece of rewritten text and where it came from.
+#[derive(Debug, Clone)]
+struct Segment {
+    out_start: usize,
+    len: usize,
+    file: FileId,
+    /// For copied text, the source offset of `out_start`; for synthesized text, its anchor.
+    orig_start: usize,
+    copied: bool,
+}
+
+/// Maps byte offsets in rewritten text back to user files.
+#[derive(Debug, Clone, Default)]
+pub struct SpanMap {
+    segments: Vec<Segment>,
+}
+
+impl SpanMap {
+    /// The identity map for a file passed through unchanged.
+    pub fn identity(file: FileId, len: usize) -> Self {
+        SpanMap {
+            segments: vec![Segment {
+                out_start: 0,
+                len,
+                file,
+                orig_start: 0,
+                copied: true,
+            }],
+        }
+    }
+
+    fn point(&self, offset: usize) -> Option<(FileId, usize, bool)> {
+        let idx = self
+            .segments
+            .partition_point(|s| s.out_start <= offset)
+            .checked_sub(1)?;
+        let s = &self.segments[idx];
+        if s.copied {
+            Some((
+                s.file,
+                s.orig_start + (offset - s.out_start).min(s.len),
+                true,
+            ))
+        } else {
+            Some((s.file, s.orig_start, false))
+        }
+    }
+
+    /// Maps a range of rewritten text to the user's file. A range that starts in synthesized text
+    /// maps to its anchor; one that spans files keeps only its start.
+    pub fn map(&self, range: Range<usize>) -> Option<Span> {
+        let (file, start, copied) = self.point(range.start)?;
+        if !copied || range.end <= range.start {
+            return Some(Span::new(file, start..start));
+        }
+        match self.point(range.end - 1) {
+            Some((f2, end, true)) if f2 == file && end >= start => {
+                Some(Span::new(file, start..end + 1))
+            }
+            _ => Some(Span::new(file, start..start)),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Piece {
+    Synth(String),
+    Copy(FileId, Range<usize>),
+}
+
+#[derive(Debug, Clone)]
+struct Edit {
+    /// Replaced range of the unit's own file (empty: an insertion).
+    range: Range<usize>,
+    /// Synthesized pieces map to this offset of the unit's file.
+    anchor: usize,
+    pieces: Vec<Piece>,
+}
+
+fn apply(db: &SourceDb, file: FileId, mut edits: Vec<Edit>) -> (String, SpanMap) {
+    let text = db.text(file);
+    edits.sort_by_key(|e| (e.range.start, e.range.end));
+    let mut out = String::with_capacity(text.len() + 256);
+    let mut map = SpanMap::default();
+    let copy = |out: &mut String, map: &mut SpanMap, f: FileId, r: Range<usize>| {
+        if r.is_empty() {
+            return;
+        }
+        map.segments.push(Segment {
+            out_start: out.len(),
+            len: r.len(),
+            file: f,
+            orig_start: r.start,
+            copied: true,
+        });
+        out.push_str(&db.text(f)[r]);
+    };
+    let mut pos = 0;
+    for e in edits {
+        if e.range.start < pos {
+            continue; // overlapping edits never happen by construction; skip defensively
+        }
+        copy(&mut out, &mut map, file, pos..e.range.start);
+        for p in e.pieces {
+            match p {
+                Piece::Synth(s) => {
+                    map.segments.push(Segment {
+                        out_start: out.len(),
+                        len: s.len(),
+                        file,
+                        orig_start: e.anchor,
+                        copied: false,
+                    });
+                    out.push_str(&s);
+                }
+                Piece::Copy(f, r) => copy(&mut out, &mut map, f, r),
+            }
+        }
+        pos = e.range.end;
+    }
+    copy(&mut out, &mut map, file, pos..text.len());
+    (out, map)
+}
+
+/// How a file's GLSL was read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flavor {
+    /// `#version 330`..`430`: the GL dialect rules above.
+    Gl { version: u16 },
+    /// `#version 440`..`460`: naga's own rules.
+    Vulkan { version: u16 },
+}
+
+/// A GLSL file ready for naga.
+#[derive(Debug, Clone)]
+pub struct Rewritten {
+    pub file: FileId,
+    pub stage: Stage,
+    pub flavor: Flavor,
+    pub text: String,
+    pub map: SpanMap,
+}
+
+/// One member of the synthesized default uniform block.
+#[derive(Debug, Clone)]
+pub struct DefaultMember {
+    pub name: String,
+    /// The declared type as written (`vec3`, `Light`), with the declarator's array suffix.
+    pub ty: String,
+    /// The name in the first declaration.
+    pub decl: Span,
+    /// Stages that declare it.
+    pub stages: Vec<Stage>,
+}
+
+/// The block GL 3.3's loose uniforms live in.
+#[derive(Debug, Clone)]
+pub struct DefaultBlock {
+    pub group: u32,
+    pub binding: u32,
+    pub members: Vec<DefaultMember>,
+}
+
+/// An `in`/`out` as declared in a GLSL file, with the location it ended up with.
+#[derive(Debug, Clone)]
+pub struct VaryingDecl {
+    pub stage: Stage,
+    pub storage: Storage,
+    pub name: String,
+    pub ty: String,
+    pub location: u32,
+    pub explicit: bool,
+    pub span: Span,
+}
+
+/// The dialect pass's result for a program.
+#[derive(Debug, Clone, Default)]
+pub struct Rewrite {
+    pub units: Vec<Rewritten>,
+    pub default_block: Option<DefaultBlock>,
+    pub varyings: Vec<VaryingDecl>,
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+fn is_builtin_type(name: &str) -> bool {
+    const SCALARS: &[&str] = &["float", "int", "uint", "bool", "double", "void"];
+    if SCALARS.contains(&name) {
+        return true;
+    }
+    let vec = ["vec", "ivec", "uvec", "bvec", "dvec"].iter().any(|p| {
+        name.strip_prefix(p)
+            .is_some_and(|n| matches!(n, "2" | "3" | "4"))
+    });
+    let mat = ["mat", "dmat"].iter().any(|p| {
+        name.strip_prefix(p).is_some_and(|n| {
+            let b = n.as_bytes();
+            matches!(b, [b'2'..=b'4']) || matches!(b, [b'2'..=b'4', b'x', b'2'..=b'4'])
+        })
+    });
+    vec || mat
+}
+
+fn is_opaque_type(name: &str) -> bool {
+    let n = name.trim_start_matches(['i', 'u']);
+    n.starts_with("sampler")
+        || n.starts_with("image")
+        || n.starts_with("texture")
+        || name == "atomic_uint"
+}
+
+/// How many locations a varying of this type takes (GL 4.5 spec, 4.4.1).
+fn location_count(ty_name: &str, arrays: &str) -> u32 {
+    let cols = ["mat", "dmat"]
+        .iter()
+        .find_map(|p| ty_name.strip_prefix(p))
+        .and_then(|n| n.chars().next())
+        .and_then(|c| c.to_digit(10))
+        .unwrap_or(1);
+    let mut n = cols;
+    for part in arrays.split('[').skip(1) {
+        let len: u32 = part.trim_end_matches(']').trim().parse().unwrap_or(1);
+        n = n.saturating_mul(len.max(1));
+    }
+    n
+}
+
+fn has(idents: &[String], word: &str) -> bool {
+    idents.iter().any(|i| i == word)
+}
+
+struct Unit<'a> {
+    file: FileId,
+    stage: Stage,
+    text: &'a str,
+    scan: scan::Scan,
+    flavor: Flavor,
+    edits: Vec<Edit>,
+}
+
+/// Rewrites the GLSL files of one program. Files whose version cannot be read are reported and
+/// left out of `units`.
+pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
+    let mut rw = Rewrite::default();
+    let mut units: Vec<Unit> = Vec::new();
+    for &(file, stage) in files {
+        let text = db.text(file);
+        let scan = scan::scan(text);
+        let flavor = match &scan.version {
+            None => {
+                rw.diagnostics.push(
+                    Diagnostic::error("version", "missing `#version` directive")
+                        .with_span(Span::new(file, 0..0), "expected `#version 330 core` first")
+                        .with_help("the course's shaders start with `#version 330 core`"),
+                );
+                continue;
+            }
+            Some(v) => {
+                let es = v.profile.as_deref() == Some("es");
+                match v.number {
+                    _ if es => None,
+                    330..=430 => Some(Flavor::Gl { version: v.number }),
+                    440..=460 => Some(Flavor::Vulkan { version: v.number }),
+                    _ => None,
+                }
+                .ok_or(v)
+            }
+        };
+        let flavor = match flavor {
+            Ok(f) => f,
+            Err(v) => {
+                rw.diagnostics.push(
+                    Diagnostic::error(
+                        "version",
+                        format!(
+                            "GLSL {}{} is not supported",
+                            v.number,
+                            v.profile.as_deref().map(|p| format!(" {p}")).unwrap_or_default()
+                        ),
+                    )
+                    .with_span(Span::new(file, v.line.clone()), "this version")
+                    .with_note(
+                        "shadecheck reads desktop GLSL 330 to 430 (the OpenGL 3.3 dialect) and Vulkan-style 440 to 460",
+                    ),
+                );
+                continue;
+            }
+        };
+        units.push(Unit {
+            file,
+            stage,
+            text,
+            scan,
+            flavor,
+            edits: Vec::new(),
+        });
+    }
+    // Vertex first, as a GL linker sees the pipeline.
+    units.sort_by_key(|u| u.stage);
+
+    for u in &mut units {
+        if let Flavor::Gl { .. } = u.flavor {
+            let v = u.scan.version.as_ref().expect("flavor implies a version");
+            u.edits.push(Edit {
+                range: v.number_range.clone(),
+                anchor: v.number_range.start,
+                pieces: vec![Piece::Synth("450".into())],
+            });
+        } else {
+            for d in &u.scan.decls {
+                if let Decl::Var {
+                    storage: s @ (Storage::In | Storage::Out),
+                    layout_idents,
+                    declarators,
+                    ..
+                } = d
+                {
+                    if !has(layout_idents, "location") {
+                        let dd = &declarators[0];
+                        rw.diagnostics.push(
+                            Diagnostic::error(
+                                "location",
+                                format!(
+                                    "`{}` has no location; Vulkan-style GLSL needs `layout(location = N)` on every {}",
+                                    dd.name,
+                                    if *s == Storage::In { "input" } else { "output" }
+                                ),
+                            )
+                            .with_span(Span::new(u.file, dd.name_range.clone()), "no location")
+                            .with_help("add `layout(location = N)`, or use `#version 330 core` where GL links varyings by name"),
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    let gl: Vec<usize> = (0..units.len())
+        .filter(|&i| matches!(units[i].flavor, Flavor::Gl { .. }))
+        .collect();
+    rewrite_uniforms(&mut units, &gl, &mut rw);
+    rewrite_varyings(&mut units, &gl, &mut rw);
+
+    for u in units {
+        let (text, map) = apply(db, u.file, u.edits);
+        rw.units.push(Rewritten {
+            file: u.file,
+            stage: u.stage,
+            flavor: u.flavor,
+            text,
+            map,
+        });
+    }
+    rw
+}
+
+fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
+    // Program-wide: explicit bindings in use, so synthesized ones avoid them.
+    let mut used: Vec<u32> = Vec::new();
+    for &i in gl {
+        for d in &units[i].scan.decls {
+            let idents = match d {
+                Decl::Var { layout_idents, .. } | Decl::Block { layout_idents, .. } => {
+                    layout_idents
+                }
+                _ => continue,
+            };
+            if has(idents, "binding") {
+                // The value follows `binding`; the scan keeps identifiers only, so read it back.
+                if let Some(v) = binding_value(units[i].text, d) {
+                    used.push(v);
+                }
+            }
+        }
+    }
+    let mut next_free = {
+        let used = used.clone();
+        let mut n = 0u32;
+        move || {
+            while used.contains(&n) {
+                n += 1;
+            }
+            n += 1;
+            n - 1
+        }
+    };
+
+    // Members of the default block, program-wide, in first-declaration order.
+    let mut members: Vec<DefaultMember> = Vec::new();
+    let mut member_src: Vec<(FileId, Range<usize>, Range<usize>)> = Vec::new(); // (file, type, declarator)
+    let mut by_name: HashMap<String, usize> = HashMap::new();
+    let mut struct_src: HashMap<String, (FileId, Range<usize>)> = HashMap::new();
+    for &i in gl {
+        let u = &units[i];
+        for d in &u.scan.decls {
+            match d {
+                Decl::Struct { name, stmt } => {
+                    struct_src
+                        .entry(name.clone())
+                        .or_insert((u.file, stmt.clone()));
+                }
+                Decl::Var {
+                    storage: Storage::Uniform,
+                    ty,
+                    ty_name,
+                    declarators,
+                    ..
+                } if !is_opaque_type(ty_name) => {
+                    for dd in declarators {
+                        let full_ty = format!("{}{}", &u.text[ty.clone()], dd.array);
+                        let span = Span::new(u.file, dd.name_range.clone());
+                        if let Some(&k) = by_name.get(&dd.name) {
+                            let m = &mut members[k];
+                            if normalize_ty(&m.ty) != normalize_ty(&full_ty) {
+                                rw.diagnostics.push(
+                                    Diagnostic::error(
+                                        "uniform-type-mismatch",
+                                        format!(
+                                            "uniform `{}` is `{}` in the {} stage but `{}` in the {} stage",
+                                            dd.name,
+                                            m.ty,
+                                            m.stages[0].name(),
+                                            full_ty,
+                                            u.stage.name()
+                                        ),
+                                    )
+                                    .with_span(span.clone(), format!("declared `{full_ty}` here"))
+                                    .with_label(m.decl.clone(), format!("declared `{}` here", m.ty))
+                                    .with_note("GL links loose uniforms by name: one name has one type in the whole program"),
+                                );
+                            }
+                            if !m.stages.contains(&u.stage) {
+                                m.stages.push(u.stage);
+                            }
+                        } else {
+                            by_name.insert(dd.name.clone(), members.len());
+                            members.push(DefaultMember {
+                                name: dd.name.clone(),
+                                ty: full_ty,
+                                decl: span,
+                                stages: vec![u.stage],
+                            });
+                            member_src.push((u.file, ty.clone(), dd.range.clone()));
+                        }
+                        if let Some(init) = &dd.init {
+                            rw.diagnostics.push(
+                                Diagnostic::warning(
+                                    "uniform-initializer",
+                                    format!("the initializer of uniform `{}` is ignored", dd.name),
+                                )
+                                .with_span(Span::new(u.file, init.clone()), "ignored")
+                                .with_note("naga has no uniform initializers; the host's value is used (0 when it sets none)"),
+                            );
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+
+    let default_binding = if members.is_empty() {
+        None
+    } else {
+        Some(next_free())
+    };
+    let mut named_bindings: BTreeMap<String, u32> = BTreeMap::new();
+    for &i in gl {
+        let u = &mut units[i];
+        let mut first_loose: Option<usize> = None;
+        let mut edits = Vec::new();
+        for d in &u.scan.decls {
+            match d {
+                Decl::Var {
+                    storage: Storage::Uniform,
+                    stmt,
+                    ty_name,
+                    layout_idents,
+                    declarators,
+                    ..
+                } => {
+                    if is_opaque_type(ty_name) {
+                        if !has(layout_idents, "binding") {
+                            let b = *named_bindings
+                                .entry(declarators[0].name.clone())
+                                .or_insert_with(&mut next_free);
+                            edits.push(insert(stmt.start, format!("layout(binding = {b}) ")));
+                        }
+                    } else {
+                        first_loose.get_or_insert(stmt.start);
+                        edits.push(Edit {
+                            range: stmt.clone(),
+                            anchor: stmt.start,
+                            pieces: vec![],
+                        });
+                    }
+                }
+                Decl::Block {
+                    storage: Storage::Uniform | Storage::Buffer,
+                    stmt,
+                    name,
+                    layout_idents,
+                } if !has(layout_idents, "binding") => {
+                    let b = *named_bindings
+                        .entry(name.clone())
+                        .or_insert_with(&mut next_free);
+                    edits.push(insert(stmt.start, format!("layout(binding = {b}) ")));
+                }
+                _ => {}
+            }
+        }
+        if let (Some(mut at), Some(binding)) = (first_loose, default_binding) {
+            // The block must follow the struct types its members use when this file declares them.
+            let local_structs: HashMap<&str, &Range<usize>> = u
+                .scan
+                .decls
+                .iter()
+                .filter_map(|d| match d {
+                    Decl::Struct { name, stmt } => Some((name.as_str(), stmt)),
+                    _ => None,
+                })
+                .collect();
+            let mut pieces = Vec::new();
+            let mut copied_structs = Vec::new();
+            for (m, (_, _, _)) in members.iter().zip(&member_src) {
+                let base = m.ty.split('[').next().unwrap_or("").trim().to_string();
+                if is_builtin_type(&base) {
+                    continue;
+                }
+                if let Some(r) = local_structs.get(base.as_str()) {
+                    if r.start > at {
+                        at = r.end;
+                    }
+                } else if let Some((f, r)) = struct_src.get(&base) {
+                    if !copied_structs.contains(&base) {
+                        copied_structs.push(base.clone());
+                        pieces.push(Piece::Copy(*f, r.clone()));
+                        pieces.push(Piece::Synth("\n".into()));
+                    }
+                }
+            }
+            pieces.push(Piece::Synth(format!(
+                "layout(std140, binding = {binding}) uniform {DEFAULT_BLOCK} {{\n"
+            )));
+            for (file, ty, decl) in &member_src {
+                pieces.push(Piece::Copy(*file, ty.clone()));
+                pieces.push(Piece::Synth(" ".into()));
+                pieces.push(Piece::Copy(*file, decl.clone()));
+                pieces.push(Piece::Synth(";\n".into()));
+            }
+            pieces.push(Piece::Synth("};\n".into()));
+            edits.push(Edit {
+                range: at..at,
+                anchor: at,
+                pieces,
+            });
+        }
+        u.edits.extend(edits);
+    }
+    if let Some(binding) = default_binding {
+        rw.default_block = Some(DefaultBlock {
+            group: 0,
+            binding,
+            members,
+        });
+    }
+}
+
+fn normalize_ty(t: &str) -> String {
+    t.split_whitespace().collect()
+}
+
+fn insert(at: usize, s: String) -> Edit {
+    Edit {
+        range: at..at,
+        anchor: at,
+        pieces: vec![Piece::Synth(s)],
+    }
+}
+
+fn binding_value(text: &str, d: &Decl) -> Option<u32> {
+    let stmt = match d {
+        Decl::Var { stmt, .. } | Decl::Block { stmt, .. } => stmt,
+        _ => return None,
+    };
+    let s = &text[stmt.clone()];
+    let at = s.find("binding")?;
+    let rest = s[at + "binding".len()..]
+        .trim_start()
+        .strip_prefix('=')?
+        .trim_start();
+    rest.chars()
+        .take_while(char::is_ascii_digit)
+        .collect::<String>()
+        .parse()
+        .ok()
+}
+
+fn location_value(text: &str, stmt: &Range<usize>) -> Option<u32> {
+    let s = &text[stmt.clone()];
+    let at = s.find("location")?;
+    let rest = s[at + "location".len()..]
+        .trim_start()
+        .strip_prefix('=')?
+        .trim_start();
+    rest.chars()
+        .take_while(char::is_ascii_digit)
+        .collect::<String>()
+        .parse()
+        .ok()
+}
+
+/// Locations handed out in declaration order, skipping those written explicitly.
+struct Allocator {
+    used: Vec<Range<u32>>,
+    next: u32,
+}
+
+impl Allocator {
+    fn new(explicit: Vec<Range<u32>>) -> Self {
+        Allocator {
+            used: explicit,
+            next: 0,
+        }
+    }
+    fn take(&mut self, count: u32) -> u32 {
+        loop {
+            let r = self.next..self.next + count;
+            if let Some(u) = self
+                .used
+                .iter()
+                .find(|u| u.start < r.end && r.start < u.end)
+            {
+                self.next = u.end;
+                continue;
+            }
+            self.used.push(r.clone());
+            self.next = r.end;
+            return r.start;
+        }
+    }
+}
+
+fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
+    // Locations of vertex outputs by name, so fragment inputs can follow them.
+    let mut vs_out: HashMap<String, u32> = HashMap::new();
+    let mut max_vs_out = 0u32;
+    for &i in gl {
+        let u = &mut units[i];
+        let mut per_storage: Vec<(Storage, Allocator)> = Vec::new();
+        for s in [Storage::In, Storage::Out] {
+            let explicit = u
+                .scan
+                .decls
+                .iter()
+                .filter_map(|d| match d {
+                    Decl::Var {
+                        storage,
+                        stmt,
+                        ty_name,
+                        declarators,
+                        ..
+                    } if *storage == s => location_value(u.text, stmt)
+                        .map(|l| l..l + location_count(ty_name, &declarators[0].array)),
+                    _ => None,
+                })
+                .collect();
+            per_storage.push((s, Allocator::new(explicit)));
+        }
+        // Fragment inputs must not take a location a vertex output already has unless they match it.
+        if u.stage == Stage::Fragment {
+            if let Some((_, a)) = per_storage.iter_mut().find(|(s, _)| *s == Storage::In) {
+                a.next = max_vs_out;
+            }
+        }
+        let mut edits = Vec::new();
+        for d in &u.scan.decls {
+            let Decl::Var {
+                storage: storage @ (Storage::In | Storage::Out),
+                stmt,
+                head,
+                ty,
+                ty_name,
+                declarators,
+                ..
+            } = d
+            else {
+                continue;
+            };
+            if let Some(l) = location_value(u.text, stmt) {
+                let mut loc = l;
+                for dd in declarators {
+                    rw.varyings.push(VaryingDecl {
+                        stage: u.stage,
+                        storage: *storage,
+                        name: dd.name.clone(),
+                        ty: format!("{}{}", &u.text[ty.clone()], dd.array),
+                        location: loc,
+                        explicit: true,
+                        span: Span::new(u.file, dd.name_range.clone()),
+                    });
+                    if u.stage == Stage::Vertex && *storage == Storage::Out {
+                        vs_out.insert(dd.name.clone(), loc);
+                    }
+                    loc += location_count(ty_name, &dd.array);
+                }
+                continue;
+            }
+            let mut pieces = Vec::new();
+            for dd in declarators {
+                let count = location_count(ty_name, &dd.array);
+                let linked = u.stage == Stage::Fragment && *storage == Storage::In;
+                let loc = match vs_out.get(&dd.name) {
+                    Some(&l) if linked => l,
+                    _ => {
+                        let a = &mut per_storage
+                            .iter_mut()
+                            .find(|(s, _)| s == storage)
+                            .expect("both storages present")
+                            .1;
+                        a.take(count)
+                    }
+                };
+                if u.stage == Stage::Vertex && *storage == Storage::Out {
+                    vs_out.insert(dd.name.clone(), loc);
+                    max_vs_out = max_vs_out.max(loc + count);
+                }
+                rw.varyings.push(VaryingDecl {
+                    stage: u.stage,
+                    storage: *storage,
+                    name: dd.name.clone(),
+                    ty: format!("{}{}", &u.text[ty.clone()], dd.array),
+                    location: loc,
+                    explicit: false,
+                    span: Span::new(u.file, dd.name_range.clone()),
+                });
+                pieces.push(Piece::Synth(format!("layout(location = {loc}) ")));
+                pieces.push(Piece::Copy(u.file, head.clone()));
+                pieces.push(Piece::Synth(" ".into()));
+                pieces.push(Piece::Copy(u.file, dd.range.clone()));
+                pieces.push(Piece::Synth(";".into()));
+            }
+            edits.push(Edit {
+                range: stmt.clone(),
+                anchor: stmt.start,
+                pieces,
+            });
+        }
+        if u.stage == Stage::Vertex {
+            max_vs_out = max_vs_out.max(vs_out.values().copied().max().map_or(0, |m| m + 1));
+        }
+        u.edits.extend(edits);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn db_with(files: &[(&str, &str)]) -> (SourceDb, Vec<(FileId, Stage)>) {
+        let mut db = SourceDb::new();
+        let ids = files
+            .iter()
+            .map(|(p, t)| {
+                let id = db.add(Path::new(p), t.to_string());
+                let stage = if p.ends_with(".vs") {
+                    Stage::Vertex
+                } else {
+                    Stage::Fragment
+                };
+                (id, stage)
+            })
+            .collect();
+        (db, ids)
+    }
+
+    #[test]
+    fn loose_uniforms_become_one_block_shared_by_stages() {
+        let (db, ids) = db_with(&[
+            ("a.vs", "#version 330 core\nuniform mat4 MVP;\nin vec3 P;\nout vec3 c;\nvoid main(){ c = P; gl_Position = MVP * vec4(P,1); }\n"),
+            ("a.fs", "#version 330 core\nuniform vec3 Ks;\nin vec3 c;\nout vec4 o;\nvoid main(){ o = vec4(c*Ks,1); }\n"),
+        ]);
+        let rw = rewrite_program(&db, &ids);
+        assert!(rw.diagnostics.is_empty(), "{:?}", rw.diagnostics);
+        let block = rw.default_block.unwrap();
+        let names: Vec<_> = block.members.iter().map(|m| m.name.as_str()).collect();
+        assert_eq!(names, ["MVP", "Ks"]);
+        for u in &rw.units {
+            assert!(u.text.starts_with("#version 450 core"));
+            assert!(
+                u.text
+                    .contains("uniform _DefaultUniforms {\nmat4 MVP;\nvec3 Ks;\n};"),
+                "{}",
+                u.text
+            );
+        }
+        let fs = &rw.units[1];
+        assert!(fs.text.contains("layout(location = 0) in vec3 c;"));
+    }
+
+    #[test]
+    fn spans_map_back_through_synthesized_text() {
+        let (db, ids) = db_with(&[(
+            "a.fs",
+            "#version 330 core\nuniform vec3 Ks;\nout vec4 o;\nvoid main(){ o = vec4(Ks, 1); }\n",
+        )]);
+        let rw = rewrite_program(&db, &ids);
+        let u = &rw.units[0];
+        // `Ks` inside the synthesized block maps to the student's declaration.
+        let at = u.text.find("vec3 Ks;").unwrap() + 5;
+        let span = u.map.map(at..at + 2).unwrap();
+        assert_eq!(&db.text(span.file)[span.range], "Ks");
+        // Text after the edits maps one to one.
+        let at = u.text.find("main").unwrap();
+        let span = u.map.map(at..at + 4).unwrap();
+        assert_eq!(&db.text(span.file)[span.range], "main");
+    }
+
+    #[test]
+    fn fragment_inputs_follow_vertex_outputs_by_name() {
+        let (db, ids) = db_with(&[
+            (
+                "a.vs",
+                "#version 330\nout vec3 a;\nout vec3 b;\nvoid main(){}\n",
+            ),
+            (
+                "a.fs",
+                "#version 330\nin vec3 b;\nin vec3 a;\nin vec3 z;\nvoid main(){}\n",
+            ),
+        ]);
+        let rw = rewrite_program(&db, &ids);
+        let loc = |stage, name: &str| {
+            rw.varyings
+                .iter()
+                .find(|v| v.stage == stage && v.name == name)
+                .unwrap()
+                .location
+        };
+        assert_eq!(loc(Stage::Vertex, "a"), 0);
+        assert_eq!(loc(Stage::Vertex, "b"), 1);
+        assert_eq!(loc(Stage::Fragment, "b"), 1);
+        assert_eq!(loc(Stage::Fragment, "a"), 0);
+        assert!(loc(Stage::Fragment, "z") >= 2);
+    }
+
+    #[test]
+    fn type_mismatch_between_stages() {
+        let (db, ids) = db_with(&[
+            ("a.vs", "#version 330\nuniform vec3 Ks;\nvoid main(){}\n"),
+            ("a.fs", "#version 330\nuniform float Ks;\nvoid main(){}\n"),
+        ]);
+        let rw = rewrite_program(&db, &ids);
+        assert_eq!(rw.diagnostics[0].code, "uniform-type-mismatch");
+    }
+
+    #[test]
+    fn location_counts() {
+        assert_eq!(location_count("mat4", ""), 4);
+        assert_eq!(location_count("vec3", "[3]"), 3);
+        assert_eq!(location_count("mat3x2", "[2]"), 6);
+    }
+}

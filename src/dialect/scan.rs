@@ -1,0 +1,523 @@
+//! A small lexer and global-scope scanner for GLSL: just enough structure to find the
+//! `#version` line and the global declarations the GL 3.3 dialect rewrites (loose uniforms,
+//! uniform blocks, `in`/`out` variables, struct types). Function bodies are skipped whole.
+//! Expressions are never interpreted: naga parses the result.
+
+use std::ops::Range;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TokKind {
+    Ident,
+    Number,
+    Punct(u8),
+    /// A whole preprocessor line (`#...` up to the end of the line, continuations included).
+    Directive,
+}
+
+#[derive(Debug, Clone)]
+pub struct Token {
+    pub kind: TokKind,
+    pub range: Range<usize>,
+}
+
+pub fn lex(text: &str) -> Vec<Token> {
+    let b = text.as_bytes();
+    let mut toks = Vec::new();
+    let mut i = 0;
+    let mut line_start = true;
+    while i < b.len() {
+        let c = b[i];
+        if c == b'\n' {
+            line_start = true;
+            i += 1;
+            continue;
+        }
+        if c.is_ascii_whitespace() {
+            i += 1;
+            continue;
+        }
+        if c == b'/' && b.get(i + 1) == Some(&b'/') {
+            while i < b.len() && b[i] != b'\n' {
+                i += 1;
+            }
+            continue;
+        }
+        if c == b'/' && b.get(i + 1) == Some(&b'*') {
+            i += 2;
+            while i < b.len() && !(b[i] == b'*' && b.get(i + 1) == Some(&b'/')) {
+                i += 1;
+            }
+            i = (i + 2).min(b.len());
+            continue;
+        }
+        if c == b'#' && line_start {
+            let start = i;
+            while i < b.len() && b[i] != b'\n' {
+                if b[i] == b'\\' && b.get(i + 1) == Some(&b'\n') {
+                    i += 1;
+                }
+                i += 1;
+            }
+            toks.push(Token {
+                kind: TokKind::Directive,
+                range: start..i,
+            });
+            continue;
+        }
+        line_start = false;
+        let start = i;
+        if c.is_ascii_alphabetic() || c == b'_' {
+            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
+                i += 1;
+            }
+            toks.push(Token {
+                kind: TokKind::Ident,
+                range: start..i,
+            });
+        } else if c.is_ascii_digit() || (c == b'.' && b.get(i + 1).is_some_and(u8::is_ascii_digit))
+        {
+            while i < b.len() {
+                let d = b[i];
+                if d.is_ascii_alphanumeric() || d == b'.' || d == b'_' {
+                    i += 1;
+                } else if (d == b'+' || d == b'-') && matches!(b[i - 1], b'e' | b'E') {
+                    i += 1;
+                } else {
+                    break;
+                }
+            }
+            toks.push(Token {
+                kind: TokKind::Number,
+                range: start..i,
+            });
+        } else {
+            // Multi-byte UTF-8 characters are one opaque token.
+            let len = text[i..].chars().next().map_or(1, char::len_utf8);
+            i += len;
+            toks.push(Token {
+                kind: TokKind::Punct(if len == 1 { c } else { b'?' }),
+                range: start..i,
+            });
+        }
+    }
+    toks
+}
+
+/// Storage of a global declaration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Storage {
+    Uniform,
+    In,
+    Out,
+    Buffer,
+    Other,
+}
+
+/// One declared name in a declaration (`Ka`, `lights[4]`).
+#[derive(Debug, Clone)]
+pub struct Declarator {
+    pub name: String,
+    pub name_range: Range<usize>,
+    /// From the name to the end of its array suffix (initializer excluded).
+    pub range: Range<usize>,
+    /// Text of the array suffix after the name (`[4]`), empty if none.
+    pub array: String,
+    pub init: Option<Range<usize>>,
+}
+
+/// A global declaration the dialect cares about.
+#[derive(Debug, Clone)]
+pub enum Decl {
+    /// `uniform vec3 Ka, Kd;` and `in vec3 N;`: variables outside any block.
+    Var {
+        storage: Storage,
+        /// Whole statement, `;` included.
+        stmt: Range<usize>,
+        /// Qualifiers and type: from the start to the end of the type (array suffix included).
+        head: Range<usize>,
+        /// The type's tokens only (`vec3`, `Light`, `vec3[2]`).
+        ty: Range<usize>,
+        ty_name: String,
+        layout_idents: Vec<String>,
+        declarators: Vec<Declarator>,
+    },
+    /// `uniform Name { ... } inst;`
+    Block {
+        storage: Storage,
+        stmt: Range<usize>,
+        name: String,
+        layout_idents: Vec<String>,
+    },
+    /// `struct Name { ... };`
+    Struct { name: String, stmt: Range<usize> },
+}
+
+/// The `#version` directive.
+#[derive(Debug, Clone)]
+pub struct Version {
+    pub number: u16,
+    pub number_range: Range<usize>,
+    pub profile: Option<String>,
+    pub line: Range<usize>,
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct Scan {
+    pub version: Option<Version>,
+    pub decls: Vec<Decl>,
+}
+
+const QUALIFIERS: &[&str] = &[
+    "uniform",
+    "in",
+    "out",
+    "inout",
+    "buffer",
+    "attribute",
+    "varying",
+    "const",
+    "shared",
+    "flat",
+    "smooth",
+    "noperspective",
+    "centroid",
+    "sample",
+    "patch",
+    "invariant",
+    "precise",
+    "highp",
+    "mediump",
+    "lowp",
+    "coherent",
+    "volatile",
+    "restrict",
+    "readonly",
+    "writeonly",
+];
+
+fn text_of<'a>(text: &'a str, t: &Token) -> &'a str {
+    &text[t.range.clone()]
+}
+
+/// Finds the index of the token closing the bracket opened at `open`.
+fn matching(text: &str, toks: &[Token], open: usize) -> usize {
+    let (o, c) = match toks[open].kind {
+        TokKind::Punct(b'(') => (b'(', b')'),
+        TokKind::Punct(b'[') => (b'[', b']'),
+        _ => (b'{', b'}'),
+    };
+    let _ = text;
+    let mut depth = 0usize;
+    for (j, t) in toks.iter().enumerate().skip(open) {
+        match t.kind {
+            TokKind::Punct(x) if x == o => depth += 1,
+            TokKind::Punct(x) if x == c => {
+                depth -= 1;
+                if depth == 0 {
+                    return j;
+                }
+            }
+            _ => {}
+        }
+    }
+    toks.len().saturating_sub(1)
+}
+
+pub fn scan(text: &str) -> Scan {
+    let toks = lex(text);
+    let mut out = Scan::default();
+    let mut i = 0;
+    while i < toks.len() {
+        let t = &toks[i];
+        if t.kind == TokKind::Directive {
+            if out.version.is_none() {
+                out.version = parse_version(text, t);
+            }
+            i += 1;
+            continue;
+        }
+        // Collect one global statement: up to `;` at depth 0, or a `{...}` group.
+        let start = i;
+        let mut j = i;
+        let mut end_kind = None;
+        while j < toks.len() {
+            match toks[j].kind {
+                TokKind::Punct(b'(') | TokKind::Punct(b'[') => j = matching(text, &toks, j),
+                TokKind::Punct(b';') => {
+                    end_kind = Some(b';');
+                    break;
+                }
+                TokKind::Punct(b'{') => {
+                    end_kind = Some(b'{');
+                    break;
+                }
+                TokKind::Directive => break,
+                _ => {}
+            }
+            j += 1;
+        }
+        match end_kind {
+            Some(b';') => {
+                if let Some(d) = classify_var(text, &toks[start..j], toks[j].range.end) {
+                    out.decls.push(d);
+                }
+                i = j + 1;
+            }
+            Some(_) => {
+                let close = matching(text, &toks, j);
+                let is_function = j > start && matches!(toks[j - 1].kind, TokKind::Punct(b')'));
+                if is_function {
+                    i = close + 1;
+                    continue;
+                }
+                // struct or block: runs on to the `;` after the closing brace.
+                let mut k = close + 1;
+                while k < toks.len()
+                    && !matches!(toks[k].kind, TokKind::Punct(b';') | TokKind::Directive)
+                {
+                    k += 1;
+                }
+                let stmt_end = if k < toks.len() && toks[k].kind == TokKind::Punct(b';') {
+                    toks[k].range.end
+                } else {
+                    toks[close].range.end
+                };
+                let stmt = toks[start].range.start..stmt_end;
+                if let Some(d) = classify_braced(text, &toks[start..j], stmt) {
+                    out.decls.push(d);
+                }
+                i = if k < toks.len() && toks[k].kind == TokKind::Punct(b';') {
+                    k + 1
+                } else {
+                    close + 1
+                };
+            }
+            None => i = j.max(i + 1),
+        }
+    }
+    out
+}
+
+fn parse_version(text: &str, t: &Token) -> Option<Version> {
+    let line = &text[t.range.clone()];
+    let rest = line.strip_prefix('#')?.trim_start();
+    let rest = rest.strip_prefix("version")?;
+    let after = rest.trim_start();
+    let num_start = t.range.end - rest.len() + (rest.len() - after.len());
+    let digits: String = after.chars().take_while(char::is_ascii_digit).collect();
+    let number = digits.parse().ok()?;
+    let profile = after[digits.len()..]
+        .split_whitespace()
+        .next()
+        .filter(|p| !p.starts_with("//"))
+        .map(str::to_string);
+    Some(Version {
+        number,
+        number_range: num_start..num_start + digits.len(),
+        profile,
+        line: t.range.clone(),
+    })
+}
+
+struct Quals {
+    storage: Storage,
+    layout_idents: Vec<String>,
+    /// Index of the first token after the qualifiers.
+    next: usize,
+}
+
+fn qualifiers(text: &str, toks: &[Token]) -> Quals {
+    let mut q = Quals {
+        storage: Storage::Other,
+        layout_idents: Vec::new(),
+        next: 0,
+    };
+    let mut i = 0;
+    while i < toks.len() {
+        let t = &toks[i];
+        if t.kind != TokKind::Ident {
+            break;
+        }
+        let word = text_of(text, t);
+        if word == "layout"
+            && toks
+                .get(i + 1)
+                .is_some_and(|t| t.kind == TokKind::Punct(b'('))
+        {
+            let close = matching(text, toks, i + 1);
+            for t in &toks[i + 2..close] {
+                if t.kind == TokKind::Ident {
+                    q.layout_idents.push(text_of(text, t).to_string());
+                }
+            }
+            i = close + 1;
+            continue;
+        }
+        if !QUALIFIERS.contains(&word) {
+            break;
+        }
+        match word {
+            "uniform" => q.storage = Storage::Uniform,
+            "in" | "attribute" => q.storage = Storage::In,
+            "out" | "varying" => q.storage = Storage::Out,
+            "buffer" => q.storage = Storage::Buffer,
+            _ => {}
+        }
+        i += 1;
+    }
+    q.next = i;
+    q
+}
+
+fn classify_var(text: &str, toks: &[Token], stmt_end: usize) -> Option<Decl> {
+    if toks.is_empty() {
+        return None;
+    }
+    let q = qualifiers(text, toks);
+    if q.storage == Storage::Other {
+        return None;
+    }
+    let ty_tok = toks.get(q.next)?;
+    if ty_tok.kind != TokKind::Ident {
+        return None;
+    }
+    let ty_name = text_of(text, ty_tok).to_string();
+    let mut k = q.next + 1;
+    while toks.get(k).is_some_and(|t| t.kind == TokKind::Punct(b'[')) {
+        k = matching(text, toks, k) + 1;
+    }
+    let ty = ty_tok.range.start..toks[k - 1].range.end;
+    let head = toks[0].range.start..ty.end;
+    let mut declarators = Vec::new();
+    while k < toks.len() {
+        let name_tok = &toks[k];
+        if name_tok.kind != TokKind::Ident {
+            return None;
+        }
+        let mut m = k + 1;
+        while toks.get(m).is_some_and(|t| t.kind == TokKind::Punct(b'[')) {
+            m = matching(text, toks, m) + 1;
+        }
+        let range = name_tok.range.start..toks[m - 1].range.end;
+        let array = text[name_tok.range.end..range.end].to_string();
+        let mut init = None;
+        if toks.get(m).is_some_and(|t| t.kind == TokKind::Punct(b'=')) {
+            let init_start = m + 1;
+            let mut e = init_start;
+            while e < toks.len() && toks[e].kind != TokKind::Punct(b',') {
+                if matches!(
+                    toks[e].kind,
+                    TokKind::Punct(b'(') | TokKind::Punct(b'[') | TokKind::Punct(b'{')
+                ) {
+                    e = matching(text, toks, e);
+                }
+                e += 1;
+            }
+            if init_start < e {
+                init = Some(toks[init_start].range.start..toks[e - 1].range.end);
+            }
+            m = e;
+        }
+        declarators.push(Declarator {
+            name: text_of(text, name_tok).to_string(),
+            name_range: name_tok.range.clone(),
+            range,
+            array,
+            init,
+        });
+        if toks.get(m).is_some_and(|t| t.kind == TokKind::Punct(b',')) {
+            k = m + 1;
+        } else {
+            break;
+        }
+    }
+    if declarators.is_empty() {
+        return None;
+    }
+    Some(Decl::Var {
+        storage: q.storage,
+        stmt: toks[0].range.start..stmt_end,
+        head,
+        ty,
+        ty_name,
+        layout_idents: q.layout_idents,
+        declarators,
+    })
+}
+
+fn classify_braced(text: &str, toks: &[Token], stmt: Range<usize>) -> Option<Decl> {
+    let q = qualifiers(text, toks);
+    let first = toks.get(q.next)?;
+    if text_of(text, first) == "struct" {
+        let name = toks.get(q.next + 1).map(|t| text_of(text, t).to_string())?;
+        return Some(Decl::Struct { name, stmt });
+    }
+    if q.storage == Storage::Other || first.kind != TokKind::Ident {
+        return None;
+    }
+    Some(Decl::Block {
+        storage: q.storage,
+        stmt,
+        name: text_of(text, first).to_string(),
+        layout_idents: q.layout_idents,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_course_declarations() {
+        let src = "#version 330 core // c\nlayout (location = 0) in vec3 Position;\nuniform mat4 MVP;\n\
+                   uniform vec3 Ka, Kd;\nout vec3 c;\nstruct L { vec3 p; };\nuniform B { vec3 x; } b;\n\
+                   vec3 f(vec3 a) { return a; }\nvoid main() { c = Ka; }\n";
+        let s = scan(src);
+        let v = s.version.unwrap();
+        assert_eq!(v.number, 330);
+        assert_eq!(&src[v.number_range], "330");
+        assert_eq!(v.profile.as_deref(), Some("core"));
+        let names: Vec<String> = s
+            .decls
+            .iter()
+            .map(|d| match d {
+                Decl::Var {
+                    declarators,
+                    storage,
+                    ..
+                } => format!(
+                    "{storage:?}:{}",
+                    declarators
+                        .iter()
+                        .map(|d| d.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(",")
+                ),
+                Decl::Block { name, .. } => format!("block:{name}"),
+                Decl::Struct { name, .. } => format!("struct:{name}"),
+            })
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "In:Position",
+                "Uniform:MVP",
+                "Uniform:Ka,Kd",
+                "Out:c",
+                "struct:L",
+                "block:B"
+            ]
+        );
+    }
+
+    #[test]
+    fn initializers_and_arrays() {
+        let s = scan("uniform float w[2] = float[2](1.0, 2.0), k = 3.0;");
+        let Decl::Var { declarators, .. } = &s.decls[0] else {
+            panic!()
+        };
+        assert_eq!(declarators[0].array, "[2]");
+        assert!(declarators[0].init.is_some());
+        assert_eq!(declarators[1].name, "k");
+    }
+}

@@ -1,0 +1,19 @@
+//! shadecheck: parse, validate, link-check, reflect, transpile and render lighting shaders.
+//!
+//! The pipeline is a chain of types, each stage taking what the previous one produced:
+//! `source::load` -> `front::Program` (parsed and validated naga modules, with span maps back
+//! to the student's files) -> `check`, `reflect`, `transpile`, `render`.
+//! The library never prints; findings are `diagnostics::Diagnostic` values.
+#![warn(clippy::print_stdout, clippy::print_stderr)]
+
+pub mod check;
+pub mod compare;
+pub mod diagnostics;
+pub mod dialect;
+pub mod front;
+pub mod reference;
+pub mod reflect;
+pub mod render;
+pub mod scene;
+pub mod source;
+pub mod transpile;

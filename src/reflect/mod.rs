@@ -1,0 +1,373 @@
+//! Reflection: what a validated program declares, for people and for the later stages.
+//!
+//! In: a [`front::Program`]. Out: a [`Reflection`]: every uniform (name, type, block, offset,
+//! size, alignment, layout rule, group and binding), vertex inputs, varyings and fragment outputs
+//! with locations and types. Offsets and sizes are the ones in the IR (naga lays out GLSL blocks
+//! by std140/std430 and WGSL by its own rules), so they are what the GPU reads. Alignments follow
+//! the same rule set: std140 rounds arrays and structs up to 16, std430 does not, WGSL uses naga's
+//! layouter. Loose GL uniforms appear with block `None` (the default block).
+
+use serde::Serialize;
+
+use crate::check;
+use crate::dialect::DEFAULT_BLOCK;
+use crate::front::Program;
+use crate::source::{Language, Stage};
+
+/// Which layout rule placed a member.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Rule {
+    Std140,
+    Std430,
+    Wgsl,
+    /// Textures and samplers: no memory layout.
+    Opaque,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Uniform {
+    pub name: String,
+    #[serde(rename = "type")]
+    pub ty: String,
+    /// The block's name; `None` for GL's default block (loose uniforms) and opaque handles.
+    pub block: Option<String>,
+    pub group: u32,
+    pub binding: u32,
+    pub offset: u32,
+    pub size: u32,
+    pub align: u32,
+    pub rule: Rule,
+    pub stages: Vec<Stage>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Varying {
+    pub name: String,
+    pub location: u32,
+    #[serde(rename = "type")]
+    pub ty: String,
+    pub interpolation: String,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Reflection {
+    pub program: String,
+    pub uniforms: Vec<Uniform>,
+    pub vertex_inputs: Vec<Varying>,
+    pub varyings: Vec<Varying>,
+    pub fragment_outputs: Vec<Varying>,
+}
+
+impl Serialize for Stage {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+fn scalar_prefix(s: naga::Scalar) -> &'static str {
+    match (s.kind, s.width) {
+        (naga::ScalarKind::Float, 8) => "d",
+        (naga::ScalarKind::Sint, _) => "i",
+        (naga::ScalarKind::Uint, _) => "u",
+        (naga::ScalarKind::Bool, _) => "b",
+        _ => "",
+    }
+}
+
+fn scalar_name(s: naga::Scalar, glsl: bool) -> &'static str {
+    use naga::ScalarKind as K;
+    match (s.kind, s.width, glsl) {
+        (K::Float, 8, true) => "double",
+        (K::Float, 2, true) => "float16_t",
+        (K::Float, _, true) => "float",
+        (K::Sint, _, true) => "int",
+        (K::Uint, _, true) => "uint",
+        (K::Bool, _, _) => "bool",
+        (K::Float, 8, false) => "f64",
+        (K::Float, 2, false) => "f16",
+        (K::Float, _, false) => "f32",
+        (K::Sint, _, false) => "i32",
+        (K::Uint, _, false) => "u32",
+        _ => "abstract",
+    }
+}
+
+fn vec_len(s: naga::VectorSize) -> u8 {
+    s as u8
+}
+
+/// The type as GLSL (`glsl`) or WGSL writes it.
+pub fn type_name(module: &naga::Module, ty: naga::Handle<naga::Type>, glsl: bool) -> String {
+    use naga::TypeInner as T;
+    let t = &module.types[ty];
+    match &t.inner {
+        T::Scalar(s) => scalar_name(*s, glsl).to_string(),
+        T::Vector { size, scalar } if glsl => format!("{}vec{}", scalar_prefix(*scalar), vec_len(*size)),
+        T::Vector { size, scalar } => format!("vec{}<{}>", vec_len(*size), scalar_name(*scalar, false)),
+        T::Matrix { columns, rows, scalar } if glsl => {
+            let p = if scalar.width == 8 { "d" } else { "" };
+            if columns == rows {
+                format!("{p}mat{}", vec_len(*columns))
+            } else {
+                format!("{p}mat{}x{}", vec_len(*columns), vec_len(*rows))
+            }
+        }
+        T::Matrix { columns, rows, scalar } => {
+            format!("mat{}x{}<{}>", vec_len(*columns), vec_len(*rows), scalar_name(*scalar, false))
+        }
+        T::Array { base, size, .. } => {
+            let n = match size {
+                naga::ArraySize::Constant(n) => n.to_string(),
+                _ => String::new(),
+            };
+            if glsl {
+                format!("{}[{n}]", type_name(module, *base, glsl))
+            } else if n.is_empty() {
+                format!("array<{}>", type_name(module, *base, glsl))
+            } else {
+                format!("array<{}, {n}>", type_name(module, *base, glsl))
+            }
+        }
+        _ => t.name.clone().unwrap_or_else(|| format!("{:?}", t.inner)),
+    }
+}
+
+/// std140 (`round_to_16`) or std430 base alignment of a type.
+pub fn std_align(module: &naga::Module, ty: naga::Handle<naga::Type>, round_to_16: bool) -> u32 {
+    use naga::TypeInner as T;
+    let r16 = |a: u32| if round_to_16 { a.max(16) } else { a };
+    match &module.types[ty].inner {
+        T::Scalar(s) | T::Atomic(s) => s.width as u32,
+        T::Vector { size, scalar } => {
+            let n = if vec_len(*size) == 2 { 2 } else { 4 };
+            n * scalar.width as u32
+        }
+        T::Matrix { rows, scalar, .. } => {
+            let n = if vec_len(*rows) == 2 { 2 } else { 4 };
+            r16(n * scalar.width as u32)
+        }
+        T::Array { base, .. } | T::BindingArray { base, .. } => r16(std_align(module, *base, round_to_16)),
+        T::Struct { members, .. } => r16(members
+            .iter()
+            .map(|m| std_align(module, m.ty, round_to_16))
+            .max()
+            .unwrap_or(1)),
+        _ => 1,
+    }
+}
+
+/// Edit-distance suggestion (case differences count little), for did-you-mean help.
+pub fn did_you_mean<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    let lower = name.to_ascii_lowercase();
+    candidates
+        .filter(|c| *c != name)
+        .map(|c| {
+            let d = if c.to_ascii_lowercase() == lower {
+                0
+            } else {
+                strsim::levenshtein(&lower, &c.to_ascii_lowercase()) + 1
+            };
+            (d, c)
+        })
+        .filter(|(d, c)| *d <= (c.len().max(name.len()) / 3).max(1) + 1)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+fn interp(i: Option<naga::Interpolation>, s: Option<naga::Sampling>) -> String {
+    let base = match i {
+        Some(naga::Interpolation::Flat) => "flat",
+        Some(naga::Interpolation::Linear) => "noperspective",
+        _ => "smooth",
+    };
+    match s {
+        Some(naga::Sampling::Centroid) => format!("{base} centroid"),
+        Some(naga::Sampling::Sample) => format!("{base} sample"),
+        _ => base.to_string(),
+    }
+}
+
+/// Reflects a validated program.
+pub fn reflect(program: &Program) -> Reflection {
+    let mut uniforms: Vec<Uniform> = Vec::new();
+    for unit in &program.units {
+        let glsl = unit.language == Language::Glsl;
+        let stages: Vec<Stage> = unit
+            .module
+            .entry_points
+            .iter()
+            .filter_map(|e| Stage::from_naga(e.stage))
+            .collect();
+        let mut layouter = naga::proc::Layouter::default();
+        let _ = layouter.update(unit.module.to_ctx());
+        for (_, g) in unit.module.global_variables.iter() {
+            let Some(binding) = &g.binding else { continue };
+            let (rule, is_block) = match g.space {
+                naga::AddressSpace::Uniform if !glsl => (Rule::Wgsl, true),
+                naga::AddressSpace::Storage { .. } if !glsl => (Rule::Wgsl, true),
+                naga::AddressSpace::Uniform => (Rule::Std140, true),
+                naga::AddressSpace::Storage { .. } => (Rule::Std430, true),
+                naga::AddressSpace::Handle => (Rule::Opaque, false),
+                _ => continue,
+            };
+            let align_of = |ty| match rule {
+                Rule::Std140 => std_align(&unit.module, ty, true),
+                Rule::Std430 => std_align(&unit.module, ty, false),
+                Rule::Wgsl => layouter[ty].alignment * 1u32,
+                Rule::Opaque => 0,
+            };
+            let gty = &unit.module.types[g.ty];
+            let mut add = |name: String, block: Option<String>, ty, offset| {
+                let size = if rule == Rule::Opaque {
+                    0
+                } else {
+                    unit.module.types[ty].inner.size(unit.module.to_ctx())
+                };
+                let entry = Uniform {
+                    name,
+                    ty: type_name(&unit.module, ty, glsl),
+                    block,
+                    group: binding.group,
+                    binding: binding.binding,
+                    offset,
+                    size,
+                    align: align_of(ty),
+                    rule,
+                    stages: stages.clone(),
+                };
+                if let Some(u) = uniforms.iter_mut().find(|u| {
+                    u.group == entry.group && u.binding == entry.binding && u.name == entry.name
+                }) {
+                    for s in entry.stages {
+                        if !u.stages.contains(&s) {
+                            u.stages.push(s);
+                        }
+                    }
+                } else {
+                    uniforms.push(entry);
+                }
+            };
+            match (&gty.inner, is_block) {
+                (naga::TypeInner::Struct { members, .. }, true) if glsl || g.space == naga::AddressSpace::Uniform => {
+                    let block_name = gty.name.clone().filter(|n| n != DEFAULT_BLOCK);
+                    let block_name = if glsl {
+                        block_name
+                    } else {
+                        g.name.clone().or(block_name)
+                    };
+                    for m in members {
+                        add(m.name.clone().unwrap_or_default(), block_name.clone(), m.ty, m.offset);
+                    }
+                }
+                _ => add(g.name.clone().unwrap_or_default(), None, g.ty, 0),
+            }
+        }
+    }
+    uniforms.sort_by_key(|u| (u.group, u.binding, u.offset));
+
+    let mut vertex_inputs = Vec::new();
+    let mut varyings = Vec::new();
+    let mut fragment_outputs = Vec::new();
+    let io = |unit: &crate::front::Unit, list: Vec<check::Io>, program: &Program, stage: Stage, out: bool| {
+        list.into_iter()
+            .map(|io| {
+                let name = program
+                    .varyings
+                    .iter()
+                    .find(|v| {
+                        v.stage == stage
+                            && v.location == io.location
+                            && (v.storage == crate::dialect::scan::Storage::Out) == out
+                    })
+                    .map(|v| v.name.clone())
+                    .unwrap_or(io.name.clone());
+                Varying {
+                    name,
+                    location: io.location,
+                    ty: check::type_name(unit, io.ty),
+                    interpolation: interp(io.interpolation, io.sampling),
+                }
+            })
+            .collect::<Vec<_>>()
+    };
+    if let Some(vs) = program.entry(Stage::Vertex) {
+        let unit = &program.units[vs.unit];
+        let ep = program.entry_point(vs);
+        vertex_inputs = io(unit, check::inputs(&unit.module, ep), program, Stage::Vertex, false);
+        varyings = io(unit, check::outputs(&unit.module, ep), program, Stage::Vertex, true);
+    }
+    if let Some(fs) = program.entry(Stage::Fragment) {
+        let unit = &program.units[fs.unit];
+        let ep = program.entry_point(fs);
+        if program.entry(Stage::Vertex).is_none() {
+            varyings = io(unit, check::inputs(&unit.module, ep), program, Stage::Fragment, false);
+        }
+        fragment_outputs = io(unit, check::outputs(&unit.module, ep), program, Stage::Fragment, true);
+    }
+    for v in [&mut vertex_inputs, &mut varyings, &mut fragment_outputs] {
+        v.sort_by_key(|v| v.location);
+    }
+    Reflection {
+        program: program.name.clone(),
+        uniforms,
+        vertex_inputs,
+        varyings,
+        fragment_outputs,
+    }
+}
+
+/// A plain-text table of a reflection.
+pub fn render_human(r: &Reflection) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(s, "program {}", r.program);
+    let _ = writeln!(s, "uniforms:");
+    for u in &r.uniforms {
+        let block = u.block.clone().unwrap_or_else(|| {
+            if u.rule == Rule::Opaque {
+                "-".into()
+            } else {
+                "<default>".into()
+            }
+        });
+        let stages: Vec<&str> = u.stages.iter().map(|s| s.name()).collect();
+        let _ = writeln!(
+            s,
+            "  {:<22} {:<12} block {:<14} group {} binding {} offset {:>4} size {:>4} align {:>2} {:?} [{}]",
+            u.name,
+            u.ty,
+            block,
+            u.group,
+            u.binding,
+            u.offset,
+            u.size,
+            u.align,
+            u.rule,
+            stages.join(", ")
+        );
+    }
+    for (title, list) in [
+        ("vertex inputs", &r.vertex_inputs),
+        ("varyings", &r.varyings),
+        ("fragment outputs", &r.fragment_outputs),
+    ] {
+        let _ = writeln!(s, "{title}:");
+        for v in list {
+            let _ = writeln!(s, "  location {:<2} {:<8} {:<16} {}", v.location, v.ty, v.name, v.interpolation);
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn did_you_mean_prefers_case_fixes() {
+        let c = ["Ka", "Kd", "Ks", "Ns"];
+        assert_eq!(did_you_mean("ks", c.iter().copied()), Some("Ks"));
+        assert_eq!(did_you_mean("zzzzzz", c.iter().copied()), None);
+    }
+}
