@@ -5,6 +5,8 @@
 //! to the student's files) -> `check`, `reflect`, `transpile`, `render`.
 //! The library never prints; findings are `diagnostics::Diagnostic` values.
 #![warn(clippy::print_stdout, clippy::print_stderr)]
+// Diagnostics are this crate's error values: rich by design and only built on the cold path.
+#![allow(clippy::result_large_err)]
 
 pub mod check;
 pub mod compare;

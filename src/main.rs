@@ -13,7 +13,11 @@ use shadecheck::source::{self, LoadOptions, Stage};
 use shadecheck::{check, front, reflect, transpile};
 
 #[derive(Parser)]
-#[command(name = "shadecheck", version, about = "Validate, link-check, reflect, transpile and render lighting shaders")]
+#[command(
+    name = "shadecheck",
+    version,
+    about = "Validate, link-check, reflect, transpile and render lighting shaders"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -114,7 +118,9 @@ fn use_color(c: ColorChoice) -> bool {
     match c {
         ColorChoice::Always => true,
         ColorChoice::Never => false,
-        ColorChoice::Auto => std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none(),
+        ColorChoice::Auto => {
+            std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none()
+        }
     }
 }
 
@@ -134,7 +140,10 @@ fn print_diags(db: &SourceDb, diags: &[Diagnostic], format: Format, color: bool)
         Format::Human => {
             print!("{}", diagnostics::render_human(db, diags, color));
             let errors = diags.iter().filter(|d| d.is_error()).count();
-            let warnings = diags.iter().filter(|d| d.severity == diagnostics::Severity::Warning).count();
+            let warnings = diags
+                .iter()
+                .filter(|d| d.severity == diagnostics::Severity::Warning)
+                .count();
             if errors + warnings > 0 {
                 eprintln!("{errors} error(s), {warnings} warning(s)");
             }
@@ -144,7 +153,9 @@ fn print_diags(db: &SourceDb, diags: &[Diagnostic], format: Format, color: bool)
 
 /// Loads and builds every program; returns the valid ones and all diagnostics.
 fn build_all(db: &mut SourceDb, inputs: &Inputs) -> (Vec<front::Program>, Vec<Diagnostic>) {
-    let opts = LoadOptions { stage: inputs.stage };
+    let opts = LoadOptions {
+        stage: inputs.stage,
+    };
     let (programs, mut diags) = source::load_programs(db, &inputs.paths, &opts);
     let mut built = Vec::new();
     for p in &programs {
@@ -160,7 +171,11 @@ fn build_all(db: &mut SourceDb, inputs: &Inputs) -> (Vec<front::Program>, Vec<Di
 
 fn run(cli: Cli) -> Result<u8> {
     match cli.command {
-        Command::Check { inputs, format, color } => {
+        Command::Check {
+            inputs,
+            format,
+            color,
+        } => {
             let mut db = SourceDb::new();
             let (_, diags) = build_all(&mut db, &inputs);
             print_diags(&db, &diags, format, use_color(color));
@@ -211,7 +226,10 @@ fn run(cli: Cli) -> Result<u8> {
                 }
             }
             if !diags.is_empty() {
-                eprint!("{}", diagnostics::render_human(&db, &diags, use_color(ColorChoice::Auto)));
+                eprint!(
+                    "{}",
+                    diagnostics::render_human(&db, &diags, use_color(ColorChoice::Auto))
+                );
             }
             if diags.iter().any(Diagnostic::is_error) {
                 return Ok(exit_code(&diags));
@@ -235,19 +253,24 @@ fn write_outputs(outputs: &[transpile::Output], output: Option<&Path>) -> Result
                         write!(stdout, "{t}")?;
                     }
                     transpile::Content::Binary(_) => {
-                        anyhow::bail!("SPIR-V is binary: pass -o FILE (or -o DIR for several stages)")
+                        anyhow::bail!(
+                            "SPIR-V is binary: pass -o FILE (or -o DIR for several stages)"
+                        )
                     }
                 }
             }
         }
         Some(path) if outputs.len() == 1 && !path.is_dir() => {
-            std::fs::write(path, outputs[0].bytes()).with_context(|| format!("cannot write {}", path.display()))?;
+            std::fs::write(path, outputs[0].bytes())
+                .with_context(|| format!("cannot write {}", path.display()))?;
         }
         Some(dir) => {
-            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
             for o in outputs {
                 let p = dir.join(&o.file_name);
-                std::fs::write(&p, o.bytes()).with_context(|| format!("cannot write {}", p.display()))?;
+                std::fs::write(&p, o.bytes())
+                    .with_context(|| format!("cannot write {}", p.display()))?;
                 eprintln!("wrote {}", p.display());
             }
         }

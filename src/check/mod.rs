@@ -121,12 +121,26 @@ fn interp_word(i: Option<naga::Interpolation>, s: Option<naga::Sampling>) -> Str
     }
 }
 
-fn same_type(a: &Unit, at: naga::Handle<naga::Type>, b: &Unit, bt: naga::Handle<naga::Type>) -> bool {
+fn same_type(
+    a: &Unit,
+    at: naga::Handle<naga::Type>,
+    b: &Unit,
+    bt: naga::Handle<naga::Type>,
+) -> bool {
     use naga::TypeInner as T;
     match (&a.module.types[at].inner, &b.module.types[bt].inner) {
-        (T::Array { base: ab, size: asz, .. }, T::Array { base: bb, size: bsz, .. }) => {
-            asz == bsz && same_type(a, *ab, b, *bb)
-        }
+        (
+            T::Array {
+                base: ab,
+                size: asz,
+                ..
+            },
+            T::Array {
+                base: bb,
+                size: bsz,
+                ..
+            },
+        ) => asz == bsz && same_type(a, *ab, b, *bb),
         (x, y) => x == y,
     }
 }
@@ -146,7 +160,11 @@ pub fn link(program: &Program) -> Vec<Diagnostic> {
     };
     let vs_unit = &program.units[vs.unit];
     let vs_out = outputs(&vs_unit.module, program.entry_point(vs));
-    for fs in program.entry_points().into_iter().filter(|e| e.stage == Stage::Fragment) {
+    for fs in program
+        .entry_points()
+        .into_iter()
+        .filter(|e| e.stage == Stage::Fragment)
+    {
         let fs_unit = &program.units[fs.unit];
         for input in inputs(&fs_unit.module, program.entry_point(fs)) {
             let (in_name, in_span) = locate(program, fs, Storage::In, &input);
@@ -163,12 +181,22 @@ pub fn link(program: &Program) -> Vec<Diagnostic> {
                         }
                     ),
                 );
-                let mut d = attach(d, in_span, format!("`{in_ty} {in_name}` read here"), fs_unit.file);
-                let written: Vec<String> = vs_out.iter().map(|o| locate(program, vs, Storage::Out, o).0).collect();
+                let mut d = attach(
+                    d,
+                    in_span,
+                    format!("`{in_ty} {in_name}` read here"),
+                    fs_unit.file,
+                );
+                let written: Vec<String> = vs_out
+                    .iter()
+                    .map(|o| locate(program, vs, Storage::Out, o).0)
+                    .collect();
                 if !written.is_empty() {
                     d = d.with_note(format!("the vertex stage writes: {}", written.join(", ")));
                 }
-                if let Some(best) = crate::reflect::did_you_mean(&in_name, written.iter().map(String::as_str)) {
+                if let Some(best) =
+                    crate::reflect::did_you_mean(&in_name, written.iter().map(String::as_str))
+                {
                     d = d.with_help(format!("did you mean `{best}`?"));
                 }
                 diags.push(d);
@@ -178,7 +206,9 @@ pub fn link(program: &Program) -> Vec<Diagnostic> {
             let out_ty = type_name(vs_unit, out.ty);
             let mut problems = Vec::new();
             if !same_type(vs_unit, out.ty, fs_unit, input.ty) {
-                problems.push(format!("the vertex stage writes `{out_ty}` but the fragment stage reads `{in_ty}`"));
+                problems.push(format!(
+                    "the vertex stage writes `{out_ty}` but the fragment stage reads `{in_ty}`"
+                ));
             }
             let (oi, ii) = (
                 interp_word(out.interpolation, out.sampling),
@@ -192,9 +222,17 @@ pub fn link(program: &Program) -> Vec<Diagnostic> {
             }
             let d = Diagnostic::error(
                 "varying-mismatch",
-                format!("varying `{in_name}` does not match between stages: {}", problems.join("; ")),
+                format!(
+                    "varying `{in_name}` does not match between stages: {}",
+                    problems.join("; ")
+                ),
             );
-            let mut d = attach(d, in_span, format!("fragment input `{ii} {in_ty} {in_name}`"), fs_unit.file);
+            let mut d = attach(
+                d,
+                in_span,
+                format!("fragment input `{ii} {in_ty} {in_name}`"),
+                fs_unit.file,
+            );
             if let Some(s) = out_span {
                 d = d.with_label(s, format!("vertex output `{oi} {out_ty} {out_name}`"));
             }

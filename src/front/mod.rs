@@ -105,9 +105,9 @@ fn glsl_code(kind: &naga::front::glsl::ErrorKind) -> &'static str {
         K::InvalidProfile(_) | K::InvalidVersion(_) => "version",
         K::UnknownVariable(_) | K::UnknownType(_) | K::UnknownField(_) => "undeclared",
         K::UnknownLayoutQualifier(_) => "layout-qualifier",
-        K::NotImplemented(_) | K::UnsupportedMatrixWithTwoRowsInStd140 { .. } | K::UnsupportedF16MatrixInStd140 { .. } => {
-            "unsupported"
-        }
+        K::NotImplemented(_)
+        | K::UnsupportedMatrixWithTwoRowsInStd140 { .. }
+        | K::UnsupportedF16MatrixInStd140 { .. } => "unsupported",
         K::VariableAlreadyDeclared(_) => "redeclared",
         K::PreprocessorError(_) => "preprocessor",
         K::SemanticError(m) if m.contains("Unknown function") => "undeclared",
@@ -142,6 +142,47 @@ fn full_error_chain(e: &dyn std::error::Error) -> String {
     msg
 }
 
+/// naga's validation messages name IR handles (`Function [0]`, `[8]`); students wrote names.
+fn humanize_validation(msg: &str) -> String {
+    let mut out = String::with_capacity(msg.len());
+    let mut rest = msg;
+    while let Some(i) = rest.find('[') {
+        let (head, tail) = rest.split_at(i);
+        let close = tail.find(']');
+        let is_handle =
+            close.is_some_and(|c| c > 1 && tail[1..c].bytes().all(|b| b.is_ascii_digit()));
+        if is_handle {
+            let c = close.unwrap_or(0);
+            out.push_str(head.trim_end_matches(' '));
+            rest = &tail[c + 1..];
+        } else {
+            out.push_str(head);
+            out.push('[');
+            rest = &tail[1..];
+        }
+    }
+    out.push_str(rest);
+    out.replace(
+        "The type of  doesn't match the type stored in",
+        "the value's type does not match the type of the variable it is stored in",
+    )
+    .replace(
+        "The type of doesn't match the type stored in",
+        "the value's type does not match the type of the variable it is stored in",
+    )
+}
+
+/// Labels naming IR handles become plain carets; whole-function labels are dropped.
+fn humanize_label(label: &str) -> Option<String> {
+    if label.starts_with("naga::ir::Function") || label.starts_with("naga::Function") {
+        return None;
+    }
+    if label.starts_with("naga::") {
+        return Some(String::new());
+    }
+    Some(label.to_string())
+}
+
 fn validate_unit(
     file: FileId,
     module: &naga::Module,
@@ -151,11 +192,26 @@ fn validate_unit(
     match result {
         Ok(Ok(info)) => Ok(info),
         Ok(Err(e)) => {
-            let message = full_error_chain(&e);
+            let message = humanize_validation(&full_error_chain(&e));
             let mut d = Diagnostic::error("invalid", message);
-            let mut spans = e.spans().filter_map(|(s, label)| {
-                s.to_range().and_then(|r| map.map(r)).map(|sp| (sp, label.clone()))
-            });
+            // The function's span covers its whole body: point at the expressions instead.
+            let all: Vec<(Span, String)> = e
+                .spans()
+                .filter_map(|(s, label)| {
+                    let label = humanize_label(label)?;
+                    s.to_range().and_then(|r| map.map(r)).map(|sp| (sp, label))
+                })
+                .collect();
+            let fallback = e
+                .spans()
+                .filter_map(|(s, _)| s.to_range().and_then(|r| map.map(r)))
+                .next();
+            let mut spans = all.into_iter();
+            if spans.len() == 0 {
+                if let Some(f) = fallback {
+                    d = d.with_span(Span::new(f.file, f.range.start..f.range.start), "");
+                }
+            }
             match spans.next() {
                 Some((sp, label)) => {
                     d = d.with_span(sp, label);
@@ -163,7 +219,8 @@ fn validate_unit(
                         d = d.with_label(sp, label);
                     }
                 }
-                None => d = d.in_file(file),
+                None if d.primary.is_none() => d = d.in_file(file),
+                None => {}
             }
             Err(vec![d])
         }
@@ -171,7 +228,59 @@ fn validate_unit(
     }
 }
 
-fn parse_glsl(rw: &dialect::Rewritten) -> Result<naga::Module, Vec<Diagnostic>> {
+/// Adds what a student needs to the common parse errors: a missing `;` is reported where it is
+/// missing (the end of the previous line), not at the next token; a call to a function defined
+/// further down says that GLSL reads top to bottom.
+fn explain_glsl(
+    db: &SourceDb,
+    d: Diagnostic,
+    kind: &naga::front::glsl::ErrorKind,
+    sp: Span,
+) -> Diagnostic {
+    use naga::front::glsl::{ErrorKind as K, ExpectedToken};
+    let text = db.text(sp.file);
+    if let K::InvalidToken(found, expected) = kind {
+        let wants_semicolon = expected.iter().any(|t| {
+            matches!(
+                t,
+                ExpectedToken::Token(naga::front::glsl::TokenValue::Semicolon)
+            )
+        });
+        let before = &text[..sp.range.start.min(text.len())];
+        let prev = before.trim_end();
+        if wants_semicolon && before[prev.len()..].contains('\n') && !prev.is_empty() {
+            let at = prev.len();
+            return Diagnostic::error("syntax", "expected `;` at the end of the line")
+                .with_span(Span::new(sp.file, at..at), "`;` missing here")
+                .with_label(sp, format!("the next line starts with {found:?}"));
+        }
+    }
+    if let K::SemanticError(m) = kind {
+        if let Some(name) = m
+            .strip_prefix("Unknown function '")
+            .and_then(|r| r.strip_suffix('\''))
+        {
+            let defined_later = text[sp.range.end.min(text.len())..]
+                .match_indices(name)
+                .any(|(i, _)| {
+                    text[sp.range.end + i + name.len()..]
+                        .trim_start()
+                        .starts_with('(')
+                });
+            let d = d.with_span(sp, format!("`{name}` is not declared before this call"));
+            return if defined_later {
+                d.with_help(format!(
+                    "GLSL reads top to bottom: move `{name}` above its first use, or declare its prototype before `main`"
+                ))
+            } else {
+                d
+            };
+        }
+    }
+    d.with_span(sp, "")
+}
+
+fn parse_glsl(db: &SourceDb, rw: &dialect::Rewritten) -> Result<naga::Module, Vec<Diagnostic>> {
     let options = naga::front::glsl::Options::from(rw.stage.to_naga());
     let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
         naga::front::glsl::Frontend::default().parse(&options, &rw.text)
@@ -184,7 +293,7 @@ fn parse_glsl(rw: &dialect::Rewritten) -> Result<naga::Module, Vec<Diagnostic>> 
             .map(|e| {
                 let d = Diagnostic::error(glsl_code(&e.kind), glsl_message(&e.kind));
                 match e.meta.to_range().and_then(|r| rw.map.map(r)) {
-                    Some(sp) => d.with_span(sp, ""),
+                    Some(sp) => explain_glsl(db, d, &e.kind, sp),
                     None => d.in_file(rw.file),
                 }
             })
@@ -266,11 +375,13 @@ pub fn build(db: &SourceDb, src: &source::Program) -> (Option<Program>, Vec<Diag
         .filter_map(|f| f.stage.map(|s| (f.id, s)))
         .collect();
     let rewrite = dialect::rewrite_program(db, &glsl);
-    failed |= rewrite.diagnostics.iter().any(Diagnostic::is_error) || rewrite.units.len() < glsl.len();
+    failed |=
+        rewrite.diagnostics.iter().any(Diagnostic::is_error) || rewrite.units.len() < glsl.len();
     diags.extend(rewrite.diagnostics);
 
     for rw in &rewrite.units {
-        let parsed = parse_glsl(rw).and_then(|m| validate_unit(rw.file, &m, &rw.map).map(|i| (m, i)));
+        let parsed =
+            parse_glsl(db, rw).and_then(|m| validate_unit(rw.file, &m, &rw.map).map(|i| (m, i)));
         match parsed {
             Ok((module, info)) => units.push(Unit {
                 file: rw.file,

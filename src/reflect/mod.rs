@@ -47,7 +47,9 @@ pub struct Varying {
     pub location: u32,
     #[serde(rename = "type")]
     pub ty: String,
-    pub interpolation: String,
+    /// For varyings only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interpolation: Option<String>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -103,9 +105,17 @@ pub fn type_name(module: &naga::Module, ty: naga::Handle<naga::Type>, glsl: bool
     let t = &module.types[ty];
     match &t.inner {
         T::Scalar(s) => scalar_name(*s, glsl).to_string(),
-        T::Vector { size, scalar } if glsl => format!("{}vec{}", scalar_prefix(*scalar), vec_len(*size)),
-        T::Vector { size, scalar } => format!("vec{}<{}>", vec_len(*size), scalar_name(*scalar, false)),
-        T::Matrix { columns, rows, scalar } if glsl => {
+        T::Vector { size, scalar } if glsl => {
+            format!("{}vec{}", scalar_prefix(*scalar), vec_len(*size))
+        }
+        T::Vector { size, scalar } => {
+            format!("vec{}<{}>", vec_len(*size), scalar_name(*scalar, false))
+        }
+        T::Matrix {
+            columns,
+            rows,
+            scalar,
+        } if glsl => {
             let p = if scalar.width == 8 { "d" } else { "" };
             if columns == rows {
                 format!("{p}mat{}", vec_len(*columns))
@@ -113,8 +123,17 @@ pub fn type_name(module: &naga::Module, ty: naga::Handle<naga::Type>, glsl: bool
                 format!("{p}mat{}x{}", vec_len(*columns), vec_len(*rows))
             }
         }
-        T::Matrix { columns, rows, scalar } => {
-            format!("mat{}x{}<{}>", vec_len(*columns), vec_len(*rows), scalar_name(*scalar, false))
+        T::Matrix {
+            columns,
+            rows,
+            scalar,
+        } => {
+            format!(
+                "mat{}x{}<{}>",
+                vec_len(*columns),
+                vec_len(*rows),
+                scalar_name(*scalar, false)
+            )
         }
         T::Array { base, size, .. } => {
             let n = match size {
@@ -147,7 +166,9 @@ pub fn std_align(module: &naga::Module, ty: naga::Handle<naga::Type>, round_to_1
             let n = if vec_len(*rows) == 2 { 2 } else { 4 };
             r16(n * scalar.width as u32)
         }
-        T::Array { base, .. } | T::BindingArray { base, .. } => r16(std_align(module, *base, round_to_16)),
+        T::Array { base, .. } | T::BindingArray { base, .. } => {
+            r16(std_align(module, *base, round_to_16))
+        }
         T::Struct { members, .. } => r16(members
             .iter()
             .map(|m| std_align(module, m.ty, round_to_16))
@@ -249,7 +270,9 @@ pub fn reflect(program: &Program) -> Reflection {
                 }
             };
             match (&gty.inner, is_block) {
-                (naga::TypeInner::Struct { members, .. }, true) if glsl || g.space == naga::AddressSpace::Uniform => {
+                (naga::TypeInner::Struct { members, .. }, true)
+                    if glsl || g.space == naga::AddressSpace::Uniform =>
+                {
                     let block_name = gty.name.clone().filter(|n| n != DEFAULT_BLOCK);
                     let block_name = if glsl {
                         block_name
@@ -257,7 +280,26 @@ pub fn reflect(program: &Program) -> Reflection {
                         g.name.clone().or(block_name)
                     };
                     for m in members {
-                        add(m.name.clone().unwrap_or_default(), block_name.clone(), m.ty, m.offset);
+                        add(
+                            m.name.clone().unwrap_or_default(),
+                            block_name.clone(),
+                            m.ty,
+                            m.offset,
+                        );
+                    }
+                    // Default-block members exist in every stage's copy of the block; report the
+                    // stages that declare them.
+                    if gty.name.as_deref() == Some(DEFAULT_BLOCK) {
+                        if let Some(block) = &program.default_block {
+                            for u in uniforms
+                                .iter_mut()
+                                .filter(|u| u.block.is_none() && u.rule != Rule::Opaque)
+                            {
+                                if let Some(m) = block.members.iter().find(|m| m.name == u.name) {
+                                    u.stages = m.stages.clone();
+                                }
+                            }
+                        }
                     }
                 }
                 _ => add(g.name.clone().unwrap_or_default(), None, g.ty, 0),
@@ -269,7 +311,12 @@ pub fn reflect(program: &Program) -> Reflection {
     let mut vertex_inputs = Vec::new();
     let mut varyings = Vec::new();
     let mut fragment_outputs = Vec::new();
-    let io = |unit: &crate::front::Unit, list: Vec<check::Io>, program: &Program, stage: Stage, out: bool| {
+    let io = |unit: &crate::front::Unit,
+              list: Vec<check::Io>,
+              program: &Program,
+              stage: Stage,
+              out: bool,
+              varying: bool| {
         list.into_iter()
             .map(|io| {
                 let name = program
@@ -286,7 +333,7 @@ pub fn reflect(program: &Program) -> Reflection {
                     name,
                     location: io.location,
                     ty: check::type_name(unit, io.ty),
-                    interpolation: interp(io.interpolation, io.sampling),
+                    interpolation: varying.then(|| interp(io.interpolation, io.sampling)),
                 }
             })
             .collect::<Vec<_>>()
@@ -294,16 +341,44 @@ pub fn reflect(program: &Program) -> Reflection {
     if let Some(vs) = program.entry(Stage::Vertex) {
         let unit = &program.units[vs.unit];
         let ep = program.entry_point(vs);
-        vertex_inputs = io(unit, check::inputs(&unit.module, ep), program, Stage::Vertex, false);
-        varyings = io(unit, check::outputs(&unit.module, ep), program, Stage::Vertex, true);
+        vertex_inputs = io(
+            unit,
+            check::inputs(&unit.module, ep),
+            program,
+            Stage::Vertex,
+            false,
+            false,
+        );
+        varyings = io(
+            unit,
+            check::outputs(&unit.module, ep),
+            program,
+            Stage::Vertex,
+            true,
+            true,
+        );
     }
     if let Some(fs) = program.entry(Stage::Fragment) {
         let unit = &program.units[fs.unit];
         let ep = program.entry_point(fs);
         if program.entry(Stage::Vertex).is_none() {
-            varyings = io(unit, check::inputs(&unit.module, ep), program, Stage::Fragment, false);
+            varyings = io(
+                unit,
+                check::inputs(&unit.module, ep),
+                program,
+                Stage::Fragment,
+                false,
+                true,
+            );
         }
-        fragment_outputs = io(unit, check::outputs(&unit.module, ep), program, Stage::Fragment, true);
+        fragment_outputs = io(
+            unit,
+            check::outputs(&unit.module, ep),
+            program,
+            Stage::Fragment,
+            true,
+            false,
+        );
     }
     for v in [&mut vertex_inputs, &mut varyings, &mut fragment_outputs] {
         v.sort_by_key(|v| v.location);
@@ -334,7 +409,7 @@ pub fn render_human(r: &Reflection) -> String {
         let stages: Vec<&str> = u.stages.iter().map(|s| s.name()).collect();
         let _ = writeln!(
             s,
-            "  {:<22} {:<12} block {:<14} group {} binding {} offset {:>4} size {:>4} align {:>2} {:?} [{}]",
+            "  {:<22} {:<14} block {:<14} group {} binding {} offset {:>4} size {:>4} align {:>2} {:?} [{}]",
             u.name,
             u.ty,
             block,
@@ -354,7 +429,14 @@ pub fn render_human(r: &Reflection) -> String {
     ] {
         let _ = writeln!(s, "{title}:");
         for v in list {
-            let _ = writeln!(s, "  location {:<2} {:<8} {:<16} {}", v.location, v.ty, v.name, v.interpolation);
+            let _ = writeln!(
+                s,
+                "  location {:<2} {:<10} {:<18} {}",
+                v.location,
+                v.ty,
+                v.name,
+                v.interpolation.as_deref().unwrap_or("")
+            );
         }
     }
     s

@@ -90,15 +90,23 @@ fn err(file: usize, what: &str, e: impl std::fmt::Display) -> Diagnostic {
 }
 
 /// Writes every unit (or entry point, for GLSL) of `program` in `target`.
-pub fn transpile(db: &SourceDb, program: &Program, target: Target) -> Result<Vec<Output>, Diagnostic> {
+pub fn transpile(
+    db: &SourceDb,
+    program: &Program,
+    target: Target,
+) -> Result<Vec<Output>, Diagnostic> {
     let mut out = Vec::new();
     for unit in &program.units {
         let stem = stem(db, unit.file);
         match target {
             Target::Wgsl => {
                 let mut text = String::new();
-                let mut w = naga::back::wgsl::Writer::new(&mut text, naga::back::wgsl::WriterFlags::empty());
-                w.write(&unit.module, &unit.info).map_err(|e| err(unit.file, "WGSL", e))?;
+                let mut w = naga::back::wgsl::Writer::new(
+                    &mut text,
+                    naga::back::wgsl::WriterFlags::empty(),
+                );
+                w.write(&unit.module, &unit.info)
+                    .map_err(|e| err(unit.file, "WGSL", e))?;
                 let stage = single_stage(unit);
                 out.push(Output {
                     file_name: format!("{stem}{}.wgsl", unit_stage_suffix(unit)),
@@ -108,7 +116,10 @@ pub fn transpile(db: &SourceDb, program: &Program, target: Target) -> Result<Vec
             }
             Target::SpirV { flip_y } => {
                 let mut options = naga::back::spv::Options::default();
-                options.flags.set(naga::back::spv::WriterFlags::ADJUST_COORDINATE_SPACE, flip_y);
+                options.flags.set(
+                    naga::back::spv::WriterFlags::ADJUST_COORDINATE_SPACE,
+                    flip_y,
+                );
                 options.lang_version = (1, 0);
                 let words = naga::back::spv::write_vec(&unit.module, &unit.info, &options, None)
                     .map_err(|e| err(unit.file, "SPIR-V", e))?;
@@ -133,7 +144,9 @@ pub fn transpile(db: &SourceDb, program: &Program, target: Target) -> Result<Vec
                     ..Default::default()
                 };
                 for ep in &unit.module.entry_points {
-                    let Some(stage) = Stage::from_naga(ep.stage) else { continue };
+                    let Some(stage) = Stage::from_naga(ep.stage) else {
+                        continue;
+                    };
                     let pipeline = naga::back::glsl::PipelineOptions {
                         shader_stage: ep.stage,
                         entry_point: ep.name.clone(),
@@ -150,7 +163,13 @@ pub fn transpile(db: &SourceDb, program: &Program, target: Target) -> Result<Vec
                     )
                     .map_err(|e| err(unit.file, "GLSL", e))?;
                     w.write().map_err(|e| err(unit.file, "GLSL", e))?;
-                    let many = unit.module.entry_points.iter().filter(|e| e.stage == ep.stage).count() > 1;
+                    let many = unit
+                        .module
+                        .entry_points
+                        .iter()
+                        .filter(|e| e.stage == ep.stage)
+                        .count()
+                        > 1;
                     let name = if many {
                         format!("{stem}.{}.{}", ep.name, stage.glsl_extension())
                     } else {
@@ -169,7 +188,11 @@ pub fn transpile(db: &SourceDb, program: &Program, target: Target) -> Result<Vec
 }
 
 fn single_stage(unit: &crate::front::Unit) -> Option<Stage> {
-    let mut stages = unit.module.entry_points.iter().filter_map(|e| Stage::from_naga(e.stage));
+    let mut stages = unit
+        .module
+        .entry_points
+        .iter()
+        .filter_map(|e| Stage::from_naga(e.stage));
     let first = stages.next();
     if stages.next().is_some() {
         None

@@ -1,0 +1,768 @@
+//! LDR-FLIP (Andersson et al., HPG 2020), a port of NVIDIA's C++ reference (`FLIP/cpp/CPP/image.h`,
+//! `color.h`, `sharedflip.h` as vendored by the `nv-flip-sys` crate).
+//!
+//! The maths follows the reference step by step (same constants, same filter construction, same
+//! clamp-to-edge borders, same order horizontal-then-vertical), so the error maps agree to float
+//! rounding. What differs is only how it is evaluated:
+//! - separable filters as register-blocked loops over 32 pixels, which LLVM vectorises; with an
+//!   AVX2+FMA copy picked at run time on x86-64;
+//! - rows in parallel with rayon (the reference build is single-threaded);
+//! - polynomial `log2`/`exp2` for the per-pixel powers (cube roots of CIELab, `^0.7`, the final
+//!   `colour^(1-feature)`), accurate to a few float ulps, instead of scalar libm calls;
+//! - sRGB decoding through a 256-entry table (the input is 8-bit, so the table is exact).
+
+use image::RgbImage;
+use rayon::prelude::*;
+
+/// FLIP's constants (`FLIPConstants` in `sharedflip.h`).
+const GQC: f32 = 0.7;
+const GPC: f32 = 0.4;
+const GPT: f32 = 0.95;
+const GW: f32 = 0.082;
+const GQF: f32 = 0.5;
+
+const PI: f32 = std::f32::consts::PI;
+
+// Colour-space constants, kept verbatim from `color.h` so the two implementations round alike.
+#[allow(clippy::excessive_precision)]
+const ILLUMINANT: [f32; 3] = [0.950428545, 1.0, 1.088900371];
+#[allow(clippy::excessive_precision)]
+const INV_ILLUMINANT: [f32; 3] = [1.052156925, 1.0, 0.918357670];
+
+const RGB_TO_XYZ: [[f32; 3]; 3] = [
+    [
+        10135552.0 / 24577794.0,
+        8788810.0 / 24577794.0,
+        4435075.0 / 24577794.0,
+    ],
+    [
+        2613072.0 / 12288897.0,
+        8788810.0 / 12288897.0,
+        887015.0 / 12288897.0,
+    ],
+    [
+        1425312.0 / 73733382.0,
+        8788810.0 / 73733382.0,
+        70074185.0 / 73733382.0,
+    ],
+];
+
+#[allow(clippy::excessive_precision)]
+const XYZ_TO_RGB: [[f32; 3]; 3] = [
+    [3.241003275, -1.537398934, -0.498615861],
+    [-0.969224334, 1.875930071, 0.041554224],
+    [0.055639423, -0.204011202, 1.057148933],
+];
+
+/// Pixels handled per register-blocked step; rows are padded to a multiple of it.
+const LANES: usize = 32;
+
+/// Horizontal-pass planes per image, stored row-interleaved (see [`Layout`]).
+const P_Y: usize = 0; // achromatic, spatial filter
+const P_CX: usize = 1; // red-green, spatial filter
+const P_CZ1: usize = 2; // blue-yellow, first Gaussian of its sum-of-two filter
+const P_CZ2: usize = 3; // blue-yellow, second Gaussian
+const P_G: usize = 4; // normalised luminance * feature Gaussian
+const P_D: usize = 5; // ... * first derivative
+const P_DD: usize = 6; // ... * second derivative
+const PLANES_PER_IMAGE: usize = 7;
+const PLANES: usize = 2 * PLANES_PER_IMAGE;
+
+/// The 1D filters of one FLIP evaluation (they depend only on pixels per degree).
+#[derive(Debug, Clone)]
+pub(super) struct Filters {
+    spatial_radius: usize,
+    y: Vec<f32>,
+    cx: Vec<f32>,
+    cz1: Vec<f32>,
+    cz2: Vec<f32>,
+    feature_radius: usize,
+    g: Vec<f32>,
+    dg: Vec<f32>,
+    ddg: Vec<f32>,
+}
+
+/// `Gaussian(x2, a, b)` of `sharedflip.h`.
+fn gaussian_ab(x2: f32, a: f32, b: f32) -> f32 {
+    let pi_sq = PI * PI;
+    a * (PI / b).sqrt() * (-pi_sq * x2 / b).exp()
+}
+
+/// `GaussianSqrt(x2, a, b)`: square root of the amplitude so that the 2D sum-of-Gaussians of the
+/// blue-yellow channel can be split into two separable parts.
+fn gaussian_sqrt(x2: f32, a: f32, b: f32) -> f32 {
+    let pi_sq = PI * PI;
+    (a * (PI / b).sqrt()).sqrt() * (-pi_sq * x2 / b).exp()
+}
+
+impl Filters {
+    /// `setSpatialFilters` and `setFeatureFilter` of `image.h`.
+    pub(super) fn new(ppd: f32) -> Filters {
+        // Spatial (contrast sensitivity) filters.
+        let (a1, b1) = ([1.0f32, 1.0, 34.1], [0.0047f32, 0.0053, 0.04]);
+        let (a2, b2) = ([0.0f32, 0.0, 13.5], [1.0e-5f32, 1.0e-5, 0.025]);
+        let max_b = b1.iter().chain(&b2).copied().fold(f32::MIN, f32::max);
+        let spatial_radius = (3.0 * (max_b / (2.0 * PI * PI)).sqrt() * ppd).ceil() as usize;
+        let dx = 1.0 / ppd;
+        let n = 2 * spatial_radius + 1;
+        let (mut y, mut cx, mut cz1, mut cz2) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let (mut sy, mut scx, mut scz1, mut scz2) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+        for i in 0..n {
+            let ix = (i as f32 - spatial_radius as f32) * dx;
+            let ix2 = ix * ix;
+            y[i] = gaussian_ab(ix2, a1[0], b1[0]);
+            cx[i] = gaussian_ab(ix2, a1[1], b1[1]);
+            cz1[i] = gaussian_sqrt(ix2, a1[2], b1[2]);
+            cz2[i] = gaussian_sqrt(ix2, a2[2], b2[2]);
+            sy += y[i];
+            scx += cx[i];
+            scz1 += cz1[i];
+            scz2 += cz2[i];
+        }
+        // Y and Cx sum to one; the two Cz halves so that the 2D sum of both products is one.
+        let norm_cz = 1.0 / (scz1 * scz1 + scz2 * scz2).sqrt();
+        let (ny, ncx) = (1.0 / sy, 1.0 / scx);
+        y.iter_mut().for_each(|v| *v *= ny);
+        cx.iter_mut().for_each(|v| *v *= ncx);
+        cz1.iter_mut().for_each(|v| *v *= norm_cz);
+        cz2.iter_mut().for_each(|v| *v *= norm_cz);
+
+        // Feature (edge and point) detection filters: Gaussian and its two derivatives.
+        let std_dev = 0.5 * GW * ppd;
+        let feature_radius = (3.0 * std_dev).ceil() as usize;
+        let m = 2 * feature_radius + 1;
+        let (mut g, mut dg, mut ddg) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+        let (mut g_sum, mut dg_neg, mut dg_pos, mut ddg_neg, mut ddg_pos) =
+            (0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32);
+        for i in 0..m {
+            let xx = i as f32 - feature_radius as f32;
+            let gv = (-(xx * xx) / (2.0 * std_dev * std_dev)).exp();
+            g_sum += gv;
+            let d = -xx * gv;
+            if d > 0.0 {
+                dg_pos += d;
+            } else {
+                dg_neg -= d;
+            }
+            let dd = (xx * xx / (std_dev * std_dev) - 1.0) * gv;
+            if dd > 0.0 {
+                ddg_pos += dd;
+            } else {
+                ddg_neg -= dd;
+            }
+            (g[i], dg[i], ddg[i]) = (gv, d, dd);
+        }
+        // Gaussian sums to 1, derivative lobes to +1 and -1. The reference divides 0 by 0 (NaN)
+        // when a lobe is empty (absurdly small ppd); we keep such taps at 0 instead.
+        let div = |v: f32, s: f32| if s > 0.0 { v / s } else { 0.0 };
+        for i in 0..m {
+            g[i] /= g_sum;
+            dg[i] = div(dg[i], if dg[i] > 0.0 { dg_pos } else { dg_neg });
+            ddg[i] = div(ddg[i], if ddg[i] > 0.0 { ddg_pos } else { ddg_neg });
+        }
+        Filters {
+            spatial_radius,
+            y,
+            cx,
+            cz1,
+            cz2,
+            feature_radius,
+            g,
+            dg,
+            ddg,
+        }
+    }
+
+    fn max_radius(&self) -> usize {
+        self.spatial_radius.max(self.feature_radius)
+    }
+}
+
+/// `color3::computeMaxDistance`: the HyAB distance between green and blue raised to `GQC`, the
+/// largest colour difference FLIP expects; computed with libm like the reference.
+fn max_distance() -> f32 {
+    let lab = |rgb: [f32; 3]| {
+        let xyz = mat3(&RGB_TO_XYZ, rgb);
+        let f = |t: f32| {
+            let delta = 6.0f32 / 29.0;
+            if t > delta * delta * delta {
+                t.powf(1.0 / 3.0)
+            } else {
+                t / (3.0 * delta * delta) + 4.0 / 29.0
+            }
+        };
+        let (fx, fy, fz) = (
+            f(xyz[0] * INV_ILLUMINANT[0]),
+            f(xyz[1] * INV_ILLUMINANT[1]),
+            f(xyz[2] * INV_ILLUMINANT[2]),
+        );
+        let l = 116.0 * fy - 16.0;
+        [
+            l,
+            0.01 * l * (500.0 * (fx - fy)),
+            0.01 * l * (200.0 * (fy - fz)),
+        ]
+    };
+    let (g, b) = (lab([0.0, 1.0, 0.0]), lab([0.0, 0.0, 1.0]));
+    let hyab = (g[0] - b[0]).abs() + ((g[1] - b[1]).powi(2) + (g[2] - b[2]).powi(2)).sqrt();
+    hyab.powf(GQC)
+}
+
+#[inline(always)]
+fn mat3(m: &[[f32; 3]; 3], v: [f32; 3]) -> [f32; 3] {
+    [
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    ]
+}
+
+/// `sRGB2LinearRGB` for every 8-bit value (the reference decodes `u8 / 255` with `powf`).
+fn srgb_table() -> [f32; 256] {
+    std::array::from_fn(|i| {
+        let s = i as f32 / 255.0;
+        if s <= 0.04045 {
+            s / 12.92
+        } else {
+            ((s + 0.055) / 1.055).powf(2.4)
+        }
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Vectorisable elementary functions. Branches are written as selects so loops stay SIMD.
+
+/// `log2(x)` for `x > 0` (denormals included), ~2 ulp. Garbage for `x <= 0`: callers select.
+#[inline(always)]
+fn log2_pos(x: f32) -> f32 {
+    let tiny = x < f32::MIN_POSITIVE;
+    let x = if tiny { x * 8_388_608.0 } else { x }; // 2^23 lifts denormals to normals
+    let bits = x.to_bits();
+    let e = ((bits >> 23) & 0xff) as i32 - 127;
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000); // [1, 2)
+    let big = m > std::f32::consts::SQRT_2;
+    let m = if big { m * 0.5 } else { m }; // [sqrt(1/2), sqrt(2)): |t| <= 0.1716
+    let e = e as f32 + if big { 1.0 } else { 0.0 } - if tiny { 23.0 } else { 0.0 };
+    // ln(m) = 2 atanh(t) = 2 (t + t^3/3 + t^5/5 + ...), truncation error < 1e-9.
+    let t = (m - 1.0) / (m + 1.0);
+    let t2 = t * t;
+    let p = 1.0 + t2 * (1.0 / 3.0 + t2 * (1.0 / 5.0 + t2 * (1.0 / 7.0 + t2 * (1.0 / 9.0))));
+    e + (2.0 * std::f32::consts::LOG2_E) * t * p
+}
+
+/// `2^y`, ~2 ulp for `y` in [-126, 127]; saturates outside (never NaN for finite `y`).
+#[inline(always)]
+fn exp2(y: f32) -> f32 {
+    let y = if y > -126.0 { y } else { -126.0 };
+    let y = if y < 127.0 { y } else { 127.0 };
+    // Round to nearest with the 1.5 * 2^23 trick: no libm `round` in the SSE2 build, and the
+    // integer lands in the low mantissa bits, so no float->int conversion either (a saturating
+    // `as i32` does not vectorise).
+    let shifted = y + 12_582_912.0;
+    let n = shifted - 12_582_912.0;
+    let n_int = shifted.to_bits().wrapping_sub(0x4b40_0000) as i32;
+    let z = (y - n) * std::f32::consts::LN_2; // |z| <= 0.347: Taylor to z^7, error < 1e-8
+    let p = 1.0
+        + z * (1.0
+            + z * (1.0 / 2.0
+                + z * (1.0 / 6.0
+                    + z * (1.0 / 24.0
+                        + z * (1.0 / 120.0 + z * (1.0 / 720.0 + z * (1.0 / 5040.0)))))));
+    p * f32::from_bits(((n_int + 127) as u32) << 23)
+}
+
+/// `powf(x, e)` for `x >= 0`, with C's `pow(0, 0) = 1` and `pow(0, e > 0) = 0`.
+#[inline(always)]
+fn pow_pos(x: f32, e: f32) -> f32 {
+    let r = exp2(e * log2_pos(x));
+    if x > 0.0 {
+        r
+    } else if e == 0.0 {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+#[inline(always)]
+fn clamp01(v: f32) -> f32 {
+    // Same comparisons as the reference's Min/Max macros.
+    let v = if v > 0.0 { v } else { 0.0 };
+    if v > 1.0 {
+        1.0
+    } else {
+        v
+    }
+}
+
+/// Cube root for normal `x > 0`, ~1 ulp: the exponent-thirding bit trick (3.5% off) and two
+/// Halley steps (cubic convergence). Cheaper than `exp2(log2(x) / 3)`; garbage for `x <= 0`.
+#[inline(always)]
+fn cbrt_pos(x: f32) -> f32 {
+    let mut y = f32::from_bits(x.to_bits() / 3 + 709_921_077);
+    for _ in 0..2 {
+        let y3 = y * y * y;
+        y *= (y3 + 2.0 * x) / (2.0 * y3 + x);
+    }
+    y
+}
+
+/// CIELab's `f(t)` (cube root above (6/29)^3, linear below).
+#[inline(always)]
+fn lab_f(t: f32) -> f32 {
+    let delta = 6.0f32 / 29.0;
+    let cube = delta * delta * delta;
+    let root = cbrt_pos(t);
+    if t > cube {
+        root
+    } else {
+        (1.0 / (3.0 * delta * delta)) * t + 4.0 / 29.0
+    }
+}
+
+/// Filtered YCxCz -> linear RGB (clamped to [0,1]) -> CIELab -> Hunt-adjusted Lab.
+#[inline(always)]
+fn hunt_lab(y: f32, cx: f32, cz: f32) -> [f32; 3] {
+    // Reciprocals instead of the reference's divisions: an ulp apart, and divisions are slow.
+    let yy = (y + 16.0) * (1.0 / 116.0);
+    let xyz = [
+        (yy + cx * (1.0 / 500.0)) * ILLUMINANT[0],
+        yy * ILLUMINANT[1],
+        (yy - cz * (1.0 / 200.0)) * ILLUMINANT[2],
+    ];
+    let rgb = mat3(&XYZ_TO_RGB, xyz);
+    let rgb = [clamp01(rgb[0]), clamp01(rgb[1]), clamp01(rgb[2])];
+    let xyz = mat3(&RGB_TO_XYZ, rgb);
+    let fx = lab_f(xyz[0] * INV_ILLUMINANT[0]);
+    let fy = lab_f(xyz[1] * INV_ILLUMINANT[1]);
+    let fz = lab_f(xyz[2] * INV_ILLUMINANT[2]);
+    let l = 116.0 * fy - 16.0;
+    let a = 500.0 * (fx - fy);
+    let b = 200.0 * (fy - fz);
+    [l, 0.01 * l * a, 0.01 * l * b]
+}
+
+#[inline(always)]
+fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
+    // `mul_add` is one instruction only where FMA is enabled; elsewhere it would be a libm call.
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Passes.
+
+/// Image size and the padded row length. A horizontally filtered image row is the 14 planes'
+/// rows one after another (`PLANES * stride` floats), one contiguous chunk of the window.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    width: usize,
+    /// Row length padded to a multiple of [`LANES`].
+    stride: usize,
+}
+
+/// `out[x] = sum_k taps[k] * src[x + k]`, 32 outputs at a time held in registers.
+#[inline(always)]
+fn conv_h<const FMA: bool>(src: &[f32], taps: &[f32], out: &mut [f32]) {
+    for (c, o) in out.chunks_exact_mut(LANES).enumerate() {
+        let base = c * LANES;
+        let mut acc = [0.0f32; LANES];
+        for (k, &t) in taps.iter().enumerate() {
+            let s: &[f32; LANES] = src[base + k..base + k + LANES].try_into().unwrap();
+            for (a, &v) in acc.iter_mut().zip(s) {
+                *a = madd::<FMA>(t, v, *a);
+            }
+        }
+        o.copy_from_slice(&acc);
+    }
+}
+
+/// `out[x] = sum_k taps[k] * buf[rows[k] + x]` (+ the same for a second plane when given).
+#[inline(always)]
+fn conv_v<const FMA: bool>(
+    buf: &[f32],
+    rows: &[usize],
+    first: (usize, &[f32]),
+    second: Option<(usize, &[f32])>,
+    out: &mut [f32],
+) {
+    for (c, o) in out.chunks_exact_mut(LANES).enumerate() {
+        let base = c * LANES;
+        let mut acc = [0.0f32; LANES];
+        let mut add = |plane_offset: usize, taps: &[f32]| {
+            for (&row, &t) in rows.iter().zip(taps) {
+                let at = row + plane_offset + base;
+                let s: &[f32; LANES] = buf[at..at + LANES].try_into().unwrap();
+                for (a, &v) in acc.iter_mut().zip(s) {
+                    *a = madd::<FMA>(t, v, *a);
+                }
+            }
+        };
+        add(first.0, first.1);
+        if let Some((offset, taps)) = second {
+            add(offset, taps);
+        }
+        o.copy_from_slice(&acc);
+    }
+}
+
+/// Scratch of the horizontal pass: clamp-to-edge padded rows of Y, Cx, Cz and normalised Y.
+struct RowPads {
+    len: usize,
+    data: Vec<f32>,
+}
+
+/// Horizontal pass for one image row: decode both images' row to YCxCz, pad it, filter it.
+#[inline(always)]
+fn horizontal_row<const FMA: bool>(
+    f: &Filters,
+    lut: &[f32; 256],
+    lay: Layout,
+    rows: [&[u8]; 2],
+    pads: &mut RowPads,
+    out: &mut [f32],
+) {
+    let r = f.max_radius();
+    let w = lay.width;
+    let len = pads.len;
+    for (img, src) in rows.iter().enumerate() {
+        let pad = &mut pads.data[img * 4 * len..(img + 1) * 4 * len];
+        let (py, rest) = pad.split_at_mut(len);
+        let (pcx, rest) = rest.split_at_mut(len);
+        let (pcz, pyn) = rest.split_at_mut(len);
+        for (x, px) in src.chunks_exact(3).enumerate() {
+            let rgb = [
+                lut[px[0] as usize],
+                lut[px[1] as usize],
+                lut[px[2] as usize],
+            ];
+            let xyz = mat3(&RGB_TO_XYZ, rgb);
+            let (xn, yn, zn) = (
+                xyz[0] * INV_ILLUMINANT[0],
+                xyz[1] * INV_ILLUMINANT[1],
+                xyz[2] * INV_ILLUMINANT[2],
+            );
+            let yv = 116.0 * yn - 16.0;
+            py[r + x] = yv;
+            pcx[r + x] = 500.0 * (xn - yn);
+            pcz[r + x] = 200.0 * (yn - zn);
+            // The feature filters see luminance normalised back to [0, 1].
+            pyn[r + x] = yv * (1.0 / 116.0) + 16.0 / 116.0;
+        }
+        for p in [&mut *py, &mut *pcx, &mut *pcz, &mut *pyn] {
+            let (first, last) = (p[r], p[r + w - 1]);
+            p[..r].fill(first);
+            p[r + w..].fill(last);
+        }
+        let o = |plane: usize| (img * PLANES_PER_IMAGE + plane) * lay.stride;
+        let (rs, rf) = (r - f.spatial_radius, r - f.feature_radius);
+        let s = lay.stride;
+        let jobs: [(&[f32], usize, &[f32], usize); 7] = [
+            (py, rs, &f.y, P_Y),
+            (pcx, rs, &f.cx, P_CX),
+            (pcz, rs, &f.cz1, P_CZ1),
+            (pcz, rs, &f.cz2, P_CZ2),
+            (pyn, rf, &f.g, P_G),
+            (pyn, rf, &f.dg, P_D),
+            (pyn, rf, &f.ddg, P_DD),
+        ];
+        for (src, skip, taps, plane) in jobs {
+            conv_h::<FMA>(&src[skip..], taps, &mut out[o(plane)..o(plane) + s]);
+        }
+    }
+}
+
+/// Vertical pass and per-pixel FLIP for one output row. `spatial_rows` / `feature_rows` hold,
+/// per filter tap, where in `window` the horizontally filtered input row starts; `scratch` has
+/// room for the 14 vertically filtered rows.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn vertical_row<const FMA: bool>(
+    f: &Filters,
+    lay: Layout,
+    cmax: f32,
+    window: &[f32],
+    spatial_rows: &[usize],
+    feature_rows: &[usize],
+    scratch: &mut [f32],
+    out: &mut [f32],
+) {
+    let (s, w) = (lay.stride, lay.width);
+    let (sr, fr, buf) = (spatial_rows, feature_rows, window);
+
+    // Filtered rows: per image Y, Cx, Cz, dx, ddx, dy, ddy.
+    let mut filtered = scratch.chunks_exact_mut(s);
+    let mut next = || filtered.next().unwrap();
+    let mut img_rows: [[&mut [f32]; 7]; 2] = [
+        std::array::from_fn(|_| next()),
+        std::array::from_fn(|_| next()),
+    ];
+    for (img, r) in img_rows.iter_mut().enumerate() {
+        let p = |plane: usize| (img * PLANES_PER_IMAGE + plane) * s;
+        let [ry, rcx, rcz, rdx, rddx, rdy, rddy] = r;
+        conv_v::<FMA>(buf, sr, (p(P_Y), &f.y), None, ry);
+        conv_v::<FMA>(buf, sr, (p(P_CX), &f.cx), None, rcx);
+        conv_v::<FMA>(buf, sr, (p(P_CZ1), &f.cz1), Some((p(P_CZ2), &f.cz2)), rcz);
+        // Derivative across x was taken horizontally; blur it in y. And vice versa.
+        conv_v::<FMA>(buf, fr, (p(P_D), &f.g), None, rdx);
+        conv_v::<FMA>(buf, fr, (p(P_DD), &f.g), None, rddx);
+        conv_v::<FMA>(buf, fr, (p(P_G), &f.dg), None, rdy);
+        conv_v::<FMA>(buf, fr, (p(P_G), &f.ddg), None, rddy);
+    }
+    let [r, t] = &img_rows;
+    let pccmax = GPC * cmax;
+    let (below, above) = (GPT / pccmax, (1.0 - GPT) / (cmax - pccmax));
+    let norm = std::f32::consts::FRAC_1_SQRT_2;
+    let (ry, rcx, rcz, rdx, rddx, rdy, rddy) = (
+        &r[0][..w],
+        &r[1][..w],
+        &r[2][..w],
+        &r[3][..w],
+        &r[4][..w],
+        &r[5][..w],
+        &r[6][..w],
+    );
+    let (ty, tcx, tcz, tdx, tddx, tdy, tddy) = (
+        &t[0][..w],
+        &t[1][..w],
+        &t[2][..w],
+        &t[3][..w],
+        &t[4][..w],
+        &t[5][..w],
+        &t[6][..w],
+    );
+    let out = &mut out[..w];
+    for x in 0..w {
+        // Colour: HyAB distance of Hunt-adjusted Lab, compressed and remapped to [0, 1].
+        let lr = hunt_lab(ry[x], rcx[x], rcz[x]);
+        let lt = hunt_lab(ty[x], tcx[x], tcz[x]);
+        let (da, db) = (lr[1] - lt[1], lr[2] - lt[2]);
+        let hyab = (lr[0] - lt[0]).abs() + (da * da + db * db).sqrt();
+        let c = pow_pos(hyab, GQC);
+        let c = if c < pccmax {
+            c * below
+        } else {
+            GPT + (c - pccmax) * above
+        };
+        // Features: largest difference of edge or point strength.
+        let edge_r = (rdx[x] * rdx[x] + rdy[x] * rdy[x]).sqrt();
+        let edge_t = (tdx[x] * tdx[x] + tdy[x] * tdy[x]).sqrt();
+        let point_r = (rddx[x] * rddx[x] + rddy[x] * rddy[x]).sqrt();
+        let point_t = (tddx[x] * tddx[x] + tddy[x] * tddy[x]).sqrt();
+        let (de, dp) = ((edge_r - edge_t).abs(), (point_r - point_t).abs());
+        let m = norm * if de > dp { de } else { dp };
+        // GQF is 0.5: the reference's pow(m, 0.5) is a square root.
+        debug_assert_eq!(GQF, 0.5);
+        let feature = m.sqrt();
+        out[x] = pow_pos(c, 1.0 - feature);
+    }
+}
+
+/// The instruction sets we have a specialised copy of the kernels for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Isa {
+    Baseline,
+    #[cfg(target_arch = "x86_64")]
+    Avx2Fma,
+}
+
+impl Isa {
+    fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            return Isa::Avx2Fma;
+        }
+        Isa::Baseline
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn horizontal_row_avx2(
+    f: &Filters,
+    lut: &[f32; 256],
+    lay: Layout,
+    rows: [&[u8]; 2],
+    pads: &mut RowPads,
+    out: &mut [f32],
+) {
+    horizontal_row::<true>(f, lut, lay, rows, pads, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+fn vertical_row_avx2(
+    f: &Filters,
+    lay: Layout,
+    cmax: f32,
+    window: &[f32],
+    spatial_rows: &[usize],
+    feature_rows: &[usize],
+    scratch: &mut [f32],
+    out: &mut [f32],
+) {
+    vertical_row::<true>(
+        f,
+        lay,
+        cmax,
+        window,
+        spatial_rows,
+        feature_rows,
+        scratch,
+        out,
+    )
+}
+
+/// Per-pixel LDR-FLIP error of `test` against `reference` (same size, checked by the caller),
+/// row-major, each value in [0, 1].
+///
+/// The image is cut into bands of rows, one rayon task each. A task slides a window of the
+/// last `2R + 1` horizontally filtered rows down its band (a ring: row `j` lives in slot
+/// `(j + R) % (2R + 1)`), so the working set stays in L2 and nothing image-sized is allocated;
+/// the price is `2R` extra horizontal rows per band.
+pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f32> {
+    let (w, h) = (reference.width() as usize, reference.height() as usize);
+    debug_assert_eq!((w, h), (test.width() as usize, test.height() as usize));
+    if w == 0 || h == 0 {
+        return Vec::new();
+    }
+    let isa = Isa::detect();
+    let filters = Filters::new(ppd);
+    let lut = srgb_table();
+    let cmax = max_distance();
+    let lay = Layout {
+        width: w,
+        stride: w.div_ceil(LANES) * LANES,
+    };
+    let r = filters.max_radius();
+    let slots = 2 * r + 1;
+    let row_len = PLANES * lay.stride;
+    let pad_len = lay.stride + 2 * r + LANES;
+    let (ref_raw, test_raw) = (reference.as_raw(), test.as_raw());
+
+    // Two bands per thread for balance, but bands of at least 4R rows to bound the overlap.
+    let threads = rayon::current_num_threads().max(1);
+    let band = h.div_ceil(2 * threads).max(4 * r).max(1);
+
+    let mut map = vec![0.0f32; w * h];
+    map.par_chunks_mut(w * band)
+        .enumerate()
+        .for_each(|(band_index, chunk)| {
+            let y0 = (band_index * band) as isize;
+            let mut window = vec![0.0f32; slots * row_len];
+            let mut pads = RowPads {
+                len: pad_len,
+                data: vec![0.0; 8 * pad_len],
+            };
+            let mut scratch = vec![0.0f32; 2 * PLANES_PER_IMAGE * lay.stride];
+            let mut spatial_rows = vec![0usize; 2 * filters.spatial_radius + 1];
+            let mut feature_rows = vec![0usize; 2 * filters.feature_radius + 1];
+            let slot = |j: isize| (j + r as isize) as usize % slots;
+
+            let mut filter_row = |j: isize, window: &mut [f32]| {
+                let y = j.clamp(0, h as isize - 1) as usize;
+                let rows = [
+                    &ref_raw[y * w * 3..(y + 1) * w * 3],
+                    &test_raw[y * w * 3..(y + 1) * w * 3],
+                ];
+                let out = &mut window[slot(j) * row_len..(slot(j) + 1) * row_len];
+                match isa {
+                    // SAFETY: `Isa::detect` saw AVX2 and FMA on this CPU.
+                    #[cfg(target_arch = "x86_64")]
+                    Isa::Avx2Fma => unsafe {
+                        horizontal_row_avx2(&filters, &lut, lay, rows, &mut pads, out)
+                    },
+                    Isa::Baseline => {
+                        horizontal_row::<false>(&filters, &lut, lay, rows, &mut pads, out)
+                    }
+                }
+            };
+            for j in y0 - r as isize..y0 + r as isize {
+                filter_row(j, &mut window);
+            }
+            for (i, out) in chunk.chunks_exact_mut(w).enumerate() {
+                let y = y0 + i as isize;
+                filter_row(y + r as isize, &mut window);
+                let offsets = |radius: usize, v: &mut [usize]| {
+                    for (k, o) in v.iter_mut().enumerate() {
+                        *o = slot(y + k as isize - radius as isize) * row_len;
+                    }
+                };
+                offsets(filters.spatial_radius, &mut spatial_rows);
+                offsets(filters.feature_radius, &mut feature_rows);
+                let (sr, fr) = (&spatial_rows[..], &feature_rows[..]);
+                match isa {
+                    // SAFETY: `Isa::detect` saw AVX2 and FMA on this CPU.
+                    #[cfg(target_arch = "x86_64")]
+                    Isa::Avx2Fma => unsafe {
+                        vertical_row_avx2(&filters, lay, cmax, &window, sr, fr, &mut scratch, out)
+                    },
+                    Isa::Baseline => vertical_row::<false>(
+                        &filters,
+                        lay,
+                        cmax,
+                        &window,
+                        sr,
+                        fr,
+                        &mut scratch,
+                        out,
+                    ),
+                }
+            }
+        });
+    map
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_log2_exp2_pow_match_libm() {
+        let mut worst = 0.0f32;
+        for i in 1..20_000 {
+            let x = (i as f32 / 20_000.0).powi(3);
+            let rel = |a: f32, b: f32| ((a - b) / b).abs();
+            worst = worst.max(rel(pow_pos(x, GQC), x.powf(GQC)));
+            if x > 0.008857 {
+                worst = worst.max(rel(lab_f(x), x.powf(1.0 / 3.0)));
+            }
+            worst = worst.max(rel(cbrt_pos(x), x.powf(1.0 / 3.0)));
+            worst = worst.max(rel(exp2(-x * 30.0), (-x * 30.0).exp2()));
+        }
+        assert!(worst < 2e-6, "worst relative error {worst}");
+        assert_eq!(pow_pos(0.0, 0.3), 0.0);
+        assert_eq!(pow_pos(0.0, 0.0), 1.0);
+        assert!((log2_pos(1.0e-40) - 1.0e-40f32.log2()).abs() < 1e-4);
+    }
+
+    #[test]
+    fn filters_are_normalised() {
+        let f = Filters::new(67.0213);
+        assert_eq!((f.spatial_radius, f.feature_radius), (10, 9));
+        let sum = |v: &[f32]| v.iter().sum::<f32>();
+        assert!((sum(&f.y) - 1.0).abs() < 1e-5);
+        assert!((sum(&f.cx) - 1.0).abs() < 1e-5);
+        assert!((sum(&f.cz1).powi(2) + sum(&f.cz2).powi(2) - 1.0).abs() < 1e-5);
+        assert!((sum(&f.g) - 1.0).abs() < 1e-5);
+        let pos = |v: &[f32]| v.iter().filter(|x| **x > 0.0).sum::<f32>();
+        assert!((pos(&f.dg) - 1.0).abs() < 1e-5 && (pos(&f.ddg) - 1.0).abs() < 1e-5);
+        assert!(sum(&f.dg).abs() < 1e-5 && sum(&f.ddg).abs() < 1e-5);
+    }
+
+    #[test]
+    fn max_distance_matches_flip() {
+        // Value printed by NVIDIA's reference for computeMaxDistance(0.7).
+        assert!(
+            (max_distance() - 41.2760).abs() < 1e-3,
+            "{}",
+            max_distance()
+        );
+    }
+}

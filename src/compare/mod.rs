@@ -1,0 +1,485 @@
+//! Image comparison for rendered images.
+//!
+//! In: two 8-bit sRGB images of the same size, a *reference* and a *test* render
+//! ([`image::RgbImage`]; alpha is the caller's business, e.g. `DynamicImage::into_rgb8`), and
+//! [`CompareOptions`]: viewing distance as pixels per degree, a per-channel tolerance, and an
+//! optional [`Mask`] restricting the statistics to some pixels (say, the sphere's).
+//!
+//! Out: a [`Comparison`], holding the per-pixel LDR-FLIP error map ([`FlipMap`], values in
+//! [0, 1]) and [`Metrics`] (mean FLIP and percentiles, PSNR, largest channel difference, share of
+//! pixels over the tolerance), which is `Serialize` for JSON reports. [`heatmap`] turns a FLIP map
+//! into the magma-coloured difference image nv-flip and NVIDIA's FLIP tool write.
+//!
+//! Rules:
+//! - Sizes must match (the images, and the mask when given), images must not be empty, a mask
+//!   must select at least one pixel, pixels per degree must be finite and positive; anything else
+//!   is a [`CompareError`], never a panic.
+//! - FLIP is computed on the whole image even with a mask, because its filters look at
+//!   neighbours; the mask only selects which pixels enter the statistics.
+//! - Our FLIP is a port of NVIDIA's reference LDR-FLIP (see `flip.rs`); the test-suite checks it
+//!   against the `nv-flip` crate (mean FLIP within 1e-3).
+
+mod flip;
+mod magma;
+
+use std::path::{Path, PathBuf};
+
+use image::{ImageBuffer, Luma, RgbImage};
+use serde::Serialize;
+use thiserror::Error;
+
+/// Pixels per degree of visual angle of NVIDIA FLIP's default viewing setup (0.7 m from a
+/// 0.7 m wide 4K monitor). Note: the `nv-flip` crate's `DEFAULT_PIXELS_PER_DEGREE` is the
+/// rounded `67.0`; both give the same filter sizes and the error maps differ by ~1e-5.
+pub const DEFAULT_PIXELS_PER_DEGREE: f32 = 67.0213;
+
+/// Default [`CompareOptions::tolerance`]: GPU rasterisers legitimately differ from a reference by
+/// a rounding step or two per channel.
+pub const DEFAULT_TOLERANCE: u8 = 2;
+
+/// Per-pixel FLIP error, one `f32` in [0, 1] per pixel (0 = indistinguishable).
+pub type FlipMap = ImageBuffer<Luma<f32>, Vec<f32>>;
+
+/// Why two images could not be compared.
+#[derive(Debug, Error)]
+pub enum CompareError {
+    #[error("image sizes differ: reference is {}x{}, test is {}x{}", .reference.0, .reference.1, .test.0, .test.1)]
+    SizeMismatch {
+        reference: (u32, u32),
+        test: (u32, u32),
+    },
+    #[error("mask is {}x{} but the images are {}x{}", .mask.0, .mask.1, .image.0, .image.1)]
+    MaskSizeMismatch { mask: (u32, u32), image: (u32, u32) },
+    #[error("mask of {width}x{height} needs {} values, got {got}", (*.width as u64) * (*.height as u64))]
+    MaskLength { width: u32, height: u32, got: usize },
+    #[error("images are empty (0 pixels)")]
+    EmptyImage,
+    #[error("mask selects no pixels")]
+    EmptyMask,
+    #[error("pixels per degree must be finite and positive, got {0}")]
+    InvalidPixelsPerDegree(f32),
+    #[error("cannot read image {}: {source}", .path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: image::ImageError,
+    },
+}
+
+/// Which pixels enter the statistics (`true` = compared).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Mask {
+    width: u32,
+    height: u32,
+    pixels: Vec<bool>,
+}
+
+impl Mask {
+    /// A mask from row-major values; `pixels.len()` must be `width * height`.
+    pub fn new(width: u32, height: u32, pixels: Vec<bool>) -> Result<Mask, CompareError> {
+        if pixels.len() as u64 != width as u64 * height as u64 {
+            return Err(CompareError::MaskLength {
+                width,
+                height,
+                got: pixels.len(),
+            });
+        }
+        Ok(Mask {
+            width,
+            height,
+            pixels,
+        })
+    }
+
+    /// A mask from a predicate on pixel coordinates.
+    pub fn from_fn(width: u32, height: u32, mut inside: impl FnMut(u32, u32) -> bool) -> Mask {
+        let pixels = (0..height)
+            .flat_map(|y| (0..width).map(move |x| (x, y)))
+            .map(|(x, y)| inside(x, y))
+            .collect();
+        Mask {
+            width,
+            height,
+            pixels,
+        }
+    }
+
+    /// A mask from a grey image: non-zero pixels are compared.
+    pub fn from_luma(image: &image::GrayImage) -> Mask {
+        Mask {
+            width: image.width(),
+            height: image.height(),
+            pixels: image.as_raw().iter().map(|&v| v != 0).collect(),
+        }
+    }
+
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Row-major values.
+    pub fn pixels(&self) -> &[bool] {
+        &self.pixels
+    }
+
+    /// How many pixels are selected.
+    pub fn count(&self) -> usize {
+        self.pixels.iter().filter(|&&p| p).count()
+    }
+}
+
+/// How to compare.
+#[derive(Debug, Clone, Copy)]
+pub struct CompareOptions<'a> {
+    /// Viewing condition for FLIP; see [`DEFAULT_PIXELS_PER_DEGREE`].
+    pub pixels_per_degree: f32,
+    /// A pixel is "over tolerance" when any channel differs by more than this (0..=255 units).
+    pub tolerance: u8,
+    /// Only these pixels enter the [`Metrics`]; `None` = all.
+    pub mask: Option<&'a Mask>,
+}
+
+impl Default for CompareOptions<'_> {
+    fn default() -> Self {
+        CompareOptions {
+            pixels_per_degree: DEFAULT_PIXELS_PER_DEGREE,
+            tolerance: DEFAULT_TOLERANCE,
+            mask: None,
+        }
+    }
+}
+
+/// FLIP percentiles over the compared pixels (nearest rank: the smallest value with at least
+/// that share of the pixels at or below it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FlipPercentiles {
+    pub p50: f32,
+    pub p90: f32,
+    pub p99: f32,
+    pub p999: f32,
+}
+
+/// Summary of a comparison, over the compared pixels only.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Number of compared pixels (all, or those of the mask).
+    pub pixels: usize,
+    /// Pixels per degree FLIP was evaluated with.
+    pub pixels_per_degree: f32,
+    /// Mean FLIP error in [0, 1], the single number FLIP's authors recommend.
+    pub mean_flip: f64,
+    /// Largest FLIP error in [0, 1].
+    pub max_flip: f32,
+    pub flip_percentiles: FlipPercentiles,
+    /// PSNR in dB over the RGB channels with peak 255; `None` when the compared pixels are
+    /// identical (infinite PSNR; JSON `null`).
+    pub psnr_db: Option<f64>,
+    /// Largest absolute difference of any channel, in 0..=255 units.
+    pub max_abs_diff: u8,
+    /// The tolerance [`Metrics::over_tolerance_share`] was counted with (0..=255 units).
+    pub tolerance: u8,
+    /// Share (0..=1) of compared pixels with some channel differing by more than `tolerance`.
+    pub over_tolerance_share: f64,
+}
+
+/// The result of [`compare`].
+#[derive(Debug, Clone)]
+pub struct Comparison {
+    pub metrics: Metrics,
+    /// FLIP error of every pixel (masked-out ones too).
+    pub flip_map: FlipMap,
+}
+
+fn check_size(reference: &RgbImage, test: &RgbImage) -> Result<(), CompareError> {
+    if reference.dimensions() != test.dimensions() {
+        return Err(CompareError::SizeMismatch {
+            reference: reference.dimensions(),
+            test: test.dimensions(),
+        });
+    }
+    Ok(())
+}
+
+fn check_ppd(ppd: f32) -> Result<(), CompareError> {
+    if !(ppd.is_finite() && ppd > 0.0) {
+        return Err(CompareError::InvalidPixelsPerDegree(ppd));
+    }
+    Ok(())
+}
+
+/// Per-pixel LDR-FLIP error of `test` against `reference` (both sRGB), values in [0, 1].
+/// Empty images give an empty map.
+pub fn flip(
+    reference: &RgbImage,
+    test: &RgbImage,
+    pixels_per_degree: f32,
+) -> Result<FlipMap, CompareError> {
+    check_size(reference, test)?;
+    check_ppd(pixels_per_degree)?;
+    let values = flip::flip_map(reference, test, pixels_per_degree);
+    Ok(
+        FlipMap::from_raw(reference.width(), reference.height(), values)
+            .expect("map has one value per pixel"),
+    )
+}
+
+/// Compare `test` against `reference`: FLIP map plus [`Metrics`] over the (masked) pixels.
+pub fn compare(
+    reference: &RgbImage,
+    test: &RgbImage,
+    opts: &CompareOptions,
+) -> Result<Comparison, CompareError> {
+    check_size(reference, test)?;
+    check_ppd(opts.pixels_per_degree)?;
+    let (w, h) = reference.dimensions();
+    if w == 0 || h == 0 {
+        return Err(CompareError::EmptyImage);
+    }
+    if let Some(mask) = opts.mask {
+        if (mask.width, mask.height) != (w, h) {
+            return Err(CompareError::MaskSizeMismatch {
+                mask: (mask.width, mask.height),
+                image: (w, h),
+            });
+        }
+    }
+    let selected = |i: usize| opts.mask.is_none_or(|m| m.pixels[i]);
+    let n = (0..(w as usize * h as usize))
+        .filter(|&i| selected(i))
+        .count();
+    if n == 0 {
+        return Err(CompareError::EmptyMask);
+    }
+
+    let flip_map = flip(reference, test, opts.pixels_per_degree)?;
+
+    let mut values: Vec<f32> = Vec::with_capacity(n);
+    let (mut sum, mut sq_err, mut max_abs, mut over) = (0.0f64, 0u64, 0u8, 0usize);
+    let pixels = reference.pixels().zip(test.pixels()).zip(flip_map.as_raw());
+    for (i, ((a, b), &e)) in pixels.enumerate() {
+        if !selected(i) {
+            continue;
+        }
+        values.push(e);
+        sum += e as f64;
+        let mut worst = 0u8;
+        for c in 0..3 {
+            let d = a.0[c].abs_diff(b.0[c]);
+            sq_err += d as u64 * d as u64;
+            worst = worst.max(d);
+        }
+        max_abs = max_abs.max(worst);
+        over += (worst > opts.tolerance) as usize;
+    }
+    let mse = sq_err as f64 / (3 * n) as f64;
+    let metrics = Metrics {
+        pixels: n,
+        pixels_per_degree: opts.pixels_per_degree,
+        mean_flip: sum / n as f64,
+        max_flip: values.iter().copied().fold(0.0, f32::max),
+        flip_percentiles: percentiles(&mut values),
+        psnr_db: (sq_err > 0).then(|| 10.0 * (255.0f64 * 255.0 / mse).log10()),
+        max_abs_diff: max_abs,
+        tolerance: opts.tolerance,
+        over_tolerance_share: over as f64 / n as f64,
+    };
+    Ok(Comparison { metrics, flip_map })
+}
+
+/// Nearest-rank percentiles; reorders `values` (non-empty).
+fn percentiles(values: &mut [f32]) -> FlipPercentiles {
+    let n = values.len();
+    // Selections in increasing rank, each in the part above the previous one: O(n) overall.
+    let mut lo = 0;
+    let mut at = |per_mille: usize| {
+        // Integer ceil(n * p): a float product can land a hair above an integer.
+        let rank = (n * per_mille).div_ceil(1000).clamp(1, n) - 1;
+        let (_, v, _) = values[lo..].select_nth_unstable_by(rank - lo, f32::total_cmp);
+        let v = *v;
+        lo = rank;
+        v
+    };
+    FlipPercentiles {
+        p50: at(500),
+        p90: at(900),
+        p99: at(990),
+        p999: at(999),
+    }
+}
+
+/// FLIP map as a magma heat map (black = no error, light yellow = maximal), pixel for pixel what
+/// nv-flip's `apply_color_lut(&magma_lut())` produces.
+pub fn heatmap(map: &FlipMap) -> RgbImage {
+    let to_u8 = |c: f32| (c.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+    let lut: Vec<[u8; 3]> = magma::MAGMA.iter().map(|c| c.map(to_u8)).collect();
+    let mut out = RgbImage::new(map.width(), map.height());
+    for (o, e) in out.pixels_mut().zip(map.pixels()) {
+        // The reference rounds and wraps (`int(v * 255 + 0.5) % 256`); values are in [0, 1].
+        let idx = (e.0[0] * 255.0 + 0.5) as usize % lut.len();
+        o.0 = lut[idx];
+    }
+    out
+}
+
+/// Load an image file as 8-bit sRGB RGB (alpha, if any, is dropped, not composited).
+pub fn load_rgb(path: &Path) -> Result<RgbImage, CompareError> {
+    image::open(path)
+        .map(|img| img.into_rgb8())
+        .map_err(|source| CompareError::Read {
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gradient(w: u32, h: u32) -> RgbImage {
+        RgbImage::from_fn(w, h, |x, y| {
+            image::Rgb([(x * 255 / w) as u8, (y * 255 / h) as u8, 128])
+        })
+    }
+
+    #[test]
+    fn identical_images_have_zero_error() {
+        let a = gradient(40, 30);
+        let c = compare(&a, &a, &CompareOptions::default()).unwrap();
+        assert_eq!(c.metrics.mean_flip, 0.0);
+        assert_eq!(c.metrics.max_flip, 0.0);
+        assert_eq!(c.metrics.psnr_db, None);
+        assert_eq!(c.metrics.max_abs_diff, 0);
+        assert_eq!(c.metrics.over_tolerance_share, 0.0);
+        assert_eq!(c.metrics.pixels, 1200);
+    }
+
+    #[test]
+    fn psnr_max_abs_and_tolerance() {
+        let a = RgbImage::from_pixel(10, 10, image::Rgb([100, 100, 100]));
+        let mut b = a.clone();
+        b.put_pixel(0, 0, image::Rgb([110, 100, 100])); // 10 units off in one channel
+        b.put_pixel(1, 0, image::Rgb([101, 100, 100])); // within tolerance
+        let c = compare(&a, &b, &CompareOptions::default()).unwrap();
+        let m = c.metrics;
+        assert_eq!(m.max_abs_diff, 10);
+        assert_eq!(m.over_tolerance_share, 0.01);
+        let mse = (100.0 + 1.0) / 300.0;
+        assert!((m.psnr_db.unwrap() - 10.0 * (65025.0f64 / mse).log10()).abs() < 1e-9);
+        assert!(m.mean_flip > 0.0 && m.max_flip <= 1.0);
+        assert!(m.flip_percentiles.p50 <= m.flip_percentiles.p90);
+        assert!(m.flip_percentiles.p999 <= m.max_flip);
+    }
+
+    #[test]
+    fn mask_restricts_statistics() {
+        let a = RgbImage::from_pixel(64, 64, image::Rgb([20, 20, 20]));
+        let mut b = a.clone();
+        for y in 0..64 {
+            for x in 48..64 {
+                b.put_pixel(x, y, image::Rgb([250, 20, 20]));
+            }
+        }
+        let left = Mask::from_fn(64, 64, |x, _| x < 16);
+        let opts = CompareOptions {
+            mask: Some(&left),
+            ..Default::default()
+        };
+        let m = compare(&a, &b, &opts).unwrap().metrics;
+        assert_eq!(m.pixels, 16 * 64);
+        assert_eq!(m.max_abs_diff, 0);
+        assert_eq!(m.psnr_db, None);
+        // Far from the change, FLIP's filters do not reach: no error either.
+        assert!(m.max_flip < 1e-6, "{}", m.max_flip);
+        let all = compare(&a, &b, &CompareOptions::default()).unwrap().metrics;
+        assert_eq!(all.max_abs_diff, 230);
+        assert!((all.over_tolerance_share - 0.25).abs() < 1e-12);
+        assert!(all.mean_flip > 0.1);
+    }
+
+    #[test]
+    fn errors_are_typed() {
+        let a = gradient(8, 8);
+        let b = gradient(8, 9);
+        assert!(matches!(
+            compare(&a, &b, &CompareOptions::default()),
+            Err(CompareError::SizeMismatch {
+                reference: (8, 8),
+                test: (8, 9)
+            })
+        ));
+        let small = Mask::from_fn(4, 4, |_, _| true);
+        let opts = CompareOptions {
+            mask: Some(&small),
+            ..Default::default()
+        };
+        assert!(matches!(
+            compare(&a, &a, &opts),
+            Err(CompareError::MaskSizeMismatch { .. })
+        ));
+        let none = Mask::from_fn(8, 8, |_, _| false);
+        let opts = CompareOptions {
+            mask: Some(&none),
+            ..Default::default()
+        };
+        assert!(matches!(
+            compare(&a, &a, &opts),
+            Err(CompareError::EmptyMask)
+        ));
+        let empty = RgbImage::new(0, 0);
+        assert!(matches!(
+            compare(&empty, &empty, &CompareOptions::default()),
+            Err(CompareError::EmptyImage)
+        ));
+        for ppd in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+            assert!(matches!(
+                flip(&a, &a, ppd),
+                Err(CompareError::InvalidPixelsPerDegree(_))
+            ));
+        }
+        assert!(matches!(
+            Mask::new(2, 2, vec![true; 3]),
+            Err(CompareError::MaskLength { got: 3, .. })
+        ));
+        assert_eq!(flip(&empty, &empty, 67.0).unwrap().len(), 0);
+    }
+
+    #[test]
+    fn percentiles_use_nearest_rank() {
+        let mut v: Vec<f32> = (1..=1000).rev().map(|i| i as f32 / 1000.0).collect();
+        let p = percentiles(&mut v);
+        assert_eq!((p.p50, p.p90, p.p99, p.p999), (0.5, 0.9, 0.99, 0.999));
+        let p = percentiles(&mut [0.25]);
+        assert_eq!((p.p50, p.p999), (0.25, 0.25));
+    }
+
+    #[test]
+    fn tiny_and_odd_sized_images_work() {
+        for (w, h) in [(1, 1), (1, 7), (33, 2), (65, 3)] {
+            let a = gradient(w, h);
+            let b = RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 7) as u8, (y * 11) as u8, 3]));
+            let map = flip(&a, &b, DEFAULT_PIXELS_PER_DEGREE).unwrap();
+            assert!(map.iter().all(|v| (0.0..=1.0).contains(v)), "{w}x{h}");
+        }
+    }
+
+    #[test]
+    fn heatmap_uses_magma_ends() {
+        let map = FlipMap::from_raw(3, 1, vec![0.0, 1.0, 0.5]).unwrap();
+        let img = heatmap(&map);
+        assert_eq!(img.get_pixel(0, 0).0, [0, 0, 4]); // magma's first colour
+        assert_eq!(img.get_pixel(1, 0).0, [252, 253, 191]); // and last
+    }
+
+    #[test]
+    fn metrics_serialise_to_json() {
+        let a = gradient(16, 16);
+        let m = compare(&a, &a, &CompareOptions::default()).unwrap().metrics;
+        let json = serde_json::to_value(m).unwrap();
+        assert_eq!(json["psnr_db"], serde_json::Value::Null);
+        assert_eq!(json["flip_percentiles"]["p999"], 0.0);
+    }
+}

@@ -1,0 +1,413 @@
+//! The exact reference image: the lecture's lighting formulas evaluated in f64, per pixel, on
+//! the analytic sphere (no tessellation), for comparison with what a student's shader renders.
+//!
+//! In: a [`Scene`] whose object is `mesh = "sphere"` and a [`Model`]. Out: a [`ReferenceImage`]
+//! of linear RGB per pixel, a coverage mask (the pixel centre's ray hits the object) and the
+//! scene's background elsewhere. An OBJ scene is a [`ReferenceError::UnsupportedMesh`].
+//!
+//! # Geometry
+//!
+//! Pixel `(x, y)` with `(0, 0)` at the TOP-left (as a wgpu readback gives it) has its centre at
+//! NDC `((x + 0.5) / w * 2 - 1, 1 - (y + 0.5) / h * 2)` (NDC y up). Its ray runs from the near
+//! plane (NDC z = -1) to the far plane (z = +1), both unprojected with `inverse(proj * view)`,
+//! so clipping matches GL's. The ray is intersected in object space (through
+//! `inverse(world)`, which handles non-uniform scale and rotation exactly) with the sphere of
+//! the scene's radius; the nearest hit between the planes wins (what the depth test keeps; the
+//! reference always resolves visibility that way). The world-space normal is
+//! `normalize(transpose(inverse(world)) * (p_obj / radius))`, outward, never flipped toward the
+//! viewer (students use the interpolated mesh normal as is), even for a hit on the inside when
+//! the near plane cuts the sphere.
+//!
+//! # Shading (world space, nothing added)
+//!
+//! `V = normalize(eye - P)`, and per light a unit `L` toward the light and a radiance `I`:
+//! directional `L = -normalize(direction)`, `I = radiance`; point `L = normalize(pos - P)`,
+//! `I = intensity / d²`; spot as point, times `smoothstep(cos(total_width), cos(falloff_start),
+//! dot(-L, normalize(axis)))` (pbrt-v4's spot falloff, both angles measured from the axis; equal
+//! angles give a hard edge). Then
+//!
+//! `color = ka·Ia + Σ I·(kd·max(0, N·L) + ks·s^Ns)`, with
+//! Phong `s = max(0, V·R)`, `R = 2(N·L)N − L`, or Blinn-Phong `s = max(0, N·H)`,
+//! `H = normalize(L + V)`.
+//!
+//! There is no gating of the specular term by `N·L`, no energy normalization, no clamping
+//! (except in [`ReferenceImage::to_rgba8`]), no gamma.
+//!
+//! # Edge cases (the result is always finite)
+//!
+//! - `Ns = 0`: `s^0 = 1` for every `s`, including `0^0 = 1`, as IEEE `pow` (and Rust's `powf`)
+//!   defines it; so the specular term is `ks·I` everywhere, even facing away from the light.
+//! - `L = -V` exactly (Blinn-Phong): `L + V = 0` has no direction; `H` is taken as the zero
+//!   vector, so `N·H = 0` and the term is `0^Ns` (0, or 1 when `Ns = 0`).
+//! - A point or spot light exactly on the shaded point (`d = 0`): `d²` is floored at
+//!   [`MIN_DISTANCE_SQUARED`] (1e-12, i.e. d = 1e-6) and `L = N` (the limit approached from
+//!   outside the surface). The floor only changes points within 1e-6 of the light, which is
+//!   below the f32 resolution the GPU works at for a unit-sized scene, and keeps `I / d²` finite
+//!   and so large that it saturates to white in 8 bits, as a student's `I / d²` does nearby.
+//! - The scene loader rejects non-finite and huge (> 1e6) inputs, zero scale and degenerate
+//!   cameras, so no sum can overflow and every matrix is invertible.
+
+use glam::{DMat3, DMat4, DVec3};
+use rayon::prelude::*;
+
+use crate::scene::{Light, MeshSource, Scene};
+
+/// The floor on the squared light distance, see the module documentation.
+pub const MIN_DISTANCE_SQUARED: f64 = 1e-12;
+
+/// Which specular term the lecture's formula uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Model {
+    /// `max(0, V·R)^n`, `R = 2(N·L)N − L`.
+    Phong,
+    /// `max(0, N·H)^n`, `H = normalize(L + V)`.
+    BlinnPhong,
+}
+
+impl Model {
+    pub const ALL: [Model; 2] = [Model::Phong, Model::BlinnPhong];
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReferenceError {
+    /// The analytic reference only knows the sphere.
+    #[error("the reference renderer supports only mesh = \"sphere\", not {}", path.display())]
+    UnsupportedMesh { path: std::path::PathBuf },
+}
+
+/// The reference image, row-major from the top-left pixel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceImage {
+    pub width: u32,
+    pub height: u32,
+    /// Linear RGB, unclamped.
+    pub rgb: Vec<[f64; 3]>,
+    /// True where the pixel centre's ray hits the object.
+    pub mask: Vec<bool>,
+}
+
+impl ReferenceImage {
+    fn index(&self, x: u32, y: u32) -> usize {
+        y as usize * self.width as usize + x as usize
+    }
+
+    pub fn pixel(&self, x: u32, y: u32) -> [f64; 3] {
+        self.rgb[self.index(x, y)]
+    }
+
+    pub fn covered(&self, x: u32, y: u32) -> bool {
+        self.mask[self.index(x, y)]
+    }
+
+    /// 8-bit RGBA as GL's default (linear, non-sRGB) framebuffer stores it: each channel
+    /// clamped to [0, 1], then `round(v * 255)`; alpha 255 (the lecture clears with alpha 1).
+    pub fn to_rgba8(&self) -> image::RgbaImage {
+        let data = self
+            .rgb
+            .iter()
+            .flat_map(|c| [to_unorm8(c[0]), to_unorm8(c[1]), to_unorm8(c[2]), 255])
+            .collect();
+        image::RgbaImage::from_raw(self.width, self.height, data).expect("buffer size matches")
+    }
+
+    /// The unclamped linear values as f32.
+    pub fn to_rgb32f(&self) -> image::Rgb32FImage {
+        let data = self.rgb.iter().flat_map(|c| c.map(|v| v as f32)).collect();
+        image::Rgb32FImage::from_raw(self.width, self.height, data).expect("buffer size matches")
+    }
+
+    /// [`interior_mask`] of this image's coverage.
+    pub fn interior_mask(&self, k: u32) -> Vec<bool> {
+        interior_mask(&self.mask, self.width, self.height, k)
+    }
+}
+
+/// A linear value as an 8-bit unorm: clamp to [0, 1], `round(v * 255)`.
+pub fn to_unorm8(v: f64) -> u8 {
+    (v.clamp(0.0, 1.0) * 255.0).round() as u8
+}
+
+/// The covered pixels at least `k + 1` pixels (Chebyshev distance) from any uncovered pixel:
+/// a pixel is kept when the whole `(2k + 1)²` square around it is covered. Pixels outside the
+/// image do not count as uncovered (the image border is no silhouette). `k = 0` returns
+/// `mask` unchanged. Used to compare a shader with the reference away from the silhouette,
+/// where the tessellated and the analytic sphere disagree about coverage.
+pub fn interior_mask(mask: &[bool], width: u32, height: u32, k: u32) -> Vec<bool> {
+    let (w, h, k) = (width as usize, height as usize, k as usize);
+    assert_eq!(mask.len(), w * h, "mask size is width * height");
+    // Separable erosion: a row pass then a column pass, each a sliding window over a prefix
+    // count of uncovered pixels (linear in the image size whatever k is).
+    let erode_1d = |get: &dyn Fn(usize) -> bool, n: usize, out: &mut dyn FnMut(usize, bool)| {
+        let mut holes = vec![0usize; n + 1];
+        for i in 0..n {
+            holes[i + 1] = holes[i] + usize::from(!get(i));
+        }
+        for i in 0..n {
+            let (lo, hi) = (i.saturating_sub(k), (i + k + 1).min(n));
+            out(i, holes[hi] - holes[lo] == 0);
+        }
+    };
+    let mut rows = vec![false; w * h];
+    for y in 0..h {
+        erode_1d(&|x| mask[y * w + x], w, &mut |x, v| rows[y * w + x] = v);
+    }
+    let mut out = vec![false; w * h];
+    for x in 0..w {
+        erode_1d(&|y| rows[y * w + x], h, &mut |y, v| out[y * w + x] = v);
+    }
+    out
+}
+
+/// Renders the reference image of `scene` (see the module documentation), rows in parallel.
+pub fn render_reference(scene: &Scene, model: Model) -> Result<ReferenceImage, ReferenceError> {
+    let tracer = Tracer::new(scene)?;
+    let shader = Shader::new(scene, model);
+    let (w, h) = (scene.render.width, scene.render.height);
+    let background = scene.render.background.as_dvec3().to_array();
+    let mut rgb = vec![background; w as usize * h as usize];
+    let mut mask = vec![false; rgb.len()];
+    rgb.par_chunks_mut(w as usize)
+        .zip(mask.par_chunks_mut(w as usize))
+        .enumerate()
+        .for_each(|(y, (rgb_row, mask_row))| {
+            for x in 0..w {
+                if let Some(hit) = tracer.trace(x, y as u32) {
+                    rgb_row[x as usize] = shader.shade(hit.position, hit.normal).to_array();
+                    mask_row[x as usize] = true;
+                }
+            }
+        });
+    Ok(ReferenceImage {
+        width: w,
+        height: h,
+        rgb,
+        mask,
+    })
+}
+
+/// The lecture's formula at one world-space point with unit normal `normal`, seen from the
+/// scene's camera: the colour a correct per-fragment shader computes there. Also usable for
+/// Gouraud references (shade the vertices, interpolate).
+pub fn shade(scene: &Scene, model: Model, position: DVec3, normal: DVec3) -> DVec3 {
+    Shader::new(scene, model).shade(position, normal)
+}
+
+/// A ray hit on the object, world space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    pub position: DVec3,
+    /// Unit, outward.
+    pub normal: DVec3,
+}
+
+/// The hit of the ray through pixel `(x, y)`'s centre (top-left origin), if any.
+pub fn trace_pixel(scene: &Scene, x: u32, y: u32) -> Result<Option<Hit>, ReferenceError> {
+    Ok(Tracer::new(scene)?.trace(x, y))
+}
+
+struct Tracer {
+    inv_view_proj: DMat4,
+    world: DMat4,
+    inv_world: DMat4,
+    normal_matrix: DMat3,
+    radius: f64,
+    width: f64,
+    height: f64,
+}
+
+impl Tracer {
+    fn new(scene: &Scene) -> Result<Tracer, ReferenceError> {
+        let radius = match &scene.object.mesh {
+            MeshSource::Sphere { radius, .. } => f64::from(*radius),
+            MeshSource::Obj { path } => {
+                return Err(ReferenceError::UnsupportedMesh { path: path.clone() })
+            }
+        };
+        let world = scene.world_matrix_f64();
+        let inv_world = world.inverse();
+        Ok(Tracer {
+            inv_view_proj: (scene.proj_matrix_f64() * scene.view_matrix_f64()).inverse(),
+            world,
+            inv_world,
+            normal_matrix: DMat3::from_mat4(inv_world).transpose(),
+            radius,
+            width: f64::from(scene.render.width),
+            height: f64::from(scene.render.height),
+        })
+    }
+
+    fn unproject(&self, ndc: DVec3) -> DVec3 {
+        let p = self.inv_view_proj * ndc.extend(1.0);
+        p.truncate() / p.w
+    }
+
+    fn trace(&self, x: u32, y: u32) -> Option<Hit> {
+        let nx = (f64::from(x) + 0.5) / self.width * 2.0 - 1.0;
+        let ny = 1.0 - (f64::from(y) + 0.5) / self.height * 2.0;
+        let near = self.unproject(DVec3::new(nx, ny, -1.0));
+        let far = self.unproject(DVec3::new(nx, ny, 1.0));
+        // Object space; the direction is not normalized, so t stays in [0, 1] near -> far.
+        let o = self.inv_world.transform_point3(near);
+        let d = self.inv_world.transform_vector3(far - near);
+        let t = intersect_sphere(o, d, self.radius)?;
+        let p_obj = o + t * d;
+        let normal = (self.normal_matrix * (p_obj / self.radius)).normalize();
+        Some(Hit {
+            position: self.world.transform_point3(p_obj),
+            normal,
+        })
+    }
+}
+
+/// The smallest `t` in [0, 1] with `|o + t d| = r`, if any.
+fn intersect_sphere(o: DVec3, d: DVec3, r: f64) -> Option<f64> {
+    let a = d.dot(d);
+    let b = o.dot(d);
+    let c = o.dot(o) - r * r;
+    let disc = b * b - a * c;
+    if disc < 0.0 || a == 0.0 {
+        return None;
+    }
+    // The cancellation-free pair of roots (q = -(b + sign(b) sqrt(disc))).
+    let q = -(b + b.signum() * disc.sqrt());
+    let (t0, t1) = if q == 0.0 {
+        (0.0, 0.0)
+    } else {
+        let (u, v) = (q / a, c / q);
+        (u.min(v), u.max(v))
+    };
+    [t0, t1].into_iter().find(|t| (0.0..=1.0).contains(t))
+}
+
+/// The scene's shading inputs in f64, resolved once.
+struct Shader {
+    model: Model,
+    eye: DVec3,
+    ambient: DVec3,
+    ka: DVec3,
+    kd: DVec3,
+    ks: DVec3,
+    ns: f64,
+    lights: Vec<ShaderLight>,
+}
+
+enum ShaderLight {
+    Directional {
+        l: DVec3,
+        radiance: DVec3,
+    },
+    Local {
+        position: DVec3,
+        intensity: DVec3,
+        /// `(axis, cos(total_width), cos(falloff_start))` for a spot light.
+        cone: Option<(DVec3, f64, f64)>,
+    },
+}
+
+impl Shader {
+    fn new(scene: &Scene, model: Model) -> Shader {
+        let m = &scene.material;
+        let lights = scene
+            .lights
+            .iter()
+            .map(|light| match light {
+                Light::Directional(d) => ShaderLight::Directional {
+                    l: -d.direction.as_dvec3().normalize(),
+                    radiance: d.radiance.as_dvec3(),
+                },
+                Light::Point(p) => ShaderLight::Local {
+                    position: p.position.as_dvec3(),
+                    intensity: p.intensity.as_dvec3(),
+                    cone: None,
+                },
+                Light::Spot(s) => ShaderLight::Local {
+                    position: s.position.as_dvec3(),
+                    intensity: s.intensity.as_dvec3(),
+                    cone: Some((
+                        s.direction.as_dvec3().normalize(),
+                        f64::from(s.total_width_deg).to_radians().cos(),
+                        f64::from(s.falloff_start_deg).to_radians().cos(),
+                    )),
+                },
+            })
+            .collect();
+        Shader {
+            model,
+            eye: scene.eye_f64(),
+            ambient: scene.ambient.as_dvec3(),
+            ka: m.ka.as_dvec3(),
+            kd: m.kd.as_dvec3(),
+            ks: m.ks.as_dvec3(),
+            ns: f64::from(m.ns),
+            lights,
+        }
+    }
+
+    fn shade(&self, p: DVec3, n: DVec3) -> DVec3 {
+        // The eye is never on the surface (rays start at the near plane); N keeps it total.
+        let v = (self.eye - p).try_normalize().unwrap_or(n);
+        let mut color = self.ka * self.ambient;
+        for light in &self.lights {
+            let (l, radiance) = match *light {
+                ShaderLight::Directional { l, radiance } => (l, radiance),
+                ShaderLight::Local {
+                    position,
+                    intensity,
+                    cone,
+                } => {
+                    let to_light = position - p;
+                    let d2 = to_light.length_squared();
+                    let l = if d2 > 0.0 { to_light / d2.sqrt() } else { n };
+                    let mut radiance = intensity / d2.max(MIN_DISTANCE_SQUARED);
+                    if let Some((axis, cos_total, cos_start)) = cone {
+                        radiance *= smoothstep(cos_total, cos_start, (-l).dot(axis));
+                    }
+                    (l, radiance)
+                }
+            };
+            let n_dot_l = n.dot(l);
+            let s = match self.model {
+                Model::Phong => {
+                    let r = 2.0 * n_dot_l * n - l;
+                    v.dot(r).max(0.0)
+                }
+                Model::BlinnPhong => {
+                    let sum = l + v;
+                    let len = sum.length();
+                    if len > 0.0 {
+                        n.dot(sum / len).max(0.0)
+                    } else {
+                        0.0
+                    }
+                }
+            };
+            color += radiance * (self.kd * n_dot_l.max(0.0) + self.ks * s.powf(self.ns));
+        }
+        color
+    }
+}
+
+/// pbrt-v4's `SmoothStep(a, b, x)`: 0 below `a`, 1 above `b`, Hermite in between; a hard step
+/// at `a` when `a == b`.
+fn smoothstep(a: f64, b: f64, x: f64) -> f64 {
+    if a == b {
+        return if x < a { 0.0 } else { 1.0 };
+    }
+    let t = ((x - a) / (b - a)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// Projects a world-space point to continuous pixel coordinates (top-left origin), for tests
+/// that relate mesh vertices to reference pixels.
+#[cfg(test)]
+fn project_to_pixel(scene: &Scene, p: DVec3) -> (f64, f64) {
+    let clip = scene.proj_matrix_f64() * scene.view_matrix_f64() * p.extend(1.0);
+    let ndc = clip.truncate() / clip.w;
+    (
+        (ndc.x + 1.0) / 2.0 * f64::from(scene.render.width),
+        (1.0 - ndc.y) / 2.0 * f64::from(scene.render.height),
+    )
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,271 @@
+//! Corpus-driven tests of the front end: one folder per program under `fixtures/programs/`,
+//! snapshots of the rendered diagnostics, reflection and emitted code under `snapshots/front/`,
+//! and the external oracles (glslangValidator, spirv-val) on everything we emit.
+
+mod common;
+
+use std::path::Path;
+
+use shadecheck::diagnostics::SourceDb;
+use shadecheck::source::{self, LoadOptions};
+use shadecheck::transpile::{self, Content, GlslVersion, Target};
+use shadecheck::{check, front};
+
+fn settings() -> insta::Settings {
+    let mut s = insta::Settings::clone_current();
+    s.set_snapshot_path("../snapshots/front");
+    s.set_prepend_module_to_snapshot(false);
+    s
+}
+
+fn build(
+    paths: &[&Path],
+) -> (
+    SourceDb,
+    Option<front::Program>,
+    Vec<shadecheck::diagnostics::Diagnostic>,
+) {
+    let mut db = SourceDb::new();
+    let paths: Vec<_> = paths.iter().map(|p| p.to_path_buf()).collect();
+    let (programs, mut diags) = source::load_programs(&mut db, &paths, &LoadOptions::default());
+    assert!(diags.is_empty(), "load failed: {diags:?}");
+    assert_eq!(programs.len(), 1);
+    let (program, d) = front::build(&db, &programs[0]);
+    diags.extend(d);
+    if let Some(p) = &program {
+        diags.extend(check::link(p));
+    }
+    (db, program, diags)
+}
+
+#[test]
+fn check_and_reflect_every_program() {
+    settings().bind(|| {
+        insta::glob!("../fixtures/programs", "*", |dir| {
+            if dir.file_name().is_some_and(|n| n == "programs") {
+                return; // the glob also matches its base folder
+            }
+            let rel = common::rel(dir);
+            let mut text = common::transcript(&["check", &rel]);
+            let (_, program, diags) = build(&[dir]);
+            if program.is_some() && !diags.iter().any(|d| d.is_error()) {
+                text.push('\n');
+                text.push_str(&common::transcript(&["reflect", &rel]));
+            }
+            insta::assert_snapshot!("check", text);
+        });
+    });
+}
+
+#[test]
+fn json_output_has_positions() {
+    let out = common::run(&[
+        "check",
+        "--format",
+        "json",
+        "fixtures/programs/gouraud_demo_listing",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("valid JSON");
+    let d = &v["diagnostics"][0];
+    assert_eq!(d["code"], "undeclared");
+    assert_eq!(d["severity"], "error");
+    assert_eq!(
+        d["file"],
+        "fixtures/programs/gouraud_demo_listing/gouraud_shading_demo.vs"
+    );
+    assert_eq!(d["line"], 33);
+    assert_eq!(d["column"], 32);
+    assert_eq!(d["end_column"], 43);
+}
+
+fn valid_programs() -> Vec<std::path::PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/programs");
+    let mut dirs: Vec<_> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let (_, program, diags) = build(&[p.as_path()]);
+            program.is_some() && !diags.iter().any(|d| d.is_error())
+        })
+        .collect();
+    dirs.sort();
+    assert!(
+        dirs.len() >= 6,
+        "expected several valid programs, found {dirs:?}"
+    );
+    dirs
+}
+
+fn write_all(dir: &Path, outputs: &[transpile::Output]) -> Vec<std::path::PathBuf> {
+    outputs
+        .iter()
+        .map(|o| {
+            let p = dir.join(&o.file_name);
+            std::fs::write(&p, o.bytes()).unwrap();
+            p
+        })
+        .collect()
+}
+
+#[test]
+fn transpile_snapshots_and_oracles() {
+    for dir in valid_programs() {
+        let name = dir.file_name().unwrap().to_string_lossy().into_owned();
+        let (db, program, _) = build(&[dir.as_path()]);
+        let program = program.unwrap();
+        let scratch = common::scratch_dir(&format!("transpile-{name}"));
+
+        // WGSL: snapshot, and it parses and validates again.
+        let wgsl = transpile::transpile(&db, &program, Target::Wgsl).unwrap();
+        let mut snap = String::new();
+        for o in &wgsl {
+            let Content::Text(t) = &o.content else {
+                panic!()
+            };
+            snap.push_str(&format!("// ---- {} ----\n{t}", o.file_name));
+        }
+        let wgsl_dir = scratch.join("wgsl");
+        std::fs::create_dir_all(&wgsl_dir).unwrap();
+        let wgsl_files = write_all(&wgsl_dir, &wgsl);
+        let refs: Vec<&Path> = wgsl_files.iter().map(|p| p.as_path()).collect();
+        let (db2, again, diags) = build(&refs);
+        assert!(
+            again.is_some() && diags.is_empty(),
+            "{name}: emitted WGSL does not validate: {diags:?}"
+        );
+
+        // GLSL 330 from the WGSL (the round trip), accepted by glslang and by us.
+        let back =
+            transpile::transpile(&db2, &again.unwrap(), Target::Glsl(GlslVersion::Gl330)).unwrap();
+        let back_dir = scratch.join("roundtrip");
+        std::fs::create_dir_all(&back_dir).unwrap();
+        let back_files = write_all(&back_dir, &back);
+        for f in &back_files {
+            let o = common::oracle("glslangValidator", &[f.to_str().unwrap()]);
+            assert!(
+                o.status.success(),
+                "{name}: glslangValidator rejects the round-tripped {}:\n{}\n{}",
+                f.display(),
+                String::from_utf8_lossy(&o.stdout),
+                std::fs::read_to_string(f).unwrap()
+            );
+        }
+        let refs: Vec<&Path> = back_files.iter().map(|p| p.as_path()).collect();
+        let (_, again, diags) = build(&refs);
+        assert!(
+            again.is_some() && !diags.iter().any(|d| d.is_error()),
+            "{name}: round trip fails our check: {diags:?}"
+        );
+
+        // GLSL 330 straight from the source: snapshot and glslang.
+        let glsl = transpile::transpile(&db, &program, Target::Glsl(GlslVersion::Gl330)).unwrap();
+        let glsl_dir = scratch.join("glsl");
+        std::fs::create_dir_all(&glsl_dir).unwrap();
+        for (o, f) in glsl.iter().zip(write_all(&glsl_dir, &glsl)) {
+            let Content::Text(t) = &o.content else {
+                panic!()
+            };
+            snap.push_str(&format!("// ---- {} ----\n{t}", o.file_name));
+            let out = common::oracle("glslangValidator", &[f.to_str().unwrap()]);
+            assert!(
+                out.status.success(),
+                "{name}: glslangValidator rejects {}: {}",
+                f.display(),
+                String::from_utf8_lossy(&out.stdout)
+            );
+        }
+
+        // SPIR-V for Vulkan 1.0, both with and without the y flip.
+        for flip_y in [false, true] {
+            let spv = transpile::transpile(&db, &program, Target::SpirV { flip_y }).unwrap();
+            let spv_dir = scratch.join(format!("spv-{flip_y}"));
+            std::fs::create_dir_all(&spv_dir).unwrap();
+            for f in write_all(&spv_dir, &spv) {
+                let o = common::oracle(
+                    "spirv-val",
+                    &["--target-env", "vulkan1.0", f.to_str().unwrap()],
+                );
+                assert!(
+                    o.status.success(),
+                    "{name}: spirv-val rejects {}: {}",
+                    f.display(),
+                    String::from_utf8_lossy(&o.stderr)
+                );
+            }
+        }
+        settings().bind(|| insta::assert_snapshot!(format!("transpile@{name}"), snap));
+    }
+}
+
+#[test]
+fn glslang_accepts_what_we_accept() {
+    // The GL programs we call valid must also pass glslang's GL (not Vulkan) front end and linker.
+    for dir in valid_programs() {
+        let scratch = common::scratch_dir(&format!(
+            "glslang-{}",
+            dir.file_name().unwrap().to_string_lossy()
+        ));
+        let mut files = Vec::new();
+        for f in std::fs::read_dir(&dir).unwrap() {
+            let f = f.unwrap().path();
+            let ext = match f.extension().and_then(|e| e.to_str()) {
+                Some("vs" | "vert") => "vert",
+                Some("fs" | "frag") => "frag",
+                _ => continue,
+            };
+            let to = scratch.join(format!(
+                "{}.{ext}",
+                f.file_stem().unwrap().to_string_lossy()
+            ));
+            std::fs::copy(&f, &to).unwrap();
+            files.push(to.to_string_lossy().into_owned());
+        }
+        if files.is_empty() {
+            continue;
+        }
+        let mut args = vec!["-l"];
+        args.extend(files.iter().map(String::as_str));
+        let o = common::oracle("glslangValidator", &args);
+        assert!(
+            o.status.success(),
+            "{}: glslang rejects: {}",
+            dir.display(),
+            String::from_utf8_lossy(&o.stdout)
+        );
+    }
+}
+
+#[test]
+fn transpile_cli_writes_a_directory() {
+    let out = common::scratch_dir("cli-transpile");
+    let o = common::run(&[
+        "transpile",
+        "fixtures/programs/gouraud_demo",
+        "--to",
+        "spv",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let mut names: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "gouraud_shading_demo.frag.spv",
+            "gouraud_shading_demo.vert.spv"
+        ]
+    );
+    // Binary SPIR-V to a terminal is refused.
+    let o = common::run(&["transpile", "fixtures/programs/gouraud_demo", "--to", "spv"]);
+    assert_eq!(o.status.code(), Some(2));
+}
