@@ -9,8 +9,11 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 
 use shadecheck::diagnostics::{self, Diagnostic, SourceDb};
+use shadecheck::reference::{self, Model};
+use shadecheck::render::{self, Profile, Renderer};
+use shadecheck::scene::Scene;
 use shadecheck::source::{self, LoadOptions, Stage};
-use shadecheck::{check, front, reflect, transpile};
+use shadecheck::{check, compare, front, reflect, transpile};
 
 #[derive(Parser)]
 #[command(
@@ -53,6 +56,40 @@ enum To {
     Spv,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum ModelArg {
+    Phong,
+    BlinnPhong,
+}
+
+impl From<ModelArg> for Model {
+    fn from(m: ModelArg) -> Model {
+        match m {
+            ModelArg::Phong => Model::Phong,
+            ModelArg::BlinnPhong => Model::BlinnPhong,
+        }
+    }
+}
+
+/// `WxH`, e.g. `512x512`.
+#[derive(Clone, Copy)]
+struct Size(u32, u32);
+
+impl std::str::FromStr for Size {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (w, h) = s
+            .split_once(['x', 'X'])
+            .ok_or("expected WxH, e.g. 512x512")?;
+        let w: u32 = w.trim().parse().map_err(|_| format!("bad width `{w}`"))?;
+        let h: u32 = h.trim().parse().map_err(|_| format!("bad height `{h}`"))?;
+        if w == 0 || h == 0 || w > 8192 || h > 8192 {
+            return Err("width and height must be in 1..=8192".into());
+        }
+        Ok(Size(w, h))
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Parse, validate and link-check programs.
@@ -86,6 +123,52 @@ enum Command {
         /// Output file (one output) or directory (several); stdout when absent (text only).
         #[arg(short, long)]
         output: Option<PathBuf>,
+    },
+    /// Render a program on the scene's object offscreen (wgpu; lavapipe without a GPU).
+    Render {
+        #[command(flatten)]
+        inputs: Inputs,
+        /// Scene file (TOML); the lecture's demo scene when absent.
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Binding profile (TOML) that renames or adds uniform names.
+        #[arg(long)]
+        profile: Option<PathBuf>,
+        /// Output PNG (8-bit, as GL's default framebuffer).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Override the scene's framebuffer size.
+        #[arg(long)]
+        size: Option<Size>,
+        /// Also compare with the exact f64 reference of this model (sphere scenes).
+        #[arg(long, value_enum)]
+        against: Option<ModelArg>,
+        #[arg(long, value_enum, default_value = "human")]
+        format: Format,
+    },
+    /// The exact f64 reference image (ray-sphere, per pixel) of a scene.
+    Reference {
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        #[arg(long, value_enum, default_value = "phong")]
+        model: ModelArg,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long)]
+        size: Option<Size>,
+    },
+    /// Compare two images: FLIP (mean, percentiles), PSNR, max abs difference, share over tolerance.
+    Compare {
+        reference: PathBuf,
+        test: PathBuf,
+        /// Write the FLIP heat map here.
+        #[arg(long)]
+        diff: Option<PathBuf>,
+        /// Per-channel tolerance (0..255) for the over-tolerance share.
+        #[arg(long, default_value_t = compare::DEFAULT_TOLERANCE)]
+        tolerance: u8,
+        #[arg(long, value_enum, default_value = "human")]
+        format: Format,
     },
 }
 
@@ -237,7 +320,242 @@ fn run(cli: Cli) -> Result<u8> {
             write_outputs(&outputs, output.as_deref())?;
             Ok(0)
         }
+        Command::Render {
+            inputs,
+            scene,
+            profile,
+            output,
+            size,
+            against,
+            format,
+        } => {
+            let mut db = SourceDb::new();
+            let (programs, mut diags) = build_all(&mut db, &inputs);
+            let scene = match load_scene(&mut db, scene.as_deref(), size) {
+                Ok(s) => Some(s),
+                Err(d) => {
+                    diags.extend(d);
+                    None
+                }
+            };
+            let profile = match &profile {
+                Some(p) => Profile::load(p)?,
+                None => Profile::default(),
+            };
+            let mut reports = Vec::new();
+            if let (Some(scene), false) = (&scene, diags.iter().any(Diagnostic::is_error)) {
+                for program in &programs {
+                    let bound = match render::bind(program, scene, &profile) {
+                        Ok(b) => b,
+                        Err(d) => {
+                            diags.extend(d);
+                            continue;
+                        }
+                    };
+                    diags.extend(bound.notes.iter().cloned());
+                    let renderer = Renderer::shared()?;
+                    let frame = match renderer.render(&bound, scene) {
+                        Ok(f) => f,
+                        Err(e) => {
+                            diags.push(Diagnostic::error("render", e.to_string()));
+                            continue;
+                        }
+                    };
+                    if let Some(out) = &output {
+                        frame
+                            .to_rgba8()
+                            .save(out)
+                            .with_context(|| format!("cannot write {}", out.display()))?;
+                    }
+                    let (nan, inf) = frame.nan_inf();
+                    let against_reference = match against {
+                        Some(m) => Some(reference::error_stats(&frame, scene, m.into())?),
+                        None => None,
+                    };
+                    reports.push(RenderReport {
+                        program: program.name.clone(),
+                        adapter: renderer.info.clone(),
+                        width: frame.width,
+                        height: frame.height,
+                        covered_pixels: frame.covered(),
+                        nan_pixels: nan,
+                        inf_pixels: inf,
+                        draw_ms: frame.draw_time.as_secs_f64() * 1e3,
+                        output: output.as_ref().map(|p| p.display().to_string()),
+                        against_reference,
+                    });
+                }
+            }
+            match format {
+                Format::Json => println!(
+                    "{}",
+                    serde_json::to_string_pretty(&serde_json::json!({
+                        "renders": reports,
+                        "diagnostics": diagnostics::to_json_value(&db, &diags)["diagnostics"],
+                    }))?
+                ),
+                Format::Human => {
+                    for r in &reports {
+                        println!(
+                            "{}: {}x{} on {} ({}), {} pixels covered, {} NaN, {} Inf, draw {:.1} ms{}",
+                            r.program,
+                            r.width,
+                            r.height,
+                            r.adapter.name,
+                            r.adapter.backend,
+                            r.covered_pixels,
+                            r.nan_pixels,
+                            r.inf_pixels,
+                            r.draw_ms,
+                            r.output.as_ref().map(|o| format!(", wrote {o}")).unwrap_or_default()
+                        );
+                        if let Some(e) = &r.against_reference {
+                            println!(
+                                "  vs f64 reference ({} interior pixels): mean abs {:.3}/255, p99.9 {:.2}/255, max {:.2}/255, coverage mismatch {} px",
+                                e.pixels, e.mean_abs * 255.0, e.p999_abs * 255.0, e.max_abs * 255.0, e.coverage_mismatch
+                            );
+                        }
+                    }
+                    eprint!(
+                        "{}",
+                        diagnostics::render_human(&db, &diags, use_color(ColorChoice::Auto))
+                    );
+                }
+            }
+            let failed = diags.iter().any(Diagnostic::is_error)
+                || reports.iter().any(|r| r.nan_pixels + r.inf_pixels > 0);
+            Ok(if diags.iter().any(source::is_io_failure) {
+                2
+            } else {
+                u8::from(failed)
+            })
+        }
+        Command::Reference {
+            scene,
+            model,
+            output,
+            size,
+        } => {
+            let mut db = SourceDb::new();
+            let scene = match load_scene(&mut db, scene.as_deref(), size) {
+                Ok(s) => s,
+                Err(d) => {
+                    eprint!(
+                        "{}",
+                        diagnostics::render_human(&db, &d, use_color(ColorChoice::Auto))
+                    );
+                    return Ok(1);
+                }
+            };
+            let start = std::time::Instant::now();
+            let img = reference::render_reference(&scene, model.into())?;
+            let took = start.elapsed();
+            img.to_rgba8()
+                .save(&output)
+                .with_context(|| format!("cannot write {}", output.display()))?;
+            println!(
+                "reference {}x{} ({} pixels covered) in {:.1} ms, wrote {}",
+                img.width,
+                img.height,
+                img.mask.iter().filter(|m| **m).count(),
+                took.as_secs_f64() * 1e3,
+                output.display()
+            );
+            Ok(0)
+        }
+        Command::Compare {
+            reference,
+            test,
+            diff,
+            tolerance,
+            format,
+        } => {
+            let a = compare::load_rgb(&reference)?;
+            let b = compare::load_rgb(&test)?;
+            let opts = compare::CompareOptions {
+                tolerance,
+                ..Default::default()
+            };
+            let c = compare::compare(&a, &b, &opts)?;
+            if let Some(d) = &diff {
+                compare::heatmap(&c.flip_map)
+                    .save(d)
+                    .with_context(|| format!("cannot write {}", d.display()))?;
+            }
+            let m = &c.metrics;
+            match format {
+                Format::Json => println!("{}", serde_json::to_string_pretty(m)?),
+                Format::Human => {
+                    println!(
+                        "mean FLIP {:.4} (p50 {:.4}, p90 {:.4}, p99 {:.4}, p99.9 {:.4}, max {:.4})",
+                        m.mean_flip,
+                        m.flip_percentiles.p50,
+                        m.flip_percentiles.p90,
+                        m.flip_percentiles.p99,
+                        m.flip_percentiles.p999,
+                        m.max_flip
+                    );
+                    println!(
+                        "PSNR {}, max abs difference {}/255, {:.3}% of {} pixels over tolerance {}",
+                        m.psnr_db
+                            .map_or("inf dB".to_string(), |p| format!("{p:.2} dB")),
+                        m.max_abs_diff,
+                        m.over_tolerance_share * 100.0,
+                        m.pixels,
+                        m.tolerance
+                    );
+                    if let Some(d) = &diff {
+                        println!("wrote {}", d.display());
+                    }
+                }
+            }
+            Ok(0)
+        }
     }
+}
+
+/// Loads a scene (or the default), reporting errors at their line in the TOML file.
+fn load_scene(
+    db: &mut SourceDb,
+    path: Option<&Path>,
+    size: Option<Size>,
+) -> Result<Scene, Vec<Diagnostic>> {
+    let mut scene = match path {
+        None => Scene::default(),
+        Some(p) => match Scene::load(p) {
+            Ok(s) => s,
+            Err(e) => {
+                let text = std::fs::read_to_string(p).unwrap_or_default();
+                let id = db.add(p, text);
+                let d = Diagnostic::error("scene", e.to_string());
+                let d = match e.span() {
+                    Some(r) => d.with_span(diagnostics::Span::new(id, r), ""),
+                    None => d.in_file(id),
+                };
+                return Err(vec![d]);
+            }
+        },
+    };
+    if let Some(Size(w, h)) = size {
+        scene.render.width = w;
+        scene.render.height = h;
+    }
+    Ok(scene)
+}
+
+#[derive(serde::Serialize)]
+struct RenderReport {
+    program: String,
+    adapter: render::AdapterInfo,
+    width: u32,
+    height: u32,
+    covered_pixels: usize,
+    nan_pixels: usize,
+    inf_pixels: usize,
+    draw_ms: f64,
+    output: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    against_reference: Option<shadecheck::reference::ErrorStats>,
 }
 
 fn write_outputs(outputs: &[transpile::Output], output: Option<&Path>) -> Result<()> {

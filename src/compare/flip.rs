@@ -296,16 +296,17 @@ fn clamp01(v: f32) -> f32 {
     }
 }
 
-/// Cube root for normal `x > 0`, ~1 ulp: the exponent-thirding bit trick (3.5% off) and two
-/// Halley steps (cubic convergence). Cheaper than `exp2(log2(x) / 3)`; garbage for `x <= 0`.
+/// Cube root for normal `x > 0`, ~2 ulp, without divisions (the divider is the pointwise pass's
+/// bottleneck): a bit-trick guess of `x^(-1/3)` (7% off), three Newton steps
+/// `y <- y (4 - x y^3) / 3` (quadratic convergence: 5e-3, 2e-5, 5e-10), then `x y^2`.
+/// Garbage for `x <= 0`; callers select.
 #[inline(always)]
 fn cbrt_pos(x: f32) -> f32 {
-    let mut y = f32::from_bits(x.to_bits() / 3 + 709_921_077);
-    for _ in 0..2 {
-        let y3 = y * y * y;
-        y *= (y3 + 2.0 * x) / (2.0 * y3 + x);
+    let mut y = f32::from_bits(0x54a2_1400u32.wrapping_sub(x.to_bits() / 3));
+    for _ in 0..3 {
+        y = y * (4.0 - x * (y * y * y)) * (1.0 / 3.0);
     }
-    y
+    x * y * y
 }
 
 /// CIELab's `f(t)` (cube root above (6/29)^3, linear below).
@@ -381,32 +382,48 @@ fn conv_h<const FMA: bool>(src: &[f32], taps: &[f32], out: &mut [f32]) {
     }
 }
 
-/// `out[x] = sum_k taps[k] * buf[rows[k] + x]` (+ the same for a second plane when given).
+/// Output rows per vertical step: each input row loaded from the window serves all of them,
+/// which cuts the vertical pass's loads (it is bound by them) by about this factor.
+const STEP_ROWS: usize = 4;
+/// Pixels per register block of the vertical pass (`STEP_ROWS * VLANES` accumulators).
+const VLANES: usize = 16;
+
+/// Taps with `STEP_ROWS - 1` zeros on both sides: output row `m` of a step weighs input row `k`
+/// with `padded[k + STEP_ROWS - 1 - m]`, without bounds cases.
+fn pad_taps(taps: &[f32]) -> Vec<f32> {
+    let zeros = [0.0; STEP_ROWS - 1];
+    zeros.iter().chain(taps).chain(&zeros).copied().collect()
+}
+
+/// Vertical filtering of `STEP_ROWS` output rows at once: for each `(plane, padded taps)`,
+/// `out[m * stride + x] += sum_k taps[k - m] * buf[rows[k] + plane + x]`, where `rows` are the
+/// window offsets of the `taps + STEP_ROWS - 1` input rows the step needs.
 #[inline(always)]
 fn conv_v<const FMA: bool>(
     buf: &[f32],
     rows: &[usize],
-    first: (usize, &[f32]),
-    second: Option<(usize, &[f32])>,
+    planes: &[(usize, &[f32])],
+    stride: usize,
     out: &mut [f32],
 ) {
-    for (c, o) in out.chunks_exact_mut(LANES).enumerate() {
-        let base = c * LANES;
-        let mut acc = [0.0f32; LANES];
-        let mut add = |plane_offset: usize, taps: &[f32]| {
-            for (&row, &t) in rows.iter().zip(taps) {
-                let at = row + plane_offset + base;
-                let s: &[f32; LANES] = buf[at..at + LANES].try_into().unwrap();
-                for (a, &v) in acc.iter_mut().zip(s) {
-                    *a = madd::<FMA>(t, v, *a);
+    for base in (0..stride).step_by(VLANES) {
+        let mut acc = [[0.0f32; VLANES]; STEP_ROWS];
+        for &(plane, taps) in planes {
+            for (k, &row) in rows.iter().enumerate() {
+                let at = row + plane + base;
+                let s: &[f32; VLANES] = buf[at..at + VLANES].try_into().unwrap();
+                let t: &[f32; STEP_ROWS] = taps[k..k + STEP_ROWS].try_into().unwrap();
+                for (m, a) in acc.iter_mut().enumerate() {
+                    let tm = t[STEP_ROWS - 1 - m];
+                    for (x, &v) in a.iter_mut().zip(s) {
+                        *x = madd::<FMA>(tm, v, *x);
+                    }
                 }
             }
-        };
-        add(first.0, first.1);
-        if let Some((offset, taps)) = second {
-            add(offset, taps);
         }
-        o.copy_from_slice(&acc);
+        for (m, a) in acc.iter().enumerate() {
+            out[m * stride + base..m * stride + base + VLANES].copy_from_slice(a);
+        }
     }
 }
 
@@ -476,13 +493,42 @@ fn horizontal_row<const FMA: bool>(
     }
 }
 
-/// Vertical pass and per-pixel FLIP for one output row. `spatial_rows` / `feature_rows` hold,
-/// per filter tap, where in `window` the horizontally filtered input row starts; `scratch` has
-/// room for the 14 vertically filtered rows.
+/// The vertical taps, padded for [`conv_v`].
+#[derive(Debug, Clone)]
+struct VerticalTaps {
+    y: Vec<f32>,
+    cx: Vec<f32>,
+    cz1: Vec<f32>,
+    cz2: Vec<f32>,
+    g: Vec<f32>,
+    dg: Vec<f32>,
+    ddg: Vec<f32>,
+}
+
+impl VerticalTaps {
+    fn new(f: &Filters) -> VerticalTaps {
+        VerticalTaps {
+            y: pad_taps(&f.y),
+            cx: pad_taps(&f.cx),
+            cz1: pad_taps(&f.cz1),
+            cz2: pad_taps(&f.cz2),
+            g: pad_taps(&f.g),
+            dg: pad_taps(&f.dg),
+            ddg: pad_taps(&f.ddg),
+        }
+    }
+}
+
+/// Vertically filtered rows per image: Y, Cx, Cz, dx, ddx, dy, ddy.
+const FILTERED_PER_IMAGE: usize = 7;
+
+/// Vertical pass and per-pixel FLIP for one step of `STEP_ROWS` output rows, of which the first
+/// `out.len() / width` are kept. `spatial_rows` / `feature_rows` hold where in `window` each
+/// input row the step needs starts; `scratch` holds `14 * STEP_ROWS` filtered rows.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn vertical_row<const FMA: bool>(
-    f: &Filters,
+fn vertical_step<const FMA: bool>(
+    taps: &VerticalTaps,
     lay: Layout,
     cmax: f32,
     window: &[f32],
@@ -492,30 +538,38 @@ fn vertical_row<const FMA: bool>(
     out: &mut [f32],
 ) {
     let (s, w) = (lay.stride, lay.width);
-    let (sr, fr, buf) = (spatial_rows, feature_rows, window);
-
-    // Filtered rows: per image Y, Cx, Cz, dx, ddx, dy, ddy.
-    let mut filtered = scratch.chunks_exact_mut(s);
-    let mut next = || filtered.next().unwrap();
-    let mut img_rows: [[&mut [f32]; 7]; 2] = [
-        std::array::from_fn(|_| next()),
-        std::array::from_fn(|_| next()),
-    ];
-    for (img, r) in img_rows.iter_mut().enumerate() {
+    let rows_len = STEP_ROWS * s;
+    let mut filtered = scratch.chunks_exact_mut(rows_len);
+    for img in 0..2 {
         let p = |plane: usize| (img * PLANES_PER_IMAGE + plane) * s;
-        let [ry, rcx, rcz, rdx, rddx, rdy, rddy] = r;
-        conv_v::<FMA>(buf, sr, (p(P_Y), &f.y), None, ry);
-        conv_v::<FMA>(buf, sr, (p(P_CX), &f.cx), None, rcx);
-        conv_v::<FMA>(buf, sr, (p(P_CZ1), &f.cz1), Some((p(P_CZ2), &f.cz2)), rcz);
-        // Derivative across x was taken horizontally; blur it in y. And vice versa.
-        conv_v::<FMA>(buf, fr, (p(P_D), &f.g), None, rdx);
-        conv_v::<FMA>(buf, fr, (p(P_DD), &f.g), None, rddx);
-        conv_v::<FMA>(buf, fr, (p(P_G), &f.dg), None, rdy);
-        conv_v::<FMA>(buf, fr, (p(P_G), &f.ddg), None, rddy);
+        let (sr, fr) = (spatial_rows, feature_rows);
+        let jobs: [(&[usize], [(usize, &[f32]); 2], usize); FILTERED_PER_IMAGE] = [
+            (sr, [(p(P_Y), &taps.y), (0, &[])], 1),
+            (sr, [(p(P_CX), &taps.cx), (0, &[])], 1),
+            (sr, [(p(P_CZ1), &taps.cz1), (p(P_CZ2), &taps.cz2)], 2),
+            // Derivative across x was taken horizontally; blur it in y. And vice versa.
+            (fr, [(p(P_D), &taps.g), (0, &[])], 1),
+            (fr, [(p(P_DD), &taps.g), (0, &[])], 1),
+            (fr, [(p(P_G), &taps.dg), (0, &[])], 1),
+            (fr, [(p(P_G), &taps.ddg), (0, &[])], 1),
+        ];
+        for (rows, planes, n) in jobs {
+            conv_v::<FMA>(window, rows, &planes[..n], s, filtered.next().unwrap());
+        }
     }
-    let [r, t] = &img_rows;
     let pccmax = GPC * cmax;
-    let (below, above) = (GPT / pccmax, (1.0 - GPT) / (cmax - pccmax));
+    let remap = (pccmax, GPT / pccmax, (1.0 - GPT) / (cmax - pccmax));
+    for (m, out) in out.chunks_exact_mut(w).enumerate() {
+        let row = |i: usize| &scratch[i * rows_len + m * s..][..w];
+        flip_pixels(std::array::from_fn(row), remap, out);
+    }
+}
+
+/// Per-pixel FLIP from the 14 filtered rows (reference's 7, then the test's), into `out`.
+#[inline(always)]
+fn flip_pixels(r: [&[f32]; 2 * FILTERED_PER_IMAGE], remap: (f32, f32, f32), out: &mut [f32]) {
+    let w = out.len();
+    let (pccmax, below, above) = remap;
     let norm = std::f32::consts::FRAC_1_SQRT_2;
     let (ry, rcx, rcz, rdx, rddx, rdy, rddy) = (
         &r[0][..w],
@@ -527,15 +581,14 @@ fn vertical_row<const FMA: bool>(
         &r[6][..w],
     );
     let (ty, tcx, tcz, tdx, tddx, tdy, tddy) = (
-        &t[0][..w],
-        &t[1][..w],
-        &t[2][..w],
-        &t[3][..w],
-        &t[4][..w],
-        &t[5][..w],
-        &t[6][..w],
+        &r[7][..w],
+        &r[8][..w],
+        &r[9][..w],
+        &r[10][..w],
+        &r[11][..w],
+        &r[12][..w],
+        &r[13][..w],
     );
-    let out = &mut out[..w];
     for x in 0..w {
         // Colour: HyAB distance of Hunt-adjusted Lab, compressed and remapped to [0, 1].
         let lr = hunt_lab(ry[x], rcx[x], rcz[x]);
@@ -582,7 +635,7 @@ impl Isa {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
 fn horizontal_row_avx2(
     f: &Filters,
     lut: &[f32; 256],
@@ -595,10 +648,10 @@ fn horizontal_row_avx2(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
 #[allow(clippy::too_many_arguments)]
-fn vertical_row_avx2(
-    f: &Filters,
+fn vertical_step_avx2(
+    taps: &VerticalTaps,
     lay: Layout,
     cmax: f32,
     window: &[f32],
@@ -607,8 +660,8 @@ fn vertical_row_avx2(
     scratch: &mut [f32],
     out: &mut [f32],
 ) {
-    vertical_row::<true>(
-        f,
+    vertical_step::<true>(
+        taps,
         lay,
         cmax,
         window,
@@ -622,10 +675,10 @@ fn vertical_row_avx2(
 /// Per-pixel LDR-FLIP error of `test` against `reference` (same size, checked by the caller),
 /// row-major, each value in [0, 1].
 ///
-/// The image is cut into bands of rows, one rayon task each. A task slides a window of the
-/// last `2R + 1` horizontally filtered rows down its band (a ring: row `j` lives in slot
-/// `(j + R) % (2R + 1)`), so the working set stays in L2 and nothing image-sized is allocated;
-/// the price is `2R` extra horizontal rows per band.
+/// The image is cut into bands of rows, one rayon task each. A task slides a window of
+/// horizontally filtered rows down its band (a ring: row `j` lives in slot
+/// `(j + R) % (2R + STEP_ROWS)`), so the working set stays in L2 and nothing image-sized is
+/// allocated; the price is `2R` extra horizontal rows per band.
 pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f32> {
     let (w, h) = (reference.width() as usize, reference.height() as usize);
     debug_assert_eq!((w, h), (test.width() as usize, test.height() as usize));
@@ -634,6 +687,7 @@ pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f
     }
     let isa = Isa::detect();
     let filters = Filters::new(ppd);
+    let vtaps = VerticalTaps::new(&filters);
     let lut = srgb_table();
     let cmax = max_distance();
     let lay = Layout {
@@ -641,14 +695,17 @@ pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f
         stride: w.div_ceil(LANES) * LANES,
     };
     let r = filters.max_radius();
-    let slots = 2 * r + 1;
+    let slots = 2 * r + STEP_ROWS;
     let row_len = PLANES * lay.stride;
     let pad_len = lay.stride + 2 * r + LANES;
     let (ref_raw, test_raw) = (reference.as_raw(), test.as_raw());
 
     // Two bands per thread for balance, but bands of at least 4R rows to bound the overlap.
     let threads = rayon::current_num_threads().max(1);
-    let band = h.div_ceil(2 * threads).max(4 * r).max(1);
+    let band = h
+        .div_ceil(2 * threads)
+        .max(4 * r)
+        .next_multiple_of(STEP_ROWS);
 
     let mut map = vec![0.0f32; w * h];
     map.par_chunks_mut(w * band)
@@ -660,9 +717,9 @@ pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f
                 len: pad_len,
                 data: vec![0.0; 8 * pad_len],
             };
-            let mut scratch = vec![0.0f32; 2 * PLANES_PER_IMAGE * lay.stride];
-            let mut spatial_rows = vec![0usize; 2 * filters.spatial_radius + 1];
-            let mut feature_rows = vec![0usize; 2 * filters.feature_radius + 1];
+            let mut scratch = vec![0.0f32; 2 * FILTERED_PER_IMAGE * STEP_ROWS * lay.stride];
+            let mut spatial_rows = vec![0usize; 2 * filters.spatial_radius + STEP_ROWS];
+            let mut feature_rows = vec![0usize; 2 * filters.feature_radius + STEP_ROWS];
             let slot = |j: isize| (j + r as isize) as usize % slots;
 
             let mut filter_row = |j: isize, window: &mut [f32]| {
@@ -686,9 +743,11 @@ pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f
             for j in y0 - r as isize..y0 + r as isize {
                 filter_row(j, &mut window);
             }
-            for (i, out) in chunk.chunks_exact_mut(w).enumerate() {
-                let y = y0 + i as isize;
-                filter_row(y + r as isize, &mut window);
+            for (i, out) in chunk.chunks_mut(STEP_ROWS * w).enumerate() {
+                let y = y0 + (i * STEP_ROWS) as isize;
+                for j in y + r as isize..y + (r + STEP_ROWS) as isize {
+                    filter_row(j, &mut window);
+                }
                 let offsets = |radius: usize, v: &mut [usize]| {
                     for (k, o) in v.iter_mut().enumerate() {
                         *o = slot(y + k as isize - radius as isize) * row_len;
@@ -701,10 +760,10 @@ pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f
                     // SAFETY: `Isa::detect` saw AVX2 and FMA on this CPU.
                     #[cfg(target_arch = "x86_64")]
                     Isa::Avx2Fma => unsafe {
-                        vertical_row_avx2(&filters, lay, cmax, &window, sr, fr, &mut scratch, out)
+                        vertical_step_avx2(&vtaps, lay, cmax, &window, sr, fr, &mut scratch, out)
                     },
-                    Isa::Baseline => vertical_row::<false>(
-                        &filters,
+                    Isa::Baseline => vertical_step::<false>(
+                        &vtaps,
                         lay,
                         cmax,
                         &window,

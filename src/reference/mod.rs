@@ -56,7 +56,8 @@ use crate::scene::{Light, MeshSource, Scene};
 pub const MIN_DISTANCE_SQUARED: f64 = 1e-12;
 
 /// Which specular term the lecture's formula uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Model {
     /// `max(0, V·R)^n`, `R = 2(N·L)N − L`.
     Phong,
@@ -411,3 +412,74 @@ fn project_to_pixel(scene: &Scene, p: DVec3) -> (f64, f64) {
 
 #[cfg(test)]
 mod tests;
+
+/// How far a rendered frame is from the exact reference, over the object's interior pixels.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ErrorStats {
+    /// Pixels compared: covered in both images and at least [`INTERIOR_MARGIN`] pixels from the
+    /// reference's silhouette (edges are where rasterization and ray casting legitimately differ).
+    pub pixels: usize,
+    /// Mean absolute difference over RGB channels, values clamped to [0, 1] as written.
+    pub mean_abs: f64,
+    /// 99.9th percentile of the per-channel absolute difference.
+    pub p999_abs: f64,
+    pub max_abs: f64,
+    /// Pixels covered by exactly one of the two images (whole image, silhouette included).
+    pub coverage_mismatch: usize,
+    pub model: Model,
+}
+
+/// Margin (pixels) dropped along the silhouette by [`error_stats`].
+pub const INTERIOR_MARGIN: u32 = 2;
+
+/// Compares a rendered frame (float target, coverage from depth) with the f64 reference of the
+/// same scene.
+pub fn error_stats(
+    frame: &crate::render::Frame,
+    scene: &Scene,
+    model: Model,
+) -> Result<ErrorStats, ReferenceError> {
+    let reference = render_reference(scene, model)?;
+    let covered = frame.coverage_mask();
+    let interior = reference.interior_mask(INTERIOR_MARGIN);
+    let coverage_mismatch = covered
+        .iter()
+        .zip(&reference.mask)
+        .filter(|(a, b)| a != b)
+        .count();
+    let mut diffs: Vec<f64> = Vec::new();
+    for (i, px) in frame.rgba.iter().enumerate() {
+        if !(interior[i] && covered[i]) {
+            continue;
+        }
+        for c in 0..3 {
+            let got = if px[c].is_nan() {
+                f64::INFINITY
+            } else {
+                (px[c] as f64).clamp(0.0, 1.0)
+            };
+            diffs.push((got - reference.rgb[i][c].clamp(0.0, 1.0)).abs());
+        }
+    }
+    diffs.sort_by(|a, b| a.total_cmp(b));
+    let n = diffs.len();
+    let pct = |q: f64| {
+        if n == 0 {
+            0.0
+        } else {
+            diffs[((q * n as f64).ceil() as usize).clamp(1, n) - 1]
+        }
+    };
+    Ok(ErrorStats {
+        pixels: n / 3,
+        mean_abs: if n == 0 {
+            0.0
+        } else {
+            diffs.iter().sum::<f64>() / n as f64
+        },
+        p999_abs: pct(0.999),
+        max_abs: diffs.last().copied().unwrap_or(0.0),
+        coverage_mismatch,
+        model,
+    })
+}

@@ -1,0 +1,595 @@
+//! The wgpu side: one device per process, a pipeline per program, offscreen targets, readback.
+//!
+//! In: a [`Bound`] program and its scene. Out: a [`Frame`]: the `Rgba32Float` colour target as
+//! read back (exact statistics, NaN/Inf counts), the depth target (coverage), and the 8-bit image
+//! GL's default framebuffer would hold (linear values clamped and rounded, no sRGB encode).
+//! wgpu errors are captured with error scopes and returned, never panicked on.
+
+use std::borrow::Cow;
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+use super::bind::Bound;
+use super::profile::Attribute;
+use crate::scene::Scene;
+use crate::source::Stage;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("no GPU adapter (on a machine without a GPU install lavapipe: `apt-get install -y mesa-vulkan-drivers`): {0}")]
+    NoAdapter(String),
+    #[error("cannot open the GPU device: {0}")]
+    Device(String),
+    #[error("the program has no {0} entry point")]
+    MissingStage(&'static str),
+    #[error("wgpu refused the program: {0}")]
+    Pipeline(String),
+    #[error("rendering failed: {0}")]
+    Draw(String),
+}
+
+/// The adapter and driver, recorded with reference images.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AdapterInfo {
+    pub name: String,
+    pub driver: String,
+    pub driver_info: String,
+    pub backend: String,
+    pub device_type: String,
+}
+
+/// One device, reused by every render in the process.
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pub info: AdapterInfo,
+    errors: Arc<Mutex<Vec<String>>>,
+}
+
+/// What a render produced.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    /// Linear RGBA as the shader wrote it (unclamped), row 0 at the top.
+    pub rgba: Vec<[f32; 4]>,
+    /// Window-space depth in [0, 1]; 1.0 where nothing was drawn.
+    pub depth: Vec<f32>,
+    /// Time spent in the draw and the readback (not pipeline creation).
+    pub draw_time: Duration,
+}
+
+impl Frame {
+    /// Pixels the object covers (depth test passed somewhere).
+    pub fn coverage_mask(&self) -> Vec<bool> {
+        self.depth.iter().map(|d| *d < 1.0).collect()
+    }
+    pub fn covered(&self) -> usize {
+        self.depth.iter().filter(|d| **d < 1.0).count()
+    }
+    /// Pixels with a NaN or an infinite channel.
+    pub fn nan_inf(&self) -> (usize, usize) {
+        let nan = self
+            .rgba
+            .iter()
+            .filter(|p| p.iter().any(|c| c.is_nan()))
+            .count();
+        let inf = self
+            .rgba
+            .iter()
+            .filter(|p| p.iter().any(|c| c.is_infinite()))
+            .count();
+        (nan, inf)
+    }
+    /// The 8-bit image GL's default framebuffer would hold: clamp to [0, 1], round, no sRGB.
+    /// NaN (undefined in GL) is written as 0.
+    pub fn to_rgba8(&self) -> image::RgbaImage {
+        let data = self
+            .rgba
+            .iter()
+            .flat_map(|p| {
+                p.map(|c| {
+                    if c.is_nan() {
+                        0
+                    } else {
+                        (c.clamp(0.0, 1.0) * 255.0).round() as u8
+                    }
+                })
+            })
+            .collect();
+        image::RgbaImage::from_raw(self.width, self.height, data).expect("size matches")
+    }
+    pub fn to_rgb32f(&self) -> image::Rgb32FImage {
+        let data = self.rgba.iter().flat_map(|p| [p[0], p[1], p[2]]).collect();
+        image::Rgb32FImage::from_raw(self.width, self.height, data).expect("size matches")
+    }
+}
+
+static SHARED: OnceLock<Result<Renderer, String>> = OnceLock::new();
+
+impl Renderer {
+    /// Opens the first adapter wgpu finds (a real GPU, or lavapipe on a CPU-only machine).
+    pub fn new() -> Result<Renderer, RenderError> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        if std::env::var_os("WGPU_BACKEND").is_none() {
+            desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::GL;
+        }
+        let instance = wgpu::Instance::new(desc);
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        let ai = adapter.get_info();
+        let info = AdapterInfo {
+            name: ai.name.clone(),
+            driver: ai.driver.clone(),
+            driver_info: ai.driver_info.clone(),
+            backend: format!("{:?}", ai.backend),
+            device_type: format!("{:?}", ai.device_type),
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("shadecheck"),
+            required_features: wgpu::Features::empty(),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+        let errors = Arc::new(Mutex::new(Vec::new()));
+        let sink = errors.clone();
+        device.on_uncaptured_error(Arc::new(move |e| {
+            if let Ok(mut v) = sink.lock() {
+                v.push(e.to_string());
+            }
+        }));
+        Ok(Renderer {
+            device,
+            queue,
+            info,
+            errors,
+        })
+    }
+
+    /// The process-wide renderer, opened on first use.
+    pub fn shared() -> Result<&'static Renderer, RenderError> {
+        SHARED
+            .get_or_init(|| Renderer::new().map_err(|e| e.to_string()))
+            .as_ref()
+            .map_err(|e| RenderError::NoAdapter(e.clone()))
+    }
+
+    fn take_errors(&self) -> Option<String> {
+        let mut v = self.errors.lock().ok()?;
+        if v.is_empty() {
+            None
+        } else {
+            Some(std::mem::take(&mut *v).join("; "))
+        }
+    }
+
+    /// Builds the pipeline for `bound` and draws the scene's mesh once.
+    pub fn render(&self, bound: &Bound, scene: &Scene) -> Result<Frame, RenderError> {
+        let prepared = self.prepare(bound, scene)?;
+        self.draw(&prepared, scene)
+    }
+
+    /// Everything that does not change between frames: pipeline, buffers, targets.
+    pub fn prepare(&self, bound: &Bound, scene: &Scene) -> Result<Prepared, RenderError> {
+        let program = bound.program;
+        let vs = program
+            .entry(Stage::Vertex)
+            .ok_or(RenderError::MissingStage("vertex"))?;
+        let fs = program
+            .entry(Stage::Fragment)
+            .ok_or(RenderError::MissingStage("fragment"))?;
+        let device = &self.device;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+
+        let module_of = |unit: usize| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: None,
+                source: wgpu::ShaderSource::Naga(Cow::Owned(program.units[unit].module.clone())),
+            })
+        };
+        let vs_module = module_of(vs.unit);
+        let fs_module = if fs.unit == vs.unit {
+            vs_module.clone()
+        } else {
+            module_of(fs.unit)
+        };
+
+        // Bind groups: one per group index, uniform buffers visible to both stages.
+        let max_group = bound.buffers.iter().map(|b| b.group).max();
+        let mut layouts = Vec::new();
+        let mut groups = Vec::new();
+        if let Some(max_group) = max_group {
+            for g in 0..=max_group {
+                let entries: Vec<_> = bound
+                    .buffers
+                    .iter()
+                    .filter(|b| b.group == g)
+                    .map(|b| wgpu::BindGroupLayoutEntry {
+                        binding: b.binding,
+                        visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Buffer {
+                            ty: wgpu::BufferBindingType::Uniform,
+                            has_dynamic_offset: false,
+                            min_binding_size: None,
+                        },
+                        count: None,
+                    })
+                    .collect();
+                let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                    label: None,
+                    entries: &entries,
+                });
+                let buffers: Vec<(u32, wgpu::Buffer)> = bound
+                    .buffers
+                    .iter()
+                    .filter(|b| b.group == g)
+                    .map(|b| {
+                        let buf = device.create_buffer(&wgpu::BufferDescriptor {
+                            label: None,
+                            size: b.data.len().max(16) as u64,
+                            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                            mapped_at_creation: false,
+                        });
+                        self.queue.write_buffer(&buf, 0, &b.data);
+                        (b.binding, buf)
+                    })
+                    .collect();
+                let group_entries: Vec<_> = buffers
+                    .iter()
+                    .map(|(binding, buf)| wgpu::BindGroupEntry {
+                        binding: *binding,
+                        resource: buf.as_entire_binding(),
+                    })
+                    .collect();
+                groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: None,
+                    layout: &layout,
+                    entries: &group_entries,
+                }));
+                layouts.push(layout);
+            }
+        }
+        let layout_refs: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(Some).collect();
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: None,
+            bind_group_layouts: &layout_refs,
+            immediate_size: 0,
+        });
+
+        // One interleaved vertex buffer: position then normal, 3 floats each.
+        let mesh = &scene.mesh;
+        let mut vertices: Vec<f32> = Vec::with_capacity(mesh.positions.len() * 6);
+        for (p, n) in mesh.positions.iter().zip(&mesh.normals) {
+            vertices.extend_from_slice(p);
+            vertices.extend_from_slice(n);
+        }
+        let attributes: Vec<wgpu::VertexAttribute> = bound
+            .vertex_inputs
+            .iter()
+            .map(|vi| wgpu::VertexAttribute {
+                format: wgpu::VertexFormat::Float32x3,
+                offset: match vi.attribute {
+                    Attribute::Position => 0,
+                    Attribute::Normal => 12,
+                },
+                shader_location: vi.location,
+            })
+            .collect();
+        let vertex_buffer = create_init(
+            device,
+            &self.queue,
+            bytemuck::cast_slice(&vertices),
+            wgpu::BufferUsages::VERTEX,
+        );
+        let index_buffer = create_init(
+            device,
+            &self.queue,
+            bytemuck::cast_slice(&mesh.indices),
+            wgpu::BufferUsages::INDEX,
+        );
+
+        let vs_ep = program.entry_point(vs).name.clone();
+        let fs_ep = program.entry_point(fs).name.clone();
+        let color_targets: Vec<Option<wgpu::ColorTargetState>> =
+            crate::check::outputs(&program.units[fs.unit].module, program.entry_point(fs))
+                .iter()
+                .map(|_| {
+                    Some(wgpu::ColorTargetState {
+                        format: wgpu::TextureFormat::Rgba32Float,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })
+                })
+                .collect();
+        if color_targets.is_empty() {
+            return Err(RenderError::Pipeline(
+                "the fragment stage writes no colour output".into(),
+            ));
+        }
+        let buffers = [Some(wgpu::VertexBufferLayout {
+            array_stride: 24,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &attributes,
+        })];
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("program"),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &vs_module,
+                entry_point: Some(&vs_ep),
+                compilation_options: Default::default(),
+                buffers: &buffers,
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                front_face: wgpu::FrontFace::Ccw,
+                cull_mode: None, // GL's default: no culling
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: wgpu::TextureFormat::Depth32Float,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(if scene.render.depth_test {
+                    wgpu::CompareFunction::Less
+                } else {
+                    wgpu::CompareFunction::Always
+                }),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &fs_module,
+                entry_point: Some(&fs_ep),
+                compilation_options: Default::default(),
+                targets: &color_targets,
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let (w, h) = (scene.render.width, scene.render.height);
+        let color_count = color_targets.len();
+        let colors: Vec<wgpu::Texture> = (0..color_count)
+            .map(|_| {
+                device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("color"),
+                    size: wgpu::Extent3d {
+                        width: w,
+                        height: h,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: wgpu::TextureFormat::Rgba32Float,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                    view_formats: &[],
+                })
+            })
+            .collect();
+        let depth = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("depth"),
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Depth32Float,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let color_row = padded_row(w * 16);
+        let depth_row = padded_row(w * 4);
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: (color_row * h + depth_row * h) as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Pipeline(e.to_string()));
+        }
+        if let Some(e) = self.take_errors() {
+            return Err(RenderError::Pipeline(e));
+        }
+        Ok(Prepared {
+            pipeline,
+            groups,
+            vertex_buffer,
+            index_buffer,
+            index_count: mesh.indices.len() as u32,
+            colors,
+            depth,
+            readback,
+            color_row,
+            depth_row,
+            width: w,
+            height: h,
+        })
+    }
+
+    /// Draws a prepared program and reads both targets back.
+    pub fn draw(&self, p: &Prepared, scene: &Scene) -> Result<Frame, RenderError> {
+        let start = Instant::now();
+        let device = &self.device;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let bg = scene.render.background;
+        let mut encoder = device.create_command_encoder(&Default::default());
+        {
+            let views: Vec<wgpu::TextureView> = p
+                .colors
+                .iter()
+                .map(|t| t.create_view(&Default::default()))
+                .collect();
+            let attachments: Vec<Option<wgpu::RenderPassColorAttachment>> = views
+                .iter()
+                .map(|view| {
+                    Some(wgpu::RenderPassColorAttachment {
+                        view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(wgpu::Color {
+                                r: bg.x as f64,
+                                g: bg.y as f64,
+                                b: bg.z as f64,
+                                a: 1.0,
+                            }),
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })
+                })
+                .collect();
+            let depth_view = p.depth.create_view(&Default::default());
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: None,
+                color_attachments: &attachments,
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&p.pipeline);
+            for (i, g) in p.groups.iter().enumerate() {
+                pass.set_bind_group(i as u32, g, &[]);
+            }
+            pass.set_vertex_buffer(0, p.vertex_buffer.slice(..));
+            pass.set_index_buffer(p.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..p.index_count, 0, 0..1);
+        }
+        let size = wgpu::Extent3d {
+            width: p.width,
+            height: p.height,
+            depth_or_array_layers: 1,
+        };
+        encoder.copy_texture_to_buffer(
+            p.colors[0].as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &p.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(p.color_row),
+                    rows_per_image: Some(p.height),
+                },
+            },
+            size,
+        );
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &p.depth,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::DepthOnly,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &p.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: (p.color_row * p.height) as u64,
+                    bytes_per_row: Some(p.depth_row),
+                    rows_per_image: Some(p.height),
+                },
+            },
+            size,
+        );
+        self.queue.submit([encoder.finish()]);
+        let slice = p.readback.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| RenderError::Draw(e.to_string()))?;
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Draw(e.to_string()));
+        }
+        let (w, h) = (p.width as usize, p.height as usize);
+        let mut rgba = Vec::with_capacity(w * h);
+        let mut depth = Vec::with_capacity(w * h);
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| RenderError::Draw(e.to_string()))?;
+            let floats = |bytes: &[u8]| -> Vec<f32> {
+                bytes
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                    .collect()
+            };
+            for y in 0..h {
+                let row = &data[y * p.color_row as usize..][..w * 16];
+                for px in floats(row).chunks_exact(4) {
+                    rgba.push([px[0], px[1], px[2], px[3]]);
+                }
+            }
+            let base = (p.color_row * p.height) as usize;
+            for y in 0..h {
+                let row = &data[base + y * p.depth_row as usize..][..w * 4];
+                depth.extend(floats(row));
+            }
+        }
+        p.readback.unmap();
+        if let Some(e) = self.take_errors() {
+            return Err(RenderError::Draw(e));
+        }
+        Ok(Frame {
+            width: p.width,
+            height: p.height,
+            rgba,
+            depth,
+            draw_time: start.elapsed(),
+        })
+    }
+}
+
+/// A program ready to draw: re-drawing it measures the warm per-frame cost.
+pub struct Prepared {
+    pipeline: wgpu::RenderPipeline,
+    groups: Vec<wgpu::BindGroup>,
+    vertex_buffer: wgpu::Buffer,
+    index_buffer: wgpu::Buffer,
+    index_count: u32,
+    colors: Vec<wgpu::Texture>,
+    depth: wgpu::Texture,
+    readback: wgpu::Buffer,
+    color_row: u32,
+    depth_row: u32,
+    width: u32,
+    height: u32,
+}
+
+fn padded_row(bytes: u32) -> u32 {
+    bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+}
+
+fn create_init(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    data: &[u8],
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    let buf = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: (data.len() as u64).max(4).div_ceil(4) * 4,
+        usage: usage | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    queue.write_buffer(&buf, 0, data);
+    buf
+}

@@ -1,0 +1,266 @@
+//! Binding profiles: which uniform name means which scene quantity.
+//!
+//! The default profile is the course's names (`worldMatrix`/`modelMatrix`, `viewMatrix`,
+//! `projMatrix`, `MVP`, `normalMatrix`, `Ka Kd Ks Ns`, `ambientLight`, the `dirLight*`,
+//! `pointLight*` and `spotLight*` families, `cameraPos`, `fillColor`). A profile file (TOML) adds
+//! names or renames them:
+//! ```toml
+//! [uniforms]
+//! uWorld = "world"          # any quantity name from `Quantity::NAME`
+//! lightPosition = "point_light_position"
+//! [attributes]
+//! aPos = "position"
+//! ```
+//! Uniform names match exactly, as `glGetUniformLocation` does (`ks` is not `Ks`); attribute
+//! names match case-insensitively, and unknown attributes fall back to locations 0 (position)
+//! and 1 (normal), the lecture's `glEnableVertexAttribArray` slots.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Deserialize;
+
+/// A value the host computes from the scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Quantity {
+    World,
+    View,
+    Proj,
+    Mvp,
+    /// transpose(inverse(view * world)), as the lecture's main program computes it.
+    NormalMatrix,
+    /// transpose(inverse(world)), for world-space lighting.
+    WorldNormalMatrix,
+    Ka,
+    Kd,
+    Ks,
+    Ns,
+    Ambient,
+    DirLightDir,
+    DirLightRadiance,
+    PointLightPos,
+    PointLightIntensity,
+    SpotLightPos,
+    SpotLightDir,
+    SpotLightIntensity,
+    /// Degrees, measured from the axis.
+    SpotLightTotalWidth,
+    /// Degrees, measured from the axis.
+    SpotLightFalloffStart,
+    /// The camera position in world space.
+    CameraPos,
+    /// The lecture's light-marker colour: normalize(point light intensity).
+    FillColor,
+}
+
+impl Quantity {
+    /// Every quantity with its profile-file name.
+    pub const NAME: &'static [(Quantity, &'static str)] = &[
+        (Quantity::World, "world"),
+        (Quantity::View, "view"),
+        (Quantity::Proj, "proj"),
+        (Quantity::Mvp, "mvp"),
+        (Quantity::NormalMatrix, "normal_matrix"),
+        (Quantity::WorldNormalMatrix, "world_normal_matrix"),
+        (Quantity::Ka, "ka"),
+        (Quantity::Kd, "kd"),
+        (Quantity::Ks, "ks"),
+        (Quantity::Ns, "ns"),
+        (Quantity::Ambient, "ambient"),
+        (Quantity::DirLightDir, "dir_light_direction"),
+        (Quantity::DirLightRadiance, "dir_light_radiance"),
+        (Quantity::PointLightPos, "point_light_position"),
+        (Quantity::PointLightIntensity, "point_light_intensity"),
+        (Quantity::SpotLightPos, "spot_light_position"),
+        (Quantity::SpotLightDir, "spot_light_direction"),
+        (Quantity::SpotLightIntensity, "spot_light_intensity"),
+        (Quantity::SpotLightTotalWidth, "spot_light_total_width"),
+        (Quantity::SpotLightFalloffStart, "spot_light_falloff_start"),
+        (Quantity::CameraPos, "camera_position"),
+        (Quantity::FillColor, "fill_color"),
+    ];
+
+    pub fn name(self) -> &'static str {
+        Self::NAME
+            .iter()
+            .find(|(q, _)| *q == self)
+            .map(|(_, n)| *n)
+            .unwrap_or("?")
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::NAME.iter().find(|(_, n)| *n == name).map(|(q, _)| *q)
+    }
+
+    /// The light this quantity belongs to, if any.
+    pub fn light_kind(self) -> Option<&'static str> {
+        use Quantity::*;
+        match self {
+            DirLightDir | DirLightRadiance => Some("directional"),
+            PointLightPos | PointLightIntensity | FillColor => Some("point"),
+            SpotLightPos
+            | SpotLightDir
+            | SpotLightIntensity
+            | SpotLightTotalWidth
+            | SpotLightFalloffStart => Some("spot"),
+            _ => None,
+        }
+    }
+}
+
+/// A vertex attribute the mesh provides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Attribute {
+    Position,
+    Normal,
+}
+
+#[derive(Debug, Clone)]
+pub struct Profile {
+    pub uniforms: BTreeMap<String, Quantity>,
+    pub attributes: BTreeMap<String, Attribute>,
+}
+
+impl Default for Profile {
+    fn default() -> Self {
+        use Quantity::*;
+        let uniforms = [
+            ("worldMatrix", World),
+            ("modelMatrix", World),
+            ("viewMatrix", View),
+            ("projMatrix", Proj),
+            ("MVP", Mvp),
+            ("normalMatrix", NormalMatrix),
+            ("Ka", Ka),
+            ("Kd", Kd),
+            ("Ks", Ks),
+            ("Ns", Ns),
+            ("ambientLight", Ambient),
+            ("dirLightDir", DirLightDir),
+            ("dirLightRadiance", DirLightRadiance),
+            ("pointLightPos", PointLightPos),
+            ("pointLightIntensity", PointLightIntensity),
+            ("spotLightPos", SpotLightPos),
+            ("spotLightDir", SpotLightDir),
+            ("spotLightIntensity", SpotLightIntensity),
+            ("spotLightTotalWidth", SpotLightTotalWidth),
+            ("spotLightFalloffStart", SpotLightFalloffStart),
+            ("cameraPos", CameraPos),
+            ("fillColor", FillColor),
+        ]
+        .into_iter()
+        .map(|(n, q)| (n.to_string(), q))
+        .collect();
+        let attributes = [
+            ("Position", Attribute::Position),
+            ("position", Attribute::Position),
+            ("aPos", Attribute::Position),
+            ("Normal", Attribute::Normal),
+            ("normal", Attribute::Normal),
+            ("aNormal", Attribute::Normal),
+        ]
+        .into_iter()
+        .map(|(n, a)| (n.to_string(), a))
+        .collect();
+        Profile {
+            uniforms,
+            attributes,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ProfileError {
+    #[error("cannot read profile {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("profile {path}: {message}")]
+    Parse { path: String, message: String },
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawProfile {
+    #[serde(default)]
+    uniforms: BTreeMap<String, String>,
+    #[serde(default)]
+    attributes: BTreeMap<String, String>,
+}
+
+impl Profile {
+    /// The default profile extended (and overridden) by a profile file.
+    pub fn load(path: &Path) -> Result<Profile, ProfileError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ProfileError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        Self::from_toml_str(&text).map_err(|message| ProfileError::Parse { path: p, message })
+    }
+
+    pub fn from_toml_str(text: &str) -> Result<Profile, String> {
+        let raw: RawProfile = toml::from_str(text).map_err(|e| e.to_string())?;
+        let mut profile = Profile::default();
+        for (name, q) in raw.uniforms {
+            let quantity = Quantity::from_name(&q).ok_or_else(|| {
+                let known: Vec<&str> = Quantity::NAME.iter().map(|(_, n)| *n).collect();
+                format!(
+                    "unknown quantity `{q}` for uniform `{name}` (known: {})",
+                    known.join(", ")
+                )
+            })?;
+            profile.uniforms.insert(name, quantity);
+        }
+        for (name, a) in raw.attributes {
+            let attr = match a.as_str() {
+                "position" => Attribute::Position,
+                "normal" => Attribute::Normal,
+                _ => {
+                    return Err(format!(
+                        "unknown attribute `{a}` for `{name}` (position, normal)"
+                    ))
+                }
+            };
+            profile.attributes.insert(name, attr);
+        }
+        Ok(profile)
+    }
+
+    pub fn uniform(&self, name: &str) -> Option<Quantity> {
+        self.uniforms.get(name).copied()
+    }
+
+    pub fn attribute(&self, name: &str) -> Option<Attribute> {
+        self.attributes.get(name).copied().or_else(|| {
+            self.attributes
+                .iter()
+                .find(|(n, _)| n.eq_ignore_ascii_case(name))
+                .map(|(_, a)| *a)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_and_overrides() {
+        let p = Profile::from_toml_str(
+            "[uniforms]\nuKd = \"kd\"\n[attributes]\ninPos = \"position\"\n",
+        )
+        .unwrap();
+        assert_eq!(p.uniform("Kd"), Some(Quantity::Kd));
+        assert_eq!(p.uniform("uKd"), Some(Quantity::Kd));
+        assert_eq!(
+            p.uniform("mvp"),
+            None,
+            "uniform names are case-sensitive, as in GL"
+        );
+        assert_eq!(p.attribute("inPos"), Some(Attribute::Position));
+        assert!(Profile::from_toml_str("[uniforms]\nx = \"nope\"\n").is_err());
+    }
+}
