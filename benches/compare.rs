@@ -1,7 +1,8 @@
 //! Our FLIP against nv-flip (NVIDIA's single-threaded C++) on a 512x512 pair.
 //!
-//! `cargo bench --bench compare [-- RUNS]`: median wall time of RUNS (default 15) evaluations
-//! each, side by side, and the speed ratio. Not a test: timings depend on the machine.
+//! `cargo bench --bench compare [-- RUNS]`: median and minimum wall time of RUNS (default 15)
+//! evaluations each, side by side, and the speed ratio. Not a test: timings depend on the
+//! machine (set `RAYON_NUM_THREADS` to pin our thread count; nv-flip is single-threaded).
 
 use std::time::{Duration, Instant};
 
@@ -27,22 +28,19 @@ fn scene(size: u32, shift: f32, seed: u32) -> RgbImage {
     })
 }
 
-fn median(mut times: Vec<Duration>) -> Duration {
+/// Median and minimum wall time of `runs` calls (after one warm-up call: page faults, rayon's
+/// thread pool). The minimum is the better estimate on a machine shared with other work.
+fn time(runs: usize, mut f: impl FnMut()) -> (Duration, Duration) {
+    f();
+    let mut times: Vec<Duration> = (0..runs)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed()
+        })
+        .collect();
     times.sort();
-    times[times.len() / 2]
-}
-
-fn time(runs: usize, mut f: impl FnMut()) -> Duration {
-    f(); // warm-up: page faults, rayon's thread pool
-    median(
-        (0..runs)
-            .map(|_| {
-                let t = Instant::now();
-                f();
-                t.elapsed()
-            })
-            .collect(),
-    )
+    (times[times.len() / 2], times[0])
 }
 
 fn main() {
@@ -78,13 +76,20 @@ fn main() {
 
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
     println!(
-        "{size}x{size}, median of {runs} runs, {} rayon threads",
+        "{size}x{size}, {runs} runs each, {} rayon threads; median (min) wall time",
         rayon::current_num_threads()
     );
-    println!("  shadecheck flip    {:8.2} ms", ms(ours));
-    println!("  shadecheck compare {:8.2} ms  (flip + metrics)", ms(full));
-    println!("  nv-flip            {:8.2} ms", ms(theirs));
-    println!("  speed-up           {:8.1}x", ms(theirs) / ms(ours));
+    let row = |name: &str, (med, min): (Duration, Duration)| {
+        println!("  {name:<20} {:8.2} ms ({:.2} ms)", ms(med), ms(min));
+    };
+    row("shadecheck flip", ours);
+    row("shadecheck compare", full);
+    row("nv-flip", theirs);
+    println!(
+        "  speed-up             {:8.1}x ({:.1}x)",
+        ms(theirs.0) / ms(ours.0),
+        ms(theirs.1) / ms(ours.1)
+    );
     println!(
         "  mean FLIP: ours {:.6}, nv-flip {:.6}",
         mean(ours_map.as_raw()),

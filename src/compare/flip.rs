@@ -635,7 +635,7 @@ impl Isa {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+#[target_feature(enable = "avx2,fma")]
 fn horizontal_row_avx2(
     f: &Filters,
     lut: &[f32; 256],
@@ -648,7 +648,7 @@ fn horizontal_row_avx2(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+#[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
 fn vertical_step_avx2(
     taps: &VerticalTaps,

@@ -235,11 +235,10 @@ fn is_builtin_type(name: &str) -> bool {
 }
 
 fn is_opaque_type(name: &str) -> bool {
-    let n = name.trim_start_matches(['i', 'u']);
-    n.starts_with("sampler")
-        || n.starts_with("image")
-        || n.starts_with("texture")
-        || name == "atomic_uint"
+    // `isampler2D`, `uimage2D`: one optional `i`/`u` prefix (and `image2D` keeps its own `i`).
+    let opaque =
+        |n: &str| n.starts_with("sampler") || n.starts_with("image") || n.starts_with("texture");
+    opaque(name) || name.strip_prefix(['i', 'u']).is_some_and(opaque) || name == "atomic_uint"
 }
 
 /// How many locations a varying of this type takes (GL 4.5 spec, 4.4.1).
@@ -332,6 +331,25 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
     units.sort_by_key(|u| u.stage);
 
     for u in &mut units {
+        // `out gl_PerVertex { vec4 gl_Position; };` redeclares built-ins naga already has; naga
+        // would read it as a user block (and see no position written), so it goes.
+        for d in &u.scan.decls {
+            if let Decl::Block {
+                storage: Storage::In | Storage::Out,
+                name,
+                stmt,
+                ..
+            } = d
+            {
+                if name == "gl_PerVertex" {
+                    u.edits.push(Edit {
+                        range: stmt.clone(),
+                        anchor: stmt.start,
+                        pieces: vec![],
+                    });
+                }
+            }
+        }
         if let Flavor::Gl { .. } = u.flavor {
             let v = u.scan.version.as_ref().expect("flavor implies a version");
             u.edits.push(Edit {
@@ -341,25 +359,39 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
             });
         } else {
             for d in &u.scan.decls {
-                if let Decl::Var {
-                    storage: s @ (Storage::In | Storage::Out),
-                    layout_idents,
-                    declarators,
-                    ..
-                } = d
+                let (s, layout_idents, name, name_range) = match d {
+                    Decl::Var {
+                        storage: s @ (Storage::In | Storage::Out),
+                        layout_idents,
+                        declarators,
+                        ..
+                    } => (
+                        s,
+                        layout_idents,
+                        &declarators[0].name,
+                        declarators[0].name_range.clone(),
+                    ),
+                    Decl::Block {
+                        storage: s @ (Storage::In | Storage::Out),
+                        layout_idents,
+                        name,
+                        name_range,
+                        ..
+                    } if name != "gl_PerVertex" => (s, layout_idents, name, name_range.clone()),
+                    _ => continue,
+                };
                 {
                     if !has(layout_idents, "location") {
-                        let dd = &declarators[0];
                         rw.diagnostics.push(
                             Diagnostic::error(
                                 "location",
                                 format!(
                                     "`{}` has no location; Vulkan-style GLSL needs `layout(location = N)` on every {}",
-                                    dd.name,
+                                    name,
                                     if *s == Storage::In { "input" } else { "output" }
                                 ),
                             )
-                            .with_span(Span::new(u.file, dd.name_range.clone()), "no location")
+                            .with_span(Span::new(u.file, name_range), "no location")
                             .with_help("add `layout(location = N)`, or use `#version 330 core` where GL links varyings by name"),
                         );
                     }
@@ -427,7 +459,7 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
         let u = &units[i];
         for d in &u.scan.decls {
             match d {
-                Decl::Struct { name, stmt } => {
+                Decl::Struct { name, stmt, .. } => {
                     struct_src
                         .entry(name.clone())
                         .or_insert((u.file, stmt.clone()));
@@ -533,6 +565,7 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                     stmt,
                     name,
                     layout_idents,
+                    ..
                 } if !has(layout_idents, "binding") => {
                     let b = *named_bindings
                         .entry(name.clone())
@@ -549,7 +582,7 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                 .decls
                 .iter()
                 .filter_map(|d| match d {
-                    Decl::Struct { name, stmt } => Some((name.as_str(), stmt)),
+                    Decl::Struct { name, stmt, .. } => Some((name.as_str(), stmt)),
                     _ => None,
                 })
                 .collect();
@@ -575,8 +608,11 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
             pieces.push(Piece::Synth(format!(
                 "layout(std140, binding = {binding}) uniform {DEFAULT_BLOCK} {{\n"
             )));
-            for (file, ty, decl) in &member_src {
-                pieces.push(Piece::Copy(*file, ty.clone()));
+            for ((file, ty, decl), m) in member_src.iter().zip(&members) {
+                match bool_storage(&m.ty) {
+                    Some((stored, _)) => pieces.push(Piece::Synth(stored.into())),
+                    None => pieces.push(Piece::Copy(*file, ty.clone())),
+                }
                 pieces.push(Piece::Synth(" ".into()));
                 pieces.push(Piece::Copy(*file, decl.clone()));
                 pieces.push(Piece::Synth(";\n".into()));
@@ -588,6 +624,22 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                 pieces,
             });
         }
+        // Reads of a bool uniform become `bool(b)`, as its member is stored as `uint`.
+        let skipped: Vec<Range<usize>> = edits
+            .iter()
+            .filter(|e| !e.range.is_empty())
+            .map(|e| e.range.clone())
+            .chain(u.scan.decls.iter().filter_map(|d| match d {
+                Decl::Struct { stmt, .. } | Decl::Block { stmt, .. } => Some(stmt.clone()),
+                _ => None,
+            }))
+            .collect();
+        // Every stage's copy of the block stores the member as `uint`.
+        for m in &members {
+            if let Some((_, read)) = bool_storage(&m.ty) {
+                edits.extend(bool_reads(u.file, u.text, &m.name, read, &skipped));
+            }
+        }
         u.edits.extend(edits);
     }
     if let Some(binding) = default_binding {
@@ -597,6 +649,69 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
             members,
         });
     }
+}
+
+/// Edits wrapping each read of the bool uniform `name` in `read(...)`. None when the name is also
+/// declared as something else in this file (a local or parameter shadowing it), where wrapping
+/// could change what the code means: reads of the uniform there then fail naga's type checks as
+/// `uint`s, at the read. Struct and block bodies (member names) and `.name` fields are skipped.
+fn bool_reads(
+    file: FileId,
+    text: &str,
+    name: &str,
+    read: &str,
+    skipped: &[Range<usize>],
+) -> Vec<Edit> {
+    const BEFORE_EXPR: &[&str] = &["return", "case", "else", "do"];
+    let toks = scan::lex(text);
+    let mut edits = Vec::new();
+    for (k, t) in toks.iter().enumerate() {
+        if t.kind != scan::TokKind::Ident || &text[t.range.clone()] != name {
+            continue;
+        }
+        if skipped
+            .iter()
+            .any(|r| r.start <= t.range.start && t.range.end <= r.end)
+        {
+            continue; // the uniform's own declaration, or a member of a struct or block
+        }
+        let prev = k.checked_sub(1).map(|p| &toks[p]);
+        match prev {
+            Some(p) if p.kind == scan::TokKind::Punct(b'.') => continue, // a field `s.name`
+            Some(p)
+                if p.kind == scan::TokKind::Ident
+                    && !BEFORE_EXPR.contains(&&text[p.range.clone()]) =>
+            {
+                return Vec::new(); // `float name`: declared again here
+            }
+            _ => {}
+        }
+        edits.push(Edit {
+            range: t.range.clone(),
+            anchor: t.range.start,
+            pieces: vec![
+                Piece::Synth(format!("{read}(")),
+                Piece::Copy(file, t.range.clone()),
+                Piece::Synth(")".into()),
+            ],
+        });
+    }
+    edits
+}
+
+/// naga cannot keep `bool` in a uniform block (WGSL has no host-shareable bool), but GL's std140
+/// stores a bool as a 4-byte integer anyway: a loose `bool`/`bvecN` uniform is stored as
+/// `uint`/`uvecN` (same layout) and each read of it is wrapped in `bool(...)`/`bvecN(...)`, which
+/// is what glslang does when it lowers such a member to SPIR-V. Arrays of bools are left as they
+/// are (naga's error stands).
+fn bool_storage(ty: &str) -> Option<(&'static str, &'static str)> {
+    Some(match normalize_ty(ty).as_str() {
+        "bool" => ("uint", "bool"),
+        "bvec2" => ("uvec2", "bvec2"),
+        "bvec3" => ("uvec3", "bvec3"),
+        "bvec4" => ("uvec4", "bvec4"),
+        _ => return None,
+    })
 }
 
 fn normalize_ty(t: &str) -> String {
@@ -674,12 +789,53 @@ impl Allocator {
     }
 }
 
+/// Struct definitions of a unit by name, for counting the locations a struct-typed varying takes.
+fn struct_members(scan: &scan::Scan) -> HashMap<&str, &[scan::Member]> {
+    scan.decls
+        .iter()
+        .filter_map(|d| match d {
+            Decl::Struct { name, members, .. } => Some((name.as_str(), members.as_slice())),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Locations a varying of type `ty_name` with array suffix `arrays` takes, structs included.
+fn type_locations(
+    ty_name: &str,
+    arrays: &str,
+    structs: &HashMap<&str, &[scan::Member]>,
+    depth: u32,
+) -> u32 {
+    match structs.get(ty_name) {
+        Some(members) if depth < 8 => {
+            let one = members_locations(members, structs, depth + 1).max(1);
+            one.saturating_mul(location_count("", arrays))
+        }
+        _ => location_count(ty_name, arrays),
+    }
+}
+
+fn members_locations(
+    members: &[scan::Member],
+    structs: &HashMap<&str, &[scan::Member]>,
+    depth: u32,
+) -> u32 {
+    members
+        .iter()
+        .map(|m| type_locations(&m.ty_name, &m.array, structs, depth))
+        .fold(0u32, u32::saturating_add)
+}
+
 fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
-    // Locations of vertex outputs by name, so fragment inputs can follow them.
+    // Locations of vertex outputs by name, so fragment inputs can follow them; interface blocks
+    // (`out VS_OUT { ... } vs_out;`) link by block name, as GL links them.
     let mut vs_out: HashMap<String, u32> = HashMap::new();
+    let mut vs_blocks: HashMap<String, u32> = HashMap::new();
     let mut max_vs_out = 0u32;
     for &i in gl {
         let u = &mut units[i];
+        let structs = struct_members(&u.scan);
         let mut per_storage: Vec<(Storage, Allocator)> = Vec::new();
         for s in [Storage::In, Storage::Out] {
             let explicit = u
@@ -690,11 +846,33 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                     Decl::Var {
                         storage,
                         stmt,
+                        ty,
                         ty_name,
                         declarators,
                         ..
-                    } if *storage == s => location_value(u.text, stmt)
-                        .map(|l| l..l + location_count(ty_name, &declarators[0].array)),
+                    } if *storage == s => location_value(u.text, stmt).map(|l| {
+                        let arrays = format!(
+                            "{}{}",
+                            type_array(u.text, ty, ty_name),
+                            declarators[0].array
+                        );
+                        l..l + type_locations(ty_name, &arrays, &structs, 0)
+                    }),
+                    Decl::Block {
+                        storage,
+                        stmt,
+                        name,
+                        name_range,
+                        members,
+                        instance_array,
+                        ..
+                    } if *storage == s && name != "gl_PerVertex" => {
+                        location_value(u.text, &(stmt.start..name_range.start)).map(|l| {
+                            let n = members_locations(members, &structs, 0)
+                                .saturating_mul(location_count("", instance_array));
+                            l..l + n
+                        })
+                    }
                     _ => None,
                 })
                 .collect();
@@ -706,8 +884,68 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                 a.next = max_vs_out;
             }
         }
+        let mut alloc = |storage: Storage, count: u32| {
+            per_storage
+                .iter_mut()
+                .find(|(s, _)| *s == storage)
+                .expect("both storages present")
+                .1
+                .take(count)
+        };
         let mut edits = Vec::new();
         for d in &u.scan.decls {
+            if let Decl::Block {
+                storage: storage @ (Storage::In | Storage::Out),
+                stmt,
+                name,
+                name_range,
+                members,
+                instance,
+                instance_array,
+                ..
+            } = d
+            {
+                if name == "gl_PerVertex" {
+                    continue;
+                }
+                let per_instance = members_locations(members, &structs, 0);
+                let count = per_instance.saturating_mul(location_count("", instance_array));
+                let linked = u.stage == Stage::Fragment && *storage == Storage::In;
+                let (loc, explicit) = match location_value(u.text, &(stmt.start..name_range.start))
+                {
+                    Some(l) => (l, true),
+                    None => {
+                        let l = match vs_blocks.get(name) {
+                            Some(&l) if linked => l,
+                            _ => alloc(*storage, count.max(1)),
+                        };
+                        edits.push(insert(stmt.start, format!("layout(location = {l}) ")));
+                        (l, false)
+                    }
+                };
+                if u.stage == Stage::Vertex && *storage == Storage::Out {
+                    vs_blocks.insert(name.clone(), loc);
+                    max_vs_out = max_vs_out.max(loc + count);
+                }
+                let prefix = instance
+                    .as_ref()
+                    .map(|i| format!("{i}."))
+                    .unwrap_or_default();
+                let mut at = loc;
+                for m in members {
+                    rw.varyings.push(VaryingDecl {
+                        stage: u.stage,
+                        storage: *storage,
+                        name: format!("{prefix}{}", m.name),
+                        ty: format!("{}{}", m.ty_name, m.array),
+                        location: at,
+                        explicit,
+                        span: Span::new(u.file, m.name_range.clone()),
+                    });
+                    at += type_locations(&m.ty_name, &m.array, &structs, 0);
+                }
+                continue;
+            }
             let Decl::Var {
                 storage: storage @ (Storage::In | Storage::Out),
                 stmt,
@@ -719,6 +957,10 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
             } = d
             else {
                 continue;
+            };
+            let ty_array = type_array(u.text, ty, ty_name);
+            let count_of = |dd: &scan::Declarator| {
+                type_locations(ty_name, &format!("{ty_array}{}", dd.array), &structs, 0)
             };
             if let Some(l) = location_value(u.text, stmt) {
                 let mut loc = l;
@@ -732,27 +974,22 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                         explicit: true,
                         span: Span::new(u.file, dd.name_range.clone()),
                     });
+                    let count = count_of(dd);
                     if u.stage == Stage::Vertex && *storage == Storage::Out {
                         vs_out.insert(dd.name.clone(), loc);
+                        max_vs_out = max_vs_out.max(loc + count);
                     }
-                    loc += location_count(ty_name, &dd.array);
+                    loc += count;
                 }
                 continue;
             }
             let mut pieces = Vec::new();
             for dd in declarators {
-                let count = location_count(ty_name, &dd.array);
+                let count = count_of(dd);
                 let linked = u.stage == Stage::Fragment && *storage == Storage::In;
                 let loc = match vs_out.get(&dd.name) {
                     Some(&l) if linked => l,
-                    _ => {
-                        let a = &mut per_storage
-                            .iter_mut()
-                            .find(|(s, _)| s == storage)
-                            .expect("both storages present")
-                            .1;
-                        a.take(count)
-                    }
+                    _ => alloc(*storage, count),
                 };
                 if u.stage == Stage::Vertex && *storage == Storage::Out {
                     vs_out.insert(dd.name.clone(), loc);
@@ -779,11 +1016,13 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                 pieces,
             });
         }
-        if u.stage == Stage::Vertex {
-            max_vs_out = max_vs_out.max(vs_out.values().copied().max().map_or(0, |m| m + 1));
-        }
         u.edits.extend(edits);
     }
+}
+
+/// The array suffix written on a declaration's type (`[2]` in `vec3[2] a`), empty if none.
+fn type_array<'t>(text: &'t str, ty: &Range<usize>, ty_name: &str) -> &'t str {
+    text[ty.clone()].get(ty_name.len()..).unwrap_or("")
 }
 
 #[cfg(test)]

@@ -140,15 +140,38 @@ pub enum Decl {
         layout_idents: Vec<String>,
         declarators: Vec<Declarator>,
     },
-    /// `uniform Name { ... } inst;`
+    /// `uniform Name { ... } inst;`, and the interface blocks `out Name { ... } inst;`.
     Block {
         storage: Storage,
         stmt: Range<usize>,
         name: String,
+        name_range: Range<usize>,
         layout_idents: Vec<String>,
+        /// The instance name after the closing brace, if any (`inst`, without its array suffix).
+        instance: Option<String>,
+        /// The instance's array suffix (`[2]`), empty if none.
+        instance_array: String,
+        members: Vec<Member>,
     },
     /// `struct Name { ... };`
-    Struct { name: String, stmt: Range<usize> },
+    Struct {
+        name: String,
+        stmt: Range<usize>,
+        members: Vec<Member>,
+    },
+}
+
+/// One declared member of a block or struct (`vec3 a[2]` in `{ vec3 a[2], b; }` is one member,
+/// `b` another).
+#[derive(Debug, Clone)]
+pub struct Member {
+    pub ty_name: String,
+    /// Array suffixes of the type and of the declarator together (`[2]`), empty if none.
+    pub array: String,
+    pub name: String,
+    pub name_range: Range<usize>,
+    /// The member's own qualifiers (`flat`, `layout(...)`), as written; empty if none.
+    pub qualifiers: Vec<String>,
 }
 
 /// The `#version` directive.
@@ -282,7 +305,9 @@ pub fn scan(text: &str) -> Scan {
                     toks[close].range.end
                 };
                 let stmt = toks[start].range.start..stmt_end;
-                if let Some(d) = classify_braced(text, &toks[start..j], stmt) {
+                let body = &toks[(j + 1).min(close)..close];
+                let tail = &toks[(close + 1).min(k)..k];
+                if let Some(d) = classify_braced(text, &toks[start..j], body, tail, stmt) {
                     out.decls.push(d);
                 }
                 i = if k < toks.len() && toks[k].kind == TokKind::Punct(b';') {
@@ -368,25 +393,42 @@ fn qualifiers(text: &str, toks: &[Token]) -> Quals {
     q
 }
 
-fn classify_var(text: &str, toks: &[Token], stmt_end: usize) -> Option<Decl> {
+/// A declaration's parts, whatever its storage.
+struct Parsed {
+    quals: Quals,
+    ty: Range<usize>,
+    ty_name: String,
+    /// The type's own array suffix (`[2]` in `vec3[2] a`).
+    ty_array: String,
+    declarators: Vec<Declarator>,
+    /// Qualifier words as written, `layout(...)` as one word.
+    qual_words: Vec<String>,
+}
+
+fn parse_decl(text: &str, toks: &[Token]) -> Option<Parsed> {
     if toks.is_empty() {
         return None;
     }
     let q = qualifiers(text, toks);
-    if q.storage == Storage::Other {
-        return None;
-    }
     let ty_tok = toks.get(q.next)?;
     if ty_tok.kind != TokKind::Ident {
         return None;
     }
+    let qual_words = if q.next == 0 {
+        Vec::new()
+    } else {
+        text[toks[0].range.start..toks[q.next - 1].range.end]
+            .split_whitespace()
+            .map(str::to_string)
+            .collect()
+    };
     let ty_name = text_of(text, ty_tok).to_string();
     let mut k = q.next + 1;
     while toks.get(k).is_some_and(|t| t.kind == TokKind::Punct(b'[')) {
         k = matching(text, toks, k) + 1;
     }
     let ty = ty_tok.range.start..toks[k - 1].range.end;
-    let head = toks[0].range.start..ty.end;
+    let ty_array = text[ty_tok.range.end..ty.end].to_string();
     let mut declarators = Vec::new();
     while k < toks.len() {
         let name_tok = &toks[k];
@@ -433,32 +475,101 @@ fn classify_var(text: &str, toks: &[Token], stmt_end: usize) -> Option<Decl> {
     if declarators.is_empty() {
         return None;
     }
-    Some(Decl::Var {
-        storage: q.storage,
-        stmt: toks[0].range.start..stmt_end,
-        head,
+    Some(Parsed {
+        quals: q,
         ty,
         ty_name,
-        layout_idents: q.layout_idents,
+        ty_array,
         declarators,
+        qual_words,
     })
 }
 
-fn classify_braced(text: &str, toks: &[Token], stmt: Range<usize>) -> Option<Decl> {
+fn classify_var(text: &str, toks: &[Token], stmt_end: usize) -> Option<Decl> {
+    let p = parse_decl(text, toks)?;
+    if p.quals.storage == Storage::Other {
+        return None;
+    }
+    Some(Decl::Var {
+        storage: p.quals.storage,
+        stmt: toks[0].range.start..stmt_end,
+        head: toks[0].range.start..p.ty.end,
+        ty: p.ty,
+        ty_name: p.ty_name,
+        layout_idents: p.quals.layout_idents,
+        declarators: p.declarators,
+    })
+}
+
+/// The members declared between a block's or struct's braces.
+fn members(text: &str, body: &[Token]) -> Vec<Member> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < body.len() {
+        let mut j = i;
+        while j < body.len() && body[j].kind != TokKind::Punct(b';') {
+            if matches!(body[j].kind, TokKind::Punct(b'(' | b'[' | b'{')) {
+                j = matching(text, body, j);
+            }
+            j += 1;
+        }
+        if let Some(p) = parse_decl(text, &body[i..j.min(body.len())]) {
+            for d in p.declarators {
+                out.push(Member {
+                    ty_name: p.ty_name.clone(),
+                    array: format!("{}{}", p.ty_array, d.array),
+                    name: d.name,
+                    name_range: d.name_range,
+                    qualifiers: p.qual_words.clone(),
+                });
+            }
+        }
+        i = j + 1;
+    }
+    out
+}
+
+fn classify_braced(
+    text: &str,
+    toks: &[Token],
+    body: &[Token],
+    tail: &[Token],
+    stmt: Range<usize>,
+) -> Option<Decl> {
     let q = qualifiers(text, toks);
     let first = toks.get(q.next)?;
     if text_of(text, first) == "struct" {
         let name = toks.get(q.next + 1).map(|t| text_of(text, t).to_string())?;
-        return Some(Decl::Struct { name, stmt });
+        return Some(Decl::Struct {
+            name,
+            stmt,
+            members: members(text, body),
+        });
     }
     if q.storage == Storage::Other || first.kind != TokKind::Ident {
         return None;
     }
+    let instance = tail
+        .first()
+        .filter(|t| t.kind == TokKind::Ident)
+        .map(|t| text_of(text, t).to_string());
+    let instance_array = match (tail.first(), tail.get(1), tail.last()) {
+        (Some(_), Some(open), Some(last))
+            if instance.is_some() && open.kind == TokKind::Punct(b'[') =>
+        {
+            text[open.range.start..last.range.end].to_string()
+        }
+        _ => String::new(),
+    };
     Some(Decl::Block {
         storage: q.storage,
         stmt,
         name: text_of(text, first).to_string(),
+        name_range: first.range.clone(),
         layout_idents: q.layout_idents,
+        instance,
+        instance_array,
+        members: members(text, body),
     })
 }
 

@@ -260,6 +260,18 @@ fn explain_glsl(
             .strip_prefix("Unknown function '")
             .and_then(|r| r.strip_suffix('\''))
         {
+            let called = format!("{name}(");
+            if text[..sp.range.start.min(text.len())].contains(&called) {
+                // Declared above: the call's argument types match no overload.
+                return Diagnostic::error(
+                    "type",
+                    format!("no function `{name}` takes these argument types"),
+                )
+                .with_span(sp, "no matching overload")
+                .with_help(format!(
+                    "compare the argument types with the declaration of `{name}`"
+                ));
+            }
             let defined_later = text[sp.range.end.min(text.len())..]
                 .match_indices(name)
                 .any(|(i, _)| {

@@ -3,10 +3,11 @@
 //!
 //! Rules: driven by reflection, so only what the shader declares is computed; a name the profile
 //! does not know is an error with a did-you-mean; a declared light the scene lacks is bound as
-//! zeros with a note, and a scene light no uniform reads is a note. GLSL programs write GL clip
-//! space (depth in [-1, 1]); wgpu clips depth to [0, 1], so for GLSL the remap
-//! `z' = (z + w) / 2` is folded into the projection uniforms (`projMatrix`, `MVP`): the image is
-//! the one GL draws. WGSL and SPIR-V are taken to be in wgpu's clip space already.
+//! zeros with a note, and a scene light no uniform reads is a note. Course GLSL multiplies by
+//! `glm::perspective` (depth in [-1, 1]); wgpu clips depth to [0, 1], so the remap
+//! `z' = (z + w) / 2` is folded into the projection uniforms (`projMatrix`, `MVP`): a GL program
+//! draws the image GL draws, and a WGSL program gets exactly `perspective_rh`, the projection
+//! wgpu expects. A shader that reads `projMatrix` for anything but `gl_Position` sees the remap.
 
 use glam::{Mat4, Vec3};
 
@@ -70,14 +71,9 @@ fn first_light<'a, T>(
 }
 
 /// The value of a quantity for this scene; `None` when the scene has no such light.
-fn value(q: Quantity, scene: &Scene, gl_clip: bool) -> Option<Value> {
+fn value(q: Quantity, scene: &Scene) -> Option<Value> {
     use Quantity::*;
-    let remap = if gl_clip {
-        gl_to_wgpu_depth()
-    } else {
-        Mat4::IDENTITY
-    };
-    let proj = remap * scene.proj_matrix();
+    let proj = gl_to_wgpu_depth() * scene.proj_matrix();
     let dir = first_light(scene, |l| {
         if let Light::Directional(d) = l {
             Some(d)
@@ -253,7 +249,6 @@ pub fn bind<'p>(
     let mut reported: Vec<String> = Vec::new();
 
     for (ui, unit) in program.units.iter().enumerate() {
-        let gl_clip = unit.language == Language::Glsl;
         for (_, g) in unit.module.global_variables.iter() {
             let Some(rb) = &g.binding else { continue };
             match g.space {
@@ -322,7 +317,7 @@ pub fn bind<'p>(
                     errors.push(d);
                     continue;
                 };
-                let v = match value(q, scene, gl_clip) {
+                let v = match value(q, scene) {
                     Some(v) => v,
                     None => {
                         let kind = q.light_kind().unwrap_or("light");
@@ -347,7 +342,7 @@ pub fn bind<'p>(
                         );
                         let d = Diagnostic::error(
                             "uniform-type",
-                            format!("uniform `{name}` is `{declared}`, but `{}` is bound as a {expected}", q.name()),
+                            format!("uniform `{name}` is `{declared}`, but it is bound to the scene's `{}`, a {expected}", q.name()),
                         );
                         errors.push(match span() {
                             Some(s) => d.with_span(s, format!("declared `{declared}`")),

@@ -44,6 +44,9 @@ pub struct Renderer {
     queue: wgpu::Queue,
     pub info: AdapterInfo,
     errors: Arc<Mutex<Vec<String>>>,
+    /// wgpu's error scopes go wrong when threads interleave them on one device; lavapipe uses
+    /// every core for one draw anyway, so renders take turns.
+    gate: Mutex<()>,
 }
 
 /// What a render produced.
@@ -149,6 +152,7 @@ impl Renderer {
             queue,
             info,
             errors,
+            gate: Mutex::new(()),
         })
     }
 
@@ -185,6 +189,7 @@ impl Renderer {
             .entry(Stage::Fragment)
             .ok_or(RenderError::MissingStage("fragment"))?;
         let device = &self.device;
+        let _turn = self.gate.lock().unwrap_or_else(|e| e.into_inner());
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
 
         let module_of = |unit: usize| {
@@ -419,6 +424,7 @@ impl Renderer {
 
     /// Draws a prepared program and reads both targets back.
     pub fn draw(&self, p: &Prepared, scene: &Scene) -> Result<Frame, RenderError> {
+        let _turn = self.gate.lock().unwrap_or_else(|e| e.into_inner());
         let start = Instant::now();
         let device = &self.device;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);

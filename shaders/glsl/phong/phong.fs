@@ -1,0 +1,55 @@
+#version 330 core
+
+in vec3 iPosView;
+in vec3 iNormalView;
+
+uniform mat4 viewMatrix;
+
+// Material properties.
+uniform vec3 Ka;
+uniform vec3 Kd;
+uniform vec3 Ks;
+uniform float Ns;
+
+// Light data.
+uniform vec3 ambientLight;
+uniform vec3 dirLightDir;
+uniform vec3 dirLightRadiance;
+uniform vec3 pointLightPos;
+uniform vec3 pointLightIntensity;
+
+out vec4 FragColor;
+
+vec3 Diffuse(vec3 Kd, vec3 I, vec3 N, vec3 lightDir)
+{
+    return Kd * I * max(0.0, dot(N, lightDir));
+}
+
+vec3 Specular(vec3 Ks, vec3 I, vec3 N, vec3 lightDir, vec3 viewDir, float Ns)
+{
+    vec3 R = 2.0 * dot(N, lightDir) * N - lightDir;
+    return Ks * I * pow(max(0.0, dot(viewDir, R)), Ns);
+}
+
+void main()
+{
+    // Interpolated normals are no longer unit length.
+    vec3 N = normalize(iNormalView);
+    vec3 V = normalize(-iPosView);
+
+    vec3 color = Ka * ambientLight;
+
+    // Directional light.
+    vec3 L = normalize((viewMatrix * vec4(-dirLightDir, 0.0)).xyz);
+    color += Diffuse(Kd, dirLightRadiance, N, L) + Specular(Ks, dirLightRadiance, N, L, V, Ns);
+
+    // Point light, with 1/d^2 attenuation.
+    vec4 tmpPos = viewMatrix * vec4(pointLightPos, 1.0);
+    vec3 lightPos = tmpPos.xyz / tmpPos.w;
+    L = normalize(lightPos - iPosView);
+    float d = distance(lightPos, iPosView);
+    vec3 radiance = pointLightIntensity / (d * d);
+    color += Diffuse(Kd, radiance, N, L) + Specular(Ks, radiance, N, L, V, Ns);
+
+    FragColor = vec4(color, 1.0);
+}

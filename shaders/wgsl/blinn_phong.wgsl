@@ -1,0 +1,67 @@
+// Per-fragment (Phong) shading with the Blinn-Phong specular term.
+// The same math as shaders/glsl/blinn_phong, in WGSL. Lighting in view space, as the lecture does.
+// Uniform members carry the course's names, so the default binding profile binds them.
+
+struct Uniforms {
+    worldMatrix: mat4x4<f32>,
+    viewMatrix: mat4x4<f32>,
+    normalMatrix: mat4x4<f32>,
+    MVP: mat4x4<f32>,
+    Ka: vec3<f32>,
+    Kd: vec3<f32>,
+    Ks: vec3<f32>,
+    Ns: f32,
+    ambientLight: vec3<f32>,
+    dirLightDir: vec3<f32>,
+    dirLightRadiance: vec3<f32>,
+    pointLightPos: vec3<f32>,
+    pointLightIntensity: vec3<f32>,
+}
+
+@group(0) @binding(0) var<uniform> u: Uniforms;
+
+fn diffuse(kd: vec3<f32>, i: vec3<f32>, n: vec3<f32>, l: vec3<f32>) -> vec3<f32> {
+    return kd * i * max(0.0, dot(n, l));
+}
+
+fn specular(ks: vec3<f32>, i: vec3<f32>, n: vec3<f32>, l: vec3<f32>, v: vec3<f32>, ns: f32) -> vec3<f32> {
+    let h = normalize(l + v);
+    return ks * i * pow(max(0.0, dot(n, h)), ns);
+}
+
+// Ambient + directional + point light at a view-space point with unit normal n.
+fn shade(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
+    let v = normalize(-p);
+    var color = u.Ka * u.ambientLight;
+    var l = normalize((u.viewMatrix * vec4<f32>(-u.dirLightDir, 0.0)).xyz);
+    color += diffuse(u.Kd, u.dirLightRadiance, n, l) + specular(u.Ks, u.dirLightRadiance, n, l, v, u.Ns);
+    let lp4 = u.viewMatrix * vec4<f32>(u.pointLightPos, 1.0);
+    let lp = lp4.xyz / lp4.w;
+    l = normalize(lp - p);
+    let d = distance(lp, p);
+    let radiance = u.pointLightIntensity / (d * d);
+    color += diffuse(u.Kd, radiance, n, l) + specular(u.Ks, radiance, n, l, v, u.Ns);
+    return color;
+}
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) pos_view: vec3<f32>,
+    @location(1) normal_view: vec3<f32>,
+}
+
+@vertex
+fn vs_main(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>) -> VsOut {
+    var out: VsOut;
+    out.clip = u.MVP * vec4<f32>(position, 1.0);
+    let p4 = u.viewMatrix * u.worldMatrix * vec4<f32>(position, 1.0);
+    out.pos_view = p4.xyz / p4.w;
+    out.normal_view = (u.normalMatrix * vec4<f32>(normal, 0.0)).xyz;
+    return out;
+}
+
+@fragment
+fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+    // Interpolated normals are no longer unit length.
+    return vec4<f32>(shade(in.pos_view, normalize(in.normal_view)), 1.0);
+}

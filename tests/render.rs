@@ -1,0 +1,345 @@
+//! Rendering on wgpu (lavapipe in CI): the shipped reference shaders against the exact f64
+//! reference, perceptual image snapshots under `snapshots/render/`, determinism, and binding
+//! diagnostics.
+//!
+//! Accepting new images: `SHADECHECK_UPDATE_IMAGES=1 cargo test --test render` rewrites the
+//! reference PNGs and their `.json` metadata (adapter, driver, scene, threshold); review them
+//! with `git diff` (the PNGs open in any viewer). A failing comparison writes
+//! `<name>-actual.png` and `<name>-difference.png` (FLIP heat map) beside the reference.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use shadecheck::compare::{self, CompareOptions, Mask};
+use shadecheck::diagnostics::SourceDb;
+use shadecheck::reference::{self, Model};
+use shadecheck::render::{self, Profile, Renderer};
+use shadecheck::scene::Scene;
+use shadecheck::source::{self, LoadOptions};
+use shadecheck::{check, front};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn program(path: &str) -> (SourceDb, front::Program) {
+    let mut db = SourceDb::new();
+    let (programs, diags) =
+        source::load_programs(&mut db, &[root().join(path)], &LoadOptions::default());
+    assert!(diags.is_empty(), "{diags:?}");
+    let (p, diags) = front::build(&db, &programs[0]);
+    let p = p.unwrap_or_else(|| panic!("{path} does not build: {diags:?}"));
+    assert!(check::link(&p).is_empty());
+    (db, p)
+}
+
+fn scene(path: Option<&str>, edit: impl FnOnce(&mut Scene)) -> Scene {
+    let mut s = match path {
+        Some(p) => Scene::load(root().join(p)).expect("scene"),
+        None => Scene::default(),
+    };
+    edit(&mut s);
+    s
+}
+
+fn render(path: &str, scene: &Scene) -> render::Frame {
+    let (_, p) = program(path);
+    let bound =
+        render::bind(&p, scene, &Profile::default()).unwrap_or_else(|d| panic!("{path}: {d:?}"));
+    Renderer::shared()
+        .expect("a wgpu adapter (lavapipe: apt-get install mesa-vulkan-drivers)")
+        .render(&bound, scene)
+        .expect("render")
+}
+
+fn fine_sphere(s: &mut Scene) {
+    s.object.mesh = shadecheck::scene::MeshSource::Sphere {
+        slices: 128,
+        stacks: 64,
+        radius: 0.5,
+    };
+    s.mesh = shadecheck::scene::Mesh::sphere(128, 64, 0.5);
+}
+
+/// Every per-fragment reference shader matches the f64 reference at 512x512: mean absolute
+/// error <= 0.5/255 and 99.9th percentile <= 2/255 over the sphere away from the silhouette.
+#[test]
+fn per_fragment_shaders_match_the_exact_reference() {
+    let cases = [
+        ("shaders/glsl/phong", Model::Phong, None),
+        ("shaders/wgsl/phong.wgsl", Model::Phong, None),
+        ("shaders/glsl/blinn_phong", Model::BlinnPhong, None),
+        ("shaders/wgsl/blinn_phong.wgsl", Model::BlinnPhong, None),
+        (
+            "shaders/glsl/spot_phong",
+            Model::Phong,
+            Some("fixtures/scenes/spot.toml"),
+        ),
+        (
+            "shaders/wgsl/spot_phong.wgsl",
+            Model::Phong,
+            Some("fixtures/scenes/spot.toml"),
+        ),
+        (
+            "shaders/glsl/phong",
+            Model::Phong,
+            Some("fixtures/scenes/point_only.toml"),
+        ),
+        (
+            "shaders/glsl/blinn_phong",
+            Model::BlinnPhong,
+            Some("fixtures/scenes/directional_only.toml"),
+        ),
+    ];
+    let mut report = String::new();
+    for (path, model, scene_path) in cases {
+        let s = scene(scene_path, fine_sphere);
+        assert_eq!((s.render.width, s.render.height), (512, 512));
+        let frame = render(path, &s);
+        assert_eq!(frame.nan_inf(), (0, 0), "{path}");
+        let e = reference::error_stats(&frame, &s, model).unwrap();
+        report.push_str(&format!(
+            "{path} on {}: mean {:.3}/255, p99.9 {:.3}/255, max {:.3}/255, {} px, coverage mismatch {}\n",
+            scene_path.unwrap_or("default scene"),
+            e.mean_abs * 255.0,
+            e.p999_abs * 255.0,
+            e.max_abs * 255.0,
+            e.pixels,
+            e.coverage_mismatch
+        ));
+        assert!(
+            e.pixels > 50_000,
+            "{path}: only {} interior pixels",
+            e.pixels
+        );
+        assert!(
+            e.mean_abs <= 0.5 / 255.0,
+            "{path}: mean abs {}/255\n{report}",
+            e.mean_abs * 255.0
+        );
+        assert!(
+            e.p999_abs <= 2.0 / 255.0,
+            "{path}: p99.9 {}/255\n{report}",
+            e.p999_abs * 255.0
+        );
+        assert!(
+            e.coverage_mismatch < 200,
+            "{path}: silhouettes differ by {} px",
+            e.coverage_mismatch
+        );
+    }
+    eprint!("{report}");
+}
+
+/// A wrong shader is far from the reference: the accuracy check can fail.
+#[test]
+fn the_accuracy_check_catches_a_wrong_model() {
+    let s = scene(None, fine_sphere);
+    let frame = render("shaders/glsl/blinn_phong", &s);
+    let e = reference::error_stats(&frame, &s, Model::Phong).unwrap();
+    assert!(
+        e.p999_abs > 10.0 / 255.0,
+        "Blinn-Phong should not pass as Phong: {e:?}"
+    );
+}
+
+#[test]
+fn repeated_renders_are_byte_identical() {
+    let s = Scene::default();
+    let a = render("shaders/glsl/gouraud_phong", &s);
+    let b = render("shaders/glsl/gouraud_phong", &s);
+    let bits = |f: &render::Frame| {
+        f.rgba
+            .iter()
+            .flatten()
+            .map(|c| c.to_bits())
+            .collect::<Vec<u32>>()
+    };
+    assert!(
+        bits(&a) == bits(&b),
+        "two renders of the same program differ"
+    );
+    assert_eq!(a.to_rgba8().as_raw(), b.to_rgba8().as_raw());
+}
+
+/// Per-image FLIP thresholds: lavapipe is deterministic, so these only leave room for other
+/// drivers (GPUs differ from llvmpipe by a few 8-bit levels on edges, NOTES.md).
+struct Threshold {
+    mean_flip: f64,
+    p99_flip: f32,
+}
+
+const DEFAULT_THRESHOLD: Threshold = Threshold {
+    mean_flip: 0.005,
+    p99_flip: 0.1,
+};
+
+fn snapshot_dir() -> PathBuf {
+    root().join("snapshots/render")
+}
+
+fn assert_image(
+    name: &str,
+    actual: &image::RgbaImage,
+    threshold: &Threshold,
+    meta: serde_json::Value,
+) {
+    let dir = snapshot_dir();
+    let expected_path = dir.join(format!("{name}.png"));
+    let actual_rgb = image::DynamicImage::ImageRgba8(actual.clone()).into_rgb8();
+    let update = std::env::var_os("SHADECHECK_UPDATE_IMAGES").is_some_and(|v| v != "0");
+    if update || (!expected_path.exists() && std::env::var("INSTA_UPDATE").as_deref() != Ok("no")) {
+        std::fs::create_dir_all(&dir).unwrap();
+        actual_rgb.save(&expected_path).unwrap();
+        let meta = serde_json::to_string_pretty(&meta).unwrap();
+        std::fs::write(dir.join(format!("{name}.json")), meta + "\n").unwrap();
+        return;
+    }
+    let expected = compare::load_rgb(&expected_path).unwrap_or_else(|e| {
+        panic!("{name}: no reference image ({e}); run with SHADECHECK_UPDATE_IMAGES=1")
+    });
+    let c =
+        compare::compare(&expected, &actual_rgb, &CompareOptions::default()).expect("comparable");
+    let m = &c.metrics;
+    let actual_path = dir.join(format!("{name}-actual.png"));
+    let diff_path = dir.join(format!("{name}-difference.png"));
+    if m.mean_flip > threshold.mean_flip || m.flip_percentiles.p99 > threshold.p99_flip {
+        actual_rgb.save(&actual_path).unwrap();
+        compare::heatmap(&c.flip_map).save(&diff_path).unwrap();
+        panic!(
+            "{name}: mean FLIP {:.5} (limit {}), p99 {:.4} (limit {}); wrote {} and {}",
+            m.mean_flip,
+            threshold.mean_flip,
+            m.flip_percentiles.p99,
+            threshold.p99_flip,
+            actual_path.display(),
+            diff_path.display()
+        );
+    }
+    let _ = std::fs::remove_file(actual_path);
+    let _ = std::fs::remove_file(diff_path);
+}
+
+#[test]
+fn shipped_shaders_match_their_snapshots() {
+    let info = Renderer::shared().expect("adapter").info.clone();
+    let mut names = Vec::new();
+    for dir in ["shaders/glsl", "shaders/wgsl"] {
+        let mut entries: Vec<_> = std::fs::read_dir(root().join(dir))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        entries.sort();
+        for p in entries {
+            let rel = common::rel(&p);
+            let stem = p.file_stem().unwrap().to_string_lossy().into_owned();
+            let lang = if dir.ends_with("glsl") {
+                "glsl"
+            } else {
+                "wgsl"
+            };
+            let scene_path = if stem.starts_with("spot") {
+                Some("fixtures/scenes/spot.toml")
+            } else {
+                None
+            };
+            let s = scene(scene_path, |_| {});
+            let frame = render(&rel, &s);
+            assert_eq!(frame.nan_inf(), (0, 0), "{rel}");
+            let name = format!("{lang}-{stem}");
+            let meta = serde_json::json!({
+                "program": rel,
+                "scene": scene_path.unwrap_or("default"),
+                "size": [frame.width, frame.height],
+                "adapter": info,
+                "threshold": {"mean_flip": DEFAULT_THRESHOLD.mean_flip, "p99_flip": DEFAULT_THRESHOLD.p99_flip},
+            });
+            assert_image(&name, &frame.to_rgba8(), &DEFAULT_THRESHOLD, meta);
+            names.push(name);
+        }
+    }
+    assert_eq!(names.len(), 12, "{names:?}");
+}
+
+/// GLSL and WGSL versions of each reference shader draw the same picture.
+#[test]
+fn glsl_and_wgsl_versions_agree() {
+    for stem in [
+        "gouraud_demo",
+        "gouraud_phong",
+        "gouraud_blinn_phong",
+        "phong",
+        "blinn_phong",
+        "spot_phong",
+    ] {
+        let scene_path = if stem.starts_with("spot") {
+            Some("fixtures/scenes/spot.toml")
+        } else {
+            None
+        };
+        let s = scene(scene_path, |_| {});
+        let a = render(&format!("shaders/glsl/{stem}"), &s);
+        let b = render(&format!("shaders/wgsl/{stem}.wgsl"), &s);
+        let mask = Mask::new(a.width, a.height, a.coverage_mask()).unwrap();
+        let opts = CompareOptions {
+            mask: Some(&mask),
+            ..Default::default()
+        };
+        let to_rgb = |f: &render::Frame| image::DynamicImage::ImageRgba8(f.to_rgba8()).into_rgb8();
+        let c = compare::compare(&to_rgb(&a), &to_rgb(&b), &opts).unwrap();
+        assert!(
+            c.metrics.max_abs_diff <= 1,
+            "{stem}: GLSL and WGSL differ by {}/255",
+            c.metrics.max_abs_diff
+        );
+    }
+}
+
+#[test]
+fn binding_diagnostics() {
+    settings().bind(|| {
+        for case in ["unbound_lowercase_ks", "uniform_wrong_type"] {
+            let dir = format!("fixtures/render/{case}");
+            let text = common::transcript(&["render", &dir]);
+            insta::assert_snapshot!(case, text);
+        }
+    });
+}
+
+fn settings() -> insta::Settings {
+    let mut s = insta::Settings::clone_current();
+    s.set_snapshot_path("../snapshots/render");
+    s.set_prepend_module_to_snapshot(false);
+    s
+}
+
+#[test]
+fn render_cli_reports_coverage_and_writes_png() {
+    let out = common::scratch_dir("render-cli").join("sphere.png");
+    let o = common::run(&[
+        "render",
+        "shaders/glsl/phong",
+        "-o",
+        out.to_str().unwrap(),
+        "--format",
+        "json",
+        "--size",
+        "128x96",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r = &v["renders"][0];
+    assert_eq!(r["width"], 128);
+    assert_eq!(r["height"], 96);
+    assert_eq!(r["nan_pixels"], 0);
+    let covered = r["covered_pixels"].as_u64().unwrap();
+    assert!(covered > 1000 && covered < 128 * 96 / 2, "{covered}");
+    let img = image::open(&out).unwrap();
+    assert_eq!((img.width(), img.height()), (128, 96));
+}
