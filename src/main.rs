@@ -173,6 +173,10 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // The Vulkan loader prints an error line when XDG_RUNTIME_DIR is unset (CI, containers).
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+    }
     // Panics inside naga are caught and reported as diagnostics; keep the default hook's noise off
     // unless asked for.
     if std::env::var_os("SHADECHECK_BACKTRACE").is_none() {

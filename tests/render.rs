@@ -343,3 +343,14 @@ fn render_cli_reports_coverage_and_writes_png() {
     let img = image::open(&out).unwrap();
     assert_eq!((img.width(), img.height()), (128, 96));
 }
+
+#[test]
+fn obj_models_render_with_their_mtl() {
+    let s = scene(Some("fixtures/scenes/cube.toml"), |_| {});
+    let frame = render("shaders/glsl/phong", &s);
+    assert_eq!(frame.nan_inf(), (0, 0));
+    let covered = frame.covered();
+    assert!(covered > 5_000, "the cube covers only {covered} pixels");
+    // The analytic reference knows only the sphere, and says so.
+    assert!(reference::render_reference(&s, Model::Phong).is_err());
+}

@@ -167,11 +167,13 @@ pub fn render_reference(scene: &Scene, model: Model) -> Result<ReferenceImage, R
     let background = scene.render.background.as_dvec3().to_array();
     let mut rgb = vec![background; w as usize * h as usize];
     let mut mask = vec![false; rgb.len()];
+    let (xs, ys) = tracer.screen_bounds(w, h);
     rgb.par_chunks_mut(w as usize)
         .zip(mask.par_chunks_mut(w as usize))
         .enumerate()
+        .filter(|(y, _)| ys.contains(&(*y as u32)))
         .for_each(|(y, (rgb_row, mask_row))| {
-            for x in 0..w {
+            for x in xs.clone() {
                 if let Some(hit) = tracer.trace(x, y as u32) {
                     rgb_row[x as usize] = shader.shade(hit.position, hit.normal).to_array();
                     mask_row[x as usize] = true;
@@ -235,6 +237,38 @@ impl Tracer {
             width: f64::from(scene.render.width),
             height: f64::from(scene.render.height),
         })
+    }
+
+    /// Pixel columns and rows that can see the object: the screen rectangle of its object-space
+    /// bounding cube. Conservative (all pixels) when a corner is behind the camera, where the
+    /// projection of the cube is unbounded. Only an optimization: pixels outside miss anyway.
+    fn screen_bounds(&self, w: u32, h: u32) -> (std::ops::Range<u32>, std::ops::Range<u32>) {
+        let all = (0..w, 0..h);
+        let to_clip = self.inv_view_proj.inverse() * self.world;
+        let (mut lo, mut hi) = (glam::DVec2::splat(f64::INFINITY), glam::DVec2::splat(f64::NEG_INFINITY));
+        for i in 0..8 {
+            let corner = DVec3::new(
+                if i & 1 == 0 { -self.radius } else { self.radius },
+                if i & 2 == 0 { -self.radius } else { self.radius },
+                if i & 4 == 0 { -self.radius } else { self.radius },
+            );
+            let c = to_clip * corner.extend(1.0);
+            if !(c.w > 1e-9) {
+                return all;
+            }
+            let ndc = glam::DVec2::new(c.x / c.w, c.y / c.w);
+            lo = lo.min(ndc);
+            hi = hi.max(ndc);
+        }
+        // NDC to pixel indices (pixel centres at +0.5), widened by a pixel for rounding.
+        let px = |n: f64, size: f64| (n + 1.0) * 0.5 * size;
+        let (wf, hf) = (f64::from(w), f64::from(h));
+        let x0 = (px(lo.x, wf) - 1.0).floor().clamp(0.0, wf) as u32;
+        let x1 = (px(hi.x, wf) + 1.0).ceil().clamp(0.0, wf) as u32;
+        // Row 0 is the top of the image (NDC y = +1).
+        let y0 = (hf - px(hi.y, hf) - 1.0).floor().clamp(0.0, hf) as u32;
+        let y1 = (hf - px(lo.y, hf) + 1.0).ceil().clamp(0.0, hf) as u32;
+        (x0..x1, y0..y1)
     }
 
     fn unproject(&self, ndc: DVec3) -> DVec3 {
