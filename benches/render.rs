@@ -2,7 +2,8 @@
 //!
 //! 1. shadecheck's warm render + readback at 512x512 (the reference Phong shader on the lecture's
 //!    sphere) against a bare wgpu draw of the same mesh with the same shader, written here with
-//!    nothing but wgpu: one colour target, one readback, no depth readback, no conversion.
+//!    nothing but wgpu: one colour target, its readback copied out of the mapping, no depth
+//!    readback, no conversion.
 //! 2. The f64 reference (ray-sphere per pixel, rayon) against the warm lavapipe render.
 //!
 //! Prints medians and ratios. Not a test: timings depend on the machine.
@@ -227,12 +228,10 @@ impl Bare {
                 timeout: None,
             })
             .unwrap();
-        let first = {
-            let data = slice.get_mapped_range().unwrap();
-            f32::from_le_bytes([data[0], data[1], data[2], data[3]])
-        };
+        // A readback hands the pixels to the CPU: one copy out of the mapping.
+        let pixels: Vec<u8> = slice.get_mapped_range().unwrap().to_vec();
         self.readback.unmap();
-        first
+        f32::from_le_bytes([pixels[0], pixels[1], pixels[2], pixels[3]])
     }
 }
 

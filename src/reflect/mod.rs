@@ -429,14 +429,14 @@ pub fn render_human(r: &Reflection) -> String {
     ] {
         let _ = writeln!(s, "{title}:");
         for v in list {
-            let _ = writeln!(
-                s,
+            let line = format!(
                 "  location {:<2} {:<10} {:<18} {}",
                 v.location,
                 v.ty,
                 v.name,
                 v.interpolation.as_deref().unwrap_or("")
             );
+            let _ = writeln!(s, "{}", line.trim_end());
         }
     }
     s

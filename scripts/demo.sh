@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The main job on the shipped example: check the lecture's Gouraud demo and the per-fragment
+# Phong reference shader, render Phong on the lecture's sphere and compare it with the exact
+# f64 reference. Installs what is missing first (scripts/setup.sh). Output goes to demo-out/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh
+cargo build -q
+sc=target/debug/shadecheck
+mkdir -p demo-out
+set -x
+$sc check shaders/glsl/gouraud_demo shaders/glsl/phong
+$sc reflect shaders/glsl/phong
+$sc render shaders/glsl/phong -o demo-out/phong.png --against phong
+$sc reference --model phong -o demo-out/reference.png
+$sc compare demo-out/reference.png demo-out/phong.png --diff demo-out/difference.png
