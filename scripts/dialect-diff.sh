@@ -5,7 +5,8 @@ Oracle: `glslangValidator FILE` (OpenGL semantics: no `-V`), and `glslangValidat
 fixture programs (linked, both stages). Inputs:
   - every file of ../shared/corpus/glslang/ and ../shared/corpus/naga/ whose `#version` is 330..430
     with no profile or `core` (`compatibility` and `es` are out of scope);
-  - every program folder fixtures/programs/*/ (WGSL-only folders have no glslang verdict).
+  - every program folder fixtures/programs/*/ and shaders/glsl/*/ (the course's shaders), checked
+    as linked programs (WGSL-only folders have no glslang verdict).
 
 Prints a table (file, glslang verdict, shadecheck verdict, first shadecheck diagnostic, first
 glslang error) and a summary: agreements and each kind of disagreement, by shadecheck's first
@@ -30,6 +31,39 @@ ROOT = Path(__file__).resolve().parent.parent
 GLSL_EXT = {".vert", ".frag", ".comp", ".vs", ".fs"}
 GLSLANG_EXT = {".vs": ".vert", ".fs": ".frag"}
 VERSION_RE = re.compile(r"^[ \t]*#[ \t]*version[ \t]+(\d+)[ \t]*([A-Za-z]*)", re.M)
+
+
+# Why shadecheck rejects what glslang accepts, by its first error ("code: message"). The first
+# matching pattern names the category; docs/dialect.md explains each one.
+CAUSES = [
+    (r"^entry-point:", "no main(): GL compiles such a unit, a program needs one"),
+    (r"^recursion:", "recursion: GL rejects it at link time, glslang -l too"),
+    (r"same group and binding", "a uniform and a buffer block share a name (GL: an error; glslang does not report it per file)"),
+    (r"^varying-mismatch:", "shadecheck's link check is stricter than glslang -l (by design)"),
+    (r"^location:", "Vulkan-style GLSL without locations (by design)"),
+    (r"combined image samplers", "naga: no combined image samplers (sampler2D)"),
+    (r"the qualifier `", "naga: layout qualifier not implemented (component, num_views, depth_*)"),
+    (r"is not a type or qualifier", "naga: qualifier not implemented (coherent)"),
+    (r"prototype of .* is not seen", "naga: prototype with unnamed parameters"),
+    (r"unknown variable `gl_", "naga: built-in variable missing (gl_FragColor, gl_Layer, gl_Max*)"),
+    (r"Unknown function 'matrixCompMult'|^undeclared: Unknown function", "naga: built-in function missing"),
+    (r"terminateInvocation|preprocessor: ErrorDirective", "naga: extension not implemented"),
+    (r"matCx2", "naga: matCx2 in a struct or uniform block (std140)"),
+    (r"not host-shareable", "naga: bool in a uniform block member or array"),
+    (r"varying error", "naga: matrix varying"),
+    (r"never writes its position", "naga: vertex shader must write gl_Position"),
+    (r"Can't lookup field", "naga: swizzle of a scalar (GLSL 4.20)"),
+    (r"found In$|found Uniform$", "naga parser: two parameter qualifiers, or storage on block members"),
+    (r"^redeclared:", "naga: redeclaring an unsized array with a size"),
+]
+
+
+def cause(code, msg):
+    line = f"{code}: {msg}"
+    for pattern, label in CAUSES:
+        if re.search(pattern, line):
+            return label
+    return f"[{code}] other"
 
 
 def version_of(path):
@@ -106,11 +140,14 @@ def main():
         for f in sorted((corpus / sub).iterdir()):
             if f.suffix in GLSL_EXT and in_scope(f):
                 cases.append((f"{sub}/{f.name}", [f], False, f))
-    for d in sorted((ROOT / "fixtures" / "programs").iterdir()):
-        if not d.is_dir():
+    for folder in ("fixtures/programs", "shaders/glsl"):
+        if not (ROOT / folder).is_dir():
             continue
-        files = sorted(f for f in d.iterdir() if f.suffix in GLSL_EXT)
-        cases.append((f"fixtures/{d.name}/", files, True, d))
+        for d in sorted((ROOT / folder).iterdir()):
+            if not d.is_dir():
+                continue
+            files = sorted(f for f in d.iterdir() if f.suffix in GLSL_EXT)
+            cases.append((f"{folder}/{d.name}/", files, True, d))
 
     rows = []
     summary = Counter()
@@ -122,7 +159,7 @@ def main():
         elif g_ok == s_ok:
             kind = f"agree: both {verdict(s_ok)}"
         elif g_ok:
-            kind = f"GL accepts, shadecheck rejects [{code}]"
+            kind = f"GL accepts, shadecheck rejects: {cause(code, msg)}"
         else:
             kind = "shadecheck accepts, GL rejects"
         summary[kind] += 1

@@ -10,15 +10,23 @@
 //!   different types in two stages is `uniform-type-mismatch`;
 //! - opaque uniforms and uniform/buffer blocks without `binding` get one (the same for the same
 //!   name in every stage);
+//!   a loose `bool`/`bvecN` is stored as `uint`/`uvecN` (naga keeps no bool in a block; std140
+//!   stores it as 4 bytes anyway) and each read of it becomes `bool(name)`;
 //! - vertex inputs without a location get them in declaration order; fragment inputs take the
 //!   location of the vertex output with the same name (GL links varyings by name), unmatched ones a
 //!   fresh location so the link check can name them; fragment outputs in declaration order;
+//! - interface blocks (`out VS_OUT { ... } vs_out;`) get one location for the block (naga numbers
+//!   the members from there), and link by block name as GL links them;
+//! - the deprecated `attribute`/`varying` are written `in`/`out` (`in` for a fragment `varying`),
+//!   with a `deprecated` warning (an error from `#version 420` on, where core GLSL removed them);
+//! - a redeclared `out gl_PerVertex { ... };` is dropped (naga has the built-ins; in GLSL of either
+//!   flavor);
 //! - `#version 330`..`430` is read as `450` (same length, so columns do not move on that line).
 //!
 //! Every byte of the rewritten text maps back to a byte of a user's file: copied text to its
 //! source, synthesized text to the declaration it stands for. Vulkan-style files pass through
-//! unchanged, except that an `in`/`out` without a location is an error there (`location`), since
-//! naga would silently give all of them location 0.
+//! unchanged (but for `gl_PerVertex`), except that an `in`/`out` (variable or block) without a
+//! location is an error there (`location`), since naga would silently give all of them location 0.
 
 pub mod scan;
 
@@ -350,7 +358,8 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
                 }
             }
         }
-        if let Flavor::Gl { .. } = u.flavor {
+        if let Flavor::Gl { version } = u.flavor {
+            legacy_storage(u, version, &mut rw.diagnostics);
             let v = u.scan.version.as_ref().expect("flavor implies a version");
             u.edits.push(Edit {
                 range: v.number_range.clone(),
@@ -417,6 +426,68 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
         });
     }
     rw
+}
+
+/// `attribute` and `varying` (GLSL 1.10/1.20 storage words): deprecated in 1.30 and still accepted
+/// by GL 3.3 up to 4.10, removed from the core profile in 4.20. They are read as `in`/`out`
+/// (`varying` is `in` in a fragment shader) and written so for naga; a warning says so, or an error
+/// from 4.20 on.
+fn legacy_storage(u: &mut Unit, version: u16, diags: &mut Vec<Diagnostic>) {
+    for d in &mut u.scan.decls {
+        let Decl::Var {
+            storage,
+            legacy: Some(word),
+            declarators,
+            ..
+        } = d
+        else {
+            continue;
+        };
+        let written = &u.text[word.clone()];
+        if written == "varying" && u.stage == Stage::Fragment {
+            *storage = Storage::In;
+        }
+        let now = if *storage == Storage::In { "in" } else { "out" };
+        let name = &declarators[0].name;
+        let wrong_stage = written == "attribute" && u.stage != Stage::Vertex;
+        let d = if version >= 420 || wrong_stage {
+            Diagnostic::error(
+                "deprecated",
+                if wrong_stage {
+                    format!("`attribute` declares vertex shader inputs only (`{name}`)")
+                } else {
+                    format!("`{written}` is not part of GLSL {version} core; write `{now}`")
+                },
+            )
+        } else {
+            Diagnostic::warning(
+                "deprecated",
+                format!("`{written}` is deprecated since GLSL 1.30; write `{now}`"),
+            )
+        };
+        diags.push(
+            d.with_span(Span::new(u.file, word.clone()), format!("read as `{now}`"))
+                .with_note("GL 3.3 still accepts `attribute` and `varying`; the core profile of GLSL 4.20 and later does not"),
+        );
+    }
+}
+
+/// The pieces copying `head` (a declaration's qualifiers and type) with a legacy storage word
+/// written as `in`/`out`.
+fn head_pieces(
+    file: FileId,
+    head: &Range<usize>,
+    legacy: &Option<Range<usize>>,
+    storage: Storage,
+) -> Vec<Piece> {
+    match legacy {
+        Some(w) if head.start <= w.start && w.end <= head.end => vec![
+            Piece::Copy(file, head.start..w.start),
+            Piece::Synth(if storage == Storage::In { "in" } else { "out" }.into()),
+            Piece::Copy(file, w.end..head.end),
+        ],
+        _ => vec![Piece::Copy(file, head.clone())],
+    }
 }
 
 fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
@@ -559,6 +630,25 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                             pieces: vec![],
                         });
                     }
+                }
+                Decl::Block {
+                    name_range,
+                    layout_idents,
+                    ..
+                } if has(layout_idents, "push_constant") => {
+                    rw.diagnostics.push(
+                        Diagnostic::error(
+                            "vulkan-only",
+                            "`push_constant` blocks exist in Vulkan GLSL only",
+                        )
+                        .with_span(
+                            Span::new(u.file, name_range.clone()),
+                            "a push-constant block",
+                        )
+                        .with_help(
+                            "use `#version 450` (Vulkan-style), or a plain uniform block for GL",
+                        ),
+                    );
                 }
                 Decl::Block {
                     storage: Storage::Uniform | Storage::Buffer,
@@ -953,6 +1043,7 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                 ty,
                 ty_name,
                 declarators,
+                legacy,
                 ..
             } = d
             else {
@@ -963,6 +1054,13 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                 type_locations(ty_name, &format!("{ty_array}{}", dd.array), &structs, 0)
             };
             if let Some(l) = location_value(u.text, stmt) {
+                if let Some(w) = legacy {
+                    edits.push(Edit {
+                        range: w.clone(),
+                        anchor: w.start,
+                        pieces: head_pieces(u.file, w, legacy, *storage),
+                    });
+                }
                 let mut loc = l;
                 for dd in declarators {
                     rw.varyings.push(VaryingDecl {
@@ -1005,7 +1103,7 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                     span: Span::new(u.file, dd.name_range.clone()),
                 });
                 pieces.push(Piece::Synth(format!("layout(location = {loc}) ")));
-                pieces.push(Piece::Copy(u.file, head.clone()));
+                pieces.extend(head_pieces(u.file, head, legacy, *storage));
                 pieces.push(Piece::Synth(" ".into()));
                 pieces.push(Piece::Copy(u.file, dd.range.clone()));
                 pieces.push(Piece::Synth(";".into()));
@@ -1124,6 +1222,118 @@ mod tests {
         ]);
         let rw = rewrite_program(&db, &ids);
         assert_eq!(rw.diagnostics[0].code, "uniform-type-mismatch");
+    }
+
+    #[test]
+    fn interface_blocks_link_by_block_name() {
+        let (db, ids) = db_with(&[
+            (
+                "a.vs",
+                "#version 330\nout vec3 c;\nout V { vec3 p; mat2 m; vec3 n; } vo;\nvoid main(){}\n",
+            ),
+            (
+                "a.fs",
+                "#version 330\nin V { vec3 p; mat2 m; vec3 n; } fi;\nin vec3 c;\nin vec3 z;\nvoid main(){}\n",
+            ),
+        ]);
+        let rw = rewrite_program(&db, &ids);
+        assert!(rw.diagnostics.is_empty(), "{:?}", rw.diagnostics);
+        let loc = |stage, name: &str| {
+            rw.varyings
+                .iter()
+                .find(|v| v.stage == stage && v.name == name)
+                .unwrap()
+                .location
+        };
+        assert_eq!(loc(Stage::Vertex, "c"), 0);
+        assert_eq!(loc(Stage::Vertex, "vo.p"), 1);
+        assert_eq!(loc(Stage::Vertex, "vo.m"), 2);
+        assert_eq!(loc(Stage::Vertex, "vo.n"), 4);
+        assert_eq!(loc(Stage::Fragment, "fi.p"), 1);
+        assert_eq!(loc(Stage::Fragment, "fi.n"), 4);
+        assert_eq!(loc(Stage::Fragment, "c"), 0);
+        assert!(loc(Stage::Fragment, "z") >= 5);
+        assert!(rw.units[1].text.contains("layout(location = 1) in V {"));
+    }
+
+    #[test]
+    fn gl_per_vertex_redeclaration_is_dropped() {
+        let (db, ids) = db_with(&[(
+            "a.vs",
+            "#version 410\nout gl_PerVertex { vec4 gl_Position; };\nvoid main(){ gl_Position = vec4(0); }\n",
+        )]);
+        let rw = rewrite_program(&db, &ids);
+        assert!(!rw.units[0].text.contains("gl_PerVertex"));
+        assert!(rw.varyings.is_empty());
+    }
+
+    #[test]
+    fn bool_uniforms_are_stored_as_uint_and_read_as_bool() {
+        let (db, ids) = db_with(&[(
+            "a.fs",
+            "#version 330\nstruct S { bool b; };\nuniform bool b;\nuniform bvec2 v;\nuniform bool arr[2];\n\
+             void main(){ S s; s.b = b; bool k = v.x; }\n",
+        )]);
+        let rw = rewrite_program(&db, &ids);
+        let t = &rw.units[0].text;
+        assert!(t.contains("uint b;\nuvec2 v;\nbool arr[2];"), "{t}");
+        assert!(t.contains("s.b = bool(b); bool k = bvec2(v).x;"), "{t}");
+        assert!(t.contains("struct S { bool b; };"), "{t}");
+        // The block member keeps the declared type for the link check.
+        let block = rw.default_block.unwrap();
+        assert_eq!(block.members[0].ty, "bool");
+    }
+
+    #[test]
+    fn a_local_shadowing_a_bool_uniform_turns_the_rewrite_off() {
+        let (db, ids) = db_with(&[(
+            "a.fs",
+            "#version 330\nuniform bool b;\nfloat f(float b){ return b; }\nvoid main(){}\n",
+        )]);
+        let rw = rewrite_program(&db, &ids);
+        assert!(rw.units[0].text.contains("return b;"));
+    }
+
+    #[test]
+    fn attribute_and_varying_read_as_in_and_out() {
+        let (db, ids) = db_with(&[
+            (
+                "a.vs",
+                "#version 330\nattribute vec3 P;\nvarying vec3 c;\nvoid main(){ c = P; }\n",
+            ),
+            ("a.fs", "#version 330\nvarying vec3 c;\nvoid main(){}\n"),
+        ]);
+        let rw = rewrite_program(&db, &ids);
+        assert_eq!(rw.diagnostics.len(), 3);
+        assert!(rw
+            .diagnostics
+            .iter()
+            .all(|d| !d.is_error() && d.code == "deprecated"));
+        assert!(rw.units[0].text.contains("layout(location = 0) in vec3 P;"));
+        assert!(rw.units[0]
+            .text
+            .contains("layout(location = 0) out vec3 c;"));
+        assert!(rw.units[1].text.contains("layout(location = 0) in vec3 c;"));
+        let (db, ids) = db_with(&[("a.vs", "#version 420\nattribute vec3 P;\nvoid main(){}\n")]);
+        assert!(rewrite_program(&db, &ids).diagnostics[0].is_error());
+    }
+
+    #[test]
+    fn images_are_opaque() {
+        for t in [
+            "image2D",
+            "iimage2D",
+            "uimage3D",
+            "sampler2D",
+            "isampler2D",
+            "texture2D",
+            "atomic_uint",
+        ] {
+            assert!(is_opaque_type(t), "{t}");
+        }
+        for t in ["vec3", "int", "Light", "uint"] {
+            assert!(!is_opaque_type(t), "{t}");
+        }
     }
 
     #[test]

@@ -139,6 +139,9 @@ pub enum Decl {
         ty_name: String,
         layout_idents: Vec<String>,
         declarators: Vec<Declarator>,
+        /// `attribute` or `varying` where the storage word is one of those (deprecated since
+        /// GLSL 1.30; `varying` reads as `out` here, which a fragment shader's caller corrects).
+        legacy: Option<Range<usize>>,
     },
     /// `uniform Name { ... } inst;`, and the interface blocks `out Name { ... } inst;`.
     Block {
@@ -346,6 +349,8 @@ fn parse_version(text: &str, t: &Token) -> Option<Version> {
 struct Quals {
     storage: Storage,
     layout_idents: Vec<String>,
+    /// The pre-1.30 storage word (`attribute`, `varying`), if that is how storage was written.
+    legacy: Option<Range<usize>>,
     /// Index of the first token after the qualifiers.
     next: usize,
 }
@@ -354,6 +359,7 @@ fn qualifiers(text: &str, toks: &[Token]) -> Quals {
     let mut q = Quals {
         storage: Storage::Other,
         layout_idents: Vec::new(),
+        legacy: None,
         next: 0,
     };
     let mut i = 0;
@@ -386,6 +392,9 @@ fn qualifiers(text: &str, toks: &[Token]) -> Quals {
             "out" | "varying" => q.storage = Storage::Out,
             "buffer" => q.storage = Storage::Buffer,
             _ => {}
+        }
+        if matches!(word, "attribute" | "varying") {
+            q.legacy = Some(t.range.clone());
         }
         i += 1;
     }
@@ -498,6 +507,7 @@ fn classify_var(text: &str, toks: &[Token], stmt_end: usize) -> Option<Decl> {
         ty_name: p.ty_name,
         layout_idents: p.quals.layout_idents,
         declarators: p.declarators,
+        legacy: p.quals.legacy,
     })
 }
 

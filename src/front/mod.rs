@@ -111,6 +111,7 @@ fn glsl_code(kind: &naga::front::glsl::ErrorKind) -> &'static str {
         K::VariableAlreadyDeclared(_) => "redeclared",
         K::PreprocessorError(_) => "preprocessor",
         K::SemanticError(m) if m.contains("Unknown function") => "undeclared",
+        K::SemanticError(m) if m == "Missing entry point" => "entry-point",
         K::SemanticError(_) => "type",
         K::InternalError(_) => "internal",
     }
@@ -124,6 +125,10 @@ fn glsl_message(kind: &naga::front::glsl::ErrorKind) -> String {
         K::UnknownField(f) => format!("unknown field `{f}`"),
         K::VariableAlreadyDeclared(v) => format!("`{v}` is already declared"),
         K::PreprocessorError(e) => format!("preprocessor: {e:?}"),
+        K::SemanticError(m) if m == "Missing entry point" => {
+            "no `void main()`: a shader file needs a `main` function to be a stage of a program"
+                .into()
+        }
         other => other.to_string(),
     }
 }
@@ -163,6 +168,18 @@ fn humanize_validation(msg: &str) -> String {
     }
     out.push_str(rest);
     out.replace(
+        "Global variable '' is invalid",
+        "a uniform block without an instance name (the block of loose uniforms included) is invalid",
+    )
+    .replace(
+        "Vertex shaders must return a `@builtin(position)` output value",
+        "the vertex shader never writes its position (`gl_Position` in GLSL, a `@builtin(position)` output in WGSL)",
+    )
+    .replace(
+        "Bindings for conflict with other resource",
+        "this resource has the same group and binding as another one",
+    )
+    .replace(
         "The type of  doesn't match the type stored in",
         "the value's type does not match the type of the variable it is stored in",
     )
@@ -193,7 +210,19 @@ fn validate_unit(
         Ok(Ok(info)) => Ok(info),
         Ok(Err(e)) => {
             let message = humanize_validation(&full_error_chain(&e));
+            let bool_note = message.contains("not host-shareable");
+            let struct_note = message.contains("is not a multiple of the required alignment 16");
             let mut d = Diagnostic::error("invalid", message);
+            if struct_note {
+                d = d.with_note(
+                    "naga's GLSL reader does not round a struct's alignment up to 16 as std140 requires, so a struct of only scalars and vec2s can land off a 16-byte boundary: declare that uniform first, or give its struct a vec3 or vec4 member",
+                );
+            }
+            if bool_note {
+                d = d.with_note(
+                    "naga cannot keep a `bool` in a uniform or storage block (WGSL has no host-shareable bool): store an `int` or `uint` (0 or 1) instead",
+                );
+            }
             // The function's span covers its whole body: point at the expressions instead.
             let all: Vec<(Span, String)> = e
                 .spans()
@@ -255,11 +284,110 @@ fn explain_glsl(
                 .with_label(sp, format!("the next line starts with {found:?}"));
         }
     }
+    let token = text.get(sp.range.clone()).unwrap_or("").trim();
+    if let K::InvalidToken(
+        naga::front::glsl::TokenValue::Interpolation(_)
+        | naga::front::glsl::TokenValue::Sampling(_),
+        _,
+    ) = kind
+    {
+        if let Some(block) = open_interface_block(&text[..sp.range.start.min(text.len())]) {
+            return Diagnostic::error(
+                "unsupported",
+                format!("`{token}` on a member of the block `{block}` is not supported"),
+            )
+            .with_span(sp, "naga's GLSL reader takes no interpolation qualifiers inside blocks")
+            .with_help(format!(
+                "declare this varying outside the block, as `{token} out ...;` in the vertex shader and `{token} in ...;` in the fragment shader"
+            ));
+        }
+    }
+    if let K::NotImplemented("variable qualifier") = kind {
+        let sampler = token
+            .strip_prefix(['i', 'u'])
+            .unwrap_or(token)
+            .strip_prefix("sampler")
+            .is_some_and(|rest| !rest.is_empty() && rest != "Shadow");
+        if sampler {
+            return Diagnostic::error(
+                "unsupported",
+                format!("combined image samplers such as `{token}` are not supported"),
+            )
+            .with_span(sp, "naga's GLSL reader has no combined sampler types")
+            .with_note("shadecheck reads GLSL with naga, which keeps textures and samplers apart (gfx-rs/wgpu#4342)")
+            .with_help(format!(
+                "in Vulkan-style GLSL, declare `uniform texture2D tex; uniform sampler smp;` and sample with `texture(sampler2D(tex, smp), uv)` (likewise for `{token}`)"
+            ));
+        }
+        return Diagnostic::error(
+            "unsupported",
+            format!("`{token}` is not a type or qualifier naga's GLSL reader knows"),
+        )
+        .with_span(sp, "")
+        .with_note("it may be valid GLSL that naga does not implement, or a misspelled type");
+    }
+    if let K::SemanticError(m) = kind {
+        if m == "Unexpected qualifier" && !token.is_empty() {
+            return Diagnostic::error(
+                "unsupported",
+                format!("the qualifier `{token}` is not accepted here"),
+            )
+            .with_span(sp, "")
+            .with_note(
+                "it is misplaced, or valid GLSL that naga's GLSL reader does not implement",
+            );
+        }
+    }
+    if let K::UnsupportedMatrixWithTwoRowsInStd140 { .. } = kind {
+        return d
+            .with_span(sp, "")
+            .with_note("naga lays out every struct and uniform block by std140 rules, where it cannot place a matrix with 2 rows (mat2, mat3x2, mat4x2); loose uniforms count too, as shadecheck reads them as members of one std140 block")
+            .with_help("use a mat3 or mat4, or pass the columns as vec2 uniforms");
+    }
+    if let K::UnknownVariable(v) = kind {
+        if v == "gl_FragColor" || v == "gl_FragData" {
+            return d
+                .with_span(sp, "")
+                .with_note(format!(
+                    "`{v}` is deprecated since GLSL 1.30, and naga's GLSL reader does not have it"
+                ))
+                .with_help("declare a fragment output, `out vec4 FragColor;`, and write to that");
+        }
+        if v.starts_with("gl_") {
+            return d.with_span(sp, "").with_note(format!(
+                "naga's GLSL reader does not have the built-in `{v}`"
+            ));
+        }
+    }
     if let K::SemanticError(m) = kind {
         if let Some(name) = m
             .strip_prefix("Unknown function '")
             .and_then(|r| r.strip_suffix('\''))
         {
+            let before = &text[..sp.range.start.min(text.len())];
+            if let Some(proto) = unnamed_prototype(before, name) {
+                return Diagnostic::error(
+                    "unsupported",
+                    format!("the prototype of `{name}` is not seen: its parameters have no names"),
+                )
+                .with_span(sp, format!("`{name}` is declared above, but naga does not see it"))
+                .with_note(format!(
+                    "naga's GLSL reader skips a prototype whose parameters have no names: `{proto}`"
+                ))
+                    .with_help(format!(
+                        "name the parameters in the prototype of `{name}`, or move its definition above this call"
+                    ));
+            }
+            if inside_definition(before, name) {
+                return Diagnostic::error(
+                    "recursion",
+                    format!("`{name}` calls itself: GLSL does not allow recursion"),
+                )
+                .with_span(sp, "recursive call")
+                .with_note(
+                    "GLSL functions cannot call themselves, directly or through other functions",
+                );
+            }
             let called = format!("{name}(");
             if text[..sp.range.start.min(text.len())].contains(&called) {
                 // Declared above: the call's argument types match no overload.
@@ -290,6 +418,80 @@ fn explain_glsl(
         }
     }
     d.with_span(sp, "")
+}
+
+/// The name of the `in`/`out` interface block that `text` ends inside of, if it does.
+fn open_interface_block(text: &str) -> Option<&str> {
+    let open = text.rfind('{')?;
+    if text[open..].contains('}') {
+        return None;
+    }
+    let mut words = text[..open].split_whitespace().rev();
+    let name = words.next()?;
+    matches!(words.next()?, "in" | "out").then_some(name)
+}
+
+/// Where `text` calls or declares `name(`: the offsets of the `(`.
+fn name_parens(text: &str, name: &str) -> Vec<usize> {
+    let ident = |c: char| c.is_ascii_alphanumeric() || c == '_';
+    text.match_indices(name)
+        .filter(|(i, _)| !text[..*i].chars().next_back().is_some_and(ident))
+        .filter_map(|(i, _)| {
+            let rest = &text[i + name.len()..];
+            let trimmed = rest.trim_start();
+            trimmed
+                .starts_with('(')
+                .then(|| i + name.len() + (rest.len() - trimmed.len()))
+        })
+        .collect()
+}
+
+/// A prototype of `name` in `text` with an unnamed parameter (`float f(int);`), as written.
+fn unnamed_prototype<'t>(text: &'t str, name: &str) -> Option<&'t str> {
+    const QUALIFIERS: &[&str] = &["in", "out", "inout", "const", "highp", "mediump", "lowp"];
+    name_parens(text, name).into_iter().find_map(|open| {
+        let close = open + text[open..].find(')')?;
+        if !text[close + 1..].trim_start().starts_with(';') {
+            return None;
+        }
+        let unnamed = text[open + 1..close].split(',').any(|p| {
+            let words: Vec<&str> = p
+                .split_whitespace()
+                .filter(|w| !QUALIFIERS.contains(w))
+                .collect();
+            words.len() == 1 && words[0] != "void"
+        });
+        let start = text[..open].rfind([';', '}', '\n']).map_or(0, |i| i + 1);
+        unnamed.then(|| text[start..=close].trim())
+    })
+}
+
+/// Whether `text` ends inside a definition of `name` (`name(...) {` not yet closed): a call that
+/// follows is a recursive one.
+fn inside_definition(text: &str, name: &str) -> bool {
+    name_parens(text, name).into_iter().any(|open| {
+        let Some(close) = text[open..].find(')').map(|c| open + c) else {
+            return false;
+        };
+        let body = text[close + 1..].trim_start();
+        if !body.starts_with('{') {
+            return false;
+        }
+        let mut depth = 0usize;
+        for c in body.chars() {
+            match c {
+                '{' => depth += 1,
+                '}' => {
+                    depth -= 1;
+                    if depth == 0 {
+                        return false; // closed before the call
+                    }
+                }
+                _ => {}
+            }
+        }
+        true
+    })
 }
 
 fn parse_glsl(db: &SourceDb, rw: &dialect::Rewritten) -> Result<naga::Module, Vec<Diagnostic>> {

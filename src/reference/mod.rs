@@ -245,12 +245,27 @@ impl Tracer {
     fn screen_bounds(&self, w: u32, h: u32) -> (std::ops::Range<u32>, std::ops::Range<u32>) {
         let all = (0..w, 0..h);
         let to_clip = self.inv_view_proj.inverse() * self.world;
-        let (mut lo, mut hi) = (glam::DVec2::splat(f64::INFINITY), glam::DVec2::splat(f64::NEG_INFINITY));
+        let (mut lo, mut hi) = (
+            glam::DVec2::splat(f64::INFINITY),
+            glam::DVec2::splat(f64::NEG_INFINITY),
+        );
         for i in 0..8 {
             let corner = DVec3::new(
-                if i & 1 == 0 { -self.radius } else { self.radius },
-                if i & 2 == 0 { -self.radius } else { self.radius },
-                if i & 4 == 0 { -self.radius } else { self.radius },
+                if i & 1 == 0 {
+                    -self.radius
+                } else {
+                    self.radius
+                },
+                if i & 2 == 0 {
+                    -self.radius
+                } else {
+                    self.radius
+                },
+                if i & 4 == 0 {
+                    -self.radius
+                } else {
+                    self.radius
+                },
             );
             let c = to_clip * corner.extend(1.0);
             if !(c.w > 1e-9) {

@@ -529,16 +529,24 @@ impl Renderer {
         let mut rgba: Vec<[f32; 4]> = Vec::with_capacity(w * h);
         let mut depth: Vec<f32> = Vec::with_capacity(w * h);
         {
-            let data = slice.get_mapped_range().map_err(|e| RenderError::Draw(e.to_string()))?;
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| RenderError::Draw(e.to_string()))?;
             // Rows are padded to 256 bytes; copy each row's texels straight out of the mapping.
             for y in 0..h {
                 let row = &data[y * p.color_row as usize..][..w * 16];
-                rgba.extend(row.chunks_exact(16).map(|t| bytemuck::pod_read_unaligned::<[f32; 4]>(t)));
+                rgba.extend(
+                    row.chunks_exact(16)
+                        .map(|t| bytemuck::pod_read_unaligned::<[f32; 4]>(t)),
+                );
             }
             let base = (p.color_row * p.height) as usize;
             for y in 0..h {
                 let row = &data[base + y * p.depth_row as usize..][..w * 4];
-                depth.extend(row.chunks_exact(4).map(|t| f32::from_le_bytes([t[0], t[1], t[2], t[3]])));
+                depth.extend(
+                    row.chunks_exact(4)
+                        .map(|t| f32::from_le_bytes([t[0], t[1], t[2], t[3]])),
+                );
             }
         }
         p.readback.unmap();

@@ -1,0 +1,115 @@
+#!/usr/bin/env python3
+"""Times shadecheck's front end against glslangValidator, as whole processes, side by side.
+
+On the course program fixtures/programs/gouraud_demo (copied to .vert/.frag for glslang):
+  (a) check:     `shadecheck check a.vs a.fs`               vs `glslangValidator -l a.vert a.frag`
+  (b) SPIR-V:    `shadecheck transpile DIR --to spv -o OUT` vs `glslangValidator -V -R --aml --amb
+                 -o out.spv a.vert` (and the same for a.frag: one process per stage, as glslang
+                 takes one output per run; the two per-stage medians are summed)
+Each command runs --runs times (default 31, at least 30) after 3 warm-up runs; the commands of one
+comparison alternate run by run, so drift in machine load hits both sides alike. Prints each
+median (and the spread: min and 90th percentile) in milliseconds, and the ratio shadecheck/glslang.
+
+Builds `cargo build --release` first (skip with --no-build). Usage:
+  scripts/bench-front.sh [--runs N] [--no-build] [--program DIR]
+"""
+
+import argparse
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+GLSLANG_EXT = {".vs": ".vert", ".fs": ".frag"}
+
+
+def run_once(cmd):
+    start = time.perf_counter()
+    p = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    elapsed = time.perf_counter() - start
+    if p.returncode != 0:
+        sys.exit(f"failed (exit {p.returncode}): {' '.join(map(str, cmd))}")
+    return elapsed
+
+
+def bench(commands, runs, warmup=3):
+    """Runs each named command `runs` times, interleaved. Returns {name: [seconds]}."""
+    for _ in range(warmup):
+        for cmd in commands.values():
+            run_once(cmd)
+    times = {name: [] for name in commands}
+    for _ in range(runs):
+        for name, cmd in commands.items():
+            times[name].append(run_once(cmd))
+    return times
+
+
+def ms(x):
+    return f"{x * 1000:8.2f}"
+
+
+def describe(name, t):
+    t = sorted(t)
+    p90 = t[min(len(t) - 1, int(0.9 * len(t)))]
+    med = statistics.median(t)
+    print(f"  {name:<44} median {ms(med)} ms   (min {ms(t[0])}, p90 {ms(p90)})")
+    return med
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=31)
+    ap.add_argument("--no-build", action="store_true")
+    ap.add_argument("--program", default=str(ROOT / "fixtures" / "programs" / "gouraud_demo"))
+    args = ap.parse_args()
+    if args.runs < 30:
+        sys.exit("--runs must be at least 30")
+    if not args.no_build:
+        subprocess.run(["cargo", "build", "--release"], cwd=ROOT, check=True)
+    shadecheck = ROOT / "target" / "release" / "shadecheck"
+    glslang = shutil.which("glslangValidator") or sys.exit("glslangValidator is not on PATH")
+
+    program = Path(args.program)
+    sources = sorted(f for f in program.iterdir() if f.suffix in GLSLANG_EXT)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        copies = []
+        for f in sources:
+            dst = tmp / ("a" + GLSLANG_EXT[f.suffix])
+            shutil.copyfile(f, dst)
+            copies.append(dst)
+        print(f"program: {program} ({', '.join(f.name for f in sources)}); {args.runs} runs each")
+        print(f"{subprocess.run([glslang, '--version'], capture_output=True, text=True).stdout.splitlines()[0]}")
+
+        print("\n(a) parse + validate + link check")
+        a = bench(
+            {
+                "shadecheck check a.vs a.fs": [shadecheck, "check", *sources],
+                "glslangValidator -l a.vert a.frag": [glslang, "-l", *copies],
+            },
+            args.runs,
+        )
+        ours_a = describe("shadecheck check a.vs a.fs", a["shadecheck check a.vs a.fs"])
+        theirs_a = describe("glslangValidator -l a.vert a.frag", a["glslangValidator -l a.vert a.frag"])
+        print(f"  ratio shadecheck / glslang: {ours_a / theirs_a:.2f}")
+
+        print("\n(b) GLSL to SPIR-V, both stages")
+        cmds = {"shadecheck transpile DIR --to spv -o OUT": [
+            shadecheck, "transpile", program, "--to", "spv", "-o", tmp / "out"]}
+        for c in copies:
+            cmds[f"glslangValidator -V -R --aml --amb {c.name}"] = [
+                glslang, "-V", "-R", "--aml", "--amb", "-o", tmp / f"{c.name}.spv", c]
+        b = bench(cmds, args.runs)
+        meds = {name: describe(name, t) for name, t in b.items()}
+        ours_b = meds.pop("shadecheck transpile DIR --to spv -o OUT")
+        theirs_b = sum(meds.values())
+        print(f"  {'glslangValidator, both stages (sum of medians)':<44} median {ms(theirs_b)} ms")
+        print(f"  ratio shadecheck / glslang: {ours_b / theirs_b:.2f}")
+
+
+if __name__ == "__main__":
+    main()
