@@ -29,6 +29,15 @@ fn specular(ks: vec3<f32>, i: vec3<f32>, n: vec3<f32>, l: vec3<f32>, v: vec3<f32
     return vec3<f32>(0.0);
 }
 
+// The unit direction to a light, or the normal where the light sits on the point.
+fn to_light_dir(to_light: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
+    let d2 = dot(to_light, to_light);
+    if d2 > 0.0 {
+        return to_light * inverseSqrt(d2);
+    }
+    return n;
+}
+
 // Ambient + directional + point light at a view-space point with unit normal n.
 fn shade(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
     let v = normalize(-p);
@@ -37,9 +46,10 @@ fn shade(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
     color += diffuse(u.Kd, u.dirLightRadiance, n, l) + specular(u.Ks, u.dirLightRadiance, n, l, v, u.Ns);
     let lp4 = u.viewMatrix * vec4<f32>(u.pointLightPos, 1.0);
     let lp = lp4.xyz / lp4.w;
-    l = normalize(lp - p);
-    let d = distance(lp, p);
-    let radiance = u.pointLightIntensity / (d * d);
+    // 1/d^2 grows without bound at the light: floor d^2 at 1e-4 as Filament does, and take
+    // L = N where the light sits exactly on the point (normalize(0) is NaN).
+    l = to_light_dir(lp - p, n);
+    let radiance = u.pointLightIntensity / max(dot(lp - p, lp - p), 1e-4);
     color += diffuse(u.Kd, radiance, n, l) + specular(u.Ks, radiance, n, l, v, u.Ns);
     return color;
 }

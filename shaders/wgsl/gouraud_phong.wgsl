@@ -20,13 +20,31 @@ struct Uniforms {
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
 
+// pow(x, 0) is 1 for every x, as the lecture's max(0, cos)^n is; pow(0, 0) is undefined on GPUs
+// (exp2(0 * log2(0)) is NaN; lavapipe returns 0) and real MTL files contain `Ns 0`.
+fn spec_pow(x: f32, n: f32) -> f32 {
+    if n == 0.0 {
+        return 1.0;
+    }
+    return pow(x, n);
+}
+
 fn diffuse(kd: vec3<f32>, i: vec3<f32>, n: vec3<f32>, l: vec3<f32>) -> vec3<f32> {
     return kd * i * max(0.0, dot(n, l));
 }
 
 fn specular(ks: vec3<f32>, i: vec3<f32>, n: vec3<f32>, l: vec3<f32>, v: vec3<f32>, ns: f32) -> vec3<f32> {
     let r = 2.0 * dot(n, l) * n - l;
-    return ks * i * pow(max(0.0, dot(v, r)), ns);
+    return ks * i * spec_pow(max(0.0, dot(v, r)), ns);
+}
+
+// The unit direction to a light, or the normal where the light sits on the point.
+fn to_light_dir(to_light: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
+    let d2 = dot(to_light, to_light);
+    if d2 > 0.0 {
+        return to_light * inverseSqrt(d2);
+    }
+    return n;
 }
 
 // Ambient + directional + point light at a view-space point with unit normal n.
@@ -37,9 +55,10 @@ fn shade(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
     color += diffuse(u.Kd, u.dirLightRadiance, n, l) + specular(u.Ks, u.dirLightRadiance, n, l, v, u.Ns);
     let lp4 = u.viewMatrix * vec4<f32>(u.pointLightPos, 1.0);
     let lp = lp4.xyz / lp4.w;
-    l = normalize(lp - p);
-    let d = distance(lp, p);
-    let radiance = u.pointLightIntensity / (d * d);
+    // 1/d^2 grows without bound at the light: floor d^2 at 1e-4 as Filament does, and take
+    // L = N where the light sits exactly on the point (normalize(0) is NaN).
+    l = to_light_dir(lp - p, n);
+    let radiance = u.pointLightIntensity / max(dot(lp - p, lp - p), 1e-4);
     color += diffuse(u.Kd, radiance, n, l) + specular(u.Ks, radiance, n, l, v, u.Ns);
     return color;
 }

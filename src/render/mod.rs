@@ -8,6 +8,7 @@
 
 pub mod bind;
 pub mod gpu;
+pub mod nan;
 pub mod profile;
 
 pub use bind::{bind, Bound};

@@ -480,6 +480,15 @@ impl Scene {
         self.world_matrix_f64().inverse().transpose()
     }
 
+    /// Re-tessellates a sphere object (`slices` x `stacks`, same radius); no effect on an OBJ.
+    pub fn set_sphere(&mut self, slices: u32, stacks: u32) {
+        if let MeshSource::Sphere { radius, .. } = self.object.mesh {
+            let (slices, stacks) = (slices.max(3), stacks.max(2));
+            self.object.mesh = MeshSource::Sphere { slices, stacks, radius };
+            self.mesh = Mesh::sphere(slices, stacks, radius);
+        }
+    }
+
     /// The camera position in f64 (the eye for `V = normalize(eye - P)`).
     pub fn eye_f64(&self) -> DVec3 {
         self.camera.position.as_dvec3()

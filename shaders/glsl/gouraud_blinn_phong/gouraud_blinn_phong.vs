@@ -26,6 +26,13 @@ uniform vec3 pointLightIntensity;
 // Data passed to the fragment shader.
 out vec3 iLightingColor;
 
+// pow(x, 0) is 1 for every x, as the lecture's max(0, cos)^n is; GLSL leaves pow(0, 0)
+// undefined (lavapipe returns 0) and real MTL files contain `Ns 0`, so say it explicitly.
+float SpecPow(float x, float n)
+{
+    return n == 0.0 ? 1.0 : pow(x, n);
+}
+
 vec3 Diffuse(vec3 Kd, vec3 I, vec3 N, vec3 lightDir)
 {
     return Kd * I * max(0, dot(N, lightDir));
@@ -34,8 +41,12 @@ vec3 Diffuse(vec3 Kd, vec3 I, vec3 N, vec3 lightDir)
 vec3 Specular(vec3 Ks, vec3 I, vec3 N, vec3 lightDir, vec3 viewDir, float Ns)
 {
     // Blinn-Phong: H = normalize(L + V), Ls = ks I max(0, N.H)^n.
-    vec3 H = normalize(lightDir + viewDir);
-    return Ks * I * pow(max(0.0, dot(N, H)), Ns);
+    // H = normalize(L + V) is undefined when L = -V (the light straight behind the point, seen
+    // from the eye); the lecture's N.H term is then 0, as in the f64 reference.
+    vec3 h = lightDir + viewDir;
+    float hh = dot(h, h);
+    float NdotH = hh > 0.0 ? max(0.0, dot(N, h)) * inversesqrt(hh) : 0.0;
+    return Ks * I * SpecPow(NdotH, Ns);
 }
 
 void main()
@@ -59,9 +70,12 @@ void main()
     // Point light, with 1/d^2 attenuation.
     tmpPos = viewMatrix * vec4(pointLightPos, 1.0);
     vec3 vsLightPos = tmpPos.xyz / tmpPos.w;
-    vsLightDir = normalize(vsLightPos - vsPosition);
-    float distSurfaceToLight = distance(vsLightPos, vsPosition);
-    float attenuation = 1.0f / (distSurfaceToLight * distSurfaceToLight);
+    // 1/d^2 grows without bound at the light: floor d^2 at 1e-4 as Filament does, and take
+    // L = N where the light sits exactly on the vertex (normalize(0) is NaN).
+    vec3 toLight = vsLightPos - vsPosition;
+    float d2 = dot(toLight, toLight);
+    vsLightDir = d2 > 0.0 ? toLight * inversesqrt(d2) : vsNormal;
+    float attenuation = 1.0f / max(d2, 1e-4);
     vec3 radiance = pointLightIntensity * attenuation;
     vec3 pointLight = Diffuse(Kd, radiance, vsNormal, vsLightDir)
                     + Specular(Ks, radiance, vsNormal, vsLightDir, vsViewDir, Ns);

@@ -58,9 +58,12 @@ void main()
     // Point light, with 1/d^2 attenuation.
     tmpPos = viewMatrix * vec4(pointLightPos, 1.0);
     vec3 vsLightPos = tmpPos.xyz / tmpPos.w;
-    vsLightDir = normalize(vsLightPos - vsPosition);
-    float distSurfaceToLight = distance(vsLightPos, vsPosition);
-    float attenuation = 1.0f / (distSurfaceToLight * distSurfaceToLight);
+    // 1/d^2 grows without bound at the light: floor d^2 at 1e-4 as Filament does, and take
+    // L = N where the light sits exactly on the vertex (normalize(0) is NaN).
+    vec3 toLight = vsLightPos - vsPosition;
+    float d2 = dot(toLight, toLight);
+    vsLightDir = d2 > 0.0 ? toLight * inversesqrt(d2) : vsNormal;
+    float attenuation = 1.0f / max(d2, 1e-4);
     vec3 radiance = pointLightIntensity * attenuation;
     vec3 pointLight = Diffuse(Kd, radiance, vsNormal, vsLightDir)
                     + Specular(Ks, radiance, vsNormal, vsLightDir, vsViewDir, Ns);

@@ -26,6 +26,13 @@ uniform vec3 pointLightIntensity;
 // Data passed to the fragment shader.
 out vec3 iLightingColor;
 
+// pow(x, 0) is 1 for every x, as the lecture's max(0, cos)^n is; GLSL leaves pow(0, 0)
+// undefined (lavapipe returns 0) and real MTL files contain `Ns 0`, so say it explicitly.
+float SpecPow(float x, float n)
+{
+    return n == 0.0 ? 1.0 : pow(x, n);
+}
+
 vec3 Diffuse(vec3 Kd, vec3 I, vec3 N, vec3 lightDir)
 {
     return Kd * I * max(0, dot(N, lightDir));
@@ -35,7 +42,7 @@ vec3 Specular(vec3 Ks, vec3 I, vec3 N, vec3 lightDir, vec3 viewDir, float Ns)
 {
     // Phong: R = 2(N.L)N - L, Ls = ks I max(0, V.R)^n.
     vec3 R = 2.0 * dot(N, lightDir) * N - lightDir;
-    return Ks * I * pow(max(0.0, dot(viewDir, R)), Ns);
+    return Ks * I * SpecPow(max(0.0, dot(viewDir, R)), Ns);
 }
 
 void main()
@@ -59,9 +66,12 @@ void main()
     // Point light, with 1/d^2 attenuation.
     tmpPos = viewMatrix * vec4(pointLightPos, 1.0);
     vec3 vsLightPos = tmpPos.xyz / tmpPos.w;
-    vsLightDir = normalize(vsLightPos - vsPosition);
-    float distSurfaceToLight = distance(vsLightPos, vsPosition);
-    float attenuation = 1.0f / (distSurfaceToLight * distSurfaceToLight);
+    // 1/d^2 grows without bound at the light: floor d^2 at 1e-4 as Filament does, and take
+    // L = N where the light sits exactly on the vertex (normalize(0) is NaN).
+    vec3 toLight = vsLightPos - vsPosition;
+    float d2 = dot(toLight, toLight);
+    vsLightDir = d2 > 0.0 ? toLight * inversesqrt(d2) : vsNormal;
+    float attenuation = 1.0f / max(d2, 1e-4);
     vec3 radiance = pointLightIntensity * attenuation;
     vec3 pointLight = Diffuse(Kd, radiance, vsNormal, vsLightDir)
                     + Specular(Ks, radiance, vsNormal, vsLightDir, vsViewDir, Ns);

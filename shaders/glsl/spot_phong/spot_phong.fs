@@ -25,6 +25,13 @@ uniform float spotLightFalloffStart;  // degrees from the axis: full light insid
 
 out vec4 FragColor;
 
+// pow(x, 0) is 1 for every x, as the lecture's max(0, cos)^n is; GLSL leaves pow(0, 0)
+// undefined (lavapipe returns 0) and real MTL files contain `Ns 0`, so say it explicitly.
+float SpecPow(float x, float n)
+{
+    return n == 0.0 ? 1.0 : pow(x, n);
+}
+
 vec3 Diffuse(vec3 Kd, vec3 I, vec3 N, vec3 lightDir)
 {
     return Kd * I * max(0.0, dot(N, lightDir));
@@ -33,7 +40,7 @@ vec3 Diffuse(vec3 Kd, vec3 I, vec3 N, vec3 lightDir)
 vec3 Specular(vec3 Ks, vec3 I, vec3 N, vec3 lightDir, vec3 viewDir, float Ns)
 {
     vec3 R = 2.0 * dot(N, lightDir) * N - lightDir;
-    return Ks * I * pow(max(0.0, dot(viewDir, R)), Ns);
+    return Ks * I * SpecPow(max(0.0, dot(viewDir, R)), Ns);
 }
 
 void main()
@@ -51,9 +58,12 @@ void main()
     // Point light, with 1/d^2 attenuation.
     vec4 tmpPos = viewMatrix * vec4(pointLightPos, 1.0);
     vec3 lightPos = tmpPos.xyz / tmpPos.w;
-    L = normalize(lightPos - iPosView);
-    float d = distance(lightPos, iPosView);
-    vec3 radiance = pointLightIntensity / (d * d);
+    // 1/d^2 grows without bound at the light: floor d^2 at 1e-4 as Filament does, and take
+    // L = N where the light sits exactly on the point (normalize(0) is NaN).
+    vec3 toLight = lightPos - iPosView;
+    float d2 = dot(toLight, toLight);
+    L = d2 > 0.0 ? toLight * inversesqrt(d2) : N;
+    vec3 radiance = pointLightIntensity / max(d2, 1e-4);
     color += Diffuse(Kd, radiance, N, L) + Specular(Ks, radiance, N, L, V, Ns);
 
     // Spot light: a point light limited to a cone, with pbrt's smooth falloff between
@@ -61,11 +71,17 @@ void main()
     tmpPos = viewMatrix * vec4(spotLightPos, 1.0);
     vec3 spotPos = tmpPos.xyz / tmpPos.w;
     vec3 spotAxis = normalize((viewMatrix * vec4(spotLightDir, 0.0)).xyz);
-    L = normalize(spotPos - iPosView);
+    toLight = spotPos - iPosView;
+    d2 = dot(toLight, toLight);
+    L = d2 > 0.0 ? toLight * inversesqrt(d2) : N;
     float cosTheta = dot(-L, spotAxis);
-    float falloff = smoothstep(cos(radians(spotLightTotalWidth)), cos(radians(spotLightFalloffStart)), cosTheta);
-    d = distance(spotPos, iPosView);
-    radiance = spotLightIntensity * falloff / (d * d);
+    float cosTotal = cos(radians(spotLightTotalWidth));
+    float cosStart = cos(radians(spotLightFalloffStart));
+    // smoothstep(e0, e1, x) is undefined for e0 >= e1: with FalloffStart = TotalWidth the
+    // cone has a hard edge.
+    float falloff = cosStart > cosTotal ? smoothstep(cosTotal, cosStart, cosTheta)
+                                        : (cosTheta < cosTotal ? 0.0 : 1.0);
+    radiance = spotLightIntensity * falloff / max(d2, 1e-4);
     color += Diffuse(Kd, radiance, N, L) + Specular(Ks, radiance, N, L, V, Ns);
     FragColor = vec4(color, 1.0);
 }
