@@ -2,7 +2,8 @@
 //!
 //! The pipeline is a chain of types, each stage taking what the previous one produced:
 //! `source::load` -> `front::Program` (parsed and validated naga modules, with span maps back
-//! to the student's files) -> `check`, `reflect`, `transpile`, `render`.
+//! to the student's files) -> `check`, `reflect`, `transpile`, `render`, `layout` (host structs
+//! and bindings against the program).
 //! The library never prints; findings are `diagnostics::Diagnostic` values.
 #![warn(clippy::print_stdout, clippy::print_stderr)]
 // Diagnostics are this crate's error values: rich by design and only built on the cold path.
@@ -13,9 +14,12 @@ pub mod compare;
 pub mod diagnostics;
 pub mod dialect;
 pub mod front;
+pub mod layout;
+pub mod lint;
 pub mod reference;
 pub mod reflect;
 pub mod render;
 pub mod scene;
 pub mod source;
+pub mod sweep;
 pub mod transpile;

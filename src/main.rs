@@ -9,6 +9,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 
 use shadecheck::diagnostics::{self, Diagnostic, SourceDb};
+use shadecheck::layout::{self, Manifest, MapEntry, Provider};
 use shadecheck::reference::{self, Model};
 use shadecheck::render::{self, Profile, Renderer};
 use shadecheck::scene::Scene;
@@ -92,10 +93,32 @@ impl std::str::FromStr for Size {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Parse, validate and link-check programs.
+    /// Parse, validate and link-check programs, and check their bindings.
     Check {
         #[command(flatten)]
         inputs: Inputs,
+        /// Host manifest (TOML): the uniforms the host sets. Without it, uniforms are checked
+        /// against the renderer's binding profile (as warnings).
+        #[arg(long, value_name = "FILE")]
+        host: Option<PathBuf>,
+        #[arg(long, value_enum, default_value = "human")]
+        format: Format,
+        #[arg(long, value_enum, default_value = "auto")]
+        color: ColorChoice,
+    },
+    /// Check uniform and storage blocks against the Rust structs that fill them, and the bindings.
+    Layout {
+        #[command(flatten)]
+        inputs: Inputs,
+        /// The Rust file holding the host structs.
+        #[arg(long, value_name = "FILE.rs")]
+        rust: PathBuf,
+        /// Pair a struct with a block by name (repeatable); `default` names GL's loose uniforms.
+        #[arg(long = "map", value_name = "RUST_STRUCT=BLOCK")]
+        map: Vec<MapEntry>,
+        /// Host manifest (TOML) for the uniforms set by name (see `check --host`).
+        #[arg(long, value_name = "FILE")]
+        host: Option<PathBuf>,
         #[arg(long, value_enum, default_value = "human")]
         format: Format,
         #[arg(long, value_enum, default_value = "auto")]
@@ -140,11 +163,34 @@ enum Command {
         /// Override the scene's framebuffer size.
         #[arg(long)]
         size: Option<Size>,
+        /// Override the sphere's tessellation, SLICESxSTACKS (e.g. 128x64).
+        #[arg(long)]
+        sphere: Option<Size>,
+        /// Pick the coarsest sphere whose render is within this mean FLIP of the exact reference.
+        #[arg(long, conflicts_with = "sphere")]
+        error_budget: Option<f64>,
         /// Also compare with the exact f64 reference of this model (sphere scenes).
         #[arg(long, value_enum)]
         against: Option<ModelArg>,
         #[arg(long, value_enum, default_value = "human")]
         format: Format,
+    },
+    /// Speed against error: sweep tessellation and resolution for programs, write CSV and plots.
+    Sweep {
+        /// Programs (each path is one program: a folder or a .wgsl file).
+        #[arg(required = true)]
+        programs: Vec<PathBuf>,
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Output folder for sweep.csv, sweep.png and sweep.svg.
+        #[arg(long, default_value = "sweep-out")]
+        out: PathBuf,
+        /// Resolutions, comma-separated WxH.
+        #[arg(long, value_delimiter = ',', default_value = "512x512")]
+        sizes: Vec<Size>,
+        /// Draws timed per configuration (the median is reported).
+        #[arg(long, default_value_t = 15)]
+        runs: usize,
     },
     /// The exact f64 reference image (ray-sphere, per pixel) of a scene.
     Reference {
@@ -238,8 +284,15 @@ fn print_diags(db: &SourceDb, diags: &[Diagnostic], format: Format, color: bool)
     }
 }
 
+/// Per-program checks after the link check (binding checks for `check` and `layout`).
+type Extra<'a> = Option<&'a mut dyn FnMut(&front::Program) -> Vec<Diagnostic>>;
+
 /// Loads and builds every program; returns the valid ones and all diagnostics.
-fn build_all(db: &mut SourceDb, inputs: &Inputs) -> (Vec<front::Program>, Vec<Diagnostic>) {
+fn build_all(
+    db: &mut SourceDb,
+    inputs: &Inputs,
+    mut extra: Extra,
+) -> (Vec<front::Program>, Vec<Diagnostic>) {
     let opts = LoadOptions {
         stage: inputs.stage,
     };
@@ -250,6 +303,9 @@ fn build_all(db: &mut SourceDb, inputs: &Inputs) -> (Vec<front::Program>, Vec<Di
         diags.extend(d);
         if let Some(program) = program {
             diags.extend(check::link(&program));
+            if let Some(f) = extra.as_mut() {
+                diags.extend(f(&program));
+            }
             built.push(program);
         }
     }
@@ -260,17 +316,120 @@ fn run(cli: Cli) -> Result<u8> {
     match cli.command {
         Command::Check {
             inputs,
+            host,
             format,
             color,
         } => {
             let mut db = SourceDb::new();
-            let (_, diags) = build_all(&mut db, &inputs);
+            let manifest = match load_manifest(&mut db, host.as_deref()) {
+                Ok(m) => m,
+                Err(d) => {
+                    print_diags(&db, &d, format, use_color(color));
+                    return Ok(2);
+                }
+            };
+            let profile = Profile::default();
+            let provider = match &manifest {
+                Some(m) => Provider::Manifest(m),
+                None => Provider::Profile(&profile),
+            };
+            let mut bindings = |p: &front::Program| layout::binding_checks(p, provider);
+            let (_, diags) = build_all(&mut db, &inputs, Some(&mut bindings));
             print_diags(&db, &diags, format, use_color(color));
+            Ok(exit_code(&diags))
+        }
+        Command::Layout {
+            inputs,
+            rust,
+            map,
+            host,
+            format,
+            color,
+        } => {
+            let mut db = SourceDb::new();
+            let manifest = match load_manifest(&mut db, host.as_deref()) {
+                Ok(m) => m,
+                Err(d) => {
+                    print_diags(&db, &d, format, use_color(color));
+                    return Ok(2);
+                }
+            };
+            let text = std::fs::read_to_string(&rust)
+                .with_context(|| format!("cannot read {}", rust.display()))?;
+            let rust_file = db.add(&rust, text);
+            let structs = match layout::rust::read(&db, rust_file) {
+                Ok(s) => s,
+                Err(d) => {
+                    print_diags(&db, &[d], format, use_color(color));
+                    return Ok(1);
+                }
+            };
+            let profile = Profile::default();
+            let mut pairs = Vec::new();
+            let mut check_layout = |p: &front::Program| {
+                let report = layout::check_structs(p, &structs, &map);
+                let mut diags = report.diagnostics.clone();
+                // Blocks a struct fills need no names; without a manifest, an unpaired block is
+                // reported by the pairing, not once more member by member.
+                let mut provided = report.paired.clone();
+                let provider = match &manifest {
+                    Some(m) => Provider::Manifest(m),
+                    None => {
+                        diags.extend(layout::unpaired(p, &structs, &report));
+                        provided.extend(layout::blocks(p).into_iter().filter(|b| !b.default_block));
+                        Provider::Profile(&profile)
+                    }
+                };
+                diags.extend(layout::bindings::binding_checks_except(
+                    p, provider, &provided,
+                ));
+                pairs.push((p.name.clone(), report.pairs));
+                diags
+            };
+            let (_, diags) = build_all(&mut db, &inputs, Some(&mut check_layout));
+            match format {
+                Format::Json => println!(
+                    "{}",
+                    serde_json::to_string_pretty(&serde_json::json!({
+                        "programs": pairs.iter().map(|(name, p)| serde_json::json!({
+                            "program": name,
+                            "pairs": p,
+                        })).collect::<Vec<_>>(),
+                        "diagnostics": diagnostics::to_json_value(&db, &diags)["diagnostics"],
+                    }))?
+                ),
+                Format::Human => {
+                    for (name, ps) in &pairs {
+                        if ps.is_empty() {
+                            println!("{name}: no struct of {} pairs with a block", rust.display());
+                        }
+                        for p in ps {
+                            println!(
+                                "{name}: `{}` = {} `{}` (Rust {} bytes, shader {} bytes): {}",
+                                p.rust,
+                                layout::rule_word(p.rule),
+                                p.block,
+                                p.rust_size,
+                                p.shader_size,
+                                match p.findings {
+                                    0 => "ok".to_string(),
+                                    n => format!("{n} finding(s)"),
+                                }
+                            );
+                        }
+                    }
+                    print_diags(&db, &diags, Format::Human, use_color(color));
+                }
+            }
+            // A `--map` naming nothing is a usage error.
+            if diags.iter().any(|d| d.code == "layout-block") {
+                return Ok(2);
+            }
             Ok(exit_code(&diags))
         }
         Command::Reflect { inputs, format } => {
             let mut db = SourceDb::new();
-            let (programs, diags) = build_all(&mut db, &inputs);
+            let (programs, diags) = build_all(&mut db, &inputs, None);
             let reflections: Vec<_> = programs.iter().map(reflect::reflect).collect();
             match format {
                 Format::Json => println!(
@@ -297,7 +456,7 @@ fn run(cli: Cli) -> Result<u8> {
             output,
         } => {
             let mut db = SourceDb::new();
-            let (programs, mut diags) = build_all(&mut db, &inputs);
+            let (programs, mut diags) = build_all(&mut db, &inputs, None);
             let target = match to {
                 To::Wgsl => transpile::Target::Wgsl,
                 To::Glsl => transpile::Target::Glsl(glsl_version),
@@ -330,13 +489,20 @@ fn run(cli: Cli) -> Result<u8> {
             profile,
             output,
             size,
+            sphere,
+            error_budget,
             against,
             format,
         } => {
             let mut db = SourceDb::new();
-            let (programs, mut diags) = build_all(&mut db, &inputs);
+            let (programs, mut diags) = build_all(&mut db, &inputs, None);
             let scene = match load_scene(&mut db, scene.as_deref(), size) {
-                Ok(s) => Some(s),
+                Ok(mut s) => {
+                    if let Some(Size(slices, stacks)) = sphere {
+                        s.set_sphere(slices, stacks);
+                    }
+                    Some(s)
+                }
                 Err(d) => {
                     diags.extend(d);
                     None
@@ -358,6 +524,40 @@ fn run(cli: Cli) -> Result<u8> {
                     };
                     diags.extend(bound.notes.iter().cloned());
                     let renderer = Renderer::shared()?;
+                    let mut scene = scene.clone();
+                    if let Some(budget) = error_budget {
+                        let (chosen, tried) = shadecheck::sweep::choose_tessellation(
+                            &program.name,
+                            program,
+                            &scene,
+                            budget,
+                        )?;
+                        let trail: Vec<String> = tried
+                            .iter()
+                            .map(|s| format!("{}x{}: {:.5}", s.slices, s.stacks, s.mean_flip))
+                            .collect();
+                        match chosen {
+                            Some(c) => {
+                                eprintln!(
+                                    "error budget {budget}: sphere {}x{} ({})",
+                                    c.slices,
+                                    c.stacks,
+                                    trail.join(", ")
+                                );
+                                scene.set_sphere(c.slices, c.stacks);
+                            }
+                            None => {
+                                diags.push(Diagnostic::warning(
+                                    "error-budget",
+                                    format!("no tessellation meets mean FLIP {budget} ({}); drawing the finest", trail.join(", ")),
+                                ));
+                                if let Some(finest) = tried.last() {
+                                    scene.set_sphere(finest.slices, finest.stacks);
+                                }
+                            }
+                        }
+                    }
+                    let scene = &scene;
                     let frame = match renderer.render(&bound, scene) {
                         Ok(f) => f,
                         Err(e) => {
@@ -372,6 +572,7 @@ fn run(cli: Cli) -> Result<u8> {
                             .with_context(|| format!("cannot write {}", out.display()))?;
                     }
                     let (nan, inf) = frame.nan_inf();
+                    diags.extend(render::nan::explain(&frame, scene));
                     let against_reference = match against {
                         Some(m) => Some(reference::error_stats(&frame, scene, m.into())?),
                         None => None,
@@ -433,6 +634,81 @@ fn run(cli: Cli) -> Result<u8> {
             } else {
                 u8::from(failed)
             })
+        }
+        Command::Sweep {
+            programs,
+            scene,
+            out,
+            sizes,
+            runs,
+        } => {
+            let mut db = SourceDb::new();
+            let scene = match load_scene(&mut db, scene.as_deref(), None) {
+                Ok(s) => s,
+                Err(d) => {
+                    eprint!(
+                        "{}",
+                        diagnostics::render_human(&db, &d, use_color(ColorChoice::Auto))
+                    );
+                    return Ok(1);
+                }
+            };
+            let mut built = Vec::new();
+            let mut diags = Vec::new();
+            for path in &programs {
+                let inputs = Inputs {
+                    paths: vec![path.clone()],
+                    stage: None,
+                };
+                let (mut p, d) = build_all(&mut db, &inputs, None);
+                diags.extend(d);
+                if let Some(p) = p.pop() {
+                    built.push((path.display().to_string(), p));
+                }
+            }
+            if diags.iter().any(Diagnostic::is_error) || built.is_empty() {
+                eprint!(
+                    "{}",
+                    diagnostics::render_human(&db, &diags, use_color(ColorChoice::Auto))
+                );
+                return Ok(exit_code(&diags).max(1));
+            }
+            let refs: Vec<(String, &front::Program)> =
+                built.iter().map(|(n, p)| (n.clone(), p)).collect();
+            let sizes: Vec<(u32, u32)> = sizes.iter().map(|s| (s.0, s.1)).collect();
+            let samples = shadecheck::sweep::sweep(
+                &refs,
+                &scene,
+                shadecheck::sweep::TESSELLATIONS,
+                &sizes,
+                runs.max(1),
+            )?;
+            std::fs::create_dir_all(&out)
+                .with_context(|| format!("cannot create {}", out.display()))?;
+            shadecheck::sweep::write_csv(&samples, &out.join("sweep.csv"))?;
+            let title = "Speed against error on the lecture's sphere";
+            shadecheck::sweep::plot(&samples, &out.join("sweep.png"), title)?;
+            shadecheck::sweep::plot(&samples, &out.join("sweep.svg"), title)?;
+            let front = shadecheck::sweep::pareto_front(&samples);
+            println!(
+                "{:<32} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10}  pareto",
+                "program", "sphere", "size", "ms", "mean FLIP", "max abs", "highlight"
+            );
+            for (i, s) in samples.iter().enumerate() {
+                println!(
+                    "{:<32} {:>9} {:>9} {:>9.2} {:>10.5} {:>10.4} {:>10.4}  {}",
+                    s.program,
+                    format!("{}x{}", s.slices, s.stacks),
+                    format!("{}x{}", s.width, s.height),
+                    s.frame_ms,
+                    s.mean_flip,
+                    s.max_abs,
+                    s.highlight_abs,
+                    if front.contains(&i) { "*" } else { "" }
+                );
+            }
+            println!("wrote {}/sweep.csv, sweep.png, sweep.svg", out.display());
+            Ok(0)
         }
         Command::Reference {
             scene,
@@ -515,6 +791,17 @@ fn run(cli: Cli) -> Result<u8> {
             }
             Ok(0)
         }
+    }
+}
+
+/// Loads the `--host` manifest, if any; its errors point into the TOML file.
+fn load_manifest(
+    db: &mut SourceDb,
+    path: Option<&Path>,
+) -> Result<Option<Manifest>, Vec<Diagnostic>> {
+    match path {
+        None => Ok(None),
+        Some(p) => Manifest::load(db, p).map(Some).map_err(|d| vec![d]),
     }
 }
 

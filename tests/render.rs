@@ -354,3 +354,123 @@ fn obj_models_render_with_their_mtl() {
     // The analytic reference knows only the sphere, and says so.
     assert!(reference::render_reference(&s, Model::Phong).is_err());
 }
+
+fn hard_scenes() -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(root().join("fixtures/scenes/hard"))
+        .unwrap()
+        .map(|e| common::rel(&e.unwrap().path()))
+        .collect();
+    v.sort();
+    assert!(v.len() >= 14, "{v:?}");
+    v
+}
+
+fn shipped_programs() -> Vec<String> {
+    let mut v = Vec::new();
+    for dir in ["shaders/glsl", "shaders/wgsl"] {
+        for e in std::fs::read_dir(root().join(dir)).unwrap() {
+            v.push(common::rel(&e.unwrap().path()));
+        }
+    }
+    v.sort();
+    v
+}
+
+/// Every shipped shader stays finite on every hard case, and so does the f64 reference.
+#[test]
+fn hard_cases_are_finite_everywhere() {
+    let mut bad = Vec::new();
+    for scene_path in hard_scenes() {
+        let s = scene(Some(&scene_path), |s| {
+            s.render.width = 256;
+            s.render.height = 256;
+        });
+        for model in [Model::Phong, Model::BlinnPhong] {
+            let r = reference::render_reference(&s, model).unwrap();
+            assert!(
+                r.rgb.iter().flatten().all(|c| c.is_finite()),
+                "reference {model:?} on {scene_path}"
+            );
+        }
+        for program in shipped_programs() {
+            let frame = render(&program, &s);
+            let (nan, inf) = frame.nan_inf();
+            if nan + inf > 0 {
+                bad.push(format!("{program} on {scene_path}: {nan} NaN, {inf} Inf"));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// The per-fragment shaders stay within their bound on every hard case whose lights they read
+/// (sphere 256 x 128 at 512 x 512: tessellation error below the bound, see the README).
+#[test]
+fn hard_cases_stay_within_the_error_bound() {
+    let mut report = String::new();
+    let mut checked = 0;
+    for scene_path in hard_scenes() {
+        let s = scene(Some(&scene_path), |s| s.set_sphere(256, 128));
+        for program in shipped_programs()
+            .into_iter()
+            .filter(|p| !p.contains("gouraud"))
+        {
+            let (_, p) = self::program(&program);
+            let bound = render::bind(&p, &s, &Profile::default()).unwrap();
+            if bound.notes.iter().any(|n| n.code == "unseen-light") {
+                continue; // the shader cannot see this scene's lights: no common reference
+            }
+            let frame = Renderer::shared().unwrap().render(&bound, &s).unwrap();
+            let model = if program.contains("blinn") {
+                Model::BlinnPhong
+            } else {
+                Model::Phong
+            };
+            let e = reference::error_stats(&frame, &s, model).unwrap();
+            checked += 1;
+            report.push_str(&format!(
+                "{program} on {scene_path}: mean {:.3}/255 p99.9 {:.3}/255 max {:.2}/255 ({} px)\n",
+                e.mean_abs * 255.0,
+                e.p999_abs * 255.0,
+                e.max_abs * 255.0,
+                e.pixels
+            ));
+            assert!(
+                e.mean_abs <= 0.5 / 255.0 && e.p999_abs <= 2.0 / 255.0,
+                "{program} on {scene_path}: {e:?}\n{report}"
+            );
+            assert!(
+                e.coverage_mismatch <= 64,
+                "{program} on {scene_path}: {e:?}"
+            );
+        }
+    }
+    eprint!("{report}");
+    assert!(checked >= 40, "only {checked} shader/scene pairs checked");
+}
+
+#[test]
+fn nan_pixels_are_explained() {
+    let o = common::run(&[
+        "render",
+        "fixtures/render/nan_unclamped_pow",
+        "--scene",
+        "fixtures/scenes/point_only.toml",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["renders"][0]["nan_pixels"].as_u64().unwrap() > 1000);
+    let d = v["diagnostics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|d| d["code"] == "nan-pixels")
+        .expect("a nan-pixels diagnostic");
+    assert!(
+        d["message"].as_str().unwrap().contains("negative base"),
+        "{d}"
+    );
+    assert!(d["help"].as_str().unwrap().contains("unclamped-pow"), "{d}");
+}

@@ -1,18 +1,24 @@
 //! LDR-FLIP (Andersson et al., HPG 2020), a port of NVIDIA's C++ reference (`FLIP/cpp/CPP/image.h`,
 //! `color.h`, `sharedflip.h` as vendored by the `nv-flip-sys` crate).
 //!
-//! The maths follows the reference step by step (same constants, same filter construction, same
-//! clamp-to-edge borders, same order horizontal-then-vertical), so the error maps agree to float
-//! rounding. What differs is only how it is evaluated:
-//! - separable filters as register-blocked loops over 32 pixels, which LLVM vectorises; with an
-//!   AVX2+FMA copy picked at run time on x86-64;
-//! - rows in parallel with rayon (the reference build is single-threaded);
-//! - polynomial `log2`/`exp2` for the per-pixel powers (cube roots of CIELab, `^0.7`, the final
-//!   `colour^(1-feature)`), accurate to a few float ulps, instead of scalar libm calls;
-//! - sRGB decoding through a 256-entry table (the input is 8-bit, so the table is exact).
+//! The maths follows the reference step by step: same constants, same filter construction, same
+//! clamp-to-edge borders, horizontal then vertical separable filtering, so the error maps agree
+//! to float rounding (~1e-5 per pixel). Only the evaluation differs:
+//! - rows are processed in bands, in parallel with rayon (the reference build is
+//!   single-threaded); each band slides a small window of horizontally filtered rows down the
+//!   image, so the working set stays in cache and nothing image-sized is allocated;
+//! - the filter loops are in `kernels.rs`: autovectorised, plus AVX2+FMA and AVX-512 copies
+//!   picked at run time on x86-64 ([`Isa`]);
+//! - polynomial `log2`/`exp2` and a Newton cube root, accurate to a few float ulps, replace
+//!   scalar libm calls in the per-pixel maths so that it vectorises;
+//! - sRGB decoding goes through a 256-entry table (the input is 8-bit, so the table is exact).
 
 use image::RgbImage;
 use rayon::prelude::*;
+
+use super::kernels::{pad_taps, Kernels, Portable, LANES, STEP_ROWS};
+#[cfg(target_arch = "x86_64")]
+use super::kernels::{Avx2Fma, Avx512};
 
 /// FLIP's constants (`FLIPConstants` in `sharedflip.h`).
 const GQC: f32 = 0.7;
@@ -53,9 +59,6 @@ const XYZ_TO_RGB: [[f32; 3]; 3] = [
     [-0.969224334, 1.875930071, 0.041554224],
     [0.055639423, -0.204011202, 1.057148933],
 ];
-
-/// Pixels handled per register-blocked step; rows are padded to a multiple of it.
-const LANES: usize = 32;
 
 /// Horizontal-pass planes per image, stored row-interleaved (see [`Layout`]).
 const P_Y: usize = 0; // achromatic, spatial filter
@@ -183,7 +186,7 @@ impl Filters {
 /// largest colour difference FLIP expects; computed with libm like the reference.
 fn max_distance() -> f32 {
     let lab = |rgb: [f32; 3]| {
-        let xyz = mat3(&RGB_TO_XYZ, rgb);
+        let xyz = mat3::<Portable<false>>(&RGB_TO_XYZ, rgb);
         let f = |t: f32| {
             let delta = 6.0f32 / 29.0;
             if t > delta * delta * delta {
@@ -209,13 +212,11 @@ fn max_distance() -> f32 {
     hyab.powf(GQC)
 }
 
+/// `m * v`.
 #[inline(always)]
-fn mat3(m: &[[f32; 3]; 3], v: [f32; 3]) -> [f32; 3] {
-    [
-        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
-        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
-        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
-    ]
+fn mat3<K: Kernels>(m: &[[f32; 3]; 3], v: [f32; 3]) -> [f32; 3] {
+    let row = |r: &[f32; 3]| K::madd(r[2], v[2], K::madd(r[1], v[1], r[0] * v[0]));
+    [row(&m[0]), row(&m[1]), row(&m[2])]
 }
 
 /// `sRGB2LinearRGB` for every 8-bit value (the reference decodes `u8 / 255` with `powf`).
@@ -235,7 +236,7 @@ fn srgb_table() -> [f32; 256] {
 
 /// `log2(x)` for `x > 0` (denormals included), ~2 ulp. Garbage for `x <= 0`: callers select.
 #[inline(always)]
-fn log2_pos(x: f32) -> f32 {
+fn log2_pos<K: Kernels>(x: f32) -> f32 {
     let tiny = x < f32::MIN_POSITIVE;
     let x = if tiny { x * 8_388_608.0 } else { x }; // 2^23 lifts denormals to normals
     let bits = x.to_bits();
@@ -247,13 +248,15 @@ fn log2_pos(x: f32) -> f32 {
     // ln(m) = 2 atanh(t) = 2 (t + t^3/3 + t^5/5 + ...), truncation error < 1e-9.
     let t = (m - 1.0) / (m + 1.0);
     let t2 = t * t;
-    let p = 1.0 + t2 * (1.0 / 3.0 + t2 * (1.0 / 5.0 + t2 * (1.0 / 7.0 + t2 * (1.0 / 9.0))));
-    e + (2.0 * std::f32::consts::LOG2_E) * t * p
+    let p = [1.0 / 7.0, 1.0 / 5.0, 1.0 / 3.0, 1.0]
+        .iter()
+        .fold(1.0 / 9.0, |acc, &c| K::madd(acc, t2, c));
+    K::madd((2.0 * std::f32::consts::LOG2_E) * t, p, e)
 }
 
 /// `2^y`, ~2 ulp for `y` in [-126, 127]; saturates outside (never NaN for finite `y`).
 #[inline(always)]
-fn exp2(y: f32) -> f32 {
+fn exp2<K: Kernels>(y: f32) -> f32 {
     let y = if y > -126.0 { y } else { -126.0 };
     let y = if y < 127.0 { y } else { 127.0 };
     // Round to nearest with the 1.5 * 2^23 trick: no libm `round` in the SSE2 build, and the
@@ -263,19 +266,24 @@ fn exp2(y: f32) -> f32 {
     let n = shifted - 12_582_912.0;
     let n_int = shifted.to_bits().wrapping_sub(0x4b40_0000) as i32;
     let z = (y - n) * std::f32::consts::LN_2; // |z| <= 0.347: Taylor to z^7, error < 1e-8
-    let p = 1.0
-        + z * (1.0
-            + z * (1.0 / 2.0
-                + z * (1.0 / 6.0
-                    + z * (1.0 / 24.0
-                        + z * (1.0 / 120.0 + z * (1.0 / 720.0 + z * (1.0 / 5040.0)))))));
+    let p = [
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        1.0 / 2.0,
+        1.0,
+        1.0,
+    ]
+    .iter()
+    .fold(1.0 / 5040.0, |acc, &c| K::madd(acc, z, c));
     p * f32::from_bits(((n_int + 127) as u32) << 23)
 }
 
 /// `powf(x, e)` for `x >= 0`, with C's `pow(0, 0) = 1` and `pow(0, e > 0) = 0`.
 #[inline(always)]
-fn pow_pos(x: f32, e: f32) -> f32 {
-    let r = exp2(e * log2_pos(x));
+fn pow_pos<K: Kernels>(x: f32, e: f32) -> f32 {
+    let r = exp2::<K>(e * log2_pos::<K>(x));
     if x > 0.0 {
         r
     } else if e == 0.0 {
@@ -301,57 +309,47 @@ fn clamp01(v: f32) -> f32 {
 /// `y <- y (4 - x y^3) / 3` (quadratic convergence: 5e-3, 2e-5, 5e-10), then `x y^2`.
 /// Garbage for `x <= 0`; callers select.
 #[inline(always)]
-fn cbrt_pos(x: f32) -> f32 {
+fn cbrt_pos<K: Kernels>(x: f32) -> f32 {
     let mut y = f32::from_bits(0x54a2_1400u32.wrapping_sub(x.to_bits() / 3));
     for _ in 0..3 {
-        y = y * (4.0 - x * (y * y * y)) * (1.0 / 3.0);
+        y = y * K::madd(-x, y * y * y, 4.0) * (1.0 / 3.0);
     }
     x * y * y
 }
 
 /// CIELab's `f(t)` (cube root above (6/29)^3, linear below).
 #[inline(always)]
-fn lab_f(t: f32) -> f32 {
+fn lab_f<K: Kernels>(t: f32) -> f32 {
     let delta = 6.0f32 / 29.0;
     let cube = delta * delta * delta;
-    let root = cbrt_pos(t);
+    let root = cbrt_pos::<K>(t);
     if t > cube {
         root
     } else {
-        (1.0 / (3.0 * delta * delta)) * t + 4.0 / 29.0
+        K::madd(1.0 / (3.0 * delta * delta), t, 4.0 / 29.0)
     }
 }
 
-/// Filtered YCxCz -> linear RGB (clamped to [0,1]) -> CIELab -> Hunt-adjusted Lab.
+/// Filtered YCxCz -> linear RGB (clamped to 0..=1) -> CIELab -> Hunt-adjusted Lab.
 #[inline(always)]
-fn hunt_lab(y: f32, cx: f32, cz: f32) -> [f32; 3] {
+fn hunt_lab<K: Kernels>(y: f32, cx: f32, cz: f32) -> [f32; 3] {
     // Reciprocals instead of the reference's divisions: an ulp apart, and divisions are slow.
-    let yy = (y + 16.0) * (1.0 / 116.0);
+    let yy = K::madd(y, 1.0 / 116.0, 16.0 / 116.0);
     let xyz = [
-        (yy + cx * (1.0 / 500.0)) * ILLUMINANT[0],
+        K::madd(cx, 1.0 / 500.0, yy) * ILLUMINANT[0],
         yy * ILLUMINANT[1],
-        (yy - cz * (1.0 / 200.0)) * ILLUMINANT[2],
+        K::madd(cz, -1.0 / 200.0, yy) * ILLUMINANT[2],
     ];
-    let rgb = mat3(&XYZ_TO_RGB, xyz);
+    let rgb = mat3::<K>(&XYZ_TO_RGB, xyz);
     let rgb = [clamp01(rgb[0]), clamp01(rgb[1]), clamp01(rgb[2])];
-    let xyz = mat3(&RGB_TO_XYZ, rgb);
-    let fx = lab_f(xyz[0] * INV_ILLUMINANT[0]);
-    let fy = lab_f(xyz[1] * INV_ILLUMINANT[1]);
-    let fz = lab_f(xyz[2] * INV_ILLUMINANT[2]);
-    let l = 116.0 * fy - 16.0;
+    let xyz = mat3::<K>(&RGB_TO_XYZ, rgb);
+    let fx = lab_f::<K>(xyz[0] * INV_ILLUMINANT[0]);
+    let fy = lab_f::<K>(xyz[1] * INV_ILLUMINANT[1]);
+    let fz = lab_f::<K>(xyz[2] * INV_ILLUMINANT[2]);
+    let l = K::madd(116.0, fy, -16.0);
     let a = 500.0 * (fx - fy);
     let b = 200.0 * (fy - fz);
     [l, 0.01 * l * a, 0.01 * l * b]
-}
-
-#[inline(always)]
-fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
-    // `mul_add` is one instruction only where FMA is enabled; elsewhere it would be a libm call.
-    if FMA {
-        a.mul_add(b, c)
-    } else {
-        a * b + c
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -366,67 +364,6 @@ struct Layout {
     stride: usize,
 }
 
-/// `out[x] = sum_k taps[k] * src[x + k]`, 32 outputs at a time held in registers.
-#[inline(always)]
-fn conv_h<const FMA: bool>(src: &[f32], taps: &[f32], out: &mut [f32]) {
-    for (c, o) in out.chunks_exact_mut(LANES).enumerate() {
-        let base = c * LANES;
-        let mut acc = [0.0f32; LANES];
-        for (k, &t) in taps.iter().enumerate() {
-            let s: &[f32; LANES] = src[base + k..base + k + LANES].try_into().unwrap();
-            for (a, &v) in acc.iter_mut().zip(s) {
-                *a = madd::<FMA>(t, v, *a);
-            }
-        }
-        o.copy_from_slice(&acc);
-    }
-}
-
-/// Output rows per vertical step: each input row loaded from the window serves all of them,
-/// which cuts the vertical pass's loads (it is bound by them) by about this factor.
-const STEP_ROWS: usize = 4;
-/// Pixels per register block of the vertical pass (`STEP_ROWS * VLANES` accumulators).
-const VLANES: usize = 16;
-
-/// Taps with `STEP_ROWS - 1` zeros on both sides: output row `m` of a step weighs input row `k`
-/// with `padded[k + STEP_ROWS - 1 - m]`, without bounds cases.
-fn pad_taps(taps: &[f32]) -> Vec<f32> {
-    let zeros = [0.0; STEP_ROWS - 1];
-    zeros.iter().chain(taps).chain(&zeros).copied().collect()
-}
-
-/// Vertical filtering of `STEP_ROWS` output rows at once: for each `(plane, padded taps)`,
-/// `out[m * stride + x] += sum_k taps[k - m] * buf[rows[k] + plane + x]`, where `rows` are the
-/// window offsets of the `taps + STEP_ROWS - 1` input rows the step needs.
-#[inline(always)]
-fn conv_v<const FMA: bool>(
-    buf: &[f32],
-    rows: &[usize],
-    planes: &[(usize, &[f32])],
-    stride: usize,
-    out: &mut [f32],
-) {
-    for base in (0..stride).step_by(VLANES) {
-        let mut acc = [[0.0f32; VLANES]; STEP_ROWS];
-        for &(plane, taps) in planes {
-            for (k, &row) in rows.iter().enumerate() {
-                let at = row + plane + base;
-                let s: &[f32; VLANES] = buf[at..at + VLANES].try_into().unwrap();
-                let t: &[f32; STEP_ROWS] = taps[k..k + STEP_ROWS].try_into().unwrap();
-                for (m, a) in acc.iter_mut().enumerate() {
-                    let tm = t[STEP_ROWS - 1 - m];
-                    for (x, &v) in a.iter_mut().zip(s) {
-                        *x = madd::<FMA>(tm, v, *x);
-                    }
-                }
-            }
-        }
-        for (m, a) in acc.iter().enumerate() {
-            out[m * stride + base..m * stride + base + VLANES].copy_from_slice(a);
-        }
-    }
-}
-
 /// Scratch of the horizontal pass: clamp-to-edge padded rows of Y, Cx, Cz and normalised Y.
 struct RowPads {
     len: usize,
@@ -435,7 +372,8 @@ struct RowPads {
 
 /// Horizontal pass for one image row: decode both images' row to YCxCz, pad it, filter it.
 #[inline(always)]
-fn horizontal_row<const FMA: bool>(
+fn horizontal_row<K: Kernels>(
+    k: K,
     f: &Filters,
     lut: &[f32; 256],
     lay: Layout,
@@ -457,7 +395,7 @@ fn horizontal_row<const FMA: bool>(
                 lut[px[1] as usize],
                 lut[px[2] as usize],
             ];
-            let xyz = mat3(&RGB_TO_XYZ, rgb);
+            let xyz = mat3::<K>(&RGB_TO_XYZ, rgb);
             let (xn, yn, zn) = (
                 xyz[0] * INV_ILLUMINANT[0],
                 xyz[1] * INV_ILLUMINANT[1],
@@ -475,25 +413,21 @@ fn horizontal_row<const FMA: bool>(
             p[..r].fill(first);
             p[r + w..].fill(last);
         }
-        let o = |plane: usize| (img * PLANES_PER_IMAGE + plane) * lay.stride;
         let (rs, rf) = (r - f.spatial_radius, r - f.feature_radius);
         let s = lay.stride;
-        let jobs: [(&[f32], usize, &[f32], usize); 7] = [
-            (py, rs, &f.y, P_Y),
-            (pcx, rs, &f.cx, P_CX),
-            (pcz, rs, &f.cz1, P_CZ1),
-            (pcz, rs, &f.cz2, P_CZ2),
-            (pyn, rf, &f.g, P_G),
-            (pyn, rf, &f.dg, P_D),
-            (pyn, rf, &f.ddg, P_DD),
-        ];
-        for (src, skip, taps, plane) in jobs {
-            conv_h::<FMA>(&src[skip..], taps, &mut out[o(plane)..o(plane) + s]);
-        }
+        let planes = &mut out[img * PLANES_PER_IMAGE * s..(img + 1) * PLANES_PER_IMAGE * s];
+        let mut planes = planes.chunks_exact_mut(s);
+        let mut next = || planes.next().unwrap();
+        // In plane order (P_Y, P_CX, P_CZ1, ...); filters of the same source go together so
+        // they share its loads.
+        k.conv_h(&py[rs..], [&f.y], [next()]);
+        k.conv_h(&pcx[rs..], [&f.cx], [next()]);
+        k.conv_h(&pcz[rs..], [&f.cz1, &f.cz2], [next(), next()]);
+        k.conv_h(&pyn[rf..], [&f.g, &f.dg, &f.ddg], [next(), next(), next()]);
     }
 }
 
-/// The vertical taps, padded for [`conv_v`].
+/// The vertical taps, padded for [`Kernels::conv_v`].
 #[derive(Debug, Clone)]
 struct VerticalTaps {
     y: Vec<f32>,
@@ -527,7 +461,8 @@ const FILTERED_PER_IMAGE: usize = 7;
 /// input row the step needs starts; `scratch` holds `14 * STEP_ROWS` filtered rows.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn vertical_step<const FMA: bool>(
+fn vertical_step<K: Kernels>(
+    k: K,
     taps: &VerticalTaps,
     lay: Layout,
     cmax: f32,
@@ -543,31 +478,34 @@ fn vertical_step<const FMA: bool>(
     for img in 0..2 {
         let p = |plane: usize| (img * PLANES_PER_IMAGE + plane) * s;
         let (sr, fr) = (spatial_rows, feature_rows);
-        let jobs: [(&[usize], [(usize, &[f32]); 2], usize); FILTERED_PER_IMAGE] = [
-            (sr, [(p(P_Y), &taps.y), (0, &[])], 1),
-            (sr, [(p(P_CX), &taps.cx), (0, &[])], 1),
-            (sr, [(p(P_CZ1), &taps.cz1), (p(P_CZ2), &taps.cz2)], 2),
-            // Derivative across x was taken horizontally; blur it in y. And vice versa.
-            (fr, [(p(P_D), &taps.g), (0, &[])], 1),
-            (fr, [(p(P_DD), &taps.g), (0, &[])], 1),
-            (fr, [(p(P_G), &taps.dg), (0, &[])], 1),
-            (fr, [(p(P_G), &taps.ddg), (0, &[])], 1),
-        ];
-        for (rows, planes, n) in jobs {
-            conv_v::<FMA>(window, rows, &planes[..n], s, filtered.next().unwrap());
-        }
+        let mut next = || filtered.next().unwrap();
+        let (y, cx, cz1, cz2) = (&taps.y[..], &taps.cx[..], &taps.cz1[..], &taps.cz2[..]);
+        let (g, dg, ddg) = (&taps.g[..], &taps.dg[..], &taps.ddg[..]);
+        // In the order of FILTERED_PER_IMAGE: Y, Cx, Cz (sum of two), dx, ddx, dy, ddy.
+        k.conv_v(window, sr, &[(p(P_Y), y)], s, next());
+        k.conv_v(window, sr, &[(p(P_CX), cx)], s, next());
+        k.conv_v(window, sr, &[(p(P_CZ1), cz1), (p(P_CZ2), cz2)], s, next());
+        // Derivative across x was taken horizontally; blur it in y. And vice versa.
+        k.conv_v(window, fr, &[(p(P_D), g)], s, next());
+        k.conv_v(window, fr, &[(p(P_DD), g)], s, next());
+        k.conv_v(window, fr, &[(p(P_G), dg)], s, next());
+        k.conv_v(window, fr, &[(p(P_G), ddg)], s, next());
     }
     let pccmax = GPC * cmax;
     let remap = (pccmax, GPT / pccmax, (1.0 - GPT) / (cmax - pccmax));
     for (m, out) in out.chunks_exact_mut(w).enumerate() {
         let row = |i: usize| &scratch[i * rows_len + m * s..][..w];
-        flip_pixels(std::array::from_fn(row), remap, out);
+        flip_pixels::<K>(std::array::from_fn(row), remap, out);
     }
 }
 
 /// Per-pixel FLIP from the 14 filtered rows (reference's 7, then the test's), into `out`.
 #[inline(always)]
-fn flip_pixels(r: [&[f32]; 2 * FILTERED_PER_IMAGE], remap: (f32, f32, f32), out: &mut [f32]) {
+fn flip_pixels<K: Kernels>(
+    r: [&[f32]; 2 * FILTERED_PER_IMAGE],
+    remap: (f32, f32, f32),
+    out: &mut [f32],
+) {
     let w = out.len();
     let (pccmax, below, above) = remap;
     let norm = std::f32::consts::FRAC_1_SQRT_2;
@@ -591,44 +529,50 @@ fn flip_pixels(r: [&[f32]; 2 * FILTERED_PER_IMAGE], remap: (f32, f32, f32), out:
     );
     for x in 0..w {
         // Colour: HyAB distance of Hunt-adjusted Lab, compressed and remapped to [0, 1].
-        let lr = hunt_lab(ry[x], rcx[x], rcz[x]);
-        let lt = hunt_lab(ty[x], tcx[x], tcz[x]);
+        let lr = hunt_lab::<K>(ry[x], rcx[x], rcz[x]);
+        let lt = hunt_lab::<K>(ty[x], tcx[x], tcz[x]);
         let (da, db) = (lr[1] - lt[1], lr[2] - lt[2]);
-        let hyab = (lr[0] - lt[0]).abs() + (da * da + db * db).sqrt();
-        let c = pow_pos(hyab, GQC);
+        let hyab = (lr[0] - lt[0]).abs() + K::madd(da, da, db * db).sqrt();
+        let c = pow_pos::<K>(hyab, GQC);
         let c = if c < pccmax {
             c * below
         } else {
-            GPT + (c - pccmax) * above
+            K::madd(c - pccmax, above, GPT)
         };
         // Features: largest difference of edge or point strength.
-        let edge_r = (rdx[x] * rdx[x] + rdy[x] * rdy[x]).sqrt();
-        let edge_t = (tdx[x] * tdx[x] + tdy[x] * tdy[x]).sqrt();
-        let point_r = (rddx[x] * rddx[x] + rddy[x] * rddy[x]).sqrt();
-        let point_t = (tddx[x] * tddx[x] + tddy[x] * tddy[x]).sqrt();
+        let len = |a: f32, b: f32| K::madd(a, a, b * b).sqrt();
+        let (edge_r, edge_t) = (len(rdx[x], rdy[x]), len(tdx[x], tdy[x]));
+        let (point_r, point_t) = (len(rddx[x], rddy[x]), len(tddx[x], tddy[x]));
         let (de, dp) = ((edge_r - edge_t).abs(), (point_r - point_t).abs());
         let m = norm * if de > dp { de } else { dp };
         // GQF is 0.5: the reference's pow(m, 0.5) is a square root.
         debug_assert_eq!(GQF, 0.5);
         let feature = m.sqrt();
-        out[x] = pow_pos(c, 1.0 - feature);
+        out[x] = pow_pos::<K>(c, 1.0 - feature);
     }
 }
 
-/// The instruction sets we have a specialised copy of the kernels for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// The kernels to use; the x86-64 variants carry proof that the CPU supports them.
+#[derive(Debug, Clone, Copy)]
 enum Isa {
     Baseline,
     #[cfg(target_arch = "x86_64")]
-    Avx2Fma,
+    Avx2Fma(Avx2Fma),
+    #[cfg(target_arch = "x86_64")]
+    Avx512(Avx512),
 }
 
 impl Isa {
+    /// The best this CPU has.
     fn detect() -> Isa {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
-            return Isa::Avx2Fma;
+            if let Some(token) = Avx512::detect() {
+                return Isa::Avx512(token);
+            }
+            if let Some(token) = Avx2Fma::detect() {
+                return Isa::Avx2Fma(token);
+            }
         }
         Isa::Baseline
     }
@@ -644,7 +588,7 @@ fn horizontal_row_avx2(
     pads: &mut RowPads,
     out: &mut [f32],
 ) {
-    horizontal_row::<true>(f, lut, lay, rows, pads, out)
+    horizontal_row(Portable::<true>, f, lut, lay, rows, pads, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -660,7 +604,9 @@ fn vertical_step_avx2(
     scratch: &mut [f32],
     out: &mut [f32],
 ) {
-    vertical_step::<true>(
+    let k = Portable::<true>;
+    vertical_step(
+        k,
         taps,
         lay,
         cmax,
@@ -672,6 +618,68 @@ fn vertical_step_avx2(
     )
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+fn horizontal_row_avx512(
+    k: Avx512,
+    f: &Filters,
+    lut: &[f32; 256],
+    lay: Layout,
+    rows: [&[u8]; 2],
+    pads: &mut RowPads,
+    out: &mut [f32],
+) {
+    horizontal_row(k, f, lut, lay, rows, pads, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+fn vertical_step_avx512(
+    k: Avx512,
+    taps: &VerticalTaps,
+    lay: Layout,
+    cmax: f32,
+    window: &[f32],
+    spatial_rows: &[usize],
+    feature_rows: &[usize],
+    scratch: &mut [f32],
+    out: &mut [f32],
+) {
+    vertical_step(
+        k,
+        taps,
+        lay,
+        cmax,
+        window,
+        spatial_rows,
+        feature_rows,
+        scratch,
+        out,
+    )
+}
+
+/// Zeroed floats starting on a 64-byte boundary. Rows and planes are multiples of 32 floats
+/// (128 bytes) apart, so the vertical pass's vector loads never straddle cache lines.
+struct AlignedBuf {
+    data: Vec<f32>,
+    offset: usize,
+    len: usize,
+}
+
+impl AlignedBuf {
+    fn new(len: usize) -> AlignedBuf {
+        let data = vec![0.0f32; len + 16];
+        let offset = data.as_ptr().align_offset(64);
+        AlignedBuf { data, offset, len }
+    }
+
+    fn as_mut_slice(&mut self) -> &mut [f32] {
+        &mut self.data[self.offset..self.offset + self.len]
+    }
+}
+
 /// Per-pixel LDR-FLIP error of `test` against `reference` (same size, checked by the caller),
 /// row-major, each value in [0, 1].
 ///
@@ -680,12 +688,16 @@ fn vertical_step_avx2(
 /// `(j + R) % (2R + STEP_ROWS)`), so the working set stays in L2 and nothing image-sized is
 /// allocated; the price is `2R` extra horizontal rows per band.
 pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f32> {
+    flip_map_with(reference, test, ppd, Isa::detect())
+}
+
+/// [`flip_map`] with the kernels of `isa` (tests compare them all).
+fn flip_map_with(reference: &RgbImage, test: &RgbImage, ppd: f32, isa: Isa) -> Vec<f32> {
     let (w, h) = (reference.width() as usize, reference.height() as usize);
     debug_assert_eq!((w, h), (test.width() as usize, test.height() as usize));
     if w == 0 || h == 0 {
         return Vec::new();
     }
-    let isa = Isa::detect();
     let filters = Filters::new(ppd);
     let vtaps = VerticalTaps::new(&filters);
     let lut = srgb_table();
@@ -712,12 +724,14 @@ pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f
         .enumerate()
         .for_each(|(band_index, chunk)| {
             let y0 = (band_index * band) as isize;
-            let mut window = vec![0.0f32; slots * row_len];
+            let mut window_buf = AlignedBuf::new(slots * row_len);
+            let window = window_buf.as_mut_slice();
             let mut pads = RowPads {
                 len: pad_len,
                 data: vec![0.0; 8 * pad_len],
             };
-            let mut scratch = vec![0.0f32; 2 * FILTERED_PER_IMAGE * STEP_ROWS * lay.stride];
+            let mut scratch_buf = AlignedBuf::new(2 * FILTERED_PER_IMAGE * STEP_ROWS * lay.stride);
+            let scratch = scratch_buf.as_mut_slice();
             let mut spatial_rows = vec![0usize; 2 * filters.spatial_radius + STEP_ROWS];
             let mut feature_rows = vec![0usize; 2 * filters.feature_radius + STEP_ROWS];
             let slot = |j: isize| (j + r as isize) as usize % slots;
@@ -730,23 +744,29 @@ pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f
                 ];
                 let out = &mut window[slot(j) * row_len..(slot(j) + 1) * row_len];
                 match isa {
-                    // SAFETY: `Isa::detect` saw AVX2 and FMA on this CPU.
+                    // SAFETY (both): the variant's token proves the CPU has the features the
+                    // wrapper is compiled for.
                     #[cfg(target_arch = "x86_64")]
-                    Isa::Avx2Fma => unsafe {
+                    Isa::Avx512(k) => unsafe {
+                        horizontal_row_avx512(k, &filters, &lut, lay, rows, &mut pads, out)
+                    },
+                    #[cfg(target_arch = "x86_64")]
+                    Isa::Avx2Fma(_) => unsafe {
                         horizontal_row_avx2(&filters, &lut, lay, rows, &mut pads, out)
                     },
                     Isa::Baseline => {
-                        horizontal_row::<false>(&filters, &lut, lay, rows, &mut pads, out)
+                        let k = Portable::<false>;
+                        horizontal_row(k, &filters, &lut, lay, rows, &mut pads, out)
                     }
                 }
             };
             for j in y0 - r as isize..y0 + r as isize {
-                filter_row(j, &mut window);
+                filter_row(j, window);
             }
             for (i, out) in chunk.chunks_mut(STEP_ROWS * w).enumerate() {
                 let y = y0 + (i * STEP_ROWS) as isize;
                 for j in y + r as isize..y + (r + STEP_ROWS) as isize {
-                    filter_row(j, &mut window);
+                    filter_row(j, window);
                 }
                 let offsets = |radius: usize, v: &mut [usize]| {
                     for (k, o) in v.iter_mut().enumerate() {
@@ -756,22 +776,22 @@ pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f
                 offsets(filters.spatial_radius, &mut spatial_rows);
                 offsets(filters.feature_radius, &mut feature_rows);
                 let (sr, fr) = (&spatial_rows[..], &feature_rows[..]);
+                let (t, sc) = (&vtaps, &mut *scratch);
                 match isa {
-                    // SAFETY: `Isa::detect` saw AVX2 and FMA on this CPU.
+                    // SAFETY (both): the variant's token proves the CPU has the features the
+                    // wrapper is compiled for.
                     #[cfg(target_arch = "x86_64")]
-                    Isa::Avx2Fma => unsafe {
-                        vertical_step_avx2(&vtaps, lay, cmax, &window, sr, fr, &mut scratch, out)
+                    Isa::Avx512(k) => unsafe {
+                        vertical_step_avx512(k, t, lay, cmax, window, sr, fr, sc, out)
                     },
-                    Isa::Baseline => vertical_step::<false>(
-                        &vtaps,
-                        lay,
-                        cmax,
-                        &window,
-                        sr,
-                        fr,
-                        &mut scratch,
-                        out,
-                    ),
+                    #[cfg(target_arch = "x86_64")]
+                    Isa::Avx2Fma(_) => unsafe {
+                        vertical_step_avx2(t, lay, cmax, window, sr, fr, sc, out)
+                    },
+                    Isa::Baseline => {
+                        let k = Portable::<false>;
+                        vertical_step(k, t, lay, cmax, window, sr, fr, sc, out)
+                    }
                 }
             }
         });
@@ -782,23 +802,59 @@ pub(super) fn flip_map(reference: &RgbImage, test: &RgbImage, ppd: f32) -> Vec<f
 mod tests {
     use super::*;
 
+    type P = Portable<false>;
+
     #[test]
     fn fast_log2_exp2_pow_match_libm() {
         let mut worst = 0.0f32;
         for i in 1..20_000 {
             let x = (i as f32 / 20_000.0).powi(3);
             let rel = |a: f32, b: f32| ((a - b) / b).abs();
-            worst = worst.max(rel(pow_pos(x, GQC), x.powf(GQC)));
+            worst = worst.max(rel(pow_pos::<P>(x, GQC), x.powf(GQC)));
             if x > 0.008857 {
-                worst = worst.max(rel(lab_f(x), x.powf(1.0 / 3.0)));
+                worst = worst.max(rel(lab_f::<P>(x), x.powf(1.0 / 3.0)));
             }
-            worst = worst.max(rel(cbrt_pos(x), x.powf(1.0 / 3.0)));
-            worst = worst.max(rel(exp2(-x * 30.0), (-x * 30.0).exp2()));
+            worst = worst.max(rel(cbrt_pos::<P>(x), x.powf(1.0 / 3.0)));
+            worst = worst.max(rel(exp2::<P>(-x * 30.0), (-x * 30.0).exp2()));
         }
         assert!(worst < 2e-6, "worst relative error {worst}");
-        assert_eq!(pow_pos(0.0, 0.3), 0.0);
-        assert_eq!(pow_pos(0.0, 0.0), 1.0);
-        assert!((log2_pos(1.0e-40) - 1.0e-40f32.log2()).abs() < 1e-4);
+        assert_eq!(pow_pos::<P>(0.0, 0.3), 0.0);
+        assert_eq!(pow_pos::<P>(0.0, 0.0), 1.0);
+        assert!((log2_pos::<P>(1.0e-40) - 1.0e-40f32.log2()).abs() < 1e-4);
+    }
+
+    /// Every kernel set this CPU can run computes the same map (to float rounding: FMA and
+    /// the AVX-512 summation order differ). Odd sizes exercise the 32-pixel remainders.
+    #[test]
+    fn instruction_sets_agree() {
+        let (w, h) = (203, 45);
+        let noise = |seed: u32| {
+            RgbImage::from_fn(w, h, |x, y| {
+                let v = (x.wrapping_mul(73_856_093) ^ y.wrapping_mul(19_349_663) ^ seed)
+                    .wrapping_mul(2_654_435_761);
+                let smooth = ((x + y) * 255 / (w + h)) as u8;
+                image::Rgb([smooth, (v >> 24) as u8, smooth / 2 + (v >> 28) as u8])
+            })
+        };
+        let (a, b) = (noise(1), noise(2));
+        let reference = flip_map_with(&a, &b, 67.0213, Isa::Baseline);
+        assert!(reference.iter().any(|&v| v > 0.1));
+        #[allow(unused_mut)]
+        let mut isas: Vec<Isa> = Vec::new();
+        #[cfg(target_arch = "x86_64")]
+        {
+            isas.extend(Avx2Fma::detect().map(Isa::Avx2Fma));
+            isas.extend(Avx512::detect().map(Isa::Avx512));
+        }
+        for isa in isas {
+            let map = flip_map_with(&a, &b, 67.0213, isa);
+            let worst = map
+                .iter()
+                .zip(&reference)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-4, "{isa:?}: {worst}");
+        }
     }
 
     #[test]

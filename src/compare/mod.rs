@@ -12,26 +12,36 @@
 //!
 //! Rules:
 //! - Sizes must match (the images, and the mask when given), images must not be empty, a mask
-//!   must select at least one pixel, pixels per degree must be finite and positive; anything else
-//!   is a [`CompareError`], never a panic.
+//!   must select at least one pixel, pixels per degree must be in (0, [`MAX_PIXELS_PER_DEGREE`]];
+//!   anything else is a [`CompareError`], never a panic.
 //! - FLIP is computed on the whole image even with a mask, because its filters look at
 //!   neighbours; the mask only selects which pixels enter the statistics.
 //! - Our FLIP is a port of NVIDIA's reference LDR-FLIP (see `flip.rs`); the test-suite checks it
-//!   against the `nv-flip` crate (mean FLIP within 1e-3).
+//!   against the `nv-flip` crate (mean FLIP within 1e-3; in practice within 1e-6).
+//! - Results are deterministic for a given machine, whatever the thread count. Across CPUs the
+//!   FLIP values can differ by ~1e-5 (AVX-512, AVX2+FMA and portable kernels round differently),
+//!   so compare FLIP numbers with a tolerance, never for equality.
 
 mod flip;
+mod kernels;
 mod magma;
 
 use std::path::{Path, PathBuf};
 
 use image::{ImageBuffer, Luma, RgbImage};
+use rayon::prelude::*;
 use serde::Serialize;
 use thiserror::Error;
 
 /// Pixels per degree of visual angle of NVIDIA FLIP's default viewing setup (0.7 m from a
 /// 0.7 m wide 4K monitor). Note: the `nv-flip` crate's `DEFAULT_PIXELS_PER_DEGREE` is the
-/// rounded `67.0`; both give the same filter sizes and the error maps differ by ~1e-5.
+/// rounded `67.0`; both give the same filter sizes, and mean FLIP barely moves (1e-6 on the
+/// oracle test's blurred-sphere pair). Cost grows with the square of it (filter widths).
 pub const DEFAULT_PIXELS_PER_DEGREE: f32 = 67.0213;
+
+/// Largest accepted pixels per degree (a 0.7 m wide 4K monitor seen from 10 m is ~960); bounds the filter
+/// sizes and so time and memory.
+pub const MAX_PIXELS_PER_DEGREE: f32 = 1000.0;
 
 /// Default [`CompareOptions::tolerance`]: GPU rasterisers legitimately differ from a reference by
 /// a rounding step or two per channel.
@@ -56,7 +66,7 @@ pub enum CompareError {
     EmptyImage,
     #[error("mask selects no pixels")]
     EmptyMask,
-    #[error("pixels per degree must be finite and positive, got {0}")]
+    #[error("pixels per degree must be in (0, {MAX_PIXELS_PER_DEGREE}], got {0}")]
     InvalidPixelsPerDegree(f32),
     #[error("cannot read image {}: {source}", .path.display())]
     Read {
@@ -205,7 +215,7 @@ fn check_size(reference: &RgbImage, test: &RgbImage) -> Result<(), CompareError>
 }
 
 fn check_ppd(ppd: f32) -> Result<(), CompareError> {
-    if !(ppd.is_finite() && ppd > 0.0) {
+    if !(ppd > 0.0 && ppd <= MAX_PIXELS_PER_DEGREE) {
         return Err(CompareError::InvalidPixelsPerDegree(ppd));
     }
     Ok(())
@@ -247,67 +257,225 @@ pub fn compare(
             });
         }
     }
-    let selected = |i: usize| opts.mask.is_none_or(|m| m.pixels[i]);
-    let n = (0..(w as usize * h as usize))
-        .filter(|&i| selected(i))
-        .count();
+    let n = opts.mask.map_or(w as usize * h as usize, Mask::count);
     if n == 0 {
         return Err(CompareError::EmptyMask);
     }
 
     let flip_map = flip(reference, test, opts.pixels_per_degree)?;
 
-    let mut values: Vec<f32> = Vec::with_capacity(n);
-    let (mut sum, mut sq_err, mut max_abs, mut over) = (0.0f64, 0u64, 0u8, 0usize);
-    let pixels = reference.pixels().zip(test.pixels()).zip(flip_map.as_raw());
-    for (i, ((a, b), &e)) in pixels.enumerate() {
-        if !selected(i) {
-            continue;
-        }
-        values.push(e);
-        sum += e as f64;
-        let mut worst = 0u8;
-        for c in 0..3 {
-            let d = a.0[c].abs_diff(b.0[c]);
-            sq_err += d as u64 * d as u64;
-            worst = worst.max(d);
-        }
-        max_abs = max_abs.max(worst);
-        over += (worst > opts.tolerance) as usize;
-    }
-    let mse = sq_err as f64 / (3 * n) as f64;
+    let mask = opts.mask.map(|m| &m.pixels[..]);
+    let map = flip_map.as_raw();
+    let (wu, (ra, ta)) = (w as usize, (reference.as_raw(), test.as_raw()));
+    // Rows in parallel, and per row loops the compiler can vectorise: a plain serial pass over
+    // the pixels took a third of FLIP's time.
+    let tol = opts.tolerance;
+    let t = (0..h as usize)
+        .into_par_iter()
+        .map(|y| {
+            let (e, a, b) = (
+                &map[y * wu..(y + 1) * wu],
+                &ra[3 * y * wu..3 * (y + 1) * wu],
+                &ta[3 * y * wu..3 * (y + 1) * wu],
+            );
+            match mask {
+                None => Tally::of_row(e, a, b, tol),
+                Some(m) => Tally::of_masked_row(e, a, b, &m[y * wu..(y + 1) * wu], tol),
+            }
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        // In row order, so the float sums (hence the JSON) do not depend on thread timing.
+        .fold(Tally::default(), Tally::merge);
+    let mse = t.sq_err as f64 / (3 * n) as f64;
     let metrics = Metrics {
         pixels: n,
         pixels_per_degree: opts.pixels_per_degree,
-        mean_flip: sum / n as f64,
-        max_flip: values.iter().copied().fold(0.0, f32::max),
-        flip_percentiles: percentiles(&mut values),
-        psnr_db: (sq_err > 0).then(|| 10.0 * (255.0f64 * 255.0 / mse).log10()),
-        max_abs_diff: max_abs,
+        mean_flip: t.sum / n as f64,
+        max_flip: t.max_flip,
+        flip_percentiles: percentiles(map, mask, n),
+        psnr_db: (t.sq_err > 0).then(|| 10.0 * (255.0f64 * 255.0 / mse).log10()),
+        max_abs_diff: t.max_abs,
         tolerance: opts.tolerance,
-        over_tolerance_share: over as f64 / n as f64,
+        over_tolerance_share: t.over as f64 / n as f64,
     };
     Ok(Comparison { metrics, flip_map })
 }
 
-/// Nearest-rank percentiles; reorders `values` (non-empty).
-fn percentiles(values: &mut [f32]) -> FlipPercentiles {
-    let n = values.len();
-    // Selections in increasing rank, each in the part above the previous one: O(n) overall.
-    let mut lo = 0;
-    let mut at = |per_mille: usize| {
-        // Integer ceil(n * p): a float product can land a hair above an integer.
-        let rank = (n * per_mille).div_ceil(1000).clamp(1, n) - 1;
-        let (_, v, _) = values[lo..].select_nth_unstable_by(rank - lo, f32::total_cmp);
-        let v = *v;
-        lo = rank;
-        v
+/// Running sums of [`compare`]'s per-pixel statistics.
+#[derive(Debug, Default, Clone, Copy)]
+struct Tally {
+    sum: f64,
+    max_flip: f32,
+    sq_err: u64,
+    max_abs: u8,
+    over: usize,
+}
+
+impl Tally {
+    /// All pixels of a row: FLIP values `e`, RGB bytes `a` and `b`.
+    fn of_row(e: &[f32], a: &[u8], b: &[u8], tolerance: u8) -> Tally {
+        let diffs = || a.iter().zip(b).map(|(a, b)| a.abs_diff(*b));
+        let sq_err = diffs().map(|d| d as u64 * d as u64).sum::<u64>();
+        let over = a
+            .chunks_exact(3)
+            .zip(b.chunks_exact(3))
+            .filter(|(a, b)| a.iter().zip(*b).any(|(a, b)| a.abs_diff(*b) > tolerance))
+            .count();
+        Tally {
+            sum: e.iter().map(|&v| v as f64).sum(),
+            max_flip: e.iter().copied().fold(0.0, f32::max),
+            sq_err,
+            max_abs: diffs().max().unwrap_or(0),
+            over,
+        }
+    }
+
+    /// The pixels of a row where `mask` is true.
+    fn of_masked_row(e: &[f32], a: &[u8], b: &[u8], mask: &[bool], tolerance: u8) -> Tally {
+        let mut t = Tally::default();
+        let pixels = e.iter().zip(a.chunks_exact(3)).zip(b.chunks_exact(3));
+        for (((&e, a), b), _) in pixels.zip(mask).filter(|(_, &m)| m) {
+            t.sum += e as f64;
+            t.max_flip = t.max_flip.max(e);
+            let d = [
+                a[0].abs_diff(b[0]),
+                a[1].abs_diff(b[1]),
+                a[2].abs_diff(b[2]),
+            ];
+            t.sq_err += d.iter().map(|&d| d as u64 * d as u64).sum::<u64>();
+            let worst = d[0].max(d[1]).max(d[2]);
+            t.max_abs = t.max_abs.max(worst);
+            t.over += usize::from(worst > tolerance);
+        }
+        t
+    }
+
+    fn merge(self, o: Tally) -> Tally {
+        Tally {
+            sum: self.sum + o.sum,
+            max_flip: self.max_flip.max(o.max_flip),
+            sq_err: self.sq_err + o.sq_err,
+            max_abs: self.max_abs.max(o.max_abs),
+            over: self.over + o.over,
+        }
+    }
+}
+
+/// Unsigned key ordered like `f32::total_cmp`.
+fn order_key(v: f32) -> u32 {
+    let b = v.to_bits();
+    if b >> 31 == 1 {
+        !b
+    } else {
+        b | 0x8000_0000
+    }
+}
+
+/// Inverse of [`order_key`].
+fn from_order_key(k: u32) -> f32 {
+    f32::from_bits(if k >> 31 == 1 { k & 0x7fff_ffff } else { !k })
+}
+
+/// One radix-select level over the values of `map` that `mask` selects: for each of the
+/// (up to 4) `prefixes` of the top `known` key bits, the histogram of the next `bits` bits of
+/// the keys that start with it. In parallel chunks.
+fn radix_level(
+    map: &[f32],
+    mask: Option<&[bool]>,
+    prefixes: &[u32],
+    known: u32,
+    bits: u32,
+) -> Vec<u32> {
+    const CHUNK: usize = 1 << 15;
+    let digits = 1usize << bits;
+    let (len, shift) = (prefixes.len() * digits, 32 - known - bits);
+    let count = |h: &mut [u32], k: u32, times: u32| {
+        // The first level has no prefix yet: `checked_shr` (a shift by 32) gives 0.
+        let p = k.checked_shr(32 - known).unwrap_or(0);
+        let digit = (k >> shift) as usize & (digits - 1);
+        for (j, &q) in prefixes.iter().enumerate() {
+            if p == q {
+                h[j * digits + digit] += times;
+            }
+        }
     };
+    // Runs of equal values (all the zero-error pixels of a background) are counted at once:
+    // incrementing one counter value by value is a chain of store-to-load stalls.
+    fn count_runs(mut values: impl Iterator<Item = f32>, mut count: impl FnMut(u32, u32)) {
+        let Some(first) = values.next() else { return };
+        let (mut key, mut run) = (order_key(first), 1u32);
+        for v in values {
+            let k = order_key(v);
+            if k == key {
+                run += 1;
+            } else {
+                count(key, run);
+                (key, run) = (k, 1);
+            }
+        }
+        count(key, run);
+    }
+    map.par_chunks(CHUNK)
+        .enumerate()
+        .map(|(c, values)| {
+            let mut h = vec![0u32; len];
+            let add = |k, times| count(&mut h, k, times);
+            match mask {
+                None => count_runs(values.iter().copied(), add),
+                Some(m) => count_runs(
+                    values
+                        .iter()
+                        .zip(&m[c * CHUNK..])
+                        .filter(|(_, &m)| m)
+                        .map(|(&v, _)| v),
+                    add,
+                ),
+            }
+            h
+        })
+        .reduce(
+            || vec![0u32; len],
+            |mut a, b| {
+                a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+                a
+            },
+        )
+}
+
+/// Nearest-rank percentiles of the `n > 0` values of `map` that `mask` selects: an exact radix
+/// select on [`order_key`], 12 + 10 + 10 bits, one parallel pass per level for all four
+/// percentiles at once. No copy and no sort: sorting even one histogram bucket (all the
+/// zero-error pixels, say) cost as much as FLIP itself.
+fn percentiles(map: &[f32], mask: Option<&[bool]>, n: usize) -> FlipPercentiles {
+    // Integer ceil(n * p) - 1: a float product can land a hair above an integer.
+    let mut rank =
+        [500, 900, 990, 999].map(|per_mille: usize| (n * per_mille).div_ceil(1000).clamp(1, n) - 1);
+    // The key bits found so far for each percentile (sorted, as the ranks are).
+    let (mut prefix, mut known) = ([0u32; 4], 0u32);
+    for bits in [12u32, 10, 10] {
+        let digits = 1usize << bits;
+        let mut distinct = prefix.to_vec();
+        distinct.dedup();
+        let hist = radix_level(map, mask, &distinct, known, bits);
+        for t in 0..4 {
+            let i = distinct.iter().position(|&d| d == prefix[t]).unwrap();
+            let h = &hist[i * digits..(i + 1) * digits];
+            let mut digit = 0;
+            while rank[t] >= h[digit] as usize {
+                rank[t] -= h[digit] as usize;
+                digit += 1;
+            }
+            prefix[t] = (prefix[t] << bits) | digit as u32;
+        }
+        known += bits;
+    }
+    let [p50, p90, p99, p999] = prefix.map(from_order_key);
     FlipPercentiles {
-        p50: at(500),
-        p90: at(900),
-        p99: at(990),
-        p999: at(999),
+        p50,
+        p90,
+        p99,
+        p999,
     }
 }
 
@@ -398,6 +566,33 @@ mod tests {
         assert_eq!(all.max_abs_diff, 230);
         assert!((all.over_tolerance_share - 0.25).abs() < 1e-12);
         assert!(all.mean_flip > 0.1);
+
+        // Statistics of a mask straddling the change equal those computed by brute force.
+        let band = Mask::from_fn(64, 64, |x, y| (30..56).contains(&x) && y % 3 != 0);
+        let opts = CompareOptions {
+            mask: Some(&band),
+            ..Default::default()
+        };
+        let c = compare(&a, &b, &opts).unwrap();
+        let mut inside: Vec<f32> = c
+            .flip_map
+            .iter()
+            .zip(band.pixels())
+            .filter(|(_, &m)| m)
+            .map(|(&v, _)| v)
+            .collect();
+        let mean = inside.iter().map(|&v| v as f64).sum::<f64>() / inside.len() as f64;
+        inside.sort_by(f32::total_cmp);
+        let rank = |pm: usize| inside[(inside.len() * pm).div_ceil(1000) - 1];
+        let m = c.metrics;
+        assert_eq!(m.pixels, inside.len());
+        assert!((m.mean_flip - mean).abs() < 1e-12);
+        assert_eq!(m.max_flip, *inside.last().unwrap());
+        let p = m.flip_percentiles;
+        assert_eq!(
+            (p.p50, p.p90, p.p99, p.p999),
+            (rank(500), rank(900), rank(990), rank(999))
+        );
     }
 
     #[test]
@@ -434,12 +629,14 @@ mod tests {
             compare(&empty, &empty, &CompareOptions::default()),
             Err(CompareError::EmptyImage)
         ));
-        for ppd in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        for ppd in [0.0, -1.0, f32::NAN, f32::INFINITY, 1e9] {
             assert!(matches!(
                 flip(&a, &a, ppd),
                 Err(CompareError::InvalidPixelsPerDegree(_))
             ));
         }
+        let message = flip(&a, &a, 0.0).unwrap_err().to_string();
+        assert_eq!(message, "pixels per degree must be in (0, 1000], got 0");
         assert!(matches!(
             Mask::new(2, 2, vec![true; 3]),
             Err(CompareError::MaskLength { got: 3, .. })
@@ -449,11 +646,28 @@ mod tests {
 
     #[test]
     fn percentiles_use_nearest_rank() {
-        let mut v: Vec<f32> = (1..=1000).rev().map(|i| i as f32 / 1000.0).collect();
-        let p = percentiles(&mut v);
+        let of = |v: &[f32]| percentiles(v, None, v.len());
+        let v: Vec<f32> = (1..=1000).rev().map(|i| i as f32 / 1000.0).collect();
+        let p = of(&v);
         assert_eq!((p.p50, p.p90, p.p99, p.p999), (0.5, 0.9, 0.99, 0.999));
-        let p = percentiles(&mut [0.25]);
+        let p = of(&[0.25]);
         assert_eq!((p.p50, p.p999), (0.25, 0.25));
+        // Against a full sort, with many values sharing histogram buckets (and a -0.0).
+        let mut rng = 12345u32;
+        let mut v: Vec<f32> = (0..10_007)
+            .map(|_| {
+                rng = rng.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (rng >> 8) as f32 / (1u32 << 24) as f32 * 0.01
+            })
+            .collect();
+        v.push(-0.0);
+        let p = of(&v);
+        v.sort_by(f32::total_cmp);
+        let rank = |pm: usize| v[(v.len() * pm).div_ceil(1000) - 1];
+        assert_eq!(
+            (p.p50, p.p90, p.p99, p.p999),
+            (rank(500), rank(900), rank(990), rank(999))
+        );
     }
 
     #[test]
@@ -463,6 +677,41 @@ mod tests {
             let b = RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 7) as u8, (y * 11) as u8, 3]));
             let map = flip(&a, &b, DEFAULT_PIXELS_PER_DEGREE).unwrap();
             assert!(map.iter().all(|v| (0.0..=1.0).contains(v)), "{w}x{h}");
+        }
+    }
+
+    /// Band boundaries depend on the thread count; results must not.
+    #[test]
+    fn results_do_not_depend_on_thread_count() {
+        let (w, h) = (70, 131);
+        let a = gradient(w, h);
+        let b = RgbImage::from_fn(w, h, |x, y| {
+            image::Rgb([(x * 3 + y) as u8, (y * 2) as u8, (x ^ y) as u8])
+        });
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| compare(&a, &b, &CompareOptions::default()).unwrap())
+        };
+        let one = run(1);
+        for threads in [2, 3, 8] {
+            let other = run(threads);
+            assert_eq!(one.flip_map.as_raw(), other.flip_map.as_raw(), "{threads}");
+            assert_eq!(one.metrics, other.metrics, "{threads}");
+        }
+    }
+
+    #[test]
+    fn extreme_viewing_distances_stay_finite() {
+        let a = gradient(24, 20);
+        let b = RgbImage::from_fn(24, 20, |x, y| {
+            image::Rgb([(x * 9) as u8, 40, (y * 5) as u8])
+        });
+        for ppd in [0.001, 0.5, MAX_PIXELS_PER_DEGREE] {
+            let map = flip(&a, &b, ppd).unwrap();
+            assert!(map.iter().all(|v| (0.0..=1.0).contains(v)), "ppd {ppd}");
         }
     }
 

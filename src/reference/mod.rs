@@ -268,7 +268,8 @@ impl Tracer {
                 },
             );
             let c = to_clip * corner.extend(1.0);
-            if !(c.w > 1e-9) {
+            // NaN-safe: a corner behind (or on) the camera plane gives the whole screen.
+            if c.w.is_nan() || c.w <= 1e-9 {
                 return all;
             }
             let ndc = glam::DVec2::new(c.x / c.w, c.y / c.w);
@@ -501,13 +502,13 @@ pub fn error_stats(
         if !(interior[i] && covered[i]) {
             continue;
         }
-        for c in 0..3 {
-            let got = if px[c].is_nan() {
+        for (&v, want) in px.iter().zip(reference.rgb[i]) {
+            let got = if v.is_nan() {
                 f64::INFINITY
             } else {
-                (px[c] as f64).clamp(0.0, 1.0)
+                (v as f64).clamp(0.0, 1.0)
             };
-            diffs.push((got - reference.rgb[i][c].clamp(0.0, 1.0)).abs());
+            diffs.push((got - want.clamp(0.0, 1.0)).abs());
         }
     }
     diffs.sort_by(|a, b| a.total_cmp(b));

@@ -537,7 +537,7 @@ impl Renderer {
                 let row = &data[y * p.color_row as usize..][..w * 16];
                 rgba.extend(
                     row.chunks_exact(16)
-                        .map(|t| bytemuck::pod_read_unaligned::<[f32; 4]>(t)),
+                        .map(bytemuck::pod_read_unaligned::<[f32; 4]>),
                 );
             }
             let base = (p.color_row * p.height) as usize;

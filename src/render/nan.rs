@@ -98,7 +98,10 @@ pub fn explain(frame: &Frame, scene: &Scene) -> Option<Diagnostic> {
     let (nan, inf) = frame.nan_inf();
     let mut counts = [0usize; 5];
     for &i in &bad {
-        let (x, y) = ((i % frame.width as usize) as u32, (i / frame.width as usize) as u32);
+        let (x, y) = (
+            (i % frame.width as usize) as u32,
+            (i / frame.width as usize) as u32,
+        );
         let cause = match reference::trace_pixel(scene, x, y) {
             Ok(Some(hit)) => classify(scene, hit.position, hit.normal),
             _ => Cause::Unexplained,

@@ -92,6 +92,38 @@ impl Quantity {
         Self::NAME.iter().find(|(_, n)| *n == name).map(|(q, _)| *q)
     }
 
+    /// The coordinate space the host computes this quantity in, as the lecture's main program
+    /// does: light positions and directions and `cameraPos` are world-space vectors; the matrices
+    /// map between spaces (`normal_matrix` maps object-space normals to view space). `None` for
+    /// what has no space (materials, intensities, angles).
+    pub fn space(self) -> Option<SpaceRole> {
+        use Quantity as Q;
+        let maps = |from, to| SpaceRole::Maps {
+            from,
+            to,
+            normals: false,
+        };
+        let normals = |from, to| SpaceRole::Maps {
+            from,
+            to,
+            normals: true,
+        };
+        match self {
+            Q::World => Some(maps(Space::Object, Space::World)),
+            Q::View => Some(maps(Space::World, Space::View)),
+            Q::Proj => Some(maps(Space::View, Space::Clip)),
+            Q::Mvp => Some(maps(Space::Object, Space::Clip)),
+            Q::NormalMatrix => Some(normals(Space::Object, Space::View)),
+            Q::WorldNormalMatrix => Some(normals(Space::Object, Space::World)),
+            Q::DirLightDir
+            | Q::PointLightPos
+            | Q::SpotLightPos
+            | Q::SpotLightDir
+            | Q::CameraPos => Some(SpaceRole::In(Space::World)),
+            _ => None,
+        }
+    }
+
     /// The light this quantity belongs to, if any.
     pub fn light_kind(self) -> Option<&'static str> {
         use Quantity::*;
@@ -106,6 +138,38 @@ impl Quantity {
             _ => None,
         }
     }
+}
+
+/// A coordinate space of the lecture's pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Space {
+    Object,
+    World,
+    View,
+    Clip,
+}
+
+impl Space {
+    pub fn name(self) -> &'static str {
+        match self {
+            Space::Object => "object",
+            Space::World => "world",
+            Space::View => "view",
+            Space::Clip => "clip",
+        }
+    }
+}
+
+/// Where a quantity lives: a vector in one space, or a matrix taking vectors of `from` to `to`
+/// (`normals`: it is meant for normals, an inverse transpose).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SpaceRole {
+    In(Space),
+    Maps {
+        from: Space,
+        to: Space,
+        normals: bool,
+    },
 }
 
 /// A vertex attribute the mesh provides.
@@ -262,5 +326,22 @@ mod tests {
         );
         assert_eq!(p.attribute("inPos"), Some(Attribute::Position));
         assert!(Profile::from_toml_str("[uniforms]\nx = \"nope\"\n").is_err());
+    }
+
+    #[test]
+    fn spaces_follow_the_lecture() {
+        assert_eq!(
+            Quantity::PointLightPos.space(),
+            Some(SpaceRole::In(Space::World))
+        );
+        assert_eq!(
+            Quantity::NormalMatrix.space(),
+            Some(SpaceRole::Maps {
+                from: Space::Object,
+                to: Space::View,
+                normals: true
+            })
+        );
+        assert_eq!(Quantity::Ks.space(), None);
     }
 }

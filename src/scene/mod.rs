@@ -484,7 +484,11 @@ impl Scene {
     pub fn set_sphere(&mut self, slices: u32, stacks: u32) {
         if let MeshSource::Sphere { radius, .. } = self.object.mesh {
             let (slices, stacks) = (slices.max(3), stacks.max(2));
-            self.object.mesh = MeshSource::Sphere { slices, stacks, radius };
+            self.object.mesh = MeshSource::Sphere {
+                slices,
+                stacks,
+                radius,
+            };
             self.mesh = Mesh::sphere(slices, stacks, radius);
         }
     }

@@ -1,0 +1,77 @@
+//! Criterion benchmarks of each stage on the course's programs: `cargo bench --bench pipeline`.
+//!
+//! check (load + dialect + naga parse/validate + link) of the lecture's Gouraud demo, transpile
+//! to SPIR-V and WGSL, a warm render + readback at 512x512, the f64 reference at 512x512, and
+//! FLIP on a 512x512 pair. Side-by-side ratios against other tools are in `scripts/bench-all.sh`.
+
+use std::path::{Path, PathBuf};
+
+use criterion::{criterion_group, criterion_main, Criterion};
+
+use shadecheck::compare::{self, CompareOptions};
+use shadecheck::diagnostics::SourceDb;
+use shadecheck::reference::{self, Model};
+use shadecheck::render::{self, Profile, Renderer};
+use shadecheck::scene::Scene;
+use shadecheck::source::{self, LoadOptions};
+use shadecheck::transpile::{self, Target};
+use shadecheck::{check, front};
+
+fn path(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn build(p: &str) -> (SourceDb, front::Program) {
+    let mut db = SourceDb::new();
+    let (programs, _) = source::load_programs(&mut db, &[path(p)], &LoadOptions::default());
+    let (program, _) = front::build(&db, &programs[0]);
+    (db, program.expect("builds"))
+}
+
+fn benches(c: &mut Criterion) {
+    c.bench_function(
+        "check gouraud_demo (load, dialect, parse, validate, link)",
+        |b| {
+            b.iter(|| {
+                let (_, p) = build("fixtures/programs/gouraud_demo");
+                std::hint::black_box(check::link(&p));
+            })
+        },
+    );
+    let (db, program) = build("shaders/glsl/phong");
+    c.bench_function("transpile phong to SPIR-V", |b| {
+        b.iter(|| transpile::transpile(&db, &program, Target::SpirV { flip_y: false }).unwrap())
+    });
+    c.bench_function("transpile phong to WGSL", |b| {
+        b.iter(|| transpile::transpile(&db, &program, Target::Wgsl).unwrap())
+    });
+    let scene = Scene::default();
+    let renderer = Renderer::shared().expect("adapter");
+    let bound = render::bind(&program, &scene, &Profile::default()).unwrap();
+    let prepared = renderer.prepare(&bound, &scene).unwrap();
+    c.bench_function("render phong 512x512 warm (draw + readback)", |b| {
+        b.iter(|| renderer.draw(&prepared, &scene).unwrap())
+    });
+    c.bench_function("reference phong 512x512 (f64)", |b| {
+        b.iter(|| reference::render_reference(&scene, Model::Phong).unwrap())
+    });
+    let ours =
+        image::DynamicImage::ImageRgba8(renderer.draw(&prepared, &scene).unwrap().to_rgba8())
+            .into_rgb8();
+    let exact = image::DynamicImage::ImageRgba8(
+        reference::render_reference(&scene, Model::Phong)
+            .unwrap()
+            .to_rgba8(),
+    )
+    .into_rgb8();
+    c.bench_function("compare 512x512 (FLIP + metrics)", |b| {
+        b.iter(|| compare::compare(&exact, &ours, &CompareOptions::default()).unwrap())
+    });
+}
+
+criterion_group! {
+    name = pipeline;
+    config = Criterion::default().sample_size(20);
+    targets = benches
+}
+criterion_main!(pipeline);

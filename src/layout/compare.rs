@@ -1,0 +1,1159 @@
+//! One host struct against one shader block, field by field (rules in the module doc of
+//! [`crate::layout`]).
+
+use std::collections::HashMap;
+
+use naga::{Handle, Type, TypeInner as T};
+
+use super::{norm, rule_word, HostField, HostKind, HostStruct, HostTy, Repr, Scalar, ShaderBlock};
+use crate::diagnostics::{Diagnostic, Span};
+use crate::front::{Program, Unit};
+use crate::reflect::{std_align, type_name, Rule};
+use crate::source::Language;
+
+/// A member of a shader struct.
+struct Member {
+    name: String,
+    ty: Handle<Type>,
+    offset: u32,
+    span: Option<Span>,
+    /// The type as the user wrote it where the IR differs (GL's `bool` uniform is kept as `uint`).
+    written: Option<String>,
+}
+
+struct Cmp<'a> {
+    program: &'a Program,
+    unit: &'a Unit,
+    block: &'a ShaderBlock,
+    layouter: naga::proc::Layouter,
+    diags: Vec<Diagnostic>,
+    /// Nested (host struct, shader struct) pairs already compared.
+    done: Vec<(String, Handle<Type>)>,
+    repr_done: Vec<String>,
+    /// Padding fields suggested so far, per struct, so each fix-it names a fresh `_padN`.
+    pads: HashMap<String, u32>,
+}
+
+pub(super) fn compare(
+    program: &Program,
+    block: &ShaderBlock,
+    host: &HostStruct,
+) -> Vec<Diagnostic> {
+    let unit = &program.units[block.unit];
+    let mut layouter = naga::proc::Layouter::default();
+    let _ = layouter.update(unit.module.to_ctx());
+    let mut c = Cmp {
+        program,
+        unit,
+        block,
+        layouter,
+        diags: Vec::new(),
+        done: Vec::new(),
+        repr_done: Vec::new(),
+        pads: HashMap::new(),
+    };
+    c.compare_struct(host, block.ty, true, false);
+    c.diags
+}
+
+/// The text (in [`Unit::text`]) declaring struct `ty`: naga's type span when it has one, else
+/// from the block's name (the global's span) or `struct Name` to the closing brace.
+fn region(
+    unit: &Unit,
+    ty: Handle<Type>,
+    global: Option<Handle<naga::GlobalVariable>>,
+) -> Option<std::ops::Range<usize>> {
+    if let Some(r) = unit
+        .module
+        .types
+        .get_span(ty)
+        .to_range()
+        .filter(|r| !r.is_empty())
+    {
+        return Some(r);
+    }
+    let start = global
+        .and_then(|g| unit.module.global_variables.get_span(g).to_range())
+        .filter(|r| !r.is_empty())
+        .map(|r| r.start)
+        .or_else(|| {
+            let name = unit.module.types[ty].name.as_deref()?;
+            let mut from = 0;
+            while let Some(at) = find_word(&unit.text[from..], "struct") {
+                let after = from + at + "struct".len();
+                if unit.text[after..].trim_start().starts_with(name) {
+                    return Some(from + at);
+                }
+                from = after;
+            }
+            None
+        })?;
+    let open = start + unit.text[start..].find('{')?;
+    let mut depth = 0;
+    for (i, c) in unit.text[open..].char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' => {
+                depth -= 1;
+                if depth == 0 {
+                    return Some(start..open + i + 1);
+                }
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
+/// Where a struct member's name is written, inside the struct's declaration.
+pub(super) fn member_span(
+    unit: &Unit,
+    ty: Handle<Type>,
+    global: Option<Handle<naga::GlobalVariable>>,
+    name: &str,
+) -> Option<Span> {
+    let r = region(unit, ty, global)?;
+    let text = unit.text.get(r.clone())?;
+    // Skip the declaration's own name (`Light` in `struct Light {`).
+    let body = text.find('{').unwrap_or(0);
+    let at = body + find_word(&text[body..], name)?;
+    unit.map.map(r.start + at..r.start + at + name.len())
+}
+
+fn find_word(text: &str, name: &str) -> Option<usize> {
+    let ident = |c: char| c.is_alphanumeric() || c == '_';
+    text.match_indices(name)
+        .find(|(i, _)| {
+            !text[..*i].chars().next_back().is_some_and(ident)
+                && !text[i + name.len()..].chars().next().is_some_and(ident)
+        })
+        .map(|(i, _)| i)
+}
+
+/// The block's name where it is declared (GL's loose uniforms: the first one).
+pub(super) fn block_span(program: &Program, block: &ShaderBlock) -> Option<Span> {
+    if block.default_block {
+        return program
+            .default_block
+            .as_ref()
+            .and_then(|d| d.members.first())
+            .map(|m| m.decl.clone());
+    }
+    let unit = &program.units[block.unit];
+    let m = &unit.module;
+    // The struct's declaration first (WGSL), then the block's name (GLSL: naga gives block
+    // types no span).
+    for r in [
+        m.types.get_span(block.ty).to_range(),
+        m.global_variables.get_span(block.global).to_range(),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        let Some(text) = unit.text.get(r.clone()) else {
+            continue;
+        };
+        for name in [Some(&block.type_name), block.var_name.as_ref()]
+            .into_iter()
+            .flatten()
+        {
+            if let Some(at) = find_word(text, name) {
+                if let Some(sp) = unit.map.map(r.start + at..r.start + at + name.len()) {
+                    return Some(sp);
+                }
+            }
+        }
+    }
+    None
+}
+
+fn is_pad(f: &HostField) -> bool {
+    f.name.starts_with('_') || f.name.to_ascii_lowercase().starts_with("pad")
+}
+
+/// `f32`, `[f32; 3]` or `[u8; 3]` for `k` bytes of padding.
+fn pad_type(k: u32) -> String {
+    match k {
+        4 => "f32".into(),
+        k if k % 4 == 0 => format!("[f32; {}]", k / 4),
+        k => format!("[u8; {k}]"),
+    }
+}
+
+/// `normalMatrix` -> `normal_matrix`, `Ka` -> `ka`, `MVP` -> `mvp`.
+fn snake(name: &str) -> String {
+    let mut out = String::new();
+    let mut prev_lower = false;
+    for c in name.chars() {
+        if c.is_ascii_uppercase() {
+            if prev_lower {
+                out.push('_');
+            }
+            out.push(c.to_ascii_lowercase());
+            prev_lower = false;
+        } else {
+            out.push(c);
+            prev_lower = c.is_ascii_lowercase() || c.is_ascii_digit();
+        }
+    }
+    out
+}
+
+fn scalar_fits(h: Scalar, s: naga::Scalar, written_bool: bool) -> bool {
+    use naga::ScalarKind as K;
+    match (h, s.kind, s.width) {
+        (Scalar::F32, K::Float, 4) | (Scalar::F64, K::Float, 8) => true,
+        (Scalar::I32, K::Sint, 4) | (Scalar::U32, K::Uint, 4) => true,
+        // GL sets a `bool` uniform with glUniform1i; the block holds 0 or 1 either way.
+        (Scalar::I32, K::Uint, 4) => written_bool,
+        _ => false,
+    }
+}
+
+/// The array-of-columns alternative to a glam matrix: `, or [Vec4; 3]`.
+fn or_columns(columns: u32, rows: u32) -> String {
+    match rows {
+        3 | 4 => format!(" or `[Vec4; {columns}]`"),
+        _ => String::new(),
+    }
+}
+
+/// The 16-byte form of a 12-byte vector, for the fix-its.
+fn wide3(name: &str) -> Option<&'static str> {
+    match name {
+        "Vec3" => Some("Vec3A"),
+        "IVec3" => Some("IVec4"),
+        "UVec3" => Some("UVec4"),
+        "[f32; 3]" => Some("[f32; 4]"),
+        _ => None,
+    }
+}
+
+/// The 12-byte form of a 16-byte vector standing for a `vec3`.
+fn narrow3(name: &str) -> Option<&'static str> {
+    match name {
+        "Vec3A" | "Vec4" => Some("Vec3"),
+        "IVec4" => Some("IVec3"),
+        "UVec4" => Some("UVec3"),
+        "[f32; 4]" => Some("[f32; 3]"),
+        _ => None,
+    }
+}
+
+impl Cmp<'_> {
+    fn module(&self) -> &naga::Module {
+        &self.unit.module
+    }
+
+    fn size(&self, ty: Handle<Type>) -> u32 {
+        self.module().types[ty]
+            .inner
+            .try_size(self.module().to_ctx())
+            .unwrap_or(0)
+    }
+
+    fn align(&self, ty: Handle<Type>) -> u32 {
+        match self.block.rule {
+            Rule::Std140 => std_align(self.module(), ty, true),
+            Rule::Std430 => std_align(self.module(), ty, false),
+            _ => self.layouter[ty].alignment * 1,
+        }
+    }
+
+    fn rule(&self) -> &'static str {
+        rule_word(self.block.rule)
+    }
+
+    fn ty_name(&self, ty: Handle<Type>) -> String {
+        type_name(self.module(), ty, self.unit.language == Language::Glsl)
+    }
+
+    fn member_ty(&self, m: &Member) -> String {
+        m.written.clone().unwrap_or_else(|| self.ty_name(m.ty))
+    }
+
+    fn members(&self, sty: Handle<Type>, top: bool) -> Vec<Member> {
+        let T::Struct { members, .. } = &self.module().types[sty].inner else {
+            return Vec::new();
+        };
+        let default = if top && self.block.default_block {
+            self.program.default_block.as_ref()
+        } else {
+            None
+        };
+        members
+            .iter()
+            .map(|m| {
+                let name = m.name.clone().unwrap_or_default();
+                let decl = default.and_then(|d| d.members.iter().find(|x| x.name == name));
+                let written = decl
+                    .map(|d| d.ty.split_whitespace().collect::<String>())
+                    .filter(|t| t.starts_with("bool") || t.starts_with("bvec"));
+                Member {
+                    span: match decl {
+                        Some(d) => Some(d.decl.clone()),
+                        None => {
+                            member_span(self.unit, sty, top.then_some(self.block.global), &name)
+                        }
+                    },
+                    name,
+                    ty: m.ty,
+                    offset: m.offset,
+                    written,
+                }
+            })
+            .collect()
+    }
+
+    /// The shader struct as messages name it.
+    fn describe(&self, sty: Handle<Type>, top: bool) -> String {
+        if top {
+            self.block.describe()
+        } else {
+            let name = self.module().types[sty].name.clone().unwrap_or_default();
+            format!("the {} struct `{name}`", self.rule())
+        }
+    }
+
+    fn struct_span(&self, sty: Handle<Type>, top: bool) -> Option<Span> {
+        if top {
+            return block_span(self.program, self.block);
+        }
+        let name = self.module().types[sty].name.clone()?;
+        let r = region(self.unit, sty, None)?;
+        let at = find_word(self.unit.text.get(r.clone())?, &name)?;
+        self.unit.map.map(r.start + at..r.start + at + name.len())
+    }
+
+    fn next_pad(&mut self, host: &HostStruct) -> String {
+        let existing = host
+            .fields
+            .iter()
+            .filter(|f| f.name.starts_with("_pad"))
+            .count() as u32;
+        let n = self.pads.entry(host.name.clone()).or_insert(existing);
+        *n += 1;
+        format!("_pad{}", *n - 1)
+    }
+
+    /// A finding on a pair: primary on the Rust field, label on the shader member.
+    fn on_pair(
+        &self,
+        mut d: Diagnostic,
+        f: &HostField,
+        host_msg: String,
+        m: &Member,
+        shader_msg: String,
+    ) -> Diagnostic {
+        match (&f.span, &m.span) {
+            (Some(h), s) => {
+                d = d.with_span(h.clone(), host_msg);
+                if let Some(s) = s {
+                    d = d.with_label(s.clone(), shader_msg);
+                }
+                d
+            }
+            (None, Some(s)) => d.with_span(s.clone(), shader_msg),
+            (None, None) => d.in_file(self.unit.file),
+        }
+    }
+
+    /// A finding on a struct: primary on the Rust struct, label on the shader side.
+    fn on_struct(
+        &self,
+        mut d: Diagnostic,
+        host: &HostStruct,
+        host_msg: String,
+        shader: Option<Span>,
+        shader_msg: String,
+    ) -> Diagnostic {
+        match (&host.span, shader) {
+            (Some(h), s) => {
+                d = d.with_span(h.clone(), host_msg);
+                if let Some(s) = s {
+                    d = d.with_label(s, shader_msg);
+                }
+                d
+            }
+            (None, Some(s)) => d.with_span(s, shader_msg),
+            (None, None) => d.in_file(self.unit.file),
+        }
+    }
+
+    fn compare_struct(&mut self, host: &HostStruct, sty: Handle<Type>, top: bool, elem: bool) {
+        if !top {
+            let key = (host.name.clone(), sty);
+            if self.done.contains(&key) {
+                return;
+            }
+            self.done.push(key);
+        }
+        let place = self.describe(sty, top);
+        if host.repr == Repr::Rust && !self.repr_done.contains(&host.name) {
+            self.repr_done.push(host.name.clone());
+            let d = Diagnostic::error(
+                "layout-repr",
+                format!(
+                    "`{}` has no `#[repr(C)]`, so its layout is undefined: rustc may reorder its fields",
+                    host.name
+                ),
+            )
+            .with_note(format!(
+                "shadecheck compared it with {place} as if it were `#[repr(C)]`"
+            ))
+            .with_help(format!(
+                "add `#[repr(C)]` above `struct {}` (bytemuck's `Pod` derive needs it too)",
+                host.name
+            ));
+            let d = self.on_struct(
+                d,
+                host,
+                "no `#[repr(C)]`".into(),
+                self.struct_span(sty, top),
+                format!("paired with this {} layout", self.rule()),
+            );
+            self.diags.push(d);
+        }
+
+        let members = self.members(sty, top);
+        let first = self.diags.len();
+        let n = host.fields.len();
+        let cand: Vec<usize> = (0..n).filter(|&i| !is_pad(&host.fields[i])).collect();
+        let mut pair: Vec<Option<usize>> = vec![None; members.len()];
+        let mut taken = vec![false; n];
+        for (mi, m) in members.iter().enumerate() {
+            let key = norm(&m.name);
+            if let Some(&hi) = cand
+                .iter()
+                .find(|&&hi| !taken[hi] && norm(&host.fields[hi].name) == key)
+            {
+                pair[mi] = Some(hi);
+                taken[hi] = true;
+            }
+        }
+        // Renamed fields: pair what is left by position.
+        for (slot, &hi) in pair.iter_mut().zip(&cand) {
+            if slot.is_none() && !taken[hi] {
+                *slot = Some(hi);
+                taken[hi] = true;
+            }
+        }
+
+        let last = members.len().saturating_sub(1);
+        let runtime_tail = members.last().is_some_and(|m| {
+            matches!(
+                self.module().types[m.ty].inner,
+                T::Array {
+                    size: naga::ArraySize::Dynamic,
+                    ..
+                }
+            )
+        });
+        let mut shift: i64 = 0; // Rust offset minus shader offset, as last seen
+        let mut quiet = false; // the next shift is explained by the previous finding
+        let mut blind = false; // after an unknown type, Rust offsets mean nothing
+        let mut prev: Option<(usize, usize)> = None;
+        for (mi, m) in members.iter().enumerate() {
+            let Some(hi) = pair[mi] else {
+                if !(runtime_tail && mi == last) {
+                    self.missing(host, &members, &pair, mi, &place);
+                    quiet = true;
+                }
+                continue;
+            };
+            let f = &host.fields[hi];
+            let from = prev.map_or(0, |(p, _)| p + 1);
+            if (from..hi).any(|i| !taken[i] && !is_pad(&host.fields[i])) {
+                quiet = true; // an extra field sits in between
+            }
+            if let HostKind::Unknown(why) = &f.ty.kind {
+                let d = Diagnostic::error(
+                    "layout-type",
+                    format!("cannot lay out `{}.{}`: {why}", host.name, f.name),
+                )
+                .with_help("use `f32`, `i32`, `u32`, glam's vectors and matrices, arrays of them, or a struct of this file");
+                let mty = self.member_ty(m);
+                let d = self.on_pair(
+                    d,
+                    f,
+                    format!("`{}`", f.ty.name),
+                    m,
+                    format!("`{mty} {}`", m.name),
+                );
+                self.diags.push(d);
+                blind = true;
+                continue;
+            }
+            if !blind {
+                let d = f.offset as i64 - m.offset as i64;
+                if d != shift {
+                    if !quiet {
+                        let p = prev.map(|(ph, pm)| (&host.fields[ph], &members[pm]));
+                        self.offset(host, f, m, p, d - shift, &place);
+                    }
+                    shift = d;
+                }
+            }
+            let before = self.diags.len();
+            self.field(host, f, m, &place);
+            quiet = self.diags.len() > before;
+            prev = Some((hi, mi));
+        }
+        for &hi in &cand {
+            if !taken[hi] {
+                self.extra(host, &host.fields[hi], &members, &pair, sty, top, &place);
+            }
+        }
+        // The total size only when nothing else was found: a shifted or missing field
+        // changes it too, and its fix-it comes first.
+        let shader_size = self.size(sty);
+        if self.diags.len() == first && !blind && !elem && !runtime_tail && host.size != shader_size
+        {
+            self.total_size(host, sty, top, shader_size, &place);
+        }
+    }
+
+    fn offset(
+        &mut self,
+        host: &HostStruct,
+        f: &HostField,
+        m: &Member,
+        prev: Option<(&HostField, &Member)>,
+        local: i64,
+        place: &str,
+    ) {
+        let rule = self.rule();
+        let mty = self.member_ty(m);
+        let align = self.align(m.ty);
+        let help = if local < 0 {
+            let k = (-local) as u32;
+            let vec3_before = prev.filter(|(pf, pm)| {
+                pf.ty.size == 12
+                    && matches!(pf.ty.kind, HostKind::Vector { len: 3, .. })
+                    && matches!(
+                        self.module().types[pm.ty].inner,
+                        T::Vector {
+                            size: naga::VectorSize::Tri,
+                            ..
+                        }
+                    )
+            });
+            match vec3_before {
+                Some((pf, _)) => {
+                    let pad = self.next_pad(host);
+                    let wide = wide3(&pf.ty.name)
+                        .map(|w| format!("use `{w}`, or "))
+                        .unwrap_or_default();
+                    format!(
+                        "`{}` ends at {} but {rule} starts `{}` at {}: {wide}add `{pad}: {}` after `{}`",
+                        pf.ty.name,
+                        pf.offset + pf.ty.size,
+                        m.name,
+                        m.offset,
+                        pad_type(k),
+                        pf.name
+                    )
+                }
+                None => {
+                    let pad = self.next_pad(host);
+                    let why = if m.offset.is_multiple_of(align) && !f.offset.is_multiple_of(align) {
+                        format!("{rule} aligns `{mty}` to {align}")
+                    } else {
+                        format!("{rule} places `{}` {k} bytes later", m.name)
+                    };
+                    format!("{why}: add `{pad}: {}` before `{}`", pad_type(k), f.name)
+                }
+            }
+        } else {
+            let k = local as u32;
+            let wide_before = prev.filter(|(pf, pm)| {
+                narrow3(&pf.ty.name).is_some()
+                    && matches!(
+                        self.module().types[pm.ty].inner,
+                        T::Vector {
+                            size: naga::VectorSize::Tri,
+                            ..
+                        }
+                    )
+                    && m.offset == pm.offset + 12
+            });
+            let pads: Vec<&HostField> = match prev {
+                Some((pf, _)) => host
+                    .fields
+                    .iter()
+                    .filter(|x| {
+                        is_pad(x) && x.offset >= pf.offset + pf.ty.size && x.offset < f.offset
+                    })
+                    .collect(),
+                None => host
+                    .fields
+                    .iter()
+                    .filter(|x| is_pad(x) && x.offset < f.offset)
+                    .collect(),
+            };
+            if let Some((pf, pm)) = wide_before {
+                format!(
+                    "`{}` is {} bytes, but {rule} packs `{}` right after the 12 bytes of `{}`: use `{}` for `{}`",
+                    pf.ty.name,
+                    pf.ty.size,
+                    m.name,
+                    pm.name,
+                    narrow3(&pf.ty.name).unwrap_or("Vec3"),
+                    pf.name
+                )
+            } else if !pads.is_empty() {
+                let names: Vec<String> = pads.iter().map(|p| format!("`{}`", p.name)).collect();
+                format!(
+                    "{k} bytes too many before `{}`: shrink or remove {}",
+                    f.name,
+                    names.join(", ")
+                )
+            } else if f.ty.align > align {
+                format!(
+                    "`{}` is aligned to {} in Rust, but {rule} aligns `{mty}` to {align}: use a less aligned type (an array such as `[f32; N]`)",
+                    f.ty.name, f.ty.align
+                )
+            } else {
+                format!("remove {k} bytes before `{}`", f.name)
+            }
+        };
+        let d = Diagnostic::error(
+            "layout-offset",
+            format!(
+                "`{}.{}` is at offset {} in Rust, but {place} has `{}` at {}",
+                host.name, f.name, f.offset, m.name, m.offset
+            ),
+        )
+        .with_help(help);
+        let d = self.on_pair(
+            d,
+            f,
+            format!("offset {} (`{}`)", f.offset, f.ty.name),
+            m,
+            format!("{rule} offset {} (`{mty}`)", m.offset),
+        );
+        self.diags.push(d);
+    }
+
+    fn type_mismatch(&mut self, host: &HostStruct, f: &HostField, m: &Member, place: &str) {
+        let mty = self.member_ty(m);
+        let suggest = self.suggest(m.ty, m.written.as_deref());
+        let d = Diagnostic::error(
+            "layout-type",
+            format!(
+                "`{}.{}` is `{}` in Rust, but `{}` is `{mty}` in {place}",
+                host.name, f.name, f.ty.name, m.name
+            ),
+        )
+        .with_help(format!("use `{suggest}`"));
+        let d = self.on_pair(d, f, format!("`{}`", f.ty.name), m, format!("`{mty}`"));
+        self.diags.push(d);
+    }
+
+    fn layout_size(&mut self, f: &HostField, m: &Member, message: String, help: String) {
+        let mty = self.member_ty(m);
+        let d = Diagnostic::error("layout-size", message).with_help(help);
+        let d = self.on_pair(
+            d,
+            f,
+            format!("`{}`, {} bytes", f.ty.name, f.ty.size),
+            m,
+            format!("`{mty}`, {} bytes", self.size(m.ty)),
+        );
+        self.diags.push(d);
+    }
+
+    fn field(&mut self, host: &HostStruct, f: &HostField, m: &Member, place: &str) {
+        let inner = self.module().types[m.ty].inner.clone();
+        let written_bool = m.written.is_some();
+        let rule = self.rule();
+        match (&f.ty.kind, &inner) {
+            (HostKind::Scalar(Scalar::Bool), _)
+            | (
+                HostKind::Vector {
+                    scalar: Scalar::Bool,
+                    ..
+                },
+                _,
+            ) => {
+                let mty = self.member_ty(m);
+                let stored = if written_bool && mty.starts_with("bvec") {
+                    format!("a GLSL `{mty}` uniform is stored as a `uvec{}`", &mty[4..])
+                } else if written_bool {
+                    "a GLSL `bool` uniform is stored as a 4-byte `uint`".to_string()
+                } else if self.block.rule == Rule::Wgsl {
+                    "the shader reads a 4-byte `u32` (WGSL has no host-shareable `bool`)".into()
+                } else {
+                    format!("{rule} reads 4 bytes per component")
+                };
+                let d = Diagnostic::error(
+                    "layout-type",
+                    format!(
+                        "`{}.{}` is `{}`, which has no host layout in {rule}: Rust's `bool` is 1 byte, and {stored}",
+                        host.name, f.name, f.ty.name
+                    ),
+                )
+                .with_help(format!(
+                    "use `{}` (0 or 1)",
+                    self.suggest(m.ty, m.written.as_deref())
+                ));
+                let d = self.on_pair(
+                    d,
+                    f,
+                    format!("`{}`, {} byte(s)", f.ty.name, f.ty.size),
+                    m,
+                    format!("`{mty}`, {} bytes", self.size(m.ty)),
+                );
+                self.diags.push(d);
+            }
+            (HostKind::Scalar(h), T::Scalar(s)) => {
+                if !scalar_fits(*h, *s, written_bool) {
+                    self.type_mismatch(host, f, m, place);
+                }
+            }
+            (HostKind::Vector { scalar, len }, T::Vector { size, scalar: s }) => {
+                if !scalar_fits(*scalar, *s, written_bool) || (*len as u32) < *size as u32 {
+                    self.type_mismatch(host, f, m, place);
+                }
+            }
+            (HostKind::Array { elem, len }, T::Vector { size, scalar: s }) => {
+                let fits =
+                    matches!(elem.kind, HostKind::Scalar(h) if scalar_fits(h, *s, written_bool));
+                if !fits || *len < *size as u32 {
+                    self.type_mismatch(host, f, m, place);
+                }
+            }
+            (
+                HostKind::Matrix {
+                    columns,
+                    rows,
+                    column_stride,
+                    ..
+                },
+                T::Matrix {
+                    columns: sc,
+                    rows: sr,
+                    ..
+                },
+            ) => {
+                if *columns as u32 != *sc as u32 || *rows as u32 != *sr as u32 {
+                    self.type_mismatch(host, f, m, place);
+                    return;
+                }
+                let size = self.size(m.ty);
+                let stride = size / *sc as u32;
+                if *column_stride != stride {
+                    let mty = self.member_ty(m);
+                    let suggest = self.suggest(m.ty, None);
+                    self.layout_size(
+                        f,
+                        m,
+                        format!(
+                            "`{}.{}` is `{}`, {} bytes with columns {} apart, but a {rule} `{mty}` is {size} bytes with columns {stride} apart",
+                            host.name, f.name, f.ty.name, f.ty.size, column_stride
+                        ),
+                        format!(
+                            "`{}` is {} bytes, a {rule} `{mty}` is {size}: use `{suggest}`{}",
+                            f.ty.name,
+                            f.ty.size,
+                            or_columns(*sc as u32, *sr as u32)
+                        ),
+                    );
+                }
+            }
+            (HostKind::Array { elem, len }, T::Matrix { columns, rows, .. }) => {
+                let size = self.size(m.ty);
+                let (sc, sr) = (*columns as u32, *rows as u32);
+                let stride = size / sc;
+                let mty = self.member_ty(m);
+                let suggest = self.suggest(m.ty, None);
+                let column = match &elem.kind {
+                    HostKind::Vector {
+                        scalar: Scalar::F32,
+                        len,
+                    } => Some(*len as u32),
+                    HostKind::Array { elem: e, len } if e.kind == HostKind::Scalar(Scalar::F32) => {
+                        Some(*len)
+                    }
+                    _ => None,
+                };
+                match column {
+                    Some(n) if n >= sr && *len == sc => {
+                        if elem.size != stride {
+                            self.layout_size(
+                                f,
+                                m,
+                                format!(
+                                    "`{}.{}` is `{}`, columns {} bytes apart, but a {rule} `{mty}` has columns {stride} apart",
+                                    host.name, f.name, f.ty.name, elem.size
+                                ),
+                                format!("use `{suggest}`{}", or_columns(sc, sr)),
+                            );
+                        }
+                    }
+                    None if elem.kind == HostKind::Scalar(Scalar::F32) => {
+                        if f.ty.size != size {
+                            self.layout_size(
+                                f,
+                                m,
+                                format!(
+                                    "`{}.{}` is `{}`, {} bytes, but a {rule} `{mty}` is {size} bytes (each column padded to {stride})",
+                                    host.name, f.name, f.ty.name, f.ty.size
+                                ),
+                                format!(
+                                    "`{}` is {} bytes, a {rule} `{mty}` is {size}: use `{suggest}`{}",
+                                    f.ty.name,
+                                    f.ty.size,
+                                    or_columns(sc, sr)
+                                ),
+                            );
+                        }
+                    }
+                    _ => self.type_mismatch(host, f, m, place),
+                }
+            }
+            (HostKind::Array { elem, len }, T::Array { base, size, stride }) => {
+                let count = match size {
+                    naga::ArraySize::Constant(n) => Some(n.get()),
+                    _ => None,
+                };
+                if let Some(n) = count {
+                    if *len != n {
+                        let mty = self.member_ty(m);
+                        let suggest = self.suggest(m.ty, None);
+                        self.layout_size(
+                            f,
+                            m,
+                            format!(
+                                "`{}.{}` has {len} elements, but `{}` in {place} has {n} (`{mty}`)",
+                                host.name, f.name, m.name
+                            ),
+                            format!("use `{suggest}`"),
+                        );
+                        return;
+                    }
+                }
+                if !self.elem_fits(elem, *base) {
+                    self.type_mismatch(host, f, m, place);
+                    return;
+                }
+                if elem.size != *stride {
+                    self.stride(host, f, m, elem, *base, *stride);
+                }
+            }
+            (HostKind::Struct(hs), T::Struct { .. }) => {
+                self.compare_struct(hs, m.ty, false, false);
+            }
+            _ => self.type_mismatch(host, f, m, place),
+        }
+    }
+
+    fn stride(
+        &mut self,
+        host: &HostStruct,
+        f: &HostField,
+        m: &Member,
+        elem: &HostTy,
+        base: Handle<Type>,
+        stride: u32,
+    ) {
+        let rule = self.rule();
+        let mty = self.member_ty(m);
+        let (message, help, nested) = match &elem.kind {
+            HostKind::Struct(es) => {
+                let align = self.align(base);
+                let help = if elem.size < stride {
+                    let pad = self.next_pad(es);
+                    format!(
+                        "add `{pad}: {}` at the end of `{}` (tail padding up to {rule}'s {stride})",
+                        pad_type(stride - elem.size),
+                        es.name
+                    )
+                } else {
+                    format!("make `{}` {stride} bytes", es.name)
+                };
+                (
+                    format!(
+                        "`{}` is {} bytes, so `{}.{}` has a stride of {}, but {rule} `{mty}` has a stride of {stride} (the struct rounds up to its alignment, {align})",
+                        es.name, elem.size, host.name, f.name, elem.size
+                    ),
+                    help,
+                    es.span.clone().map(|s| (s, format!("`{}` is {} bytes", es.name, elem.size))),
+                )
+            }
+            _ => {
+                let why = if self.block.rule == Rule::Std140 {
+                    " (std140 rounds every array element up to 16 bytes)"
+                } else {
+                    ""
+                };
+                (
+                    format!(
+                        "`{}.{}` is `{}` with a stride of {}, but a {rule} `{mty}` has a stride of {stride}{why}",
+                        host.name, f.name, f.ty.name, elem.size
+                    ),
+                    format!("use `{}`", self.suggest(m.ty, None)),
+                    None,
+                )
+            }
+        };
+        let d = Diagnostic::error("layout-size", message).with_help(help);
+        let mut d = self.on_pair(
+            d,
+            f,
+            format!("stride {}", elem.size),
+            m,
+            format!("{rule} stride {stride}"),
+        );
+        if let Some((s, msg)) = nested {
+            d = d.with_label(s, msg);
+        }
+        self.diags.push(d);
+    }
+
+    /// Whether a host array element can stand for a shader one (a wider vector or array of the
+    /// same scalar counts: the stride check decides the rest). Struct elements are compared.
+    fn elem_fits(&mut self, h: &HostTy, base: Handle<Type>) -> bool {
+        let inner = self.module().types[base].inner.clone();
+        match (&h.kind, &inner) {
+            (HostKind::Scalar(Scalar::Bool), _) => false,
+            (HostKind::Scalar(hs), T::Scalar(s)) => scalar_fits(*hs, *s, false),
+            (HostKind::Vector { scalar, len }, T::Vector { size, scalar: s }) => {
+                scalar_fits(*scalar, *s, false) && *len as u32 >= *size as u32
+            }
+            (HostKind::Vector { scalar, .. }, T::Scalar(s)) => scalar_fits(*scalar, *s, false),
+            (HostKind::Array { elem, len }, T::Scalar(s)) => {
+                matches!(elem.kind, HostKind::Scalar(e) if scalar_fits(e, *s, false)) && *len >= 1
+            }
+            (HostKind::Array { elem, len }, T::Vector { size, scalar: s }) => {
+                matches!(elem.kind, HostKind::Scalar(e) if scalar_fits(e, *s, false))
+                    && *len >= *size as u32
+            }
+            (
+                HostKind::Matrix {
+                    columns,
+                    rows,
+                    column_stride,
+                    ..
+                },
+                T::Matrix {
+                    columns: c,
+                    rows: r,
+                    ..
+                },
+            ) => {
+                *columns as u32 == *c as u32
+                    && *rows as u32 == *r as u32
+                    && *column_stride == self.size(base) / *c as u32
+            }
+            (
+                HostKind::Array { elem, len },
+                T::Array {
+                    base: b2,
+                    size,
+                    stride,
+                },
+            ) => {
+                let n = match size {
+                    naga::ArraySize::Constant(n) => n.get(),
+                    _ => *len,
+                };
+                *len == n && elem.size == *stride && self.elem_fits(elem, *b2)
+            }
+            (HostKind::Struct(hs), T::Struct { .. }) => {
+                self.compare_struct(hs, base, false, true);
+                true
+            }
+            _ => false,
+        }
+    }
+
+    fn missing(
+        &mut self,
+        host: &HostStruct,
+        members: &[Member],
+        pair: &[Option<usize>],
+        mi: usize,
+        place: &str,
+    ) {
+        let m = &members[mi];
+        let mty = self.member_ty(m);
+        let suggest = self.suggest(m.ty, m.written.as_deref());
+        let after = (0..mi)
+            .rev()
+            .find_map(|i| pair[i])
+            .map(|hi| &host.fields[hi]);
+        let before = (mi + 1..members.len())
+            .find_map(|i| pair[i])
+            .map(|hi| &host.fields[hi]);
+        let at = match (after, before) {
+            (Some(a), _) => format!(" after `{}`", a.name),
+            (None, Some(b)) => format!(" before `{}`", b.name),
+            _ => String::new(),
+        };
+        let d = Diagnostic::error(
+            "layout-missing-field",
+            format!(
+                "`{}` has no field for `{}`, the `{mty}` at offset {} of {place}",
+                host.name, m.name, m.offset
+            ),
+        )
+        .with_help(format!("add `{}: {suggest}`{at}", snake(&m.name)));
+        let d = self.on_struct(
+            d,
+            host,
+            format!("no field for `{}`", m.name),
+            m.span.clone(),
+            format!("`{mty} {}` at offset {}", m.name, m.offset),
+        );
+        self.diags.push(d);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn extra(
+        &mut self,
+        host: &HostStruct,
+        f: &HostField,
+        members: &[Member],
+        pair: &[Option<usize>],
+        sty: Handle<Type>,
+        top: bool,
+        place: &str,
+    ) {
+        let unpaired: Vec<&str> = members
+            .iter()
+            .zip(pair)
+            .filter(|(_, p)| p.is_none())
+            .map(|(m, _)| m.name.as_str())
+            .collect();
+        let help = match crate::reflect::did_you_mean(&f.name, unpaired.iter().copied()) {
+            Some(best) => format!("did you mean `{best}`?"),
+            None => format!(
+                "remove it, or name it `_{}` if it is padding",
+                f.name.trim_start_matches('_')
+            ),
+        };
+        let mut d = Diagnostic::error(
+            "layout-extra-field",
+            format!(
+                "`{}.{}` (offset {}) has no counterpart in {place}",
+                host.name, f.name, f.offset
+            ),
+        )
+        .with_help(help);
+        let shader = self.struct_span(sty, top);
+        let label = format!("{place} has no `{}`", f.name);
+        d = match (&f.span, shader) {
+            (Some(h), s) => {
+                d = d.with_span(h.clone(), "not in the shader");
+                match s {
+                    Some(s) => d.with_label(s, label),
+                    None => d,
+                }
+            }
+            (None, Some(s)) => d.with_span(s, label),
+            (None, None) => d.in_file(self.unit.file),
+        };
+        self.diags.push(d);
+    }
+
+    fn total_size(
+        &mut self,
+        host: &HostStruct,
+        sty: Handle<Type>,
+        top: bool,
+        shader_size: u32,
+        place: &str,
+    ) {
+        let align = self.align(sty);
+        let help = if host.size < shader_size {
+            let pad = self.next_pad(host);
+            format!(
+                "add `{pad}: {}` at the end of `{}` (the tail padding {place} has)",
+                pad_type(shader_size - host.size),
+                host.name
+            )
+        } else {
+            format!(
+                "`{}` is {} bytes larger: remove padding at its end, or lower its alignment ({} in Rust)",
+                host.name,
+                host.size - shader_size,
+                host.align
+            )
+        };
+        let d = Diagnostic::error(
+            "layout-size",
+            format!(
+                "`{}` is {} bytes in Rust, but {place} is {shader_size} bytes (its size rounds up to its alignment, {align})",
+                host.name, host.size
+            ),
+        )
+        .with_help(help);
+        let d = self.on_struct(
+            d,
+            host,
+            format!("{} bytes", host.size),
+            self.struct_span(sty, top),
+            format!("{shader_size} bytes"),
+        );
+        self.diags.push(d);
+    }
+
+    /// A Rust type with this shader type's layout under the block's rule.
+    fn suggest(&self, ty: Handle<Type>, written: Option<&str>) -> String {
+        use naga::ScalarKind as K;
+        let boolish = written.is_some_and(|w| w.starts_with("bool") || w.starts_with("bvec"));
+        match &self.module().types[ty].inner {
+            T::Scalar(s) => match (s.kind, s.width) {
+                (K::Float, 8) => "f64".into(),
+                (K::Float, _) => "f32".into(),
+                (K::Sint, _) => "i32".into(),
+                _ => "u32".into(),
+            },
+            T::Vector { size, scalar } => {
+                let n = *size as u8;
+                match scalar.kind {
+                    _ if boolish => format!("UVec{n}"),
+                    K::Float => format!("Vec{n}"),
+                    K::Sint => format!("IVec{n}"),
+                    _ => format!("UVec{n}"),
+                }
+            }
+            T::Matrix { columns, rows, .. } => match (*columns as u8, *rows as u8) {
+                (2, 2) => "Mat2".into(),
+                (3, 3) => "Mat3A".into(),
+                (4, 4) => "Mat4".into(),
+                (c, r) if r > 2 => format!("[Vec4; {c}]"),
+                (c, _) => format!("[Vec2; {c}]"),
+            },
+            T::Array { base, size, stride } => {
+                let n = match size {
+                    naga::ArraySize::Constant(n) => n.get().to_string(),
+                    _ => "N".into(),
+                };
+                let e = self.suggest(*base, None);
+                let esize = super::rust::builtin(&e).map_or(self.size(*base), |t| t.size);
+                match &self.module().types[*base].inner {
+                    _ if esize == *stride => format!("[{e}; {n}]"),
+                    T::Scalar(_) if stride % 4 == 0 => format!("[[{e}; {}]; {n}]", stride / 4),
+                    T::Vector {
+                        size: naga::VectorSize::Tri,
+                        scalar,
+                    } if *stride == 16 => match scalar.kind {
+                        K::Float => format!("[Vec3A; {n}]"),
+                        K::Sint => format!("[IVec4; {n}]"),
+                        _ => format!("[UVec4; {n}]"),
+                    },
+                    _ => {
+                        format!("[{e}; {n}]` with elements {stride} bytes apart (`{e}` is {esize})")
+                    }
+                }
+            }
+            T::Struct { .. } => self.module().types[ty]
+                .name
+                .clone()
+                .unwrap_or_else(|| "a struct".into()),
+            _ => self.ty_name(ty),
+        }
+    }
+}

@@ -1,0 +1,597 @@
+//! Host layouts: Rust structs against the shader's uniform and storage blocks, and the binding
+//! checks between a program and what its host provides.
+//!
+//! In: a validated [`Program`] and the host side, either a Rust file read with `syn`
+//! ([`rust::read`], for `shadecheck layout`) or a struct laid out by the compiler
+//! ([`host_layout!`](crate::host_layout), for tests in the user's own crate). Out: diagnostics,
+//! each naming the Rust field (primary span) and the shader member (label), with a fix-it.
+//!
+//! Rules:
+//! - Shader offsets and sizes are naga's (it lays GLSL blocks out by std140/std430 and WGSL by
+//!   its own rules), so they are what the GPU reads. Rust offsets are `#[repr(C)]`'s: in field
+//!   order, each field at the next multiple of its alignment, the size rounded up to the struct's
+//!   alignment. glam's sizes are 0.30's with its default features (SIMD or not): `Vec3` 12/4,
+//!   `Vec3A` and `Vec4` 16/16, `Mat2` 16/16, `Mat3` 36/4, `Mat3A` 48/16, `Mat4` 64/16,
+//!   `UVec4`/`IVec4` 16/4. A struct without `#[repr(C)]` has no defined layout: `layout-repr`,
+//!   then it is compared as if it had one.
+//! - Pairing (first rule that applies): `--map Rust=Block`; else a struct whose name equals a
+//!   block's type or instance name, ignoring case and `_` (WGSL: the struct type or the variable);
+//!   GL's loose uniforms (the synthesized block `_DefaultUniforms`, laid out std140 as shadecheck's
+//!   renderer uploads them) pair with a struct named `DefaultUniforms`, `Uniforms` or `Globals`.
+//! - Fields pair with members by name (case and `_` insensitive), then by position. Fields whose
+//!   name starts with `_` or `pad` are padding: never paired, never extra.
+//! - Findings: `layout-offset` (reported where the shift between the two sides changes, so one
+//!   finding per cause), `layout-size` (matrix column stride, array stride and length, total size
+//!   with tail padding), `layout-type`, `layout-missing-field`, `layout-extra-field`,
+//!   `layout-repr`; `layout-block` when a block named to [`check`] or by `--map` does not exist.
+//!   A field right after another finding gets no offset finding of its own (the earlier one
+//!   explains the shift), and the total size is compared only when nothing else was found.
+//! - A wider host type stands for a narrower one where the bytes line up (`Vec4` or `[f32; 4]`
+//!   for a `vec3`, `[Vec4; 3]` for a `mat3`, `[[f32; 4]; N]` for a std140 `float[N]`): the offsets
+//!   and strides decide.
+
+pub mod bindings;
+mod compare;
+pub mod host;
+pub mod rust;
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::diagnostics::{Diagnostic, SourceDb, Span};
+use crate::dialect::DEFAULT_BLOCK;
+use crate::front::Program;
+use crate::reflect::Rule;
+use crate::source::Language;
+
+pub use bindings::{binding_checks, Manifest, Provider};
+pub use host::HostType;
+
+/// A scalar as the host stores it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scalar {
+    F32,
+    F64,
+    I32,
+    U32,
+    /// Rust's one-byte `bool`: no shader has a host-shareable bool.
+    Bool,
+}
+
+impl Scalar {
+    pub fn rust_name(self) -> &'static str {
+        match self {
+            Scalar::F32 => "f32",
+            Scalar::F64 => "f64",
+            Scalar::I32 => "i32",
+            Scalar::U32 => "u32",
+            Scalar::Bool => "bool",
+        }
+    }
+}
+
+/// What a host type is, as far as a shader can tell.
+#[derive(Debug, Clone, PartialEq)]
+pub enum HostKind {
+    Scalar(Scalar),
+    Vector {
+        scalar: Scalar,
+        len: u8,
+    },
+    /// Column-major, as glam stores it.
+    Matrix {
+        scalar: Scalar,
+        columns: u8,
+        rows: u8,
+        column_stride: u32,
+    },
+    /// `[T; N]`; the stride is the element's size (Rust sizes are multiples of their alignment).
+    Array {
+        elem: Box<HostTy>,
+        len: u32,
+    },
+    Struct(Box<HostStruct>),
+    /// A type shadecheck cannot lay out (not a primitive, glam type, array or struct of the file).
+    Unknown(String),
+}
+
+/// A host type with its size and alignment in bytes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HostTy {
+    /// As Rust writes it: `Vec3`, `[f32; 4]`, `Light`.
+    pub name: String,
+    pub size: u32,
+    pub align: u32,
+    pub kind: HostKind,
+}
+
+impl HostTy {
+    /// The type of a field whose type is a struct.
+    pub fn structure(s: HostStruct) -> HostTy {
+        HostTy {
+            name: s.name.clone(),
+            size: s.size,
+            align: s.align,
+            kind: HostKind::Struct(Box::new(s)),
+        }
+    }
+}
+
+/// A field at its offset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HostField {
+    pub name: String,
+    pub offset: u32,
+    pub ty: HostTy,
+    /// The field's name in the Rust file (none for compiler layouts).
+    pub span: Option<Span>,
+}
+
+/// How a struct's layout is defined.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Repr {
+    /// `#[repr(C)]` (or `transparent`): the layout is the one written.
+    C,
+    /// No `#[repr(C)]`: rustc may reorder the fields.
+    Rust,
+    /// Measured by the compiler ([`host_layout!`](crate::host_layout)): exact for this build.
+    Compiled,
+}
+
+/// A host struct, laid out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HostStruct {
+    pub name: String,
+    pub size: u32,
+    pub align: u32,
+    pub repr: Repr,
+    pub fields: Vec<HostField>,
+    /// The struct's name in the Rust file (none for compiler layouts).
+    pub span: Option<Span>,
+}
+
+/// A uniform or storage block of a program (GLSL block, GL's default block, WGSL struct
+/// variable) that a host struct can pair with.
+#[derive(Debug, Clone)]
+pub struct ShaderBlock {
+    pub unit: usize,
+    pub global: naga::Handle<naga::GlobalVariable>,
+    pub ty: naga::Handle<naga::Type>,
+    /// The block's type name (`Material`, `_DefaultUniforms`; the struct's name in WGSL).
+    pub type_name: String,
+    /// The instance name (`material` in `uniform Material { .. } material;`, the WGSL variable).
+    pub var_name: Option<String>,
+    pub rule: Rule,
+    pub storage: bool,
+    pub group: u32,
+    pub binding: u32,
+    /// GL 3.3's loose uniforms.
+    pub default_block: bool,
+}
+
+impl ShaderBlock {
+    /// The name users know the block by.
+    pub fn name(&self) -> &str {
+        if self.default_block {
+            DEFAULT_BLOCK
+        } else {
+            &self.type_name
+        }
+    }
+
+    /// "the std140 block `Material`", for messages.
+    pub fn describe(&self) -> String {
+        if self.default_block {
+            return "the std140 default block (loose uniforms)".into();
+        }
+        match (self.rule, &self.var_name) {
+            (Rule::Wgsl, Some(v)) => format!(
+                "the WGSL {} `{v}: {}`",
+                if self.storage { "storage" } else { "uniform" },
+                self.type_name
+            ),
+            (Rule::Wgsl, None) => format!("the WGSL struct `{}`", self.type_name),
+            (rule, _) => format!("the {} block `{}`", rule_word(rule), self.type_name),
+        }
+    }
+
+    fn keys(&self) -> Vec<String> {
+        let mut keys = vec![norm(&self.type_name)];
+        if let Some(v) = &self.var_name {
+            keys.push(norm(v));
+        }
+        keys
+    }
+}
+
+/// "std140", "std430" or "WGSL".
+pub fn rule_word(rule: Rule) -> &'static str {
+    match rule {
+        Rule::Std140 => "std140",
+        Rule::Std430 => "std430",
+        Rule::Wgsl => "WGSL",
+        Rule::Opaque => "opaque",
+    }
+}
+
+/// A name for pairing: lower case, without `_`.
+pub(crate) fn norm(name: &str) -> String {
+    name.chars()
+        .filter(|c| *c != '_')
+        .map(|c| c.to_ascii_lowercase())
+        .collect()
+}
+
+/// Every uniform and storage block of the program whose type is a struct, once (a GLSL block
+/// declared in both stages is listed for the first).
+pub fn blocks(program: &Program) -> Vec<ShaderBlock> {
+    let mut out: Vec<ShaderBlock> = Vec::new();
+    for (ui, unit) in program.units.iter().enumerate() {
+        let glsl = unit.language == Language::Glsl;
+        for (h, g) in unit.module.global_variables.iter() {
+            let Some(rb) = &g.binding else { continue };
+            let (rule, storage) = match g.space {
+                naga::AddressSpace::Uniform if glsl => (Rule::Std140, false),
+                naga::AddressSpace::Storage { .. } if glsl => (Rule::Std430, true),
+                naga::AddressSpace::Uniform => (Rule::Wgsl, false),
+                naga::AddressSpace::Storage { .. } => (Rule::Wgsl, true),
+                _ => continue,
+            };
+            let t = &unit.module.types[g.ty];
+            if !matches!(t.inner, naga::TypeInner::Struct { .. }) {
+                continue;
+            }
+            let type_name = t.name.clone().unwrap_or_default();
+            let default_block = glsl && type_name == DEFAULT_BLOCK;
+            if out
+                .iter()
+                .any(|b| b.type_name == type_name && b.group == rb.group && b.binding == rb.binding)
+            {
+                continue;
+            }
+            out.push(ShaderBlock {
+                unit: ui,
+                global: h,
+                ty: g.ty,
+                type_name,
+                var_name: g.name.clone().filter(|n| !n.is_empty()),
+                rule,
+                storage,
+                group: rb.group,
+                binding: rb.binding,
+                default_block,
+            });
+        }
+    }
+    out
+}
+
+/// Finds a block by its type or instance name (case and `_` insensitive); `default` or
+/// `_DefaultUniforms` names GL's loose uniforms.
+pub fn find_block<'b>(blocks: &'b [ShaderBlock], name: &str) -> Option<&'b ShaderBlock> {
+    let n = norm(name);
+    if n == "default" || n == norm(DEFAULT_BLOCK) {
+        if let Some(b) = blocks.iter().find(|b| b.default_block) {
+            return Some(b);
+        }
+    }
+    blocks
+        .iter()
+        .find(|b| b.type_name == name || b.var_name.as_deref() == Some(name))
+        .or_else(|| blocks.iter().find(|b| b.keys().contains(&n)))
+}
+
+fn block_names(blocks: &[ShaderBlock]) -> Vec<String> {
+    blocks.iter().map(|b| b.name().to_string()).collect()
+}
+
+fn no_block(name: &str, blocks: &[ShaderBlock]) -> Diagnostic {
+    let names = block_names(blocks);
+    let mut d = Diagnostic::error(
+        "layout-block",
+        format!("the program has no uniform or storage block `{name}`"),
+    );
+    d = if names.is_empty() {
+        d.with_note("the program declares no uniform or storage blocks")
+    } else {
+        d.with_note(format!("its blocks: {}", names.join(", ")))
+    };
+    if let Some(best) = crate::reflect::did_you_mean(name, names.iter().map(String::as_str)) {
+        d = d.with_help(format!("did you mean `{best}`?"));
+    }
+    d
+}
+
+/// Compares a host struct with the block `block` (a type or instance name; `default` for GL's
+/// loose uniforms). Exact when `host` comes from [`host_layout!`](crate::host_layout).
+///
+/// ```
+/// use shadecheck::layout::{self, Shaders};
+///
+/// const WGSL: &str = "
+///     struct Material { ka: vec3<f32>, kd: vec3<f32>, ks: vec3<f32>, ns: f32 }
+///     @group(0) @binding(0) var<uniform> material: Material;
+///     @fragment fn main() -> @location(0) vec4<f32> {
+///         return vec4<f32>(material.ka + material.kd + material.ks * material.ns, 1.0);
+///     }
+/// ";
+/// let shaders = Shaders::from_sources(&[("material.wgsl", WGSL)]).unwrap();
+///
+/// // Right: `Vec3A` is 16 bytes, so `kd` starts at 16 as WGSL wants; `ns` packs after `ks`.
+/// #[repr(C)]
+/// struct Material { ka: glam::Vec3A, kd: glam::Vec3A, ks: glam::Vec3, ns: f32 }
+/// let host = shadecheck::host_layout!(Material { ka, kd, ks, ns });
+/// if let Err(d) = layout::check(&shaders.program, "Material", &host) {
+///     panic!("{}", shaders.render(&d));
+/// }
+///
+/// // Wrong: glam's `Vec3` is 12 bytes, so `kd` lands at 12 where the shader reads 16.
+/// #[repr(C)]
+/// struct Packed { ka: glam::Vec3, kd: glam::Vec3, ks: glam::Vec3, ns: f32 }
+/// let host = shadecheck::host_layout!(Packed { ka, kd, ks, ns });
+/// let found = layout::check(&shaders.program, "Material", &host).unwrap_err();
+/// assert_eq!(found[0].code, "layout-offset");
+/// assert!(shaders.render(&found).contains("use `Vec3A`, or add `_pad0: f32` after `ka`"));
+/// ```
+pub fn check(program: &Program, block: &str, host: &HostStruct) -> Result<(), Vec<Diagnostic>> {
+    let all = blocks(program);
+    let Some(b) = find_block(&all, block) else {
+        return Err(vec![no_block(block, &all)]);
+    };
+    let diags = compare::compare(program, b, host);
+    if diags.is_empty() {
+        Ok(())
+    } else {
+        Err(diags)
+    }
+}
+
+/// One struct paired with one block.
+#[derive(Debug, Clone, Serialize)]
+pub struct PairReport {
+    pub rust: String,
+    pub block: String,
+    pub rule: Rule,
+    pub rust_size: u32,
+    pub shader_size: u32,
+    /// The number of findings for this pair.
+    pub findings: usize,
+}
+
+/// What [`check_structs`] found.
+#[derive(Debug, Clone, Default)]
+pub struct Report {
+    pub pairs: Vec<PairReport>,
+    pub diagnostics: Vec<Diagnostic>,
+    /// The blocks a struct pairs with (their members need no other provider).
+    pub paired: Vec<ShaderBlock>,
+}
+
+/// How a `--map` pair names the two sides.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MapEntry {
+    pub rust: String,
+    pub block: String,
+}
+
+impl std::str::FromStr for MapEntry {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (r, b) = s
+            .split_once('=')
+            .ok_or("expected RustStruct=Block, e.g. Material=Material")?;
+        let (r, b) = (r.trim(), b.trim());
+        if r.is_empty() || b.is_empty() {
+            return Err("expected RustStruct=Block, e.g. Material=Material".into());
+        }
+        Ok(MapEntry {
+            rust: r.into(),
+            block: b.into(),
+        })
+    }
+}
+
+/// Pairs the structs of a Rust file with the program's blocks and compares each pair.
+pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry]) -> Report {
+    let all = blocks(program);
+    let mut report = Report::default();
+    let mut pairs: Vec<(usize, usize)> = Vec::new(); // (struct, block)
+    for m in maps {
+        let s = structs.iter().position(|s| s.name == m.rust);
+        let b = find_block(&all, &m.block).and_then(|b| {
+            all.iter()
+                .position(|x| x.unit == b.unit && x.global == b.global)
+        });
+        match (s, b) {
+            (Some(s), Some(b)) => {
+                if !pairs.iter().any(|p| p.0 == s || p.1 == b) {
+                    pairs.push((s, b));
+                }
+            }
+            (None, _) => {
+                let names: Vec<&str> = structs.iter().map(|s| s.name.as_str()).collect();
+                let mut d = Diagnostic::error(
+                    "layout-block",
+                    format!("--map names the struct `{}`, which the Rust file does not define (or has generics)", m.rust),
+                );
+                if let Some(best) = crate::reflect::did_you_mean(&m.rust, names.iter().copied()) {
+                    d = d.with_help(format!("did you mean `{best}`?"));
+                }
+                report.diagnostics.push(d);
+            }
+            (_, None) => report.diagnostics.push(no_block(&m.block, &all)),
+        }
+    }
+    // By name: exact keys first, then the default block's aliases.
+    for (bi, b) in all.iter().enumerate() {
+        if pairs.iter().any(|p| p.1 == bi) {
+            continue;
+        }
+        let keys = b.keys();
+        let found = structs
+            .iter()
+            .enumerate()
+            .find(|(si, s)| !pairs.iter().any(|p| p.0 == *si) && keys.contains(&norm(&s.name)));
+        if let Some((si, _)) = found {
+            pairs.push((si, bi));
+        }
+    }
+    if let Some(bi) = all.iter().position(|b| b.default_block) {
+        if !pairs.iter().any(|p| p.1 == bi) {
+            let alias = ["uniforms", "globals"].iter().find_map(|a| {
+                structs.iter().enumerate().find(|(si, s)| {
+                    !pairs.iter().any(|p| p.0 == *si)
+                        && norm(&s.name) == *a
+                        && !all.iter().any(|b| b.keys().contains(&a.to_string()))
+                })
+            });
+            if let Some((si, _)) = alias {
+                pairs.push((si, bi));
+            }
+        }
+    }
+    pairs.sort_by_key(|p| p.1);
+    for &(si, bi) in &pairs {
+        let (s, b) = (&structs[si], &all[bi]);
+        let diags = compare::compare(program, b, s);
+        let unit = &program.units[b.unit];
+        report.pairs.push(PairReport {
+            rust: s.name.clone(),
+            block: b.name().to_string(),
+            rule: b.rule,
+            rust_size: s.size,
+            shader_size: unit.module.types[b.ty]
+                .inner
+                .try_size(unit.module.to_ctx())
+                .unwrap_or(0),
+            findings: diags.len(),
+        });
+        report.diagnostics.extend(diags);
+        report.paired.push(b.clone());
+    }
+    report
+}
+
+/// `unbound-uniform` warnings for the named blocks no struct of the file pairs with: their
+/// layout goes unchecked (a warning: the file may hold only part of the host). GL's loose
+/// uniforms are left to [`binding_checks`], since a GL host sets them one by one.
+pub fn unpaired(program: &Program, structs: &[HostStruct], report: &Report) -> Vec<Diagnostic> {
+    let all = blocks(program);
+    let mut diags = Vec::new();
+    let names: Vec<&str> = structs.iter().map(|s| s.name.as_str()).collect();
+    for b in &all {
+        if b.default_block
+            || report
+                .paired
+                .iter()
+                .any(|p| p.unit == b.unit && p.global == b.global)
+        {
+            continue;
+        }
+        let mut d = Diagnostic::warning(
+            "unbound-uniform",
+            format!(
+                "no struct of the Rust file pairs with {}: its layout is not checked",
+                b.describe()
+            ),
+        );
+        d = match compare::block_span(program, b) {
+            Some(sp) => d.with_span(sp, "no Rust struct for this block"),
+            None => d.in_file(program.units[b.unit].file),
+        };
+        let wanted = b.var_name.clone().unwrap_or_else(|| b.type_name.clone());
+        d = match crate::reflect::did_you_mean(&b.type_name, names.iter().copied())
+            .or_else(|| crate::reflect::did_you_mean(&wanted, names.iter().copied()))
+        {
+            Some(best) => d.with_help(format!(
+                "did you mean `{best}`? pair it with `--map {best}={}`",
+                b.type_name
+            )),
+            None => d.with_help(format!(
+                "name a struct `{}`, or pair one with `--map Struct={}`",
+                b.type_name, b.type_name
+            )),
+        };
+        diags.push(d);
+    }
+    diags
+}
+
+/// A program built from files or strings, with the files its diagnostics point into: the
+/// starting point for [`check`] in a test.
+#[derive(Debug)]
+pub struct Shaders {
+    pub db: SourceDb,
+    pub program: Program,
+}
+
+impl Shaders {
+    /// Builds a program from `(file name, text)` pairs; the extension gives the language and
+    /// stage, as on the command line. `Err` is the rendered diagnostics.
+    pub fn from_sources(sources: &[(&str, &str)]) -> Result<Shaders, String> {
+        let mut db = SourceDb::new();
+        let mut files = Vec::new();
+        let opts = crate::source::LoadOptions::default();
+        for (name, text) in sources {
+            let path = Path::new(name);
+            let Some((language, stage)) = crate::source::classify(path, &opts) else {
+                return Err(format!(
+                    "`{name}`: not a shader file name (.vert .frag .vs .fs .wgsl ...)"
+                ));
+            };
+            if language == Language::SpirV {
+                return Err(format!("`{name}`: SPIR-V is binary; use Shaders::load"));
+            }
+            let id = db.add(path, text.to_string());
+            files.push(crate::source::SourceFile {
+                id,
+                language,
+                stage,
+                binary: None,
+            });
+        }
+        let src = crate::source::Program {
+            name: sources.first().map_or(String::new(), |s| s.0.to_string()),
+            files,
+        };
+        Self::build(db, &src, Vec::new())
+    }
+
+    /// Loads and builds one program from files or a folder, as `shadecheck check` does.
+    pub fn load(paths: &[impl AsRef<Path>]) -> Result<Shaders, String> {
+        let mut db = SourceDb::new();
+        let paths: Vec<_> = paths.iter().map(|p| p.as_ref().to_path_buf()).collect();
+        let (programs, diags) =
+            crate::source::load_programs(&mut db, &paths, &crate::source::LoadOptions::default());
+        match programs.as_slice() {
+            [p] => Self::build(db, p, diags),
+            _ => Err(format!(
+                "expected one program, found {}\n{}",
+                programs.len(),
+                crate::diagnostics::render_human(&db, &diags, false)
+            )),
+        }
+    }
+
+    fn build(
+        db: SourceDb,
+        src: &crate::source::Program,
+        mut diags: Vec<Diagnostic>,
+    ) -> Result<Shaders, String> {
+        let (program, d) = crate::front::build(&db, src);
+        diags.extend(d);
+        match program {
+            Some(program) if !diags.iter().any(Diagnostic::is_error) => Ok(Shaders { db, program }),
+            _ => Err(crate::diagnostics::render_human(&db, &diags, false)),
+        }
+    }
+
+    /// Diagnostics as rustc-style text.
+    pub fn render(&self, diags: &[Diagnostic]) -> String {
+        crate::diagnostics::render_human(&self.db, diags, false)
+    }
+}
+
+#[cfg(test)]
+mod tests;

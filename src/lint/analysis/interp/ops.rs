@@ -1,0 +1,764 @@
+//! Arithmetic, matrix application and the built-in functions on abstract values.
+//!
+//! Every operation here computes the abstract result from the operands' facts and raises the
+//! events it sees: a space mix-up where two vectors meet, a normal through the wrong matrix, a
+//! `pow` of a possibly negative base, a cosine of a non-unit normal, a `normalize` of a value that
+//! can be zero. What an operation does not understand it joins (unknown range, no `Lin`).
+
+use naga::{BinaryOperator as B, MathFunction as M};
+
+use super::super::domain::*;
+use super::super::events::*;
+use super::{Ctx, Env, Frame};
+use crate::render::profile::Quantity;
+use crate::source::Stage;
+
+type H = naga::Handle<naga::Expression>;
+
+/// Facts every operation keeps: dependencies, lights, tags (minus cosine tags for geometric
+/// results).
+fn merged(vals: &[&Val], keep_magnitude: bool, ctx: &Ctx<'_>) -> Val {
+    let mut v = Val::top();
+    for x in vals {
+        v.deps |= x.deps;
+        v.lights = join_lights(&v.lights, &x.lights);
+        v.tags = join_tags(&v.tags, &x.tags);
+        if v.vertex_at.is_none() {
+            v.vertex_at = x.vertex_at.clone();
+        }
+    }
+    if !keep_magnitude {
+        v.tags
+            .retain(|t| ctx.events.class(t.event) != TagClass::Magnitude);
+    }
+    v
+}
+
+fn light_of_position(deps: u64) -> Option<Light> {
+    if dep::has(deps, Quantity::PointLightPos) {
+        Some(Light::Point)
+    } else if dep::has(deps, Quantity::SpotLightPos) {
+        Some(Light::Spot)
+    } else {
+        None
+    }
+}
+
+/// The key of `inversesqrt(dot(v, v))` for a `v` of key `k`.
+fn inverse_length_key(k: u64) -> u64 {
+    let dot = hash_of(("dot", k, k));
+    math_key(M::InverseSqrt, &[dot])
+}
+
+fn math_key(fun: M, keys: &[u64]) -> u64 {
+    hash_of(("math", format!("{fun:?}"), keys.to_vec()))
+}
+
+impl<'a> Ctx<'a> {
+    fn mix_event(
+        &mut self,
+        f: &Frame<'a>,
+        h: H,
+        l: (crate::render::profile::Space, H),
+        r: (crate::render::profile::Space, H),
+        op: MixOp,
+    ) -> Tag {
+        let left = (l.0, self.site(f, l.1));
+        let right = (r.0, self.site(f, r.1));
+        self.event(f, h, EventKind::MixedSpaces { left, right, op })
+    }
+
+    /// The space of `a op b` for vectors that must share a space, raising `mixed-spaces`.
+    fn combine_spaces(&mut self, f: &Frame<'a>, h: H, a: (&Val, H), b: (&Val, H), out: &mut Val) {
+        let (sp, clash) = a.0.space.combine(b.0.space);
+        out.space = sp;
+        if let Some((sa, sb)) = clash {
+            let t = self.mix_event(f, h, (sa, a.1), (sb, b.1), MixOp::Combine);
+            out.tags = join_tags(&out.tags, &[t]);
+        }
+    }
+
+    pub(super) fn binary(&mut self, f: &mut Frame<'a>, h: H, op: B, l: H, r: H, env: &Env) -> Av {
+        let a = self.getv(f, l, env);
+        let b = self.getv(f, r, env);
+        let (ma, mb) = (self.is_matrix(f, l), self.is_matrix(f, r));
+        let v = match op {
+            B::Multiply if ma && mb => self.mat_mul(f, h, &a, &b, l, r),
+            B::Multiply if ma => {
+                let m = a.mat.clone().unwrap_or_else(Mat::unknown);
+                self.apply(f, h, &m, &a, &b, l, r)
+            }
+            B::Multiply if mb => {
+                // `v * M` is `transpose(M) * v`.
+                let m = b.mat.clone().unwrap_or_else(Mat::unknown).transpose();
+                self.apply(f, h, &m, &b, &a, r, l)
+            }
+            B::Add => self.add(f, h, &a, &b, l, r, false),
+            B::Subtract => self.add(f, h, &a, &b, l, r, true),
+            B::Multiply => self.mul(f, h, &a, &b, l, r),
+            B::Divide => self.div(f, &a, &b),
+            B::Equal | B::NotEqual | B::Less | B::LessEqual | B::Greater | B::GreaterEqual => {
+                let mut v = merged(&[&a, &b], false, self);
+                v.tags
+                    .retain(|t| self.events.class(t.event) == TagClass::Error);
+                v.lights.clear();
+                v.set_range(Iv::ZERO_ONE);
+                v.key = hash_of(("cmp", op as u8, a.key, b.key));
+                v
+            }
+            _ => {
+                let mut v = merged(&[&a, &b], true, self);
+                v.key = hash_of(("bin", op as u8, a.key, b.key));
+                v
+            }
+        };
+        self.finish(f, v)
+    }
+
+    fn mat_mul(&mut self, f: &Frame<'a>, h: H, a: &Val, b: &Val, l: H, r: H) -> Val {
+        let ma = a.mat.clone().unwrap_or_else(Mat::unknown);
+        let mb = b.mat.clone().unwrap_or_else(Mat::unknown);
+        let (m, broken) = ma.then_after(&mb);
+        let mut v = merged(&[a, b], true, self);
+        if broken {
+            if let (Some(x), Some(y)) = (ma.effect().from, mb.effect().to) {
+                let t = self.mix_event(f, h, (x, l), (y, r), MixOp::Chain);
+                v.tags = join_tags(&v.tags, &[t]);
+            }
+        }
+        v.mat = Some(m);
+        v.key = hash_of(("matmul", a.key, b.key));
+        v
+    }
+
+    /// Whether a value is a surface normal (by its geometry, or by what it is built from).
+    fn is_normal(v: &Val) -> bool {
+        match &v.lin {
+            Some(l) => matches!(l.sense(v.space), Some((Sense::Normal, _, _))),
+            None => {
+                v.has(dep::ATTR_NORMAL)
+                    && !v.has(dep::ATTR_POSITION | dep::light_geometry() | dep::VIEW)
+            }
+        }
+    }
+
+    /// `m * v`: the matrix's map applied to a vector.
+    #[allow(clippy::too_many_arguments)]
+    fn apply(&mut self, f: &Frame<'a>, h: H, m: &Mat, mv: &Val, v: &Val, mh: H, vh: H) -> Val {
+        let eff = m.effect();
+        let mut out = v.clone();
+        out.at = None;
+        out.mat = None;
+        out.deps |= mv.deps;
+        out.tags = join_tags(&out.tags, &mv.tags);
+        out.key = hash_of(("apply", mv.key, v.key));
+        out.dist = None;
+        let normal = Self::is_normal(v);
+        let mut clash = false;
+        if let (Some(from), Sp::In(s)) = (eff.from, v.space) {
+            if s != from {
+                clash = true;
+                let t = self.mix_event(f, h, (s, vh), (from, mh), MixOp::Apply);
+                out.tags = join_tags(&out.tags, &[t]);
+            }
+        }
+        if normal && !clash && !eff.normal_ok && eff.from.is_some() {
+            let t = self.event(
+                f,
+                h,
+                EventKind::NormalMatrix {
+                    matrix: self.site(f, mh),
+                    world: m.world,
+                },
+            );
+            out.tags = join_tags(&out.tags, &[t]);
+        }
+        out.space = match (clash, eff.to) {
+            (false, Some(to)) => Sp::In(to),
+            _ if v.space == Sp::Any => Sp::Any,
+            _ => Sp::Unknown,
+        };
+        let direction = v.hw != Some(1.0);
+        out.lin = if eff.affine {
+            v.lin
+                .as_ref()
+                .map(|l| if eff.rigid { l.clone() } else { l.lose_unit() })
+        } else {
+            None
+        };
+        out.unit = match &v.unit {
+            Unitness::Unit if eff.rigid => Unitness::Unit,
+            Unitness::Unit if direction && eff.from.is_some() => {
+                Unitness::Transformed(self.site(f, h))
+            }
+            Unitness::Unit => Unitness::Unknown,
+            other => other.clone(),
+        };
+        out.hw = if eff.affine { v.hw } else { None };
+        if !eff.affine || !(out.unit == Unitness::Unit) {
+            out.lax = Iv::TOP;
+            out.strict = Iv::TOP;
+        }
+        out
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn add(&mut self, f: &Frame<'a>, h: H, a: &Val, b: &Val, l: H, r: H, sub: bool) -> Val {
+        let sign = if sub { -1.0 } else { 1.0 };
+        let mut v = merged(&[a, b], true, self);
+        // Light added to other light: a negative cosine in it has already subtracted.
+        let commit = |tags: &[Tag], other: &Val, ctx: &Ctx<'_>| -> Vec<Tag> {
+            tags.iter()
+                .map(|t| Tag {
+                    committed: t.committed
+                        || (!other.is_const() && ctx.events.class(t.event) == TagClass::Magnitude),
+                    ..*t
+                })
+                .collect()
+        };
+        let ta = commit(&a.tags, b, self);
+        let tb = commit(&b.tags, a, self);
+        v.tags = join_tags(&ta, &tb);
+        let bl = if sub { b.lax.neg() } else { b.lax };
+        let bs = if sub { b.strict.neg() } else { b.strict };
+        v.lax = a.lax.add(bl);
+        v.strict = a.strict.add(bs);
+        v.lin = match (&a.lin, &b.lin) {
+            (Some(x), Some(y)) => Some(x.add(&y.scale(sign))),
+            _ => None,
+        };
+        self.combine_spaces(f, h, (a, l), (b, r), &mut v);
+        v.hw = match (a.hw, b.hw) {
+            (Some(x), Some(y)) => Some(x + sign * y),
+            _ => None,
+        };
+        let bd = b.dist.map(|(li, m)| (li, if sub { m.flip() } else { m }));
+        v.dist = match (a.dist, bd) {
+            (Some(x), None) if b.is_const() => Some(x),
+            (None, Some(y)) if a.is_const() => Some(y),
+            (Some(x), Some(y)) if x == y => Some(x),
+            _ => None,
+        };
+        v.key = if sub {
+            hash_of(("sub", a.key, b.key))
+        } else {
+            hash_of(("add", a.key.min(b.key), a.key.max(b.key)))
+        };
+        v
+    }
+
+    fn mul(&mut self, f: &Frame<'a>, h: H, a: &Val, b: &Val, l: H, r: H) -> Val {
+        let mut v = merged(&[a, b], true, self);
+        v.key = hash_of(("mul", a.key.min(b.key), a.key.max(b.key)));
+        if a.is_zero() || b.is_zero() {
+            if (a.deps | b.deps) & dep::SPEC != 0 {
+                self.log.zeroed_specular.push(self.site(f, h));
+            }
+            let mut z = Val::constant(0.0);
+            z.tags = v.tags;
+            z.key = v.key;
+            z.space = a.space.join(b.space);
+            return z;
+        }
+        v.lax = a.lax.mul(b.lax);
+        v.strict = a.strict.mul(b.strict);
+        let (sa, sb) = (self.is_scalar(f, l), self.is_scalar(f, r));
+        // A scalar factor (or a splat) scales the vector's geometry.
+        let scale = |x: &Val, k: &Val| -> Option<Lin> {
+            let lin = x.lin.as_ref()?;
+            if k.lax.is_const() {
+                Some(lin.scale(k.lax.lo))
+            } else if k.lax.positive() {
+                Some(lin.scaled())
+            } else {
+                None
+            }
+        };
+        let b_scalar = sb || (b.lin.is_none() && b.space == Sp::None);
+        let a_scalar = sa || (a.lin.is_none() && a.space == Sp::None);
+        (v.lin, v.space, v.hw, v.unit) = if b_scalar && !a_scalar {
+            (
+                scale(a, b),
+                a.space,
+                a.hw.filter(|_| b.lax.is_const()).map(|w| w * b.lax.lo),
+                if b.lax == Iv::pt(1.0) || b.lax == Iv::pt(-1.0) {
+                    a.unit.clone()
+                } else {
+                    Unitness::Unknown
+                },
+            )
+        } else if a_scalar && !b_scalar {
+            (
+                scale(b, a),
+                b.space,
+                b.hw.filter(|_| a.lax.is_const()).map(|w| w * a.lax.lo),
+                if a.lax == Iv::pt(1.0) || a.lax == Iv::pt(-1.0) {
+                    b.unit.clone()
+                } else {
+                    Unitness::Unknown
+                },
+            )
+        } else {
+            (None, a.space.join(b.space), None, Unitness::Unknown)
+        };
+        // `v * inversesqrt(dot(v, v))`: a normalize written out.
+        for (x, y) in [(a, b), (b, a)] {
+            if y.key == inverse_length_key(x.key) {
+                v.lin = x
+                    .lin
+                    .as_ref()
+                    .and_then(|l| l.sense(x.space))
+                    .map(|(s, sign, _)| Lin::atom(Atom::Unit(s), sign));
+                v.unit = Unitness::Unit;
+                v.set_range(Iv::UNIT);
+                v.space = x.space;
+            }
+        }
+        // Attenuation: an intensity times a factor that falls off with its light's distance.
+        for (x, y) in [(a, b), (b, a)] {
+            if let Some((light, Mono::Decreasing)) = y.dist {
+                for u in v.lights.iter_mut() {
+                    if u.light == light && x.lights.iter().any(|w| w.light == light) {
+                        u.bits = (u.bits & !UNATT) | ATT;
+                    }
+                }
+            }
+        }
+        v.dist = match (a.dist, b.dist) {
+            (Some((li, m)), None) if b.lax.is_const() && b.lax.lo > 0.0 => Some((li, m)),
+            (Some((li, m)), None) if b.lax.is_const() && b.lax.lo < 0.0 => Some((li, m.flip())),
+            (None, Some((li, m))) if a.lax.is_const() && a.lax.lo > 0.0 => Some((li, m)),
+            (None, Some((li, m))) if a.lax.is_const() && a.lax.lo < 0.0 => Some((li, m.flip())),
+            (Some(x), Some(y)) if x == y && a.lax.lo >= 0.0 && b.lax.lo >= 0.0 => Some(x),
+            _ => None,
+        };
+        v
+    }
+
+    fn div(&mut self, _f: &Frame<'a>, a: &Val, b: &Val) -> Val {
+        let mut v = merged(&[a, b], true, self);
+        v.key = hash_of(("div", a.key, b.key));
+        v.lax = a.lax.div(b.lax);
+        v.strict = a.strict.div(b.strict);
+        v.space = a.space;
+        v.hw = None;
+        if b.key == hash_of(("length", a.key)) {
+            // `v / length(v)`: a normalize written out.
+            v.lin = a
+                .lin
+                .as_ref()
+                .and_then(|l| l.sense(a.space))
+                .map(|(s, sign, _)| Lin::atom(Atom::Unit(s), sign));
+            v.unit = Unitness::Unit;
+            v.set_range(Iv::UNIT);
+        } else if b.lax.is_const() && b.lax.lo != 0.0 {
+            v.lin = a.lin.as_ref().map(|l| l.scale(1.0 / b.lax.lo));
+            v.hw = a.hw.map(|w| w / b.lax.lo);
+            v.unit = if b.lax.lo.abs() == 1.0 {
+                a.unit.clone()
+            } else {
+                Unitness::Unknown
+            };
+        } else if b.lax.positive() {
+            v.lin = a.lin.as_ref().map(Lin::scaled);
+        }
+        for u in v.lights.iter_mut() {
+            if b.dist == Some((u.light, Mono::Increasing))
+                && a.lights.iter().any(|w| w.light == u.light)
+            {
+                u.bits = (u.bits & !UNATT) | ATT;
+            }
+        }
+        v.dist = match (a.dist, b.dist) {
+            (Some(x), None) if b.lax.is_const() && b.lax.lo > 0.0 => Some(x),
+            (None, Some((li, m))) if a.lax.is_const() && a.lax.lo > 0.0 && b.lax.lo >= 0.0 => {
+                Some((li, m.flip()))
+            }
+            _ => None,
+        };
+        v
+    }
+
+    // ---- built-in functions ------------------------------------------------------------------
+
+    pub(super) fn math(&mut self, f: &mut Frame<'a>, h: H, fun: M, args: &[H], env: &Env) -> Av {
+        let vals: Vec<Val> = args.iter().map(|a| self.getv(f, *a, env)).collect();
+        let refs: Vec<&Val> = vals.iter().collect();
+        let geometric = matches!(
+            fun,
+            M::Dot
+                | M::Normalize
+                | M::Length
+                | M::Distance
+                | M::Reflect
+                | M::Refract
+                | M::Cross
+                | M::FaceForward
+        );
+        let mut v = merged(&refs, !geometric, self);
+        v.key = math_key(fun, &vals.iter().map(|x| x.key).collect::<Vec<_>>());
+        let x = vals[0].clone();
+        let nan_mask = |v: &mut Val, ctx: &Ctx<'_>| {
+            v.tags
+                .retain(|t| ctx.events.class(t.event) != TagClass::MaskableNan)
+        };
+        match fun {
+            M::Abs => {
+                v.lax = x.lax.abs();
+                v.strict = x.strict.abs();
+                v.space = x.space;
+            }
+            M::Max | M::Min => {
+                let y = &vals[1];
+                let (lo, hi) = if fun == M::Max {
+                    (x.lax.max(y.lax), x.strict.max(y.strict))
+                } else {
+                    (x.lax.min(y.lax), x.strict.min(y.strict))
+                };
+                let main = if x.is_const() { y } else { &x };
+                v.space = main.space;
+                v.dist = if x.is_const() || y.is_const() {
+                    main.dist
+                } else {
+                    None
+                };
+                v.lax = lo;
+                v.strict = hi;
+                nan_mask(&mut v, self);
+            }
+            M::Clamp | M::Saturate => {
+                let (lo, hi) = match fun {
+                    M::Clamp => (vals[1].clone(), vals[2].clone()),
+                    _ => (Val::constant(0.0), Val::constant(1.0)),
+                };
+                v.lax = x.lax.max(lo.lax).min(hi.lax);
+                v.strict = x.strict.max(lo.strict).min(hi.strict);
+                v.space = x.space;
+                v.dist = x.dist;
+                nan_mask(&mut v, self);
+            }
+            M::Pow => self.pow(f, h, args, &vals, &mut v),
+            M::Dot => self.dot(f, h, args, &vals, &mut v),
+            M::Normalize => self.normalize(f, h, &x, &mut v),
+            M::Length => {
+                self.length(&x, &mut v);
+            }
+            M::Distance => {
+                let mut d = self.add(f, h, &x, &vals[1], args[0], args[1], true);
+                d.tags
+                    .retain(|t| self.events.class(t.event) != TagClass::Magnitude);
+                v.tags = join_tags(&v.tags, &d.tags);
+                self.length(&d, &mut v);
+            }
+            M::Cross => {
+                self.combine_spaces(f, h, (&x, args[0]), (&vals[1], args[1]), &mut v);
+                self.check_units(f, h, &[(&x, args[0]), (&vals[1], args[1])], &mut v);
+            }
+            M::Reflect | M::Refract | M::FaceForward => {
+                self.combine_spaces(f, h, (&x, args[0]), (&vals[1], args[1]), &mut v);
+                let n = &vals[1];
+                self.check_units(f, h, &[(n, args[1])], &mut v);
+                if fun == M::Reflect && x.unit == Unitness::Unit && n.unit == Unitness::Unit {
+                    v.unit = Unitness::Unit;
+                    v.set_range(Iv::UNIT);
+                }
+                if fun == M::FaceForward {
+                    v.lin = x.lin.clone();
+                    v.unit = x.unit.clone();
+                }
+            }
+            M::Exp | M::Exp2 => {
+                let e = |i: Iv| Iv::new(i.lo.exp(), i.hi.exp());
+                v.lax = e(x.lax);
+                v.strict = e(x.strict);
+                v.dist = x.dist;
+            }
+            M::Sqrt => {
+                let s = |i: Iv| Iv::new(i.lo.max(0.0).sqrt(), i.hi.max(0.0).sqrt());
+                v.lax = s(x.lax);
+                v.strict = s(x.strict);
+                v.dist = x.dist;
+            }
+            M::InverseSqrt => {
+                v.set_range(Iv::above(0.0, true));
+                v.dist = x.dist.map(|(l, m)| (l, m.flip()));
+            }
+            M::Sin | M::Cos => v.set_range(Iv::UNIT),
+            M::Acos => v.set_range(Iv::new(0.0, std::f64::consts::PI)),
+            M::Asin | M::Atan => v.set_range(Iv::new(
+                -std::f64::consts::FRAC_PI_2,
+                std::f64::consts::FRAC_PI_2,
+            )),
+            M::Atan2 => v.set_range(Iv::new(-std::f64::consts::PI, std::f64::consts::PI)),
+            M::Radians | M::Degrees => {
+                let k = if fun == M::Radians {
+                    std::f64::consts::PI / 180.0
+                } else {
+                    180.0 / std::f64::consts::PI
+                };
+                v.lax = x.lax.scale(k);
+                v.strict = x.strict.scale(k);
+            }
+            M::SmoothStep | M::Step => {
+                v.set_range(Iv::ZERO_ONE);
+                if fun == M::SmoothStep {
+                    let (e0, e1, t) = (&vals[0], &vals[1], &vals[2]);
+                    v.dist = match t.dist {
+                        Some((l, m)) if e0.lax.hi <= e1.lax.lo => Some((l, m)),
+                        Some((l, m)) if e0.lax.lo >= e1.lax.hi => Some((l, m.flip())),
+                        _ => None,
+                    };
+                }
+                nan_mask(&mut v, self);
+            }
+            M::Mix => {
+                let t = &vals[2];
+                if t.lax.lo >= 0.0 && t.lax.hi <= 1.0 {
+                    v.lax = x.lax.join(vals[1].lax);
+                    v.strict = x.strict.join(vals[1].strict);
+                }
+                v.space = x.space.join(vals[1].space);
+            }
+            M::Floor | M::Ceil | M::Round | M::Trunc => {
+                let g = |i: Iv| Iv::new(i.lo.floor(), i.hi.ceil());
+                v.lax = g(x.lax);
+                v.strict = g(x.strict);
+            }
+            M::Fract => v.set_range(Iv::ZERO_ONE),
+            M::Sign => v.set_range(Iv::UNIT),
+            M::Inverse | M::Transpose => {
+                let m = x.mat.clone().unwrap_or_else(Mat::unknown);
+                v.mat = Some(if fun == M::Inverse {
+                    m.inverse()
+                } else {
+                    m.transpose()
+                });
+            }
+            M::Fma => {
+                let p = self.mul(f, h, &x, &vals[1], args[0], args[1]);
+                return Av::V(self.add(f, h, &p, &vals[2], args[0], args[2], false));
+            }
+            _ => {}
+        }
+        self.finish(f, v)
+    }
+
+    /// `unnormalized-normal` for operands of a cosine or reflection.
+    fn check_units(&mut self, f: &Frame<'a>, h: H, ops: &[(&Val, H)], out: &mut Val) {
+        for (x, xh) in ops {
+            let Some(origin) = x.unit.not_unit() else {
+                continue;
+            };
+            let interpolated = matches!(x.unit, Unitness::Interpolated(_));
+            let t = self.event(
+                f,
+                h,
+                EventKind::UnnormalizedNormal {
+                    operand: self.site(f, *xh),
+                    origin: origin.clone(),
+                    interpolated,
+                },
+            );
+            out.tags = join_tags(&out.tags, &[t]);
+        }
+    }
+
+    fn length(&self, x: &Val, v: &mut Val) {
+        v.set_range(if x.unit == Unitness::Unit {
+            Iv::pt(1.0)
+        } else {
+            Iv::NONNEG
+        });
+        v.space = Sp::None;
+        v.key = hash_of(("length", x.key));
+        v.dist = Self::distance_of(x).map(|l| (l, Mono::Increasing));
+    }
+
+    /// The light whose distance a vector's length is (`lightPos - P`).
+    fn distance_of(x: &Val) -> Option<Light> {
+        match &x.lin {
+            Some(lin) => match lin.sense(x.space) {
+                Some((Sense::ToLight(l), _, false)) if l != Light::Directional => Some(l),
+                _ => None,
+            },
+            None if x.has(dep::ATTR_POSITION) && !x.has(dep::ATTR_NORMAL) => {
+                light_of_position(x.deps)
+            }
+            None => None,
+        }
+    }
+
+    fn pow(&mut self, f: &Frame<'a>, h: H, args: &[H], vals: &[Val], v: &mut Val) {
+        let (x, y) = (&vals[0], &vals[1]);
+        let range = |b: Iv, e: Iv| {
+            if b.lo >= 0.0 {
+                if b.hi <= 1.0 && e.lo >= 0.0 {
+                    Iv::ZERO_ONE
+                } else {
+                    Iv::NONNEG
+                }
+            } else {
+                Iv::TOP
+            }
+        };
+        v.lax = range(x.lax, y.lax);
+        v.strict = range(x.strict, y.strict);
+        v.space = x.space;
+        v.dist = match x.dist {
+            Some(d) if y.lax.is_const() && y.lax.lo > 0.0 && x.lax.lo >= 0.0 => Some(d),
+            _ => None,
+        };
+        if x.has(dep::VIEW) || dep::has(y.deps, Quantity::Ns) {
+            v.deps |= dep::SPEC;
+            self.log.specular_pows.push((self.site(f, h), self.stage));
+        }
+        let tag = if x.lax.can_neg() {
+            Some(EventKind::UnclampedPow {
+                base: self.site(f, args[0]),
+                base_range: x.lax,
+            })
+        } else if x.lax.has_zero() && y.lax.lo <= 0.0 {
+            Some(EventKind::PowZeroExponent {
+                base: self.site(f, args[0]),
+                exponent: self.site(f, args[1]),
+                exponent_range: y.lax,
+                shader_fault: y.strict.lo <= 0.0,
+            })
+        } else {
+            None
+        };
+        if let Some(kind) = tag {
+            let t = self.event(f, h, kind);
+            v.tags = join_tags(&v.tags, &[t]);
+        }
+    }
+
+    fn dot(&mut self, f: &Frame<'a>, h: H, args: &[H], vals: &[Val], v: &mut Val) {
+        let (a, b) = (&vals[0], &vals[1]);
+        let n = self.vec_size(f, args[0]) as f64;
+        self.combine_spaces(f, h, (a, args[0]), (b, args[1]), v);
+        v.space = Sp::None;
+        let same = a.key == b.key && a.key != 0;
+        let range = |x: Iv, y: Iv| {
+            if same {
+                Iv::NONNEG
+            } else if a.unit == Unitness::Unit && b.unit == Unitness::Unit {
+                Iv::UNIT
+            } else {
+                x.mul(y).scale(n)
+            }
+        };
+        v.lax = range(a.lax, b.lax);
+        v.strict = range(a.strict, b.strict);
+        v.key = hash_of(("dot", a.key.min(b.key), a.key.max(b.key)));
+        if same {
+            v.dist = Self::distance_of(a).map(|l| (l, Mono::Increasing));
+            return;
+        }
+        self.check_units(f, h, &[(a, args[0]), (b, args[1])], v);
+        // A cosine of the normal and a light direction: the lecture's N . vL.
+        let sense = |x: &Val| x.lin.as_ref().and_then(|l| l.sense(x.space)).map(|s| s.0);
+        let light_dir = |x: &Val| match sense(x) {
+            Some(Sense::ToLight(l)) => Some(l),
+            None if x.has(dep::light_geometry())
+                && !x.has(dep::ATTR_NORMAL | dep::VIEW)
+                && x.lin.is_none() =>
+            {
+                Some(light_of_position(x.deps).unwrap_or(Light::Directional))
+            }
+            _ => None,
+        };
+        let normal = |x: &Val| Self::is_normal(x);
+        let light = match (normal(a), normal(b)) {
+            (true, false) => light_dir(b),
+            (false, true) => light_dir(a),
+            _ => None,
+        };
+        if let Some(light) = light {
+            v.deps |= match self.stage {
+                Stage::Vertex => dep::LIT_VERTEX,
+                _ => dep::LIT_FRAGMENT,
+            };
+            if !self.log.first_cosine.iter().any(|(s, _)| *s == self.stage) {
+                let site = self.site(f, h);
+                self.log.first_cosine.push((self.stage, site));
+            }
+            if v.lax.can_neg() {
+                let t = self.event(f, h, EventKind::UnclampedDiffuse { light });
+                v.tags = join_tags(&v.tags, &[t]);
+            }
+        }
+    }
+
+    fn normalize(&mut self, f: &Frame<'a>, h: H, x: &Val, v: &mut Val) {
+        v.space = x.space;
+        v.unit = Unitness::Unit;
+        v.set_range(Iv::UNIT);
+        v.key = hash_of(("normalize", x.key));
+        let terms = x.lin.as_ref().and_then(|l| l.terms(x.space));
+        if terms
+            .as_ref()
+            .is_some_and(|t| t.iter().any(|t| t.sense == Sense::ToEye))
+        {
+            v.deps |= dep::VIEW;
+        }
+        v.lin = match terms.as_deref() {
+            Some([one]) => Some(Lin::atom(Atom::Unit(one.sense), one.coeff.signum())),
+            _ => None,
+        };
+        if let Some((class, what)) = zero_class(x, terms.as_deref()) {
+            let t = self.event(f, h, EventKind::ZeroNormalize { class, what });
+            v.tags = join_tags(&v.tags, &[t]);
+        }
+    }
+}
+
+fn sense_words(s: Sense) -> &'static str {
+    match s {
+        Sense::ToLight(_) => "the direction to the light",
+        Sense::ToEye => "the direction to the viewer",
+        Sense::Normal => "the normal",
+        Sense::Axis(_) => "the spot light's axis",
+    }
+}
+
+/// Whether `normalize(x)` can see a zero vector, and in which configuration.
+fn zero_class(x: &Val, terms: Option<&[Term]>) -> Option<(ZeroClass, String)> {
+    if x.is_zero() || x.lin.as_ref().is_some_and(|l| l.is_zero() && !l.scaled) {
+        return Some((ZeroClass::Always, "it is always the zero vector".into()));
+    }
+    let terms = terms?;
+    let [p, q] = terms else { return None };
+    let scaled = x.lin.as_ref().is_some_and(|l| l.scaled);
+    if p.unit && q.unit && !scaled && (p.coeff.abs() - q.coeff.abs()).abs() > 1e-9 {
+        return None; // unit vectors of different weights never cancel
+    }
+    let opposite = p.coeff * q.coeff > 0.0; // a + b = 0 needs a = -b
+    let (mut s1, mut s2) = (p.sense, q.sense);
+    if s2 < s1 {
+        std::mem::swap(&mut s1, &mut s2);
+    }
+    let pair = matches!(
+        (s1, s2),
+        (Sense::ToLight(_), Sense::ToEye)
+            | (Sense::ToLight(_), Sense::Normal)
+            | (Sense::ToEye, Sense::Normal)
+    );
+    if !pair {
+        return None;
+    }
+    let (w1, w2) = (sense_words(s1), sense_words(s2));
+    Some(if opposite {
+        (
+            ZeroClass::Unlit,
+            format!("it is zero where {w1} is opposite to {w2}, where the surface is not lit"),
+        )
+    } else {
+        (
+            ZeroClass::Lit,
+            format!(
+                "it is zero where {w1} equals {w2}, a configuration that is lit and visible (for the light and the viewer: the centre of the highlight)"
+            ),
+        )
+    })
+}

@@ -1,0 +1,287 @@
+//! Lighting lints: the classic homework mistakes, found in naga's IR, with evidence.
+//!
+//! In: a validated [`Program`], its [`SourceDb`] and the binding [`Profile`] (which uniform is
+//! which scene quantity, so which coordinate space it lives in). Out: [`Finding`]s: a
+//! [`Diagnostic`] with a stable code, a span in the student's file, why it matters (the lecture's
+//! formula) and a fix, plus the [`Evidence`] that found it.
+//!
+//! Rules (one file each; `docs/lint.md` has the details and the measured precision and recall):
+//! `missing-specular`, `unclamped-pow`, `pow-zero-exponent`, `unclamped-diffuse`,
+//! `unnormalized-normal`, `normal-matrix`, `missing-attenuation`, `mixed-spaces`,
+//! `zero-normalize` (warnings, `pow-zero-exponent` a note when only an `Ns 0` material reaches it)
+//! and the note `shading-stage`. Every rule reads one [`analysis::Analysis`]: an abstract
+//! interpretation of the vertex then the fragment stage, whose events count only when they reach
+//! an output, so dead code and dropped values are never reported.
+//!
+//! Evidence is [`Evidence::Static`] today; the render probes (perturb `Ks`, `Ns`, the light's
+//! distance, the camera, a non-uniform scale and compare images) add [`Evidence::Probe`] to the
+//! same finding through [`Finding::add_evidence`], matched by code and span.
+
+pub mod analysis;
+mod attenuation;
+mod diffuse;
+mod normal_matrix;
+mod pow;
+mod pow_zero;
+pub mod sarif;
+mod spaces;
+mod specular;
+mod stage;
+mod unnormalized;
+mod zero_normalize;
+
+use std::collections::BTreeSet;
+
+use crate::diagnostics::{Diagnostic, Severity, SourceDb, Span};
+use crate::front::Program;
+use crate::render::profile::Profile;
+use analysis::domain::Site;
+use analysis::Analysis;
+
+/// How a finding was established.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Evidence {
+    /// From the IR alone: what the dataflow, space and range analysis proved.
+    Static(StaticEvidence),
+    /// From rendering: a quantity was perturbed and the images compared.
+    Probe(ProbeEvidence),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticEvidence {
+    /// One line: what was proven ("`Ks` does not reach `FragColor`").
+    pub summary: String,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProbeEvidence {
+    /// What was perturbed ("Ks 0.6 -> 0", "light moved twice as far").
+    pub perturbation: String,
+    /// How much the image changed (mean FLIP).
+    pub change: f64,
+    /// One line for people.
+    pub summary: String,
+}
+
+impl Evidence {
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Evidence::Static(_) => "static",
+            Evidence::Probe(_) => "probe",
+        }
+    }
+    pub fn summary(&self) -> &str {
+        match self {
+            Evidence::Static(s) => &s.summary,
+            Evidence::Probe(p) => &p.summary,
+        }
+    }
+}
+
+/// One lint finding.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Finding {
+    pub diagnostic: Diagnostic,
+    pub evidence: Vec<Evidence>,
+}
+
+impl Finding {
+    fn new(diagnostic: Diagnostic, summary: impl Into<String>) -> Finding {
+        Finding {
+            diagnostic,
+            evidence: vec![Evidence::Static(StaticEvidence {
+                summary: summary.into(),
+            })],
+        }
+    }
+    pub fn code(&self) -> &'static str {
+        self.diagnostic.code
+    }
+    pub fn add_evidence(&mut self, e: Evidence) {
+        self.evidence.push(e);
+    }
+    /// The diagnostic with one note per piece of evidence.
+    pub fn to_diagnostic(&self) -> Diagnostic {
+        let mut d = self.diagnostic.clone();
+        for e in &self.evidence {
+            d = d.with_note(format!("evidence ({}): {}", e.kind(), e.summary()));
+        }
+        d
+    }
+}
+
+/// A lint rule, for documentation and SARIF.
+#[derive(Debug, Clone, Copy)]
+pub struct Rule {
+    pub code: &'static str,
+    pub summary: &'static str,
+    pub help: &'static str,
+}
+
+pub const RULES: &[Rule] = &[
+    Rule {
+        code: "missing-specular",
+        summary: "No specular term reaches the output (never read, constant zero, dropped or multiplied by zero).",
+        help: "Add ks * I * max(0, V.R)^n (Blinn-Phong: max(0, N.H)^n) for every light to the output colour.",
+    },
+    Rule {
+        code: "unclamped-pow",
+        summary: "pow(x, n) where x can be negative: undefined in GLSL and WGSL (NaN on lavapipe).",
+        help: "Clamp the base: pow(max(dot(R, V), 0.0), Ns).",
+    },
+    Rule {
+        code: "pow-zero-exponent",
+        summary: "pow(0, y) with y <= 0 is reachable: undefined (NaN on lavapipe); real MTL files contain Ns 0.",
+        help: "Guard the exponent, pow(x, max(Ns, 1e-4)), or skip the term where the base is 0.",
+    },
+    Rule {
+        code: "unclamped-diffuse",
+        summary: "N.L used without max(0, ...): light is subtracted on the side facing away from the light.",
+        help: "Use max(dot(N, L), 0.0).",
+    },
+    Rule {
+        code: "unnormalized-normal",
+        summary: "An interpolated (or scaled) normal or direction used in a cosine without normalize.",
+        help: "Normalize after interpolating: vec3 N = normalize(iNormal).",
+    },
+    Rule {
+        code: "normal-matrix",
+        summary: "A normal transformed by the world, view*world or MVP matrix instead of the normal matrix.",
+        help: "Use normalMatrix, or transpose(inverse(mat3(worldMatrix))) for world space.",
+    },
+    Rule {
+        code: "missing-attenuation",
+        summary: "A point or spot light whose contribution does not fall off with distance.",
+        help: "Divide the light's intensity by the squared distance: I / (d * d).",
+    },
+    Rule {
+        code: "mixed-spaces",
+        summary: "Vectors from different coordinate spaces combined (world-space light data with view-space positions or normals).",
+        help: "Bring every vector to one space: viewMatrix * vec4(p, 1.0) for points, vec4(d, 0.0) for directions.",
+    },
+    Rule {
+        code: "zero-normalize",
+        summary: "normalize of a value that can be the zero vector where it matters.",
+        help: "Check the signs (H = normalize(L + V) with L towards the light, V towards the viewer), or guard the zero case.",
+    },
+    Rule {
+        code: "shading-stage",
+        summary: "Where lighting is computed: per vertex (Gouraud shading) or per fragment (Phong shading).",
+        help: "Informational.",
+    },
+];
+
+/// Whether a code is one of the lighting lints (`check`'s codes are not).
+pub fn is_lint_code(code: &str) -> bool {
+    RULES.iter().any(|r| r.code == code)
+}
+
+/// Whether a diagnostic is a lighting lint that counts as a finding (a warning or an error, not
+/// an informational note).
+pub fn is_lint_finding(d: &Diagnostic) -> bool {
+    is_lint_code(d.code) && d.severity >= Severity::Warning
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct LintOptions {
+    /// Static evidence only (no render probes). Probes are not implemented yet, so this is
+    /// what every run does today.
+    pub static_only: bool,
+}
+
+/// What the rules read.
+pub(crate) struct RuleCx<'a> {
+    pub db: &'a SourceDb,
+    pub program: &'a Program,
+    pub analysis: &'a Analysis,
+    pub live: BTreeSet<u32>,
+}
+
+impl RuleCx<'_> {
+    /// The events of one code that reach an output.
+    fn live_events(&self, code: &str) -> Vec<&analysis::events::Event> {
+        self.live
+            .iter()
+            .filter_map(|i| self.analysis.events.get(*i as usize))
+            .filter(|e| e.kind.code() == code)
+            .collect()
+    }
+    /// The text at a site, on one line.
+    fn text(&self, site: &Site) -> String {
+        site.span
+            .as_ref()
+            .map_or(String::new(), |s| self.snippet(s))
+    }
+    fn snippet(&self, s: &Span) -> String {
+        let t = self.db.text(s.file).get(s.range.clone()).unwrap_or("");
+        let one: String = t.split_whitespace().collect::<Vec<_>>().join(" ");
+        if one.chars().count() > 60 {
+            format!("{}...", one.chars().take(57).collect::<String>())
+        } else {
+            one
+        }
+    }
+    /// `code` with backticks, or a fallback when the site has no text.
+    fn quoted(&self, site: &Site, fallback: &str) -> String {
+        let t = self.text(site);
+        if t.is_empty() {
+            fallback.to_string()
+        } else {
+            format!("`{t}`")
+        }
+    }
+    /// Points a diagnostic at a site, or at its unit's file.
+    fn at(&self, d: Diagnostic, site: &Site, message: impl Into<String>) -> Diagnostic {
+        match &site.span {
+            Some(s) => d.with_span(s.clone(), message),
+            None => d.in_file(self.program.units[site.unit].file),
+        }
+    }
+    fn label(&self, d: Diagnostic, site: &Site, message: impl Into<String>) -> Diagnostic {
+        match &site.span {
+            Some(s) if d.primary.as_ref() != Some(s) => d.with_label(s.clone(), message),
+            _ => d,
+        }
+    }
+}
+
+/// Lints one program. Findings come sorted by file and position.
+pub fn lint(
+    db: &SourceDb,
+    program: &Program,
+    profile: &Profile,
+    _opts: &LintOptions,
+) -> Vec<Finding> {
+    let analysis = analysis::analyze(db, program, profile);
+    let live = analysis.live();
+    let cx = RuleCx {
+        db,
+        program,
+        analysis: &analysis,
+        live,
+    };
+    let mut out = Vec::new();
+    out.extend(specular::check(&cx));
+    out.extend(pow::check(&cx));
+    out.extend(pow_zero::check(&cx));
+    out.extend(diffuse::check(&cx));
+    out.extend(unnormalized::check(&cx));
+    out.extend(normal_matrix::check(&cx));
+    out.extend(attenuation::check(&cx));
+    out.extend(spaces::check(&cx));
+    out.extend(zero_normalize::check(&cx));
+    out.extend(stage::check(&cx));
+    out.sort_by_key(|f| {
+        let p = f.diagnostic.primary.as_ref();
+        (
+            p.map(|s| s.file),
+            p.map(|s| s.range.start),
+            f.diagnostic.code,
+        )
+    });
+    out
+}
+
+/// The lecture's formula, quoted in the notes.
+pub(crate) const FORMULA: &str =
+    "L = ka·Ia + Σ I·(kd·max(0, N·vL) + ks·max(0, vE·vR)^n), or ks·max(0, N·vH)^n for Blinn-Phong";

@@ -1,0 +1,95 @@
+//! `mixed-spaces`: vectors from different coordinate spaces combined.
+//!
+//! In: the analysis. Out: one warning per pair of spaces and operation kind (the first site is the
+//! primary, later sites are labels). Spaces come from the binding profile
+//! ([`Quantity::space`](crate::render::profile::Quantity::space)): light positions and directions
+//! and `cameraPos` are world space; `worldMatrix` maps object to world, `viewMatrix` world to
+//! view, `projMatrix` view to clip, `MVP` object to clip, `normalMatrix` object normals to view.
+//! They flow through matrix products, so `viewMatrix * vec4(pointLightPos, 1.0)` is view space and
+//! `lightPos - iPosView` mixes world with view. Three shapes: two vectors of different spaces
+//! combined (`+`, `-`, `dot`, `distance`, `reflect`, `cross`), a matrix applied to a vector of
+//! the wrong space (`viewMatrix * vec4(Position, 1.0)` skips the world matrix), two matrices that
+//! do not chain (`worldMatrix * viewMatrix`).
+
+use std::collections::BTreeMap;
+
+use super::analysis::events::{EventKind, MixOp};
+use super::{Finding, RuleCx};
+use crate::diagnostics::Diagnostic;
+use crate::render::profile::Space;
+
+fn fix(a: Space, b: Space) -> String {
+    match (a, b) {
+        (Space::World, Space::View) | (Space::View, Space::World) => "bring the world-space vector to view space: `(viewMatrix * vec4(p, 1.0)).xyz` for a point, `(viewMatrix * vec4(d, 0.0)).xyz` for a direction; or do all the lighting in world space (world-space position and normal, `cameraPos` for the viewer)".into(),
+        (Space::Object, _) | (_, Space::Object) => "transform the object-space vector first: `worldMatrix * vec4(Position, 1.0)` to world space, then `viewMatrix` to view space; normals through the normal matrix".into(),
+        _ => "compute lighting in one space (view or world); clip space (`gl_Position`, `projMatrix`) is for the rasterizer only".into(),
+    }
+}
+
+pub(crate) fn check(cx: &RuleCx<'_>) -> Vec<Finding> {
+    // Group by (op, spaces): one wrong uniform used in three places is one finding.
+    let mut groups: BTreeMap<(u8, Space, Space), Vec<&super::analysis::events::Event>> =
+        BTreeMap::new();
+    for e in cx.live_events("mixed-spaces") {
+        let EventKind::MixedSpaces { left, right, op } = &e.kind else {
+            continue;
+        };
+        let (a, b) = if left.0 <= right.0 {
+            (left.0, right.0)
+        } else {
+            (right.0, left.0)
+        };
+        groups.entry((*op as u8, a, b)).or_default().push(e);
+    }
+    let mut out = Vec::new();
+    for events in groups.values() {
+        let e = events[0];
+        let EventKind::MixedSpaces { left, right, op } = &e.kind else {
+            continue;
+        };
+        let (l, r) = (
+            cx.quoted(&left.1, "a vector"),
+            cx.quoted(&right.1, "a vector"),
+        );
+        let here = cx.quoted(&e.site, "this expression");
+        let (message, primary, ll, rl) = match op {
+            MixOp::Combine => (
+                format!("{here} combines a {}-space vector with a {}-space vector", left.0.name(), right.0.name()),
+                "the spaces differ".to_string(),
+                format!("{} space", left.0.name()),
+                format!("{} space", right.0.name()),
+            ),
+            MixOp::Apply => (
+                format!("{r} takes {}-space vectors, but {l} is in {} space", right.0.name(), left.0.name()),
+                "the matrix is applied to a vector of another space".to_string(),
+                format!("{} space", left.0.name()),
+                format!("expects {} space", right.0.name()),
+            ),
+            MixOp::Chain => (
+                format!("{here}: the matrices do not chain ({l} takes {}-space vectors, {r} gives {}-space ones)", left.0.name(), right.0.name()),
+                "applied in the wrong order?".to_string(),
+                format!("takes {} space", left.0.name()),
+                format!("gives {} space", right.0.name()),
+            ),
+        };
+        let mut d = Diagnostic::warning("mixed-spaces", message);
+        d = cx.at(d, &e.site, primary);
+        d = cx.label(d, &left.1, ll);
+        d = cx.label(d, &right.1, rl);
+        for other in &events[1..] {
+            d = cx.label(d, &other.site, "the same mix-up here");
+        }
+        d = d
+            .with_note("why it matters: the lecture: lighting can be computed in any coordinate space, but “all objects should use the SAME coordinate space”; the course's host passes light positions and directions and `cameraPos` in world space and `normalMatrix` maps normals to view space")
+            .with_help(fix(left.0, right.0));
+        out.push(Finding::new(
+            d,
+            format!(
+                "space analysis (binding profile roles through the matrix products): {} space meets {} space",
+                left.0.name(),
+                right.0.name()
+            ),
+        ));
+    }
+    out
+}
