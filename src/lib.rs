@@ -23,3 +23,8 @@ pub mod scene;
 pub mod source;
 pub mod sweep;
 pub mod transpile;
+
+/// The README's Rust examples run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
