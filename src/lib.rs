@@ -14,6 +14,7 @@ pub mod compare;
 pub mod diagnostics;
 pub mod dialect;
 pub mod front;
+pub mod grade;
 pub mod layout;
 pub mod lint;
 pub mod reference;

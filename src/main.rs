@@ -5,6 +5,8 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod cli_grade;
+
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 
@@ -216,6 +218,37 @@ enum Command {
         #[arg(long, value_enum, default_value = "human")]
         format: Format,
     },
+    /// The findings of `check` plus lighting lints (missing specular, unclamped pow, mixed
+    /// spaces, ...), each with its evidence.
+    Lint {
+        #[command(flatten)]
+        inputs: Inputs,
+        #[arg(long, value_enum, default_value = "human")]
+        format: LintFormat,
+        /// Static evidence only: no render probes.
+        #[arg(long = "static")]
+        static_only: bool,
+        /// Binding profile (TOML): which uniform is which scene quantity (and so which space).
+        #[arg(long)]
+        profile: Option<PathBuf>,
+        #[arg(long, value_enum, default_value = "auto")]
+        color: ColorChoice,
+    },
+    /// Grade a folder of submissions against a reference: isolated, parallel, resumable.
+    Grade(cli_grade::GradeArgs),
+    /// Combine the output folders of sharded `grade` runs into one report.
+    Merge(cli_grade::MergeArgs),
+    /// One submission, in the child process `grade` starts (internal).
+    #[command(hide = true)]
+    GradeOne(cli_grade::GradeOneArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+enum LintFormat {
+    Human,
+    Json,
+    /// SARIF 2.1.0 (GitHub code scanning).
+    Sarif,
 }
 
 fn main() -> ExitCode {
@@ -791,7 +824,74 @@ fn run(cli: Cli) -> Result<u8> {
             }
             Ok(0)
         }
+        Command::Lint {
+            inputs,
+            format,
+            static_only,
+            profile,
+            color,
+        } => run_lint(&inputs, format, static_only, profile.as_deref(), color),
+        Command::Grade(args) => cli_grade::grade(args),
+        Command::Merge(args) => cli_grade::merge(args),
+        Command::GradeOne(args) => cli_grade::grade_one(args),
     }
+}
+
+/// `lint`: `check`'s diagnostics (binding checks against the profile included), then the lints
+/// of every valid program. Exit 1 when there is an error or a lint warning.
+fn run_lint(
+    inputs: &Inputs,
+    format: LintFormat,
+    static_only: bool,
+    profile: Option<&Path>,
+    color: ColorChoice,
+) -> Result<u8> {
+    use shadecheck::lint;
+    let profile = match profile {
+        Some(p) => Profile::load(p)?,
+        None => Profile::default(),
+    };
+    let mut db = SourceDb::new();
+    let mut bindings = |p: &front::Program| layout::binding_checks(p, Provider::Profile(&profile));
+    let (programs, diags) = build_all(&mut db, inputs, Some(&mut bindings));
+    let opts = lint::LintOptions { static_only };
+    let findings: Vec<lint::Finding> = programs
+        .iter()
+        .flat_map(|p| lint::lint(&db, p, &profile, &opts))
+        .collect();
+    match format {
+        LintFormat::Human => {
+            print!(
+                "{}",
+                lint::sarif::to_human(&db, &diags, &findings, use_color(color))
+            );
+            let lints = findings
+                .iter()
+                .filter(|f| lint::is_lint_finding(&f.diagnostic))
+                .count();
+            let errors = diags.iter().filter(|d| d.is_error()).count();
+            if errors + lints > 0 {
+                eprintln!("{errors} error(s), {lints} lint warning(s)");
+            }
+        }
+        LintFormat::Json => println!(
+            "{}",
+            serde_json::to_string_pretty(&lint::sarif::to_json(&db, &diags, &findings))?
+        ),
+        LintFormat::Sarif => println!(
+            "{}",
+            serde_json::to_string_pretty(&lint::sarif::to_sarif(&db, &diags, &findings))?
+        ),
+    }
+    let code = exit_code(&diags);
+    if code == 0
+        && findings
+            .iter()
+            .any(|f| lint::is_lint_finding(&f.diagnostic))
+    {
+        return Ok(1);
+    }
+    Ok(code)
 }
 
 /// Loads the `--host` manifest, if any; its errors point into the TOML file.

@@ -32,11 +32,7 @@ pub(crate) fn check(cx: &RuleCx<'_>) -> Vec<Finding> {
                 light.name()
             ),
         );
-        let d = cx.at(
-            d,
-            &u.site,
-            format!("reaches {sink} without a 1/d² factor"),
-        );
+        let d = cx.at(d, &u.site, format!("reaches {sink} without a 1/d² factor"));
         let d = d
             .with_note("why it matters: the lecture: “lighting attenuation is proportional to the square of the distance between the light and the point”; the course's host and reference use radiance = I / d² (only a directional light has no attenuation)")
             .with_help(format!(

@@ -46,7 +46,7 @@ pub(crate) fn check(cx: &RuleCx<'_>) -> Vec<Finding> {
             ),
         );
         let d = d
-            .with_note("GLSL and WGSL leave pow(x, y) undefined for x < 0; lavapipe returns NaN, so every pixel facing away from the highlight gets NaN (black, or garbage after blending)")
+            .with_note("GLSL and WGSL leave pow(x, y) undefined for x < 0 (lavapipe returns NaN): pixels facing away from the highlight get NaN, black or garbage")
             .with_note(format!("why it matters: the lecture clamps the cosine before the exponent: {FORMULA}"))
             .with_help(format!("clamp the base: `pow(max({}, 0.0), ...)`", cx.text(base)));
         out.push(Finding::new(

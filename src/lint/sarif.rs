@@ -93,7 +93,7 @@ fn location(db: &SourceDb, span: &Span, message: Option<&str>) -> Value {
 fn message(d: &Diagnostic) -> String {
     let mut text = d.message.clone();
     for n in &d.notes {
-        text.push_str("\n");
+        text.push('\n');
         text.push_str(n);
     }
     if let Some(h) = &d.help {

@@ -18,6 +18,21 @@ use super::{Finding, RuleCx};
 use crate::diagnostics::Diagnostic;
 use crate::render::profile::Space;
 
+fn fix_op(op: MixOp, a: Space, b: Space) -> String {
+    match op {
+        MixOp::PointAsDirection => {
+            "transform positions with w = 1: `(viewMatrix * vec4(pointLightPos, 1.0)).xyz`".into()
+        }
+        MixOp::DirectionAsPoint => {
+            "transform directions with w = 0: `(viewMatrix * vec4(-dirLightDir, 0.0)).xyz`".into()
+        }
+        MixOp::EyeAtOrigin => {
+            "in world space the direction to the viewer is `normalize(cameraPos - P)`".into()
+        }
+        _ => fix(a, b),
+    }
+}
+
 fn fix(a: Space, b: Space) -> String {
     match (a, b) {
         (Space::World, Space::View) | (Space::View, Space::World) => "bring the world-space vector to view space: `(viewMatrix * vec4(p, 1.0)).xyz` for a point, `(viewMatrix * vec4(d, 0.0)).xyz` for a direction; or do all the lighting in world space (world-space position and normal, `cameraPos` for the viewer)".into(),
@@ -65,6 +80,24 @@ pub(crate) fn check(cx: &RuleCx<'_>) -> Vec<Finding> {
                 format!("{} space", left.0.name()),
                 format!("expects {} space", right.0.name()),
             ),
+            MixOp::PointAsDirection => (
+                format!("{l} is a position, but it goes through {r} without the translation (w = 0 or a 3x3 matrix): it does not land in {} space", right.0.name()),
+                "the translation is dropped".to_string(),
+                "a position".to_string(),
+                "its translation is lost".to_string(),
+            ),
+            MixOp::DirectionAsPoint => (
+                format!("{l} is a direction, but it goes through {r} with w = 1: the translation is added to it"),
+                "a direction picks up the translation".to_string(),
+                "a direction".to_string(),
+                format!("translates {} space", right.0.name()),
+            ),
+            MixOp::EyeAtOrigin => (
+                format!("{here} takes the {} origin for the camera: `-P` points to the viewer only in view space", left.0.name()),
+                "not the direction to the viewer".to_string(),
+                format!("a {}-space position", left.0.name()),
+                String::new(),
+            ),
             MixOp::Chain => (
                 format!("{here}: the matrices do not chain ({l} takes {}-space vectors, {r} gives {}-space ones)", left.0.name(), right.0.name()),
                 "applied in the wrong order?".to_string(),
@@ -75,13 +108,15 @@ pub(crate) fn check(cx: &RuleCx<'_>) -> Vec<Finding> {
         let mut d = Diagnostic::warning("mixed-spaces", message);
         d = cx.at(d, &e.site, primary);
         d = cx.label(d, &left.1, ll);
-        d = cx.label(d, &right.1, rl);
+        if !rl.is_empty() {
+            d = cx.label(d, &right.1, rl);
+        }
         for other in &events[1..] {
             d = cx.label(d, &other.site, "the same mix-up here");
         }
         d = d
             .with_note("why it matters: the lecture: lighting can be computed in any coordinate space, but “all objects should use the SAME coordinate space”; the course's host passes light positions and directions and `cameraPos` in world space and `normalMatrix` maps normals to view space")
-            .with_help(fix(left.0, right.0));
+            .with_help(fix_op(*op, left.0, right.0));
         out.push(Finding::new(
             d,
             format!(

@@ -17,7 +17,9 @@ pub(crate) fn check(cx: &RuleCx<'_>) -> Vec<Finding> {
     let Some(sink) = a.sinks.iter().find(|s| s.val.deps & lit != 0) else {
         return Vec::new();
     };
-    if a.sinks.iter().any(|s| s.val.deps & dep::SPEC != 0) {
+    // Specular evidence: `Ks` itself, or a highlight-shaped `pow`.
+    let spec = dep::SPEC | dep::q(Quantity::Ks);
+    if a.sinks.iter().any(|s| s.val.deps & spec != 0) {
         return Vec::new();
     }
     let per_vertex = sink.val.deps & dep::LIT_FRAGMENT == 0;

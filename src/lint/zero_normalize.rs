@@ -10,6 +10,7 @@
 //!   behind the surface), and the NaN reaches the output without passing a `max`, `min`, `clamp`,
 //!   `step`, `smoothstep` or comparison, which remove it. The correct Blinn-Phong
 //!   `pow(max(dot(N, normalize(L + V)), 0.0), Ns)` is therefore not reported.
+//!
 //! Degenerate cases (a light exactly on the surface, the camera on the surface) are ignored.
 
 use super::analysis::events::{EventKind, ZeroClass};
@@ -29,7 +30,7 @@ pub(crate) fn check(cx: &RuleCx<'_>) -> Vec<Finding> {
         );
         let d = cx.at(d, &e.site, "normalize(0) is undefined");
         let mut d = d.with_note(
-            "GLSL and WGSL leave normalize(0) undefined; lavapipe computes 0 · inversesqrt(0) = NaN, and a NaN pixel stays NaN",
+            "GLSL and WGSL leave normalize(0) undefined (typically 0 · inversesqrt(0) = NaN), and a NaN pixel stays NaN",
         );
         if *class == ZeroClass::Unlit {
             d = d.with_note(

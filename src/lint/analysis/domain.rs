@@ -99,30 +99,21 @@ impl Iv {
             o
         }
     }
-    pub fn neg(self) -> Iv {
-        Iv::new(-self.hi, -self.lo)
-    }
-    pub fn add(self, o: Iv) -> Iv {
-        Iv::new(fix_lo(self.lo + o.lo), fix_hi(self.hi + o.hi))
-    }
-    pub fn sub(self, o: Iv) -> Iv {
-        self.add(o.neg())
-    }
-    pub fn mul(self, o: Iv) -> Iv {
-        let c = [
-            mul0(self.lo, o.lo),
-            mul0(self.lo, o.hi),
-            mul0(self.hi, o.lo),
-            mul0(self.hi, o.hi),
-        ];
-        Iv::new(
-            c.iter().copied().fold(f64::INFINITY, f64::min),
-            c.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        )
-    }
+
     pub fn recip(self) -> Iv {
+        // 1 / inf is approached, never reached: keep the result off zero.
+        let inv = |x: f64, toward: f64| {
+            if x.is_infinite() {
+                toward
+            } else {
+                1.0 / x
+            }
+        };
         if self.lo > 0.0 || self.hi < 0.0 {
-            Iv::new(1.0 / self.hi, 1.0 / self.lo)
+            Iv::new(
+                inv(self.hi, f64::MIN_POSITIVE),
+                inv(self.lo, -f64::MIN_POSITIVE),
+            )
         } else if self.lo == 0.0 && self.hi > 0.0 {
             Iv::new(1.0 / self.hi, f64::INFINITY)
         } else if self.hi == 0.0 && self.lo < 0.0 {
@@ -131,9 +122,7 @@ impl Iv {
             Iv::TOP
         }
     }
-    pub fn div(self, o: Iv) -> Iv {
-        self.mul(o.recip())
-    }
+
     pub fn max(self, o: Iv) -> Iv {
         Iv::new(self.lo.max(o.lo), self.hi.max(o.hi))
     }
@@ -144,13 +133,13 @@ impl Iv {
         if self.lo >= 0.0 {
             self
         } else if self.hi <= 0.0 {
-            self.neg()
+            -self
         } else {
             Iv::new(0.0, (-self.lo).max(self.hi))
         }
     }
     pub fn scale(self, c: f64) -> Iv {
-        self.mul(Iv::pt(c))
+        self * Iv::pt(c)
     }
     /// Bounds that grew become infinite (loop widening).
     pub fn widen(self, next: Iv) -> Iv {
@@ -173,6 +162,51 @@ impl Iv {
     }
     pub fn below(c: f64, strict: bool) -> Iv {
         Iv::new(f64::NEG_INFINITY, if strict { c.next_down() } else { c })
+    }
+}
+
+impl std::ops::Neg for Iv {
+    type Output = Iv;
+    fn neg(self) -> Iv {
+        Iv::new(-self.hi, -self.lo)
+    }
+}
+
+impl std::ops::Add for Iv {
+    type Output = Iv;
+    fn add(self, o: Iv) -> Iv {
+        Iv::new(fix_lo(self.lo + o.lo), fix_hi(self.hi + o.hi))
+    }
+}
+
+impl std::ops::Sub for Iv {
+    type Output = Iv;
+    fn sub(self, o: Iv) -> Iv {
+        self + -o
+    }
+}
+
+impl std::ops::Mul for Iv {
+    type Output = Iv;
+    fn mul(self, o: Iv) -> Iv {
+        let c = [
+            mul0(self.lo, o.lo),
+            mul0(self.lo, o.hi),
+            mul0(self.hi, o.lo),
+            mul0(self.hi, o.hi),
+        ];
+        Iv::new(
+            c.iter().copied().fold(f64::INFINITY, f64::min),
+            c.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        )
+    }
+}
+
+impl std::ops::Div for Iv {
+    type Output = Iv;
+    #[allow(clippy::suspicious_arithmetic_impl)] // x / y is x * (1 / y) for intervals
+    fn div(self, o: Iv) -> Iv {
+        self * o.recip()
     }
 }
 
@@ -296,7 +330,7 @@ impl Lin {
         }
     }
     fn norm(mut self) -> Lin {
-        self.terms.sort_by(|a, b| a.0.cmp(&b.0));
+        self.terms.sort_by_key(|a| a.0);
         let mut out: Vec<(Atom, f64)> = Vec::new();
         for (a, c) in self.terms {
             match out.last_mut() {
@@ -429,6 +463,10 @@ pub struct Mat {
     pub world: bool,
     /// Column 3 is the camera position in world space (the inverse view matrix).
     pub camera_column: bool,
+    /// Has a translation (the world and view matrices), which only `w = 1` picks up.
+    pub translation: bool,
+    /// Truncated to its upper 3x3 (`mat3(viewMatrix)`): the translation is gone.
+    pub linear: bool,
     pub form: Form,
 }
 
@@ -450,6 +488,8 @@ pub struct Effect {
     pub normal_ok: bool,
     pub rigid: bool,
     pub affine: bool,
+    /// Translates points (`w = 1`): a direct or inverse world or view matrix, not truncated.
+    pub translates: bool,
 }
 
 impl Mat {
@@ -468,6 +508,8 @@ impl Mat {
             affine: to != Space::Clip,
             world: matches!(q, Quantity::World | Quantity::Mvp),
             camera_column: false,
+            translation: matches!(q, Quantity::World | Quantity::View),
+            linear: false,
             form: Form::Direct,
         })
     }
@@ -481,6 +523,8 @@ impl Mat {
             affine: false,
             world: false,
             camera_column: false,
+            translation: false,
+            linear: false,
             form: Form::Direct,
         }
     }
@@ -504,6 +548,9 @@ impl Mat {
             normal_ok,
             rigid: self.rigid,
             affine: self.affine,
+            translates: self.translation
+                && !self.linear
+                && matches!(self.form, Form::Direct | Form::Inverse),
         }
     }
     pub fn inverse(&self) -> Mat {
@@ -545,6 +592,8 @@ impl Mat {
             affine: a.affine && b.affine,
             world: self.world || inner.world,
             camera_column: false,
+            translation: (a.translates || b.translates) && !broken,
+            linear: false,
             form: Form::Direct,
         };
         (m, broken)
@@ -767,7 +816,13 @@ impl Val {
             hw: if self.hw == o.hw { self.hw } else { None },
             deps: self.deps | o.deps,
             lights: join_lights(&self.lights, &o.lights),
-            dist: if self.dist == o.dist { self.dist } else { None },
+            // A guard's constant branch (`d > 0.0 ? 1.0 / (d * d) : 0.0`) keeps the falloff.
+            dist: match (self.dist, o.dist) {
+                (a, b) if a == b => a,
+                (Some(a), None) if o.is_const() => Some(a),
+                (None, Some(b)) if self.is_const() => Some(b),
+                _ => None,
+            },
             tags: join_tags(&self.tags, &o.tags),
             at: self.at.clone().or_else(|| o.at.clone()),
             vertex_at: self.vertex_at.clone().or_else(|| o.vertex_at.clone()),
@@ -829,6 +884,7 @@ pub fn join_lights(a: &[LightUse], b: &[LightUse]) -> Vec<LightUse> {
 
 /// A value tree: what a naga expression evaluates to.
 #[derive(Debug, Clone, PartialEq)]
+#[allow(clippy::large_enum_variant)] // leaves dominate; boxing them would cost more than it saves
 pub enum Av {
     V(Val),
     /// Struct members.
@@ -920,5 +976,51 @@ impl Av {
             }
             _ => {}
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn minus_p_is_the_viewer_only_in_view_space() {
+        let minus_p = Lin::atom(Atom::Surf, -1.0);
+        let t = minus_p.terms(Sp::In(Space::View)).unwrap();
+        assert_eq!(t.len(), 1);
+        assert_eq!(t[0].sense, Sense::ToEye);
+        assert!(t[0].coeff > 0.0);
+        assert!(minus_p.terms(Sp::In(Space::World)).is_none());
+        let to_light =
+            Lin::atom(Atom::LightPos(Light::Point), 1.0).add(&Lin::atom(Atom::Surf, -1.0));
+        assert_eq!(
+            to_light.sense(Sp::In(Space::World)),
+            Some((Sense::ToLight(Light::Point), 1.0, false))
+        );
+    }
+
+    #[test]
+    fn matrix_forms() {
+        let world = Mat::of_role(Quantity::World).unwrap();
+        let view = Mat::of_role(Quantity::View).unwrap();
+        assert!(!world.effect().normal_ok);
+        let n = world.inverse().transpose().effect();
+        assert!(n.normal_ok && n.from == Some(Space::Object) && n.to == Some(Space::World));
+        let (vw, broken) = view.then_after(&world);
+        assert!(!broken && vw.effect().from == Some(Space::Object));
+        assert!(vw.effect().to == Some(Space::View) && !vw.effect().normal_ok);
+        let (_, broken) = world.then_after(&view);
+        assert!(broken, "worldMatrix * viewMatrix does not chain");
+        assert!(view.inverse().camera_column);
+        assert!(view.effect().normal_ok, "the view matrix is rigid");
+    }
+
+    #[test]
+    fn intervals() {
+        let positive = Iv::above(0.0, true);
+        assert!(positive.recip().lo > 0.0, "1 / x stays off zero for x > 0");
+        assert_eq!((Iv::UNIT * Iv::UNIT).lo, -1.0);
+        assert!(Iv::new(0.0, 1.0).meet(Iv::new(2.0, 3.0)) == Iv::new(2.0, 3.0));
+        assert_eq!((-Iv::new(1.0, 2.0)).hi, -1.0);
     }
 }

@@ -34,6 +34,13 @@ pub enum MixOp {
     Apply,
     /// Two matrices that do not chain (`worldMatrix * viewMatrix`).
     Chain,
+    /// A position transformed without its translation (`vec4(p, 0.0)`, `mat3(viewMatrix) * p`).
+    PointAsDirection,
+    /// A direction transformed with the translation (`vec4(d, 1.0)`).
+    DirectionAsPoint,
+    /// A world-space position normalized as the direction to the viewer (`normalize(-P)`): the
+    /// camera sits at the origin only in view space.
+    EyeAtOrigin,
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -67,7 +67,9 @@ struct LoopAcc {
     continues: Option<Env>,
 }
 
-type Refinement = (u64, Iv);
+/// A value number, the interval it is known to be in, and whether it is known not to be NaN (a
+/// comparison that held: NaN compares false).
+type Refinement = (u64, Iv, bool);
 
 struct Frame<'a> {
     id: u32,
@@ -373,19 +375,21 @@ impl<'a> Ctx<'a> {
                     reject,
                 } => {
                     let cond = self.get(f, *condition, &env).val();
-                    let pc: Vec<Tag> = cond
-                        .tags
-                        .iter()
-                        .copied()
-                        .filter(|t| self.events.class(t.event) == TagClass::Error)
-                        .collect();
+                    let pc = self.control_tags(&cond);
                     let branch =
                         |this: &mut Self, f: &mut Frame<'a>, b: &'a naga::Block, truth: bool| {
                             let refs = this.cond_refinements(f, *condition, &env, truth);
                             let (nr, np) = (f.refine.len(), f.pc.len());
                             f.refine.extend(refs);
                             f.pc.extend(pc.iter().copied());
-                            let out = this.exec_block(f, b, Some(env.clone()));
+                            let mut out = this.exec_block(f, b, Some(env.clone()));
+                            // What the branch knows holds for the values it leaves unchanged
+                            // (`if (d < 0.0) d = 0.0;` leaves d >= 0 either way).
+                            if let Some(e) = &mut out {
+                                for v in e.values_mut() {
+                                    v.map(&mut |x| this.refine_val(&f.refine, x));
+                                }
+                            }
                             f.refine.truncate(nr);
                             f.pc.truncate(np);
                             out
@@ -467,7 +471,8 @@ impl<'a> Ctx<'a> {
                         if site.span.is_some() {
                             x.at = Some(site.clone());
                         }
-                        if !pc.is_empty() && !x.is_const() {
+                        // Implicit flow: what a branch stores depends on its condition.
+                        if !pc.is_empty() {
                             x.tags = join_tags(&x.tags, &pc);
                         }
                     });
@@ -629,22 +634,31 @@ impl<'a> Ctx<'a> {
 
     /// Applies the active branch refinements and the tag rules to a fresh value.
     fn refine_val(&self, refine: &[Refinement], v: &mut Val) {
-        for (key, iv) in refine {
+        for (key, iv, not_nan) in refine {
             if *key == v.key && v.key != 0 {
                 v.lax = v.lax.meet(*iv);
                 v.strict = v.strict.meet(*iv);
+                if *not_nan {
+                    v.tags
+                        .retain(|t| self.events.class(t.event) != TagClass::MaskableNan);
+                }
             }
         }
-        self.tidy(v);
+        self.drop_clamped_cosines(v);
     }
 
-    /// A value proven >= 0 carries no fresh unclamped cosine; a value known to be zero carries
-    /// nothing but possible NaNs.
-    fn tidy(&self, v: &mut Val) {
+    /// A value proven >= 0 carries no fresh unclamped cosine.
+    fn drop_clamped_cosines(&self, v: &mut Val) {
         if v.lax.lo >= 0.0 {
             v.tags
                 .retain(|t| t.committed || self.events.class(t.event) != TagClass::Magnitude);
         }
+    }
+
+    /// A freshly computed value: if it is zero by construction (not merely in a branch), it
+    /// carries nothing but possible NaNs.
+    fn tidy(&self, v: &mut Val) {
+        self.drop_clamped_cosines(v);
         if v.is_zero() {
             v.deps = 0;
             v.lights.clear();
@@ -659,6 +673,7 @@ impl<'a> Ctx<'a> {
     }
 
     fn finish(&self, f: &Frame<'a>, mut v: Val) -> Av {
+        self.tidy(&mut v);
         self.refine_val(&f.refine, &mut v);
         Av::V(v)
     }
@@ -759,8 +774,8 @@ impl<'a> Ctx<'a> {
                 v.at = None;
                 match op {
                     naga::UnaryOperator::Negate => {
-                        v.lax = v.lax.neg();
-                        v.strict = v.strict.neg();
+                        v.lax = -v.lax;
+                        v.strict = -v.strict;
                         v.lin = v.lin.map(|l| l.scale(-1.0));
                         v.dist = v.dist.map(|(l, m)| (l, m.flip()));
                         v.hw = v.hw.map(|w| -w);
@@ -784,12 +799,7 @@ impl<'a> Ctx<'a> {
                 let a = self.under(f, *condition, true, *accept, env);
                 let r = self.under(f, *condition, false, *reject, env);
                 let mut v = a.join(&r);
-                let pc: Vec<Tag> = cond
-                    .tags
-                    .iter()
-                    .copied()
-                    .filter(|t| self.events.class(t.event) == TagClass::Error)
-                    .collect();
+                let pc = self.control_tags(&cond);
                 v.map(&mut |x| x.tags = join_tags(&x.tags, &pc));
                 v
             }
@@ -888,19 +898,40 @@ impl<'a> Ctx<'a> {
                 let l = self.getv(f, left, env);
                 let r = self.getv(f, right, env);
                 // Normalize to `x OP c`.
-                let (x, c, op) = if r.lax.is_const() && !l.lax.is_const() {
-                    (l, r.lax.lo, op)
-                } else if l.lax.is_const() && !r.lax.is_const() {
-                    let flipped = match op {
-                        B::Less => B::Greater,
-                        B::LessEqual => B::GreaterEqual,
-                        B::Greater => B::Less,
-                        B::GreaterEqual => B::LessEqual,
-                        o => o,
-                    };
-                    (r, l.lax.lo, flipped)
+                let flipped = match op {
+                    B::Less => B::Greater,
+                    B::LessEqual => B::GreaterEqual,
+                    B::Greater => B::Less,
+                    B::GreaterEqual => B::LessEqual,
+                    o => o,
+                };
+                let (x, y, op) = if r.lax.is_const() || (!l.lax.is_const() && l.key != 0) {
+                    (l, r, op)
                 } else {
+                    (r, l, flipped)
+                };
+                // Against a non-constant bound, the bound's extreme: `x > y` gives x >= y.lo.
+                let c = match (op, truth) {
+                    _ if y.lax.is_const() => y.lax.lo,
+                    (B::Greater | B::GreaterEqual, true) | (B::Less | B::LessEqual, false) => {
+                        y.lax.lo
+                    }
+                    (B::Less | B::LessEqual, true) | (B::Greater | B::GreaterEqual, false) => {
+                        y.lax.hi
+                    }
+                    _ => return Vec::new(),
+                };
+                if !c.is_finite() {
                     return Vec::new();
+                }
+                let op = if y.lax.is_const() {
+                    op
+                } else {
+                    match op {
+                        B::Greater => B::GreaterEqual,
+                        B::Less => B::LessEqual,
+                        o => o,
+                    }
                 };
                 let iv = match (op, truth) {
                     (B::Greater, true) | (B::LessEqual, false) => Iv::above(c, true),
@@ -916,10 +947,27 @@ impl<'a> Ctx<'a> {
                 if x.key == 0 {
                     return Vec::new();
                 }
-                vec![(x.key, iv)]
+                // NaN fails every ordered comparison and `==`, and passes `!=`.
+                let not_nan = (truth && op != B::NotEqual) || (!truth && op == B::NotEqual);
+                vec![(x.key, iv, not_nan)]
             }
             _ => Vec::new(),
         }
+    }
+
+    /// The tags a condition passes to what its branches compute: a space mix-up decides wrongly
+    /// (a spot cone test in the wrong space); a non-unit normal still has the right sign.
+    fn control_tags(&self, cond: &Val) -> Vec<Tag> {
+        cond.tags
+            .iter()
+            .copied()
+            .filter(|t| {
+                self.events
+                    .list
+                    .get(t.event as usize)
+                    .is_some_and(|e| matches!(e.kind, EventKind::MixedSpaces { .. }))
+            })
+            .collect()
     }
 
     fn is_scalar(&self, f: &Frame<'a>, h: naga::Handle<naga::Expression>) -> bool {
@@ -1008,20 +1056,33 @@ impl<'a> Ctx<'a> {
             .unwrap_or(Av::V(Val::top()))
     }
 
-    /// The profile name of what a pointer into a uniform global designates, and its type.
-    fn uniform_name(
+    /// A uniform's value tree: a block's members by name (as the renderer binds them), arrays of a
+    /// role's type keep the role, members of nested structs have none.
+    fn uniform_tree(
         &self,
-        g: naga::Handle<naga::GlobalVariable>,
-        path: &[Option<u32>],
-    ) -> (Option<String>, usize) {
+        name: Option<&str>,
+        ty: naga::Handle<naga::Type>,
+        site: &Site,
+        top: bool,
+    ) -> Av {
         let module = self.module();
-        let gv = &module.global_variables[g];
-        match &module.types[gv.ty].inner {
-            TypeInner::Struct { members, .. } => match path.first() {
-                Some(Some(i)) => (members.get(*i as usize).and_then(|m| m.name.clone()), 1),
-                _ => (None, 0),
-            },
-            _ => (gv.name.clone(), 0),
+        match &module.types[ty].inner {
+            TypeInner::Struct { members, .. } => Av::S(
+                members
+                    .iter()
+                    .map(|m| {
+                        let n = if top { m.name.as_deref() } else { None };
+                        self.uniform_tree(n, m.ty, site, false)
+                    })
+                    .collect(),
+            ),
+            TypeInner::Array { base, .. } => {
+                Av::A(Box::new(self.uniform_tree(name, *base, site, false)))
+            }
+            _ => {
+                let q = name.and_then(|n| self.profile.uniform(n));
+                Av::V(self.role_val(q, name, site.clone()))
+            }
         }
     }
 
@@ -1033,62 +1094,61 @@ impl<'a> Ctx<'a> {
     ) -> Av {
         let module = self.module();
         let gv = &module.global_variables[g];
-        let (name, used) = self.uniform_name(g, path);
-        let quantity = name.as_deref().and_then(|n| self.profile.uniform(n));
-        let ty = match (&module.types[gv.ty].inner, used) {
-            (TypeInner::Struct { members, .. }, 1) => path
-                .first()
-                .copied()
-                .flatten()
-                .and_then(|i| members.get(i as usize))
-                .map(|m| m.ty),
-            (_, 0) if path.is_empty() => Some(gv.ty),
-            _ => None,
+        let block = matches!(module.types[gv.ty].inner, TypeInner::Struct { .. });
+        let mut cur = if block {
+            self.uniform_tree(None, gv.ty, &site, true)
+        } else {
+            self.uniform_tree(gv.name.as_deref(), gv.ty, &site, false)
         };
+        for seg in path {
+            cur = match cur {
+                Av::S(m) => seg
+                    .and_then(|i| m.get(i as usize).cloned())
+                    .unwrap_or(Av::V(Val::top())),
+                Av::A(e) => *e,
+                Av::V(mut v) => {
+                    // A column of a role matrix or a component of a vector.
+                    if v.mat.take().is_some() {
+                        v.space = Sp::Unknown;
+                    } else {
+                        v.space = Sp::None;
+                    }
+                    v.lin = None;
+                    v.unit = Unitness::Unknown;
+                    v.lights.clear();
+                    Av::V(v)
+                }
+                other => other,
+            };
+        }
         let key = hash_of(("uniform", self.unit, g.index(), path.to_vec()));
-        if path.len() > used || ty.is_none() {
-            // Inside a vector, matrix, struct or array member: facts of the member, loosely.
-            let whole = self.uniform(g, &path[..used.min(path.len())], site);
-            let mut v = whole.get(&path[used.min(path.len())..]);
-            v.map(&mut |x| {
-                x.key = key;
-                if x.mat.is_some() {
-                    // A column of a role matrix: a vector of unknown meaning.
-                    x.mat = None;
-                    x.lin = None;
-                    x.space = Sp::Unknown;
-                }
-            });
-            return v;
+        let mut ks = false;
+        cur.map(&mut |x| {
+            x.key = hash_of((key, x.key));
+            ks |= dep::has(x.deps, Quantity::Ks);
+        });
+        if let Av::V(v) = &mut cur {
+            v.key = key;
         }
-        let ty = ty.unwrap_or(gv.ty);
-        if let TypeInner::Struct { .. } | TypeInner::Array { .. } = &module.types[ty].inner {
-            // A uniform struct or array without a role: unknown members.
-            let mut v = self.zero_of(ty);
-            v.map(&mut |x| {
-                *x = Val {
-                    deps: dep::UNKNOWN_UNIFORM,
-                    space: Sp::Unknown,
-                    key,
-                    mat: x.mat.as_ref().map(|_| Mat::unknown()),
-                    ..Val::top()
-                }
-            });
-            return v;
-        }
-        let mut v = self.role_val(quantity, site.clone());
-        v.key = key;
-        if quantity == Some(Quantity::Ks) {
+        if ks {
             self.log.ks_reads.push((site, self.stage));
         }
-        Av::V(v)
+        cur
     }
 
-    fn role_val(&self, q: Option<Quantity>, site: Site) -> Val {
+    fn role_val(&self, q: Option<Quantity>, name: Option<&str>, site: Site) -> Val {
         let Some(q) = q else {
+            // A uniform the profile does not know: of unknown space, assumed non-negative (a
+            // colour, a coefficient, an exponent) so that what it feeds is not blamed on the
+            // shader. Named like a specular term, it counts as one.
+            let lower = name.unwrap_or("").to_ascii_lowercase();
+            let spec = ["spec", "shin", "gloss"].iter().any(|w| lower.contains(w));
             return Val {
-                deps: dep::UNKNOWN_UNIFORM,
+                deps: dep::UNKNOWN_UNIFORM | if spec { dep::SPEC } else { 0 },
                 space: Sp::Unknown,
+                lax: Iv::NONNEG,
+                strict: Iv::above(0.0, true),
+                key: hash_of(("unknown-uniform", lower)),
                 ..Val::top()
             };
         };
@@ -1111,7 +1171,8 @@ impl<'a> Ctx<'a> {
                 v.lax = Iv::NONNEG;
                 v.strict = Iv::above(0.0, true);
             }
-            SpotLightTotalWidth | SpotLightFalloffStart => v.set_range(Iv::new(0.0, 180.0)),
+            // Degrees from the axis; a cone wider than a hemisphere is not a spot light.
+            SpotLightTotalWidth | SpotLightFalloffStart => v.set_range(Iv::new(0.0, 90.0)),
             PointLightPos => v.lin = Some(Lin::atom(Atom::LightPos(Light::Point), 1.0)),
             SpotLightPos => v.lin = Some(Lin::atom(Atom::LightPos(Light::Spot), 1.0)),
             CameraPos => {
@@ -1250,28 +1311,56 @@ impl<'a> Ctx<'a> {
                     .unwrap_or(Av::V(Val::top())),
             )),
             TypeInner::Matrix { .. } => {
-                // `mat3(M)`: the columns are (swizzles of) the columns of one matrix.
+                // `mat3(M)`: the columns are (swizzles of) the columns of one matrix, a value
+                // (`M[i].xyz` in GLSL) or a pointer (`u.M[i].xyz` in WGSL, loaded per column).
                 let column_of = |c: naga::Handle<naga::Expression>| {
                     let c = match f.func.expressions[c] {
                         E::Swizzle { vector, .. } => vector,
                         _ => c,
                     };
+                    let (c, through_pointer) = match f.func.expressions[c] {
+                        E::Load { pointer } => (pointer, true),
+                        _ => (c, false),
+                    };
                     match f.func.expressions[c] {
-                        E::AccessIndex { base, index } => Some((base, index)),
+                        E::AccessIndex { base, index } => Some((base, index, through_pointer)),
                         _ => None,
                     }
                 };
                 let cols: Vec<_> = components.iter().map(|c| column_of(*c)).collect();
-                if let Some(Some((base, 0))) = cols.first() {
-                    let same = cols
-                        .iter()
-                        .enumerate()
-                        .all(|(i, c)| *c == Some((*base, i as u32)));
-                    if same && self.is_matrix(f, *base) {
-                        let mut v = self.getv(f, *base, env);
-                        v.key = hash_of(("mat3", v.key));
-                        v.at = None;
-                        return self.finish(f, v);
+                if let Some(Some((base, 0, by_ptr))) = cols.first().copied() {
+                    let first = self.get(f, base, env);
+                    let mut same = true;
+                    for (i, c) in cols.iter().enumerate() {
+                        same &= match c {
+                            Some((b, index, p)) if *index == i as u32 && *p == by_ptr => {
+                                let other = self.get(f, *b, env);
+                                match (&first, &other) {
+                                    (Av::P(x), Av::P(y)) => x == y,
+                                    (Av::V(x), Av::V(y)) => x.key == y.key,
+                                    _ => false,
+                                }
+                            }
+                            _ => false,
+                        };
+                    }
+                    if same {
+                        let m = if by_ptr {
+                            let p = self.get(f, base, env);
+                            Some(self.load(f, base, &p, env).val())
+                        } else if self.is_matrix(f, base) {
+                            Some(self.getv(f, base, env))
+                        } else {
+                            None
+                        };
+                        if let Some(mut v) = m.filter(|v| v.mat.is_some()) {
+                            if let Some(m) = &mut v.mat {
+                                m.linear = true;
+                            }
+                            v.key = hash_of(("mat3", v.key));
+                            v.at = None;
+                            return self.finish(f, v);
+                        }
                     }
                 }
                 let vals: Vec<Val> = components.iter().map(|c| self.getv(f, *c, env)).collect();

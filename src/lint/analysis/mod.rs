@@ -49,7 +49,11 @@ impl Sink {
     /// `FragColor` in backticks, or "the fragment output (location 0)".
     pub fn display(&self) -> String {
         if self.name.is_empty() {
-            format!("the {} output (location {})", self.stage.name(), self.location)
+            format!(
+                "the {} output (location {})",
+                self.stage.name(),
+                self.location
+            )
         } else {
             format!("`{}`", self.name)
         }
@@ -247,11 +251,7 @@ fn interpolate(v: &Val, site: Site, flat: bool, location: u32) -> Val {
     o
 }
 
-fn fragment_inputs(
-    program: &Program,
-    e: EntryRef,
-    vs: &BTreeMap<u32, Val>,
-) -> Vec<Av> {
+fn fragment_inputs(program: &Program, e: EntryRef, vs: &BTreeMap<u32, Val>) -> Vec<Av> {
     let module = &program.units[e.unit].module;
     let ep = program.entry_point(e);
     let one = |name: &str, decl_ty, binding: &naga::Binding| -> Av {

@@ -10,7 +10,7 @@ use naga::{BinaryOperator as B, MathFunction as M};
 use super::super::domain::*;
 use super::super::events::*;
 use super::{Ctx, Env, Frame};
-use crate::render::profile::Quantity;
+use crate::render::profile::{Quantity, Space};
 use crate::source::Stage;
 
 type H = naga::Handle<naga::Expression>;
@@ -32,6 +32,24 @@ fn merged(vals: &[&Val], keep_magnitude: bool, ctx: &Ctx<'_>) -> Val {
             .retain(|t| ctx.events.class(t.event) != TagClass::Magnitude);
     }
     v
+}
+
+/// Light or material colour (ambient, a light, a lit term): adding a negative cosine to it
+/// subtracts light. A wrap constant (`(dot(N, L) + w) / (1.0 + w)`) is not light.
+fn carries_light(v: &Val) -> bool {
+    let light = dep::lights()
+        | dep::q(Quantity::Ambient)
+        | dep::q(Quantity::Ka)
+        | dep::q(Quantity::Ks)
+        | dep::LIT_VERTEX
+        | dep::LIT_FRAGMENT
+        | dep::SPEC;
+    !v.is_const() && v.deps & light != 0
+}
+
+/// Constant over the surface: a constant, or built from uniforms only.
+fn invariant(v: &Val) -> bool {
+    v.is_const() || (v.deps != 0 && v.deps & (dep::ATTR_POSITION | dep::ATTR_NORMAL) == 0)
 }
 
 fn light_of_position(deps: u64) -> Option<Light> {
@@ -99,8 +117,7 @@ impl<'a> Ctx<'a> {
             B::Divide => self.div(f, &a, &b),
             B::Equal | B::NotEqual | B::Less | B::LessEqual | B::Greater | B::GreaterEqual => {
                 let mut v = merged(&[&a, &b], false, self);
-                v.tags
-                    .retain(|t| self.events.class(t.event) == TagClass::Error);
+                v.tags = self.control_tags(&v);
                 v.lights.clear();
                 v.set_range(Iv::ZERO_ONE);
                 v.key = hash_of(("cmp", op as u8, a.key, b.key));
@@ -156,13 +173,17 @@ impl<'a> Ctx<'a> {
         let normal = Self::is_normal(v);
         let mut clash = false;
         if let (Some(from), Sp::In(s)) = (eff.from, v.space) {
-            if s != from {
+            // An object-space normal through the view matrix: the student took it for the normal
+            // matrix, which is what `normal-matrix` says.
+            if s != from && !(normal && s == Space::Object) {
                 clash = true;
                 let t = self.mix_event(f, h, (s, vh), (from, mh), MixOp::Apply);
                 out.tags = join_tags(&out.tags, &[t]);
             }
         }
-        if normal && !clash && !eff.normal_ok && eff.from.is_some() {
+        let wrong_map =
+            !eff.normal_ok || matches!((eff.from, v.space), (Some(from), Sp::In(s)) if s != from);
+        if normal && !clash && wrong_map && eff.from.is_some() {
             let t = self.event(
                 f,
                 h,
@@ -172,6 +193,32 @@ impl<'a> Ctx<'a> {
                 },
             );
             out.tags = join_tags(&out.tags, &[t]);
+        }
+        // Points need w = 1 to pick up the translation, directions w = 0 to stay clear of it.
+        if !clash && eff.translates && !normal {
+            let mass = v.lin.as_ref().map(|l| (l.mass(), l.scaled, l.is_zero()));
+            let op = match mass {
+                Some((m, false, false)) if (m - 1.0).abs() < 1e-9 && v.hw == Some(0.0) => {
+                    Some(MixOp::PointAsDirection)
+                }
+                Some((m, _, false)) if m.abs() < 1e-9 && v.hw == Some(1.0) => {
+                    Some(MixOp::DirectionAsPoint)
+                }
+                _ => None,
+            };
+            if let (Some(op), Some(from), Sp::In(s)) = (op, eff.from, v.space) {
+                clash = true;
+                let t = self.mix_event(f, h, (s, vh), (from, mh), op);
+                out.tags = join_tags(&out.tags, &[t]);
+            }
+        } else if !clash && !normal && m.linear && m.translation {
+            if let (Some(l), Some(from), Sp::In(s)) = (&v.lin, eff.from, v.space) {
+                if l.is_point() {
+                    clash = true;
+                    let t = self.mix_event(f, h, (s, vh), (from, mh), MixOp::PointAsDirection);
+                    out.tags = join_tags(&out.tags, &[t]);
+                }
+            }
         }
         out.space = match (clash, eff.to) {
             (false, Some(to)) => Sp::In(to),
@@ -211,7 +258,8 @@ impl<'a> Ctx<'a> {
             tags.iter()
                 .map(|t| Tag {
                     committed: t.committed
-                        || (!other.is_const() && ctx.events.class(t.event) == TagClass::Magnitude),
+                        || (carries_light(other)
+                            && ctx.events.class(t.event) == TagClass::Magnitude),
                     ..*t
                 })
                 .collect()
@@ -219,10 +267,10 @@ impl<'a> Ctx<'a> {
         let ta = commit(&a.tags, b, self);
         let tb = commit(&b.tags, a, self);
         v.tags = join_tags(&ta, &tb);
-        let bl = if sub { b.lax.neg() } else { b.lax };
-        let bs = if sub { b.strict.neg() } else { b.strict };
-        v.lax = a.lax.add(bl);
-        v.strict = a.strict.add(bs);
+        let bl = if sub { -b.lax } else { b.lax };
+        let bs = if sub { -b.strict } else { b.strict };
+        v.lax = a.lax + bl;
+        v.strict = a.strict + bs;
         v.lin = match (&a.lin, &b.lin) {
             (Some(x), Some(y)) => Some(x.add(&y.scale(sign))),
             _ => None,
@@ -234,8 +282,8 @@ impl<'a> Ctx<'a> {
         };
         let bd = b.dist.map(|(li, m)| (li, if sub { m.flip() } else { m }));
         v.dist = match (a.dist, bd) {
-            (Some(x), None) if b.is_const() => Some(x),
-            (None, Some(y)) if a.is_const() => Some(y),
+            (Some(x), None) if invariant(b) => Some(x),
+            (None, Some(y)) if invariant(a) => Some(y),
             (Some(x), Some(y)) if x == y => Some(x),
             _ => None,
         };
@@ -260,8 +308,15 @@ impl<'a> Ctx<'a> {
             z.space = a.space.join(b.space);
             return z;
         }
-        v.lax = a.lax.mul(b.lax);
-        v.strict = a.strict.mul(b.strict);
+        if a.key == b.key && a.key != 0 {
+            // A square.
+            let sq = |i: Iv| i.abs() * i.abs();
+            v.lax = sq(a.lax);
+            v.strict = sq(a.strict);
+        } else {
+            v.lax = a.lax * b.lax;
+            v.strict = a.strict * b.strict;
+        }
         let (sa, sb) = (self.is_scalar(f, l), self.is_scalar(f, r));
         // A scalar factor (or a splat) scales the vector's geometry.
         let scale = |x: &Val, k: &Val| -> Option<Lin> {
@@ -324,11 +379,12 @@ impl<'a> Ctx<'a> {
                 }
             }
         }
+        // Scaled by a factor constant over the surface (`kq * d * d` with a uniform `kq`).
         v.dist = match (a.dist, b.dist) {
-            (Some((li, m)), None) if b.lax.is_const() && b.lax.lo > 0.0 => Some((li, m)),
-            (Some((li, m)), None) if b.lax.is_const() && b.lax.lo < 0.0 => Some((li, m.flip())),
-            (None, Some((li, m))) if a.lax.is_const() && a.lax.lo > 0.0 => Some((li, m)),
-            (None, Some((li, m))) if a.lax.is_const() && a.lax.lo < 0.0 => Some((li, m.flip())),
+            (Some((li, m)), None) if invariant(b) && b.lax.lo >= 0.0 => Some((li, m)),
+            (Some((li, m)), None) if invariant(b) && b.lax.hi <= 0.0 => Some((li, m.flip())),
+            (None, Some((li, m))) if invariant(a) && a.lax.lo >= 0.0 => Some((li, m)),
+            (None, Some((li, m))) if invariant(a) && a.lax.hi <= 0.0 => Some((li, m.flip())),
             (Some(x), Some(y)) if x == y && a.lax.lo >= 0.0 && b.lax.lo >= 0.0 => Some(x),
             _ => None,
         };
@@ -338,8 +394,8 @@ impl<'a> Ctx<'a> {
     fn div(&mut self, _f: &Frame<'a>, a: &Val, b: &Val) -> Val {
         let mut v = merged(&[a, b], true, self);
         v.key = hash_of(("div", a.key, b.key));
-        v.lax = a.lax.div(b.lax);
-        v.strict = a.strict.div(b.strict);
+        v.lax = a.lax / b.lax;
+        v.strict = a.strict / b.strict;
         v.space = a.space;
         v.hw = None;
         if b.key == hash_of(("length", a.key)) {
@@ -370,8 +426,8 @@ impl<'a> Ctx<'a> {
             }
         }
         v.dist = match (a.dist, b.dist) {
-            (Some(x), None) if b.lax.is_const() && b.lax.lo > 0.0 => Some(x),
-            (None, Some((li, m))) if a.lax.is_const() && a.lax.lo > 0.0 && b.lax.lo >= 0.0 => {
+            (Some(x), None) if invariant(b) && b.lax.lo > 0.0 => Some(x),
+            (None, Some((li, m))) if invariant(a) && a.lax.lo > 0.0 && b.lax.lo >= 0.0 => {
                 Some((li, m.flip()))
             }
             _ => None,
@@ -439,7 +495,7 @@ impl<'a> Ctx<'a> {
             }
             M::Pow => self.pow(f, h, args, &vals, &mut v),
             M::Dot => self.dot(f, h, args, &vals, &mut v),
-            M::Normalize => self.normalize(f, h, &x, &mut v),
+            M::Normalize => self.normalize(f, h, args[0], &x, &mut v),
             M::Length => {
                 self.length(&x, &mut v);
             }
@@ -482,6 +538,12 @@ impl<'a> Ctx<'a> {
             M::InverseSqrt => {
                 v.set_range(Iv::above(0.0, true));
                 v.dist = x.dist.map(|(l, m)| (l, m.flip()));
+            }
+            M::Cos if x.lax.lo >= 0.0 && x.lax.hi <= std::f64::consts::PI => {
+                // Decreasing on [0, pi]: `cos(radians(spotLightTotalWidth))` for a cone.
+                let c = |i: Iv| Iv::new(i.hi.cos(), i.lo.cos());
+                v.lax = c(x.lax);
+                v.strict = c(x.strict);
             }
             M::Sin | M::Cos => v.set_range(Iv::UNIT),
             M::Acos => v.set_range(Iv::new(0.0, std::f64::consts::PI)),
@@ -608,7 +670,9 @@ impl<'a> Ctx<'a> {
             Some(d) if y.lax.is_const() && y.lax.lo > 0.0 && x.lax.lo >= 0.0 => Some(d),
             _ => None,
         };
-        if x.has(dep::VIEW) || dep::has(y.deps, Quantity::Ns) {
+        // A power of a view-dependent or normal-dependent cosine, or with the shininess: a
+        // highlight (gamma correction of a lit colour counts too: it only hides a finding).
+        if x.has(dep::VIEW | dep::ATTR_NORMAL) || dep::has(y.deps, Quantity::Ns) {
             v.deps |= dep::SPEC;
             self.log.specular_pows.push((self.site(f, h), self.stage));
         }
@@ -645,7 +709,7 @@ impl<'a> Ctx<'a> {
             } else if a.unit == Unitness::Unit && b.unit == Unitness::Unit {
                 Iv::UNIT
             } else {
-                x.mul(y).scale(n)
+                (x * y).scale(n)
             }
         };
         v.lax = range(a.lax, b.lax);
@@ -674,11 +738,18 @@ impl<'a> Ctx<'a> {
             (false, true) => light_dir(a),
             _ => None,
         };
+        // Any cosine of the normal with something the lights decide (N.L, N.H, R.V) is lighting,
+        // for the shading-stage note.
+        let lit_bit = match self.stage {
+            Stage::Vertex => dep::LIT_VERTEX,
+            _ => dep::LIT_FRAGMENT,
+        };
+        let both = a.deps | b.deps;
+        if both & dep::ATTR_NORMAL != 0 && both & dep::light_geometry() != 0 {
+            v.deps |= lit_bit;
+        }
         if let Some(light) = light {
-            v.deps |= match self.stage {
-                Stage::Vertex => dep::LIT_VERTEX,
-                _ => dep::LIT_FRAGMENT,
-            };
+            v.deps |= lit_bit;
             if !self.log.first_cosine.iter().any(|(s, _)| *s == self.stage) {
                 let site = self.site(f, h);
                 self.log.first_cosine.push((self.stage, site));
@@ -690,7 +761,15 @@ impl<'a> Ctx<'a> {
         }
     }
 
-    fn normalize(&mut self, f: &Frame<'a>, h: H, x: &Val, v: &mut Val) {
+    fn normalize(&mut self, f: &Frame<'a>, h: H, arg: H, x: &Val, v: &mut Val) {
+        // `normalize(-P)` of a world-space position: the view-space habit of a camera at the
+        // origin.
+        if let (Some(l), Sp::In(s @ (Space::World | Space::Object))) = (&x.lin, x.space) {
+            if matches!(l.terms.as_slice(), [(Atom::Surf, c)] if *c < 0.0) {
+                let t = self.mix_event(f, h, (s, arg), (Space::View, h), MixOp::EyeAtOrigin);
+                v.tags = join_tags(&v.tags, &[t]);
+            }
+        }
         v.space = x.space;
         v.unit = Unitness::Unit;
         v.set_range(Iv::UNIT);

@@ -1,0 +1,356 @@
+//! The `grade`, `merge` and (hidden) `grade-one` commands of the CLI: arguments, progress,
+//! printing and exit codes over `shadecheck::grade`.
+//!
+//! Exit codes: 0 every submission passed, 1 some did not (fail, error, timeout, crash), 2 a
+//! usage or I/O error (or a reference that does not compile).
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+
+use shadecheck::diagnostics;
+use shadecheck::grade::batch::{self, Event, RunOptions, SetupError, SetupOptions, Shard};
+use shadecheck::grade::{
+    self, gradescope, report, Config, GradeDoc, Job, OutDir, Status, SubmissionResult, Summary,
+};
+
+use crate::{Format, Size};
+
+#[derive(clap::Args)]
+pub struct GradeArgs {
+    /// Folder of submissions, one subfolder each (or a single submission's folder).
+    submissions: PathBuf,
+    /// The reference: a program folder (rendered with the same scenes) or a folder of images
+    /// named `<scene>.png`.
+    #[arg(long)]
+    reference: PathBuf,
+    /// Folder of scene files (TOML); the shipped set (`fixtures/grade-scenes/`) when absent.
+    #[arg(long)]
+    scenes: Option<PathBuf>,
+    /// Submissions graded at once (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Time limit per submission, seconds.
+    #[arg(long, default_value_t = grade::DEFAULT_TIMEOUT_S)]
+    timeout: f64,
+    /// Output folder: the reference images, each submission's result, renders and heat maps.
+    #[arg(long, default_value = "grade-out")]
+    out: PathBuf,
+    #[arg(long, value_enum, default_value = "human")]
+    format: Format,
+    /// Write Gradescope's results.json (one submission), or `{name: results}` for a class.
+    #[arg(long, value_name = "FILE")]
+    gradescope: Option<PathBuf>,
+    /// Write the HTML report (one self-contained file).
+    #[arg(long, value_name = "FILE")]
+    report: Option<PathBuf>,
+    /// Grade only the K-th of N shards of the class (1-based); combine with `merge`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<Shard>,
+    /// Regrade submissions that already have a result in the output folder.
+    #[arg(long)]
+    force: bool,
+    /// Thresholds and lint penalties (TOML, see `shadecheck::grade::Config`).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Override every scene's framebuffer size (e.g. 128x128 for a quick run).
+    #[arg(long)]
+    size: Option<Size>,
+}
+
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// Output folders of `grade` runs (e.g. one per shard).
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    #[arg(long, value_enum, default_value = "human")]
+    format: Format,
+    #[arg(long, value_name = "FILE")]
+    gradescope: Option<PathBuf>,
+    #[arg(long, value_name = "FILE")]
+    report: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+pub struct GradeOneArgs {
+    /// The submission's folder.
+    dir: PathBuf,
+    #[arg(long)]
+    job: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long)]
+    name: String,
+}
+
+/// Prints progress: a bar on a terminal, one line per submission otherwise.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    done: std::sync::atomic::AtomicUsize,
+    total: std::sync::atomic::AtomicUsize,
+}
+
+impl Progress {
+    fn new() -> Progress {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(0);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] {pos}/{len} {msg}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+            );
+            b
+        });
+        Progress {
+            bar,
+            done: 0.into(),
+            total: 0.into(),
+        }
+    }
+
+    fn line(r: &SubmissionResult, reused: bool) -> String {
+        let mut s = format!(
+            "{}: {} (score {:.2}{})",
+            r.name,
+            r.status.word(),
+            r.score,
+            if reused {
+                ", from an earlier run".to_string()
+            } else {
+                format!(", {:.1} s", r.elapsed_s)
+            }
+        );
+        if !r.message.is_empty() {
+            s.push_str(&format!(": {}", r.message));
+        }
+        s
+    }
+
+    fn event(&self, e: Event) {
+        use std::sync::atomic::Ordering::SeqCst;
+        match e {
+            Event::Planned { total, reused } => {
+                self.total.store(total, SeqCst);
+                if let Some(b) = &self.bar {
+                    b.set_length(total as u64);
+                }
+                if reused > 0 {
+                    self.print(&format!(
+                        "{reused} of {total} submission(s) already graded in the output folder (--force regrades them)"
+                    ));
+                }
+            }
+            Event::Reused(r) | Event::Finished(r) => {
+                let i = self.done.fetch_add(1, SeqCst) + 1;
+                let line = Progress::line(r, matches!(e, Event::Reused(_)));
+                match &self.bar {
+                    Some(b) => {
+                        b.inc(1);
+                        if !matches!(e, Event::Reused(_)) {
+                            b.println(line);
+                        }
+                    }
+                    None => eprintln!("[{i}/{}] {line}", self.total.load(SeqCst)),
+                }
+            }
+            Event::Started(name) => {
+                if let Some(b) = &self.bar {
+                    b.set_message(name.to_string());
+                }
+            }
+        }
+    }
+
+    fn print(&self, s: &str) {
+        match &self.bar {
+            Some(b) => b.println(s),
+            None => eprintln!("{s}"),
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Writes the outputs every grade and merge run ends with; returns the exit code.
+fn outputs(
+    job: &Job,
+    results: &[(OutDir, SubmissionResult)],
+    format: Format,
+    gradescope_path: Option<&Path>,
+    report_path: Option<&Path>,
+) -> Result<u8> {
+    let plain: Vec<SubmissionResult> = results.iter().map(|(_, r)| r.clone()).collect();
+    let summary = Summary::of(&plain, job);
+    if let Some(p) = gradescope_path {
+        let doc = if let [(_, r)] = results {
+            gradescope::results(r, job)
+        } else {
+            serde_json::Value::Object(
+                results
+                    .iter()
+                    .map(|(_, r)| (r.name.clone(), gradescope::results(r, job)))
+                    .collect(),
+            )
+        };
+        grade::write_json_atomic(p, &doc)?;
+    }
+    if let Some(p) = report_path {
+        grade::write_atomic(p, report::html(job, &summary, results).as_bytes())?;
+    }
+    match format {
+        Format::Json => println!(
+            "{}",
+            serde_json::to_string_pretty(&GradeDoc {
+                submissions: plain.clone(),
+                summary: summary.clone(),
+            })?
+        ),
+        Format::Human => {
+            let width = plain.iter().map(|r| r.name.len()).max().unwrap_or(10).max(10);
+            println!(
+                "{:<width$}  {:<7}  {:>5}  {:>6}  first problem",
+                "submission", "status", "score", "scenes"
+            );
+            for r in &plain {
+                let passed = r.scenes.iter().filter(|s| s.passed).count();
+                println!(
+                    "{:<width$}  {:<7}  {:>5.2}  {:>6}  {}",
+                    r.name,
+                    r.status.word(),
+                    r.score,
+                    format!("{passed}/{}", job.scenes.len()),
+                    r.message
+                );
+            }
+            println!(
+                "{} submission(s): {} pass, {} fail, {} error, {} timeout, {} crash; mean score {:.2}",
+                summary.submissions,
+                summary.pass,
+                summary.fail,
+                summary.error,
+                summary.timeout,
+                summary.crash,
+                summary.mean_score
+            );
+            for s in &summary.skipped_scenes {
+                eprintln!("note: scene {} skipped: {}", s.scene, s.reason);
+            }
+            for p in [gradescope_path, report_path].into_iter().flatten() {
+                eprintln!("wrote {}", p.display());
+            }
+        }
+    }
+    Ok(u8::from(plain.iter().any(|r| r.status != Status::Pass)))
+}
+
+pub fn grade(args: GradeArgs) -> Result<u8> {
+    let config = match &args.config {
+        Some(p) => Config::load(p)?,
+        None => Config::default(),
+    };
+    if !(args.timeout > 0.0 && args.timeout.is_finite()) {
+        anyhow::bail!("--timeout must be a positive number of seconds");
+    }
+    let mut subs = batch::list_submissions(&args.submissions)?;
+    if let Some(shard) = args.shard {
+        subs = shard.select(subs);
+    }
+    let out = OutDir::new(&args.out);
+    let opts = SetupOptions {
+        scenes: args.scenes.clone(),
+        size: args.size.map(|Size(w, h)| [w, h]),
+        config,
+        timeout_s: args.timeout,
+    };
+    let (job, job_json) = match batch::setup(&args.reference, &opts, &out) {
+        Ok(j) => j,
+        Err(SetupError::Reference(db, diags)) => {
+            eprint!(
+                "{}",
+                diagnostics::render_human(&db, &diags, std::io::stderr().is_terminal())
+            );
+            eprintln!("error: the reference {} cannot be graded against", args.reference.display());
+            return Ok(2);
+        }
+        Err(SetupError::Grade(e)) => return Err(e.into()),
+    };
+    let progress = Progress::new();
+    let run_opts = RunOptions {
+        exe: std::env::current_exe().context("cannot find the shadecheck binary")?,
+        jobs: args
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        timeout: Duration::from_secs_f64(args.timeout),
+        force: args.force,
+    };
+    let results = batch::run(&job, &job_json, &out, &subs, &run_opts, &|e| progress.event(e));
+    progress.finish();
+    let results = results?;
+    let with_dir: Vec<(OutDir, SubmissionResult)> =
+        results.into_iter().map(|r| (out.clone(), r)).collect();
+    outputs(
+        &job,
+        &with_dir,
+        args.format,
+        args.gradescope.as_deref(),
+        args.report.as_deref(),
+    )
+}
+
+pub fn merge(args: MergeArgs) -> Result<u8> {
+    let (job, results) = batch::merge(&args.dirs)?;
+    outputs(
+        &job,
+        &results,
+        args.format,
+        args.gradescope.as_deref(),
+        args.report.as_deref(),
+    )
+}
+
+/// The child: grades one submission and writes `result.json`.
+pub fn grade_one(args: GradeOneArgs) -> Result<u8> {
+    let job_json = std::fs::read(&args.job)
+        .with_context(|| format!("cannot read {}", args.job.display()))?;
+    let job: Job = serde_json::from_slice(&job_json)
+        .with_context(|| format!("cannot parse {}", args.job.display()))?;
+    watchdog(Duration::from_secs_f64(job.timeout_s * 2.0 + 5.0));
+    // Test hook: the crash path cannot be reached by a shader on demand.
+    if std::env::var_os("SHADECHECK_TEST_CRASH").is_some_and(|n| n == args.name.as_str()) {
+        std::process::abort();
+    }
+    let out = OutDir::new(&args.out);
+    let partial = out.partial(&args.name);
+    let mut write_partial = |r: &SubmissionResult| {
+        // Progress is best effort; the final result is what counts.
+        let _ = grade::write_json_atomic(&partial, r);
+    };
+    let r = grade::one::grade(&job, &job_json, &args.name, &args.dir, &out, &mut write_partial)?;
+    grade::write_json_atomic(&out.result(&args.name), &r)?;
+    Ok(0)
+}
+
+/// A child left running by a parent that could not kill it ends itself: its parent's limit
+/// doubled, plus slack.
+fn watchdog(limit: Duration) {
+    std::thread::spawn(move || {
+        std::thread::sleep(limit);
+        // exit() would run atexit handlers that may wait on the busy rasterizer threads.
+        #[cfg(unix)]
+        // SAFETY: _exit ends the process at once; nothing is left half-written that matters
+        // (every output is written atomically).
+        unsafe {
+            libc::_exit(124)
+        };
+        #[cfg(not(unix))]
+        std::process::exit(124);
+    });
+}

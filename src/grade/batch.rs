@@ -1,0 +1,628 @@
+//! The parent side of `grade`: the reference and the job ([`setup`]), then one child process
+//! per submission, in parallel, with a time limit ([`run`]); and [`merge`] for sharded runs.
+//!
+//! In: the submissions folder, the reference folder, the scene set and settings, an output
+//! folder. Out: one [`SubmissionResult`] per submission, each written to the output folder as it
+//! completes (see [`crate::grade`] for the layout and the process model).
+//!
+//! Rules: submissions are the subfolders of the submissions folder, sorted by name (hidden ones
+//! skipped); a folder holding shader files itself is one submission (Gradescope's
+//! `/autograder/submission`). `--shard K/N` takes the submissions whose index in that order is
+//! `K - 1` modulo `N`, so shards are disjoint, cover the class and stay balanced. A finished
+//! result with the current fingerprint is reused unless `force`. A child killed at the time
+//! limit is `timeout`; one that exits without a result is `crash`; both keep what the child's
+//! `partial.json` had (check diagnostics, lint findings, the scenes done).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use image::DynamicImage;
+
+use super::scenes::{self, LightKind};
+use super::{
+    fingerprint, read_result, write_atomic, write_json_atomic, write_png_atomic, Config, Fnv,
+    GradeError, Job, OutDir, ReferenceKind, Skipped, Status, SubmissionResult, FORMAT,
+};
+use crate::diagnostics::{self, Diagnostic, SourceDb};
+use crate::render::{self, Profile, Renderer};
+use crate::source::{self, LoadOptions};
+use crate::{check, front};
+
+/// One submission: its name (the folder's) and its folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Submission {
+    pub name: String,
+    pub dir: PathBuf,
+}
+
+fn has_shaders(dir: &Path) -> bool {
+    source::shader_files_in(dir, &LoadOptions::default()).is_ok_and(|f| !f.is_empty())
+}
+
+/// The submissions in `dir` (see the module rules).
+pub fn list_submissions(dir: &Path) -> Result<Vec<Submission>, GradeError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| GradeError::Read {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut subs: Vec<Submission> = entries
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .filter_map(|e| {
+            let name = e.file_name().to_str()?.to_string();
+            (!name.starts_with('.')).then(|| Submission {
+                name,
+                dir: e.path(),
+            })
+        })
+        .collect();
+    subs.sort_by(|a, b| a.name.cmp(&b.name));
+    if has_shaders(dir) && !subs.iter().any(|s| has_shaders(&s.dir)) {
+        let name = dir
+            .canonicalize()
+            .ok()
+            .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .unwrap_or_else(|| "submission".into());
+        return Ok(vec![Submission {
+            name,
+            dir: dir.to_path_buf(),
+        }]);
+    }
+    if subs.is_empty() {
+        return Err(GradeError::Usage(format!(
+            "no submissions in {}: expected one subfolder per submission",
+            dir.display()
+        )));
+    }
+    Ok(subs)
+}
+
+/// `K/N`: the K-th of N shards, 1-based.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub k: usize,
+    pub n: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Shard, String> {
+        let (k, n) = s.split_once('/').ok_or("expected K/N, e.g. 2/4")?;
+        let k: usize = k.trim().parse().map_err(|_| format!("bad shard index `{k}`"))?;
+        let n: usize = n.trim().parse().map_err(|_| format!("bad shard count `{n}`"))?;
+        if n == 0 || k == 0 || k > n {
+            return Err(format!("shard {k}/{n}: need 1 <= K <= N"));
+        }
+        Ok(Shard { k, n })
+    }
+}
+
+impl Shard {
+    pub fn select(self, subs: Vec<Submission>) -> Vec<Submission> {
+        subs.into_iter()
+            .enumerate()
+            .filter(|(i, _)| i % self.n == self.k - 1)
+            .map(|(_, s)| s)
+            .collect()
+    }
+}
+
+/// Why setting up failed: the reference's own diagnostics, or an I/O or usage error.
+#[derive(Debug)]
+pub enum SetupError {
+    Reference(SourceDb, Vec<Diagnostic>),
+    Grade(GradeError),
+}
+
+impl From<GradeError> for SetupError {
+    fn from(e: GradeError) -> Self {
+        SetupError::Grade(e)
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct SetupOptions {
+    /// A folder of scene files; the shipped set when absent.
+    pub scenes: Option<PathBuf>,
+    pub size: Option<[u32; 2]>,
+    pub config: Config,
+    pub timeout_s: f64,
+}
+
+/// The light kinds a program reads, from what binding it resolves.
+pub fn light_kinds(program: &front::Program) -> Result<Vec<LightKind>, Vec<Diagnostic>> {
+    let bound = render::bind(program, &crate::scene::Scene::default(), &Profile::default())?;
+    let mut kinds: Vec<LightKind> = bound
+        .bound
+        .iter()
+        .filter(|(_, q)| *q != render::Quantity::FillColor)
+        .filter_map(|(_, q)| q.light_kind().and_then(LightKind::from_word))
+        .collect();
+    kinds.sort();
+    kinds.dedup();
+    Ok(kinds)
+}
+
+/// Builds the reference, chooses the scenes that apply, renders (or copies) the reference
+/// images into `out/reference/` and writes `out/job.json`. Returns the job and its JSON.
+pub fn setup(
+    reference: &Path,
+    opts: &SetupOptions,
+    out: &OutDir,
+) -> Result<(Job, Vec<u8>), SetupError> {
+    let set = match &opts.scenes {
+        Some(dir) => scenes::load_dir(dir)?,
+        None => scenes::default_set(),
+    };
+    let ref_dir = out.reference_dir();
+    std::fs::create_dir_all(&ref_dir).map_err(|source| GradeError::Write {
+        path: ref_dir.clone(),
+        source,
+    })?;
+    let (kind, kinds, specs, skipped) = if has_shaders(reference) {
+        let mut db = SourceDb::new();
+        let (programs, mut diags) = source::load_programs(
+            &mut db,
+            &[reference.to_path_buf()],
+            &LoadOptions::default(),
+        );
+        let program = programs.first().and_then(|p| {
+            let (built, d) = front::build(&db, p);
+            diags.extend(d);
+            built
+        });
+        if let Some(p) = &program {
+            diags.extend(check::link(p));
+        }
+        let program = match program {
+            Some(p) if !diags.iter().any(Diagnostic::is_error) => p,
+            _ => return Err(SetupError::Reference(db, diags)),
+        };
+        let kinds = light_kinds(&program).map_err(|d| SetupError::Reference(db.clone(), d))?;
+        let (specs, skipped) = scenes::applicable(set, &kinds, opts.size)?;
+        let renderer = Renderer::shared().map_err(GradeError::from)?;
+        for spec in &specs {
+            let scene = match scenes::prepare(spec, &kinds, opts.size) {
+                Ok(Ok(s)) => s,
+                _ => unreachable!("applicable() kept only scenes that prepare"),
+            };
+            let bound = render::bind(&program, &scene, &Profile::default())
+                .map_err(|d| SetupError::Reference(db.clone(), d))?;
+            let frame = renderer.render(&bound, &scene).map_err(GradeError::from)?;
+            if let Some(d) = render::nan::explain(&frame, &scene) {
+                let d = d.with_note(format!(
+                    "the reference renders NaN or Inf in scene `{}`: fix the reference",
+                    spec.name
+                ));
+                return Err(SetupError::Reference(db, vec![d]));
+            }
+            write_png_atomic(
+                &out.reference_image(&spec.name),
+                &DynamicImage::ImageRgb8(super::frame_rgb8(&frame)),
+            )?;
+            let mask = image::GrayImage::from_raw(
+                frame.width,
+                frame.height,
+                frame
+                    .coverage_mask()
+                    .iter()
+                    .map(|c| if *c { 255 } else { 0 })
+                    .collect(),
+            )
+            .expect("one value per pixel");
+            write_png_atomic(
+                &out.reference_mask(&spec.name),
+                &DynamicImage::ImageLuma8(mask),
+            )?;
+        }
+        (ReferenceKind::Program, kinds, specs, skipped)
+    } else {
+        // A folder of images named after the scenes: every light kind stays on.
+        let kinds = LightKind::ALL.to_vec();
+        let mut with_image = Vec::new();
+        let mut skipped = Vec::new();
+        for spec in set {
+            if reference.join(format!("{}.png", spec.name)).is_file() {
+                with_image.push(spec);
+            } else {
+                skipped.push(Skipped {
+                    scene: spec.name.clone(),
+                    reason: format!("no {}.png in the reference folder", spec.name),
+                });
+            }
+        }
+        if with_image.is_empty() {
+            return Err(GradeError::Usage(format!(
+                "{} holds neither shader files nor images named after the scenes (<scene>.png)",
+                reference.display()
+            ))
+            .into());
+        }
+        let (specs, more) = scenes::applicable(with_image, &kinds, opts.size)?;
+        skipped.extend(more);
+        for spec in &specs {
+            for (from, to) in [
+                (
+                    reference.join(format!("{}.png", spec.name)),
+                    out.reference_image(&spec.name),
+                ),
+                (
+                    reference.join(format!("{}.mask.png", spec.name)),
+                    out.reference_mask(&spec.name),
+                ),
+            ] {
+                if from.is_file() {
+                    let bytes = std::fs::read(&from)
+                        .map_err(|source| GradeError::Read { path: from, source })?;
+                    write_atomic(&to, &bytes)?;
+                } else {
+                    let _ = std::fs::remove_file(&to);
+                }
+            }
+        }
+        (ReferenceKind::Images, kinds, specs, skipped)
+    };
+    let mut h = Fnv::default();
+    for spec in &specs {
+        for p in [out.reference_image(&spec.name), out.reference_mask(&spec.name)] {
+            h.write(&std::fs::read(&p).unwrap_or_default());
+        }
+    }
+    let job = Job {
+        format: FORMAT,
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        reference: reference.display().to_string(),
+        reference_kind: kind,
+        light_kinds: kinds,
+        scenes: specs,
+        skipped,
+        size: opts.size,
+        config: opts.config.clone(),
+        timeout_s: opts.timeout_s,
+        reference_hash: h.hex(),
+    };
+    let json = serde_json::to_vec_pretty(&job).expect("a job serializes");
+    write_atomic(&out.job(), &json)?;
+    Ok((job, json))
+}
+
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The `shadecheck` binary the children run (`std::env::current_exe()`).
+    pub exe: PathBuf,
+    pub jobs: usize,
+    pub timeout: Duration,
+    /// Regrade finished submissions too.
+    pub force: bool,
+}
+
+/// What [`run`] reports as it goes.
+#[derive(Debug)]
+pub enum Event<'a> {
+    /// How many submissions will be graded now (after reuse).
+    Planned { total: usize, reused: usize },
+    Reused(&'a SubmissionResult),
+    Started(&'a str),
+    Finished(&'a SubmissionResult),
+}
+
+fn diag_json(d: Diagnostic) -> serde_json::Value {
+    let db = SourceDb::new();
+    diagnostics::to_json_value(&db, &[d])["diagnostics"][0].clone()
+}
+
+/// The result for a child that did not finish: `partial.json` if any, with the status set.
+fn unfinished(
+    out: &OutDir,
+    sub: &Submission,
+    fp: &str,
+    job: &Job,
+    status: Status,
+    message: String,
+    detail: Vec<String>,
+    elapsed: Duration,
+) -> SubmissionResult {
+    let mut r = read_result(&out.partial(&sub.name)).unwrap_or_else(|_| SubmissionResult {
+        name: sub.name.clone(),
+        status,
+        score: 0.0,
+        message: String::new(),
+        scenes: Vec::new(),
+        terms: Vec::new(),
+        diagnostics: Vec::new(),
+        lint: Vec::new(),
+        penalty: 0.0,
+        diagnostics_text: String::new(),
+        lint_text: String::new(),
+        elapsed_s: 0.0,
+        timings: Default::default(),
+        fingerprint: fp.to_string(),
+    });
+    let next = job.scenes.get(r.scenes.len()).map(|s| s.name.clone());
+    let message = match (&next, status) {
+        (Some(n), Status::Timeout) => format!("{message} (while rendering scene `{n}`)"),
+        _ => message,
+    };
+    let mut d = Diagnostic::error(
+        if status == Status::Timeout {
+            "timeout"
+        } else {
+            "crash"
+        },
+        message.clone(),
+    );
+    for line in detail {
+        d = d.with_note(line);
+    }
+    r.diagnostics.push(diag_json(d.clone()));
+    r.diagnostics_text
+        .push_str(&diagnostics::render_human(&SourceDb::new(), &[d], false));
+    r.name = sub.name.clone();
+    r.status = status;
+    r.score = 0.0;
+    r.message = message;
+    r.terms.clear();
+    r.elapsed_s = elapsed.as_secs_f64();
+    r.fingerprint = fp.to_string();
+    r
+}
+
+fn tail(path: &Path, lines: usize) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let all: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    all[all.len().saturating_sub(lines)..]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+}
+
+/// Runs one child to completion or its time limit.
+fn grade_in_child(
+    job: &Job,
+    out: &OutDir,
+    sub: &Submission,
+    fp: &str,
+    opts: &RunOptions,
+    threads: usize,
+) -> Result<SubmissionResult, GradeError> {
+    let dir = out.submission(&sub.name);
+    std::fs::create_dir_all(&dir).map_err(|source| GradeError::Write {
+        path: dir.clone(),
+        source,
+    })?;
+    // Stale files of an earlier, interrupted try.
+    for p in [out.partial(&sub.name), out.result(&sub.name)] {
+        let _ = std::fs::remove_file(p);
+    }
+    let stderr_path = out.stderr(&sub.name);
+    let stderr = std::fs::File::create(&stderr_path).map_err(|source| GradeError::Write {
+        path: stderr_path.clone(),
+        source,
+    })?;
+    let mut cmd = Command::new(&opts.exe);
+    cmd.arg("grade-one")
+        .arg("--job")
+        .arg(out.job())
+        .arg("--out")
+        .arg(&out.root)
+        .arg("--name")
+        .arg(&sub.name)
+        .arg(&sub.dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(stderr);
+    // Each child gets its share of the cores (rayon for FLIP, llvmpipe for the draw).
+    for var in ["RAYON_NUM_THREADS", "LP_NUM_THREADS"] {
+        if std::env::var_os(var).is_none() {
+            cmd.env(var, threads.to_string());
+        }
+    }
+    die_with_parent(&mut cmd);
+    let start = Instant::now();
+    let mut child = cmd.spawn().map_err(|source| GradeError::Spawn {
+        exe: opts.exe.clone(),
+        source,
+    })?;
+    let deadline = start + opts.timeout;
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(s)) => break Some(s),
+            Ok(None) if Instant::now() >= deadline => {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+            Err(_) => {
+                let _ = child.kill();
+                break child.wait().ok();
+            }
+        }
+    };
+    let elapsed = start.elapsed();
+    let result = match status {
+        None => unfinished(
+            out,
+            sub,
+            fp,
+            job,
+            Status::Timeout,
+            format!(
+                "did not finish within {:.0} s (an endless or very heavy loop?)",
+                opts.timeout.as_secs_f64()
+            ),
+            vec!["the grader stopped it; the other submissions are not affected".into()],
+            elapsed,
+        ),
+        // A child that wrote its result and then died in teardown still finished.
+        Some(s) => match read_result(&out.result(&sub.name)) {
+            Ok(r) => return Ok(r),
+            _ => {
+                let how = match s.code() {
+                    Some(c) => format!("exit code {c}"),
+                    None => signal_word(&s),
+                };
+                unfinished(
+                    out,
+                    sub,
+                    fp,
+                    job,
+                    Status::Crash,
+                    format!("the grading process crashed ({how})"),
+                    tail(&stderr_path, 5),
+                    elapsed,
+                )
+            }
+        },
+    };
+    write_json_atomic(&out.result(&sub.name), &result)?;
+    Ok(result)
+}
+
+#[cfg(unix)]
+fn signal_word(s: &std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match s.signal() {
+        Some(sig) => format!("signal {sig}"),
+        None => "no exit code".into(),
+    }
+}
+
+#[cfg(not(unix))]
+fn signal_word(_: &std::process::ExitStatus) -> String {
+    "no exit code".into()
+}
+
+/// On Linux the kernel kills the child when the thread that spawned it dies, so a killed batch
+/// leaves no render running.
+#[cfg(target_os = "linux")]
+fn die_with_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: prctl, getppid and _exit are async-signal-safe; nothing is allocated between fork
+    // and exec.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            // The parent may have died before prctl took effect.
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn die_with_parent(_: &mut Command) {}
+
+/// Grades `subs` (see the module rules); results come back sorted by name.
+pub fn run(
+    job: &Job,
+    job_json: &[u8],
+    out: &OutDir,
+    subs: &[Submission],
+    opts: &RunOptions,
+    on_event: &(dyn Fn(Event) + Sync),
+) -> Result<Vec<SubmissionResult>, GradeError> {
+    let mut done: Vec<SubmissionResult> = Vec::new();
+    let mut todo: Vec<(&Submission, String)> = Vec::new();
+    for sub in subs {
+        let fp = fingerprint(job_json, &sub.dir);
+        match read_result(&out.result(&sub.name)) {
+            Ok(r) if !opts.force && r.fingerprint == fp => done.push(r),
+            _ => todo.push((sub, fp)),
+        }
+    }
+    on_event(Event::Planned {
+        total: subs.len(),
+        reused: done.len(),
+    });
+    for r in &done {
+        on_event(Event::Reused(r));
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let workers = opts.jobs.max(1).min(todo.len().max(1));
+    let threads = (cores / workers).max(1);
+    let next = AtomicUsize::new(0);
+    let results = Mutex::new(Vec::new());
+    let first_error: Mutex<Option<GradeError>> = Mutex::new(None);
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| loop {
+                if first_error.lock().map(|e| e.is_some()).unwrap_or(true) {
+                    return;
+                }
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                let Some((sub, fp)) = todo.get(i) else { return };
+                on_event(Event::Started(&sub.name));
+                match grade_in_child(job, out, sub, fp, opts, threads) {
+                    Ok(r) => {
+                        on_event(Event::Finished(&r));
+                        if let Ok(mut v) = results.lock() {
+                            v.push(r);
+                        }
+                    }
+                    Err(e) => {
+                        if let Ok(mut slot) = first_error.lock() {
+                            slot.get_or_insert(e);
+                        }
+                        return;
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = first_error.into_inner().unwrap_or(None) {
+        return Err(e);
+    }
+    done.extend(results.into_inner().unwrap_or_default());
+    done.sort_by(|a, b| a.name.cmp(&b.name));
+    for r in &done {
+        write_json_atomic(
+            &out.gradescope(&r.name),
+            &super::gradescope::results(r, job),
+        )?;
+    }
+    Ok(done)
+}
+
+/// The results of several output folders (shards) as one class: the first folder's job, every
+/// result with the folder it lives in, sorted by name. The folders must have graded the same
+/// scenes against the same reference; a submission in two folders is an error.
+pub fn merge(dirs: &[PathBuf]) -> Result<(Job, Vec<(OutDir, SubmissionResult)>), GradeError> {
+    let mut job: Option<Job> = None;
+    let mut all: Vec<(OutDir, SubmissionResult)> = Vec::new();
+    for d in dirs {
+        let out = OutDir::new(d);
+        let j = Job::load(&out.job())?;
+        if let Some(first) = &job {
+            if first.scenes != j.scenes || first.reference_hash != j.reference_hash {
+                return Err(GradeError::Usage(format!(
+                    "{} graded other scenes or another reference than {}",
+                    d.display(),
+                    dirs[0].display()
+                )));
+            }
+        } else {
+            job = Some(j);
+        }
+        for r in out.results()? {
+            if let Some((o, _)) = all.iter().find(|(_, x)| x.name == r.name) {
+                return Err(GradeError::Usage(format!(
+                    "submission `{}` is in both {} and {}",
+                    r.name,
+                    o.root.display(),
+                    d.display()
+                )));
+            }
+            all.push((out.clone(), r));
+        }
+    }
+    let job = job.ok_or_else(|| GradeError::Usage("no output folders to merge".into()))?;
+    all.sort_by(|a, b| a.1.name.cmp(&b.1.name));
+    Ok((job, all))
+}

@@ -1,0 +1,667 @@
+//! Grading a class: a folder of homework submissions against a reference, isolated, parallel and
+//! resumable.
+//!
+//! In: a submissions folder (each subfolder is one submission: its shader files, any names), a
+//! reference (a program folder, rendered with the same scenes, or a folder of images named
+//! `<scene>.png`), a scene set ([`scenes`]: the shipped default set or a folder) and a [`Config`]
+//! (thresholds, lint penalties). Out: one [`SubmissionResult`] per submission (status, score in
+//! [0, 1], per-scene FLIP statistics, a per-term diagnosis, check and lint diagnostics as
+//! `check --format json` writes them), written to the output folder as it completes, plus the
+//! combined [`GradeDoc`], Gradescope's `results.json` ([`gradescope`]) and an HTML report
+//! ([`report`]).
+//!
+//! # Process model
+//!
+//! The parent ([`batch::run`]) renders the reference once per scene into `OUT/reference/`, writes
+//! the [`Job`] (everything a child needs) to `OUT/job.json`, then runs each submission in a child
+//! process of the same binary (`shadecheck grade-one`, [`one::grade`]) with a time limit:
+//! lavapipe stops a loop after 65,535 iterations, but a heavy loop body (or nested loops) keeps
+//! it busy for minutes, and no in-process watchdog can stop a draw call. The child is killed at
+//! the limit (`timeout`); a child that exits without writing its result (a panic, a signal, a
+//! device loss) is a `crash`. On Linux a child dies with its parent (`PR_SET_PDEATHSIG`), so a
+//! killed batch leaves no stray renders behind. `--jobs` children run at once, each given
+//! `cores / jobs` threads (rayon and llvmpipe), so the machine is used but not oversubscribed.
+//!
+//! # Output folder (`--out`)
+//!
+//! ```text
+//! OUT/job.json                          the job the children ran (settings, scenes, reference)
+//! OUT/reference/<scene>.png             the reference render (8-bit, as GL's framebuffer holds it)
+//! OUT/reference/<scene>.mask.png        its coverage (white = the object), when known
+//! OUT/submissions/<name>/result.json    the SubmissionResult; its presence means "finished"
+//! OUT/submissions/<name>/results.json   Gradescope's results.json for this student
+//! OUT/submissions/<name>/<scene>.png    the submission's render
+//! OUT/submissions/<name>/<scene>.diff.png   FLIP's magma heat map against the reference
+//! OUT/submissions/<name>/partial.json   progress while running (kept for a timeout's report)
+//! OUT/submissions/<name>/stderr.txt     the child's standard error
+//! ```
+//!
+//! Every file is written to a temporary name and renamed ([`write_atomic`]), so a killed batch
+//! leaves complete files only. A rerun skips a submission whose `result.json` carries the same
+//! fingerprint (job, reference images and the submission's files hashed, [`fingerprint`]) unless
+//! forced; a changed submission or setting is graded again.
+//!
+//! # Pass, fail and the score
+//!
+//! A scene passes when the submission's mean FLIP over the object (the union of both coverages)
+//! is at most [`Thresholds::mean_flip`], its chosen percentile at most
+//! [`Thresholds::percentile_flip`], and no pixel is NaN or Inf. `pass`: every scene passes;
+//! `fail`: some scene does not; `error`: it does not compile, link or bind; `timeout` and `crash`
+//! as above. Score: the share of scenes passed times `1 - penalty` (the sum of the
+//! [`Config::penalties`] of the lint codes found, each code once, at most 1); 0 for `error`,
+//! `timeout` and `crash`. Default thresholds and why: [`Thresholds::default`].
+
+pub mod batch;
+pub mod diagnose;
+pub mod gradescope;
+pub mod one;
+pub mod report;
+pub mod scenes;
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+pub use scenes::{LightKind, Role, SceneSpec, Term};
+
+/// The default time limit per submission.
+pub const DEFAULT_TIMEOUT_S: f64 = 10.0;
+
+/// Bumped when [`Job`] or [`SubmissionResult`] change meaning, so old results are regraded.
+pub const FORMAT: u32 = 1;
+
+#[derive(Debug, thiserror::Error)]
+pub enum GradeError {
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot read {}: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: {message}", path.display())]
+    Parse { path: PathBuf, message: String },
+    #[error("cannot start `{}`: {source}", exe.display())]
+    Spawn {
+        exe: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{0}")]
+    Usage(String),
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
+    #[error(transparent)]
+    Compare(#[from] crate::compare::CompareError),
+    #[error("cannot encode {}: {source}", path.display())]
+    Image {
+        path: PathBuf,
+        #[source]
+        source: image::ImageError,
+    },
+}
+
+/// What happened to a submission.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    Pass,
+    Fail,
+    Error,
+    Timeout,
+    Crash,
+}
+
+impl Status {
+    pub const ALL: [Status; 5] = [
+        Status::Pass,
+        Status::Fail,
+        Status::Error,
+        Status::Timeout,
+        Status::Crash,
+    ];
+    pub fn word(self) -> &'static str {
+        match self {
+            Status::Pass => "pass",
+            Status::Fail => "fail",
+            Status::Error => "error",
+            Status::Timeout => "timeout",
+            Status::Crash => "crash",
+        }
+    }
+}
+
+/// Which FLIP percentile the second threshold applies to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Percentile {
+    P50,
+    P90,
+    P99,
+    P999,
+}
+
+impl Percentile {
+    pub fn of(self, s: &SceneResult) -> f32 {
+        match self {
+            Percentile::P50 => s.flip_p50,
+            Percentile::P90 => s.flip_p90,
+            Percentile::P99 => s.flip_p99,
+            Percentile::P999 => s.flip_p999,
+        }
+    }
+    pub fn word(self) -> &'static str {
+        match self {
+            Percentile::P50 => "p50",
+            Percentile::P90 => "p90",
+            Percentile::P99 => "p99",
+            Percentile::P999 => "p99.9",
+        }
+    }
+}
+
+/// When a scene passes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Thresholds {
+    /// Largest mean FLIP over the object.
+    pub mean_flip: f64,
+    pub percentile: Percentile,
+    /// Largest FLIP at that percentile over the object.
+    pub percentile_flip: f64,
+}
+
+impl Default for Thresholds {
+    /// Mean FLIP 0.03 and p99 0.3, from measurements on lavapipe (`scripts/grade-calibration.sh`,
+    /// README "Grading"). Renders are byte-identical run to run, and reference and submission
+    /// are drawn on the same mesh, so the thresholds are about what a student would call the
+    /// same picture. Correct submissions written differently (world-space lighting with
+    /// `reflect()`, specular gated by N·L) are within mean 1e-5 / p99 2e-4 of the reference in
+    /// every scene. The reference drawn on a finer sphere (64 x 32 instead of 32 x 32), a
+    /// difference nobody would call a mistake, reaches mean 0.020 / p99 0.24 in its worst scene.
+    /// The subtlest mistakes we made on purpose reach mean 0.037 or more (Ns 20 % low, in two
+    /// scenes; Gouraud instead of per-fragment, 0.044) or p99 0.36 (Gouraud's highlight); 10 %
+    /// too little diffuse light reaches mean 0.19. The thresholds sit between the two groups.
+    /// The percentile catches a local mistake that a mean dilutes (a highlight in the wrong
+    /// place covers a few percent of the object).
+    fn default() -> Self {
+        Thresholds {
+            mean_flip: 0.03,
+            percentile: Percentile::P99,
+            percentile_flip: 0.3,
+        }
+    }
+}
+
+/// The grading settings a `--config` file holds.
+///
+/// ```toml
+/// [thresholds]
+/// mean_flip = 0.03
+/// percentile = "p99"        # p50, p90, p99 or p999
+/// percentile_flip = 0.3
+/// [penalties]               # lint code = share of the score taken off when it is found
+/// unclamped-pow = 0.1
+/// missing-attenuation = 0.05
+/// ```
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    pub thresholds: Thresholds,
+    /// Lint code -> share of the score taken off (default: none).
+    pub penalties: BTreeMap<String, f64>,
+}
+
+impl Config {
+    pub fn load(path: &Path) -> Result<Config, GradeError> {
+        let text = std::fs::read_to_string(path).map_err(|source| GradeError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let c: Config = toml::from_str(&text).map_err(|e| GradeError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        for (code, p) in &c.penalties {
+            if !crate::lint::is_lint_code(code) {
+                return Err(GradeError::Parse {
+                    path: path.to_path_buf(),
+                    message: format!("`{code}` is not a lint code (see `shadecheck lint --help`)"),
+                });
+            }
+            if !(0.0..=1.0).contains(p) {
+                return Err(GradeError::Parse {
+                    path: path.to_path_buf(),
+                    message: format!("penalty for `{code}` must be in [0, 1], got {p}"),
+                });
+            }
+        }
+        let t = &c.thresholds;
+        if !(t.mean_flip >= 0.0 && t.percentile_flip >= 0.0) {
+            return Err(GradeError::Parse {
+                path: path.to_path_buf(),
+                message: "thresholds must be non-negative".into(),
+            });
+        }
+        Ok(c)
+    }
+}
+
+/// Where the reference came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReferenceKind {
+    /// A program folder, rendered by the parent with the job's scenes.
+    Program,
+    /// A folder of `<scene>.png` images.
+    Images,
+}
+
+/// Everything a child needs to grade one submission; `OUT/job.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Job {
+    pub format: u32,
+    pub version: String,
+    pub reference: String,
+    pub reference_kind: ReferenceKind,
+    /// The light kinds the reference reads (all three for an image reference).
+    pub light_kinds: Vec<LightKind>,
+    /// The scenes graded, in order (those that apply to this reference).
+    pub scenes: Vec<SceneSpec>,
+    /// Scenes of the set that do not apply, with why.
+    pub skipped: Vec<Skipped>,
+    /// Framebuffer size override.
+    pub size: Option<[u32; 2]>,
+    pub config: Config,
+    pub timeout_s: f64,
+    /// Hash of the reference images, so a changed reference regrades everything.
+    pub reference_hash: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Skipped {
+    pub scene: String,
+    pub reason: String,
+}
+
+impl Job {
+    pub fn load(path: &Path) -> Result<Job, GradeError> {
+        let text = std::fs::read(path).map_err(|source| GradeError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        serde_json::from_slice(&text).map_err(|e| GradeError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+    }
+}
+
+/// One scene of one submission.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneResult {
+    pub scene: String,
+    pub passed: bool,
+    /// Mean FLIP over the compared pixels (the object in either image).
+    pub flip_mean: f64,
+    pub flip_p50: f32,
+    pub flip_p90: f32,
+    pub flip_p99: f32,
+    pub flip_p999: f32,
+    pub flip_max: f32,
+    /// Pixels compared.
+    pub pixels: usize,
+    /// Pixels the object covers in one image but not the other.
+    pub coverage_mismatch: usize,
+    pub nan_pixels: usize,
+    pub inf_pixels: usize,
+    /// The submission's render and the FLIP heat map, relative to the output folder.
+    pub image: String,
+    pub diff: String,
+    /// Draw + readback time.
+    pub render_ms: f64,
+}
+
+/// What the per-term diagnosis concluded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Verdict {
+    Ok,
+    Wrong,
+    Untested,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TermResult {
+    pub term: Term,
+    pub verdict: Verdict,
+    /// One line for people ("specular highlight in the wrong place").
+    pub message: String,
+    /// The scenes it was read from.
+    pub scenes: Vec<String>,
+}
+
+/// The result of grading one submission: `OUT/submissions/<name>/result.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SubmissionResult {
+    /// The submission's folder name.
+    pub name: String,
+    pub status: Status,
+    /// In [0, 1].
+    pub score: f64,
+    /// One line: why it did not pass (empty when it did).
+    pub message: String,
+    pub scenes: Vec<SceneResult>,
+    pub terms: Vec<TermResult>,
+    /// Check, bind, render and NaN diagnostics, as `check --format json` writes them.
+    pub diagnostics: Vec<serde_json::Value>,
+    /// Lint findings, same shape.
+    pub lint: Vec<serde_json::Value>,
+    /// The share of the score the lint penalties took.
+    pub penalty: f64,
+    /// The diagnostics and the lint findings rendered as `check` prints them (for the report).
+    pub diagnostics_text: String,
+    pub lint_text: String,
+    /// Wall time of the child, seconds.
+    pub elapsed_s: f64,
+    /// Where the child's time went.
+    #[serde(default)]
+    pub timings: Timings,
+    pub fingerprint: String,
+}
+
+/// Milliseconds per phase of grading one submission (inside the child).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timings {
+    /// Load, build and link.
+    pub check_ms: f64,
+    pub lint_ms: f64,
+    /// Opening the GPU device.
+    pub device_ms: f64,
+    /// Binding, pipeline creation, draws and readbacks, all scenes.
+    pub render_ms: f64,
+    /// FLIP and the heat maps, all scenes.
+    pub compare_ms: f64,
+    /// Reading the reference images, writing the renders and heat maps.
+    pub io_ms: f64,
+}
+
+/// Counts and settings over a set of results.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub submissions: usize,
+    pub pass: usize,
+    pub fail: usize,
+    pub error: usize,
+    pub timeout: usize,
+    pub crash: usize,
+    pub mean_score: f64,
+    pub reference: String,
+    pub scenes: Vec<String>,
+    pub skipped_scenes: Vec<Skipped>,
+    pub thresholds: Thresholds,
+    pub penalties: BTreeMap<String, f64>,
+}
+
+/// `grade --format json`: `{"submissions": [...], "summary": {...}}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GradeDoc {
+    pub submissions: Vec<SubmissionResult>,
+    pub summary: Summary,
+}
+
+impl Summary {
+    pub fn of(results: &[SubmissionResult], job: &Job) -> Summary {
+        let count = |s: Status| results.iter().filter(|r| r.status == s).count();
+        let mean_score = if results.is_empty() {
+            0.0
+        } else {
+            results.iter().map(|r| r.score).sum::<f64>() / results.len() as f64
+        };
+        Summary {
+            submissions: results.len(),
+            pass: count(Status::Pass),
+            fail: count(Status::Fail),
+            error: count(Status::Error),
+            timeout: count(Status::Timeout),
+            crash: count(Status::Crash),
+            mean_score: round4(mean_score),
+            reference: job.reference.clone(),
+            scenes: job.scenes.iter().map(|s| s.name.clone()).collect(),
+            skipped_scenes: job.skipped.clone(),
+            thresholds: job.config.thresholds,
+            penalties: job.config.penalties.clone(),
+        }
+    }
+}
+
+/// The 8-bit RGB image of a frame, exactly [`crate::render::Frame::to_rgba8`] without alpha (GL's
+/// clamp and round, NaN as 0), in one pass and without `roundf` calls: the conversion was a tenth
+/// of a submission's time.
+pub fn frame_rgb8(frame: &crate::render::Frame) -> image::RgbImage {
+    let to8 = |c: f32| -> u8 {
+        if !(c > 0.0) {
+            return 0; // negative, zero or NaN
+        }
+        let x = c.min(1.0) * 255.0;
+        let i = x as u32;
+        // x - i is exact here, so this is round-half-away-from-zero, as f32::round.
+        (i + u32::from(x - i as f32 >= 0.5)) as u8
+    };
+    let data = frame
+        .rgba
+        .iter()
+        .flat_map(|p| [to8(p[0]), to8(p[1]), to8(p[2])])
+        .collect();
+    image::RgbImage::from_raw(frame.width, frame.height, data).expect("one pixel per value")
+}
+
+/// Rounded to 4 decimals, so JSON stays readable and stable.
+pub fn round4(x: f64) -> f64 {
+    (x * 1e4).round() / 1e4
+}
+
+/// Rounded to 6 decimals (FLIP values differ by ~1e-5 across CPUs anyway).
+pub fn round6(x: f64) -> f64 {
+    (x * 1e6).round() / 1e6
+}
+
+/// Score from the scenes and the penalty (see the module documentation).
+pub fn score(status: Status, scenes: &[SceneResult], penalty: f64) -> f64 {
+    match status {
+        Status::Error | Status::Timeout | Status::Crash => 0.0,
+        Status::Pass | Status::Fail => {
+            if scenes.is_empty() {
+                return 0.0;
+            }
+            let passed = scenes.iter().filter(|s| s.passed).count() as f64;
+            round4((passed / scenes.len() as f64 * (1.0 - penalty.clamp(0.0, 1.0))).clamp(0.0, 1.0))
+        }
+    }
+}
+
+/// The penalty for a set of lint codes: the sum of the table's entries, each code once, at most 1.
+pub fn penalty<'a>(penalties: &BTreeMap<String, f64>, codes: impl IntoIterator<Item = &'a str>) -> f64 {
+    let codes: std::collections::BTreeSet<&str> = codes.into_iter().collect();
+    round4(
+        codes
+            .iter()
+            .filter_map(|c| penalties.get(*c))
+            .sum::<f64>()
+            .min(1.0),
+    )
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so readers
+/// (and a rerun after a kill) see the old file or the new one, never half of one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), GradeError> {
+    let err = |source| GradeError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(err)?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    // No fsync: this guards against a killed process (the kernel keeps what was written), not
+    // a power cut, and an fsync per image doubled a submission's time.
+    let mut f = std::fs::File::create(&tmp).map_err(err)?;
+    f.write_all(bytes).map_err(err)?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(err)
+}
+
+/// Serializes to pretty JSON and writes atomically.
+pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<(), GradeError> {
+    let mut text = serde_json::to_vec_pretty(value).map_err(|e| GradeError::Write {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    })?;
+    text.push(b'\n');
+    write_atomic(path, &text)
+}
+
+/// Encodes a PNG and writes it atomically.
+pub fn write_png_atomic(path: &Path, img: &image::DynamicImage) -> Result<(), GradeError> {
+    let mut bytes = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .map_err(|source| GradeError::Image {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    write_atomic(path, &bytes)
+}
+
+/// FNV-1a, 64 bits: stable across Rust versions and platforms (std's hasher is not).
+#[derive(Debug, Clone, Copy)]
+pub struct Fnv(u64);
+
+impl Default for Fnv {
+    fn default() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv {
+    pub fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 ^= u64::from(*b);
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+        // A separator, so ("ab", "c") and ("a", "bc") differ.
+        self.0 ^= 0xff;
+        self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+    }
+    pub fn hex(&self) -> String {
+        format!("{:016x}", self.0)
+    }
+}
+
+/// The fingerprint of a submission under a job: the job's JSON and the name and bytes of every
+/// file directly in the submission folder (what `source::load_programs` reads).
+pub fn fingerprint(job_json: &[u8], submission: &Path) -> String {
+    let mut h = Fnv::default();
+    h.write(job_json);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(submission)
+        .map(|rd| {
+            rd.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.is_file())
+                .collect()
+        })
+        .unwrap_or_default();
+    files.sort();
+    for f in files {
+        h.write(f.file_name().map(|n| n.as_encoded_bytes()).unwrap_or_default());
+        h.write(&std::fs::read(&f).unwrap_or_default());
+    }
+    h.hex()
+}
+
+/// Paths inside an output folder (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct OutDir {
+    pub root: PathBuf,
+}
+
+impl OutDir {
+    pub fn new(root: impl Into<PathBuf>) -> OutDir {
+        OutDir { root: root.into() }
+    }
+    pub fn job(&self) -> PathBuf {
+        self.root.join("job.json")
+    }
+    pub fn reference_dir(&self) -> PathBuf {
+        self.root.join("reference")
+    }
+    pub fn reference_image(&self, scene: &str) -> PathBuf {
+        self.reference_dir().join(format!("{scene}.png"))
+    }
+    pub fn reference_mask(&self, scene: &str) -> PathBuf {
+        self.reference_dir().join(format!("{scene}.mask.png"))
+    }
+    pub fn submission(&self, name: &str) -> PathBuf {
+        self.root.join("submissions").join(name)
+    }
+    pub fn result(&self, name: &str) -> PathBuf {
+        self.submission(name).join("result.json")
+    }
+    pub fn partial(&self, name: &str) -> PathBuf {
+        self.submission(name).join("partial.json")
+    }
+    pub fn gradescope(&self, name: &str) -> PathBuf {
+        self.submission(name).join("results.json")
+    }
+    pub fn stderr(&self, name: &str) -> PathBuf {
+        self.submission(name).join("stderr.txt")
+    }
+    /// Relative paths (as stored in [`SceneResult`]) of a scene's render and heat map.
+    pub fn scene_files(name: &str, scene: &str) -> (String, String) {
+        (
+            format!("submissions/{name}/{scene}.png"),
+            format!("submissions/{name}/{scene}.diff.png"),
+        )
+    }
+
+    /// Every finished result in this folder, sorted by name.
+    pub fn results(&self) -> Result<Vec<SubmissionResult>, GradeError> {
+        let dir = self.root.join("submissions");
+        let mut out = Vec::new();
+        let entries = match std::fs::read_dir(&dir) {
+            Ok(e) => e,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(out),
+            Err(source) => return Err(GradeError::Read { path: dir, source }),
+        };
+        for e in entries.flatten() {
+            let path = e.path().join("result.json");
+            if path.is_file() {
+                out.push(read_result(&path)?);
+            }
+        }
+        out.sort_by(|a, b| a.name.cmp(&b.name));
+        Ok(out)
+    }
+}
+
+pub fn read_result(path: &Path) -> Result<SubmissionResult, GradeError> {
+    let bytes = std::fs::read(path).map_err(|source| GradeError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_slice(&bytes).map_err(|e| GradeError::Parse {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,387 @@
+//! Grading one submission, in the child process (`shadecheck grade-one`).
+//!
+//! In: the [`Job`], the submission's folder and name, the output folder (with the reference
+//! images the parent rendered). Out: the [`SubmissionResult`]; on the way, the submission's
+//! renders and FLIP heat maps, and `partial.json` after the check and after each scene, so a
+//! submission that times out still shows how far it got.
+//!
+//! Order: load, build and link (errors: `error`, nothing rendered), lint (reported, penalised
+//! per the job's table), then every scene: bind (errors: `error`), draw, NaN/Inf count (with the
+//! likely cause, `render::nan::explain`), FLIP against the reference over the object, pass or
+//! fail per [`super::Thresholds`]; then the per-term diagnosis and the score.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+use image::{DynamicImage, RgbImage};
+
+use super::diagnose::{self, Shot};
+use super::scenes;
+use super::{
+    fingerprint, penalty, score, GradeError, Job, OutDir, Role, SceneResult, Status,
+    SubmissionResult, Term,
+};
+use crate::compare::{self, CompareOptions, Mask};
+use crate::diagnostics::{self, Diagnostic, SourceDb};
+use crate::lint::{self, LintOptions};
+use crate::render::{self, Profile, Renderer};
+use crate::scene::Scene;
+use crate::source::{self, LoadOptions};
+use crate::{check, front};
+
+/// What a general scene of the default set exposes, for the one-line message.
+fn exposes(scene: &str) -> Option<&'static str> {
+    Some(match scene {
+        "offaxis-rotated" => "coordinate spaces",
+        "nonuniform-scale" => "the normal matrix",
+        "directional" => "the directional light",
+        "colored-material" => "Ka, Kd and Ks",
+        "high-ns" | "low-ns" => "the specular exponent",
+        "grazing" => "grazing light, max(0, ...)",
+        _ => return None,
+    })
+}
+
+/// A term scene kept in memory for the diagnosis.
+struct Kept {
+    role: Role,
+    name: String,
+    scene: Scene,
+    reference: RgbImage,
+    submission: RgbImage,
+    mask: Vec<bool>,
+    reference_mask: Vec<bool>,
+    passed: bool,
+    flip_mean: f64,
+    nan: bool,
+}
+
+/// The reference's coverage: its mask image, else every pixel that is not the background.
+fn reference_mask(out: &OutDir, scene_name: &str, reference: &RgbImage, scene: &Scene) -> Vec<bool> {
+    if let Ok(m) = image::open(out.reference_mask(scene_name)) {
+        let m = m.into_luma8();
+        if m.dimensions() == reference.dimensions() {
+            return m.pixels().map(|p| p.0[0] > 127).collect();
+        }
+    }
+    let bg = scene
+        .render
+        .background
+        .to_array()
+        .map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
+    reference.pixels().map(|p| p.0 != bg).collect()
+}
+
+fn json_diags(db: &SourceDb, diags: &[Diagnostic]) -> Vec<serde_json::Value> {
+    match diagnostics::to_json_value(db, diags)["diagnostics"].clone() {
+        serde_json::Value::Array(a) => a,
+        _ => Vec::new(),
+    }
+}
+
+/// Grades one submission. `on_progress` gets the result so far (after the check, after each
+/// scene), for `partial.json`.
+pub fn grade(
+    job: &Job,
+    job_json: &[u8],
+    name: &str,
+    dir: &Path,
+    out: &OutDir,
+    on_progress: &mut dyn FnMut(&SubmissionResult),
+) -> Result<SubmissionResult, GradeError> {
+    let start = Instant::now();
+    let mut db = SourceDb::new();
+    let mut diags: Vec<Diagnostic> = Vec::new();
+    let mut result = SubmissionResult {
+        name: name.to_string(),
+        status: Status::Error,
+        score: 0.0,
+        message: String::new(),
+        scenes: Vec::new(),
+        terms: Vec::new(),
+        diagnostics: Vec::new(),
+        lint: Vec::new(),
+        penalty: 0.0,
+        diagnostics_text: String::new(),
+        lint_text: String::new(),
+        elapsed_s: 0.0,
+        timings: Default::default(),
+        fingerprint: fingerprint(job_json, dir),
+    };
+    let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
+    let finish = |mut r: SubmissionResult, db: &SourceDb, diags: &[Diagnostic]| {
+        r.diagnostics = json_diags(db, diags);
+        r.diagnostics_text = diagnostics::render_human(db, diags, false);
+        r.elapsed_s = start.elapsed().as_secs_f64();
+        r
+    };
+
+    // Load, build, link.
+    let t = Instant::now();
+    let (programs, d) =
+        source::load_programs(&mut db, &[dir.to_path_buf()], &LoadOptions::default());
+    diags.extend(d);
+    let program = match programs.first() {
+        Some(p) if programs.len() == 1 => {
+            let (built, d) = front::build(&db, p);
+            diags.extend(d);
+            built
+        }
+        _ => None,
+    };
+    if let Some(p) = &program {
+        diags.extend(check::link(p));
+    }
+    result.timings.check_ms = ms(t);
+    let program = match program {
+        Some(p) if !diags.iter().any(Diagnostic::is_error) => p,
+        _ => {
+            if !diags.iter().any(Diagnostic::is_error) {
+                diags.push(Diagnostic::error("io", "no program to grade").at_path(dir));
+            }
+            result.message = first_error("does not compile", &diags);
+            return Ok(finish(result, &db, &diags));
+        }
+    };
+
+    // Lint: reported, penalised by the job's table. A lint bug must not cost a student a grade.
+    let profile = Profile::default();
+    let t = Instant::now();
+    let findings = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        lint::lint(&db, &program, &profile, &LintOptions::default())
+    }))
+    .unwrap_or_default();
+    let lint_diags: Vec<Diagnostic> = findings.iter().map(|f| f.to_diagnostic()).collect();
+    result.lint = json_diags(&db, &lint_diags);
+    result.lint_text = diagnostics::render_human(&db, &lint_diags, false);
+    result.penalty = penalty(
+        &job.config.penalties,
+        lint_diags
+            .iter()
+            .filter(|d| lint::is_lint_finding(d))
+            .map(|d| d.code),
+    );
+    result.timings.lint_ms = ms(t);
+    on_progress(&finish(result.clone(), &db, &diags));
+
+    // Scenes.
+    eprintln!("before device {:.1}", ms(start));
+    let t = Instant::now();
+    let renderer = Renderer::shared()?;
+    result.timings.device_ms = ms(t);
+    let thresholds = job.config.thresholds;
+    let mut kept: Vec<Kept> = Vec::new();
+    let mut nan_scenes: Vec<String> = Vec::new();
+    let mut bind_failed = false;
+    for spec in &job.scenes {
+        let scene = match scenes::prepare(spec, &job.light_kinds, job.size) {
+            Ok(Ok(s)) => s,
+            // The parent checked every scene of the job; a failure here is a changed job.
+            Ok(Err(reason)) => {
+                return Err(GradeError::Usage(format!("scene {}: {reason}", spec.name)))
+            }
+            Err(e) => return Err(GradeError::Usage(format!("scene {}: {e}", spec.name))),
+        };
+        let t = Instant::now();
+        let bound = match render::bind(&program, &scene, &profile) {
+            Ok(b) => b,
+            Err(d) => {
+                diags.extend(d);
+                bind_failed = true;
+                break;
+            }
+        };
+        let rendered = renderer.render(&bound, &scene);
+        result.timings.render_ms += ms(t);
+        let frame = match rendered {
+            Ok(f) => f,
+            Err(e) => {
+                diags.push(Diagnostic::error("render", e.to_string()));
+                bind_failed = true;
+                break;
+            }
+        };
+        let t_misc = Instant::now();
+        let (nan, inf) = frame.nan_inf();
+        if nan + inf > 0 {
+            if nan_scenes.is_empty() {
+                if let Some(d) = render::nan::explain(&frame, &scene) {
+                    diags.push(d.with_note(format!("in scene `{}`", spec.name)));
+                }
+            }
+            nan_scenes.push(spec.name.clone());
+        }
+        let submission = super::frame_rgb8(&frame);
+        eprintln!("misc1 {:.2}", ms(t_misc));
+        let t = Instant::now();
+        let ref_path = out.reference_image(&spec.name);
+        let reference = compare::load_rgb(&ref_path)?;
+        if reference.dimensions() != submission.dimensions() {
+            return Err(GradeError::Usage(format!(
+                "{} is {}x{}, the scene renders {}x{}",
+                ref_path.display(),
+                reference.width(),
+                reference.height(),
+                submission.width(),
+                submission.height()
+            )));
+        }
+        let ref_mask = reference_mask(out, &spec.name, &reference, &scene);
+        result.timings.io_ms += ms(t);
+        let t = Instant::now();
+        let covered = frame.coverage_mask();
+        let mut mask: Vec<bool> = ref_mask.iter().zip(&covered).map(|(a, b)| *a || *b).collect();
+        let coverage_mismatch = ref_mask.iter().zip(&covered).filter(|(a, b)| a != b).count();
+        if !mask.iter().any(|m| *m) {
+            // Nothing drawn in either: compare the whole frame.
+            mask.iter_mut().for_each(|m| *m = true);
+        }
+        let m = Mask::new(submission.width(), submission.height(), mask.clone())?;
+        let c = compare::compare(
+            &reference,
+            &submission,
+            &CompareOptions {
+                mask: Some(&m),
+                ..Default::default()
+            },
+        )?;
+        let heat = compare::heatmap(&c.flip_map);
+        result.timings.compare_ms += ms(t);
+        let t = Instant::now();
+        let (image_rel, diff_rel) = OutDir::scene_files(name, &spec.name);
+        super::write_png_atomic(&out.root.join(&image_rel), &DynamicImage::ImageRgb8(submission.clone()))?;
+        super::write_png_atomic(&out.root.join(&diff_rel), &DynamicImage::ImageRgb8(heat))?;
+        result.timings.io_ms += ms(t);
+        let p = &c.metrics.flip_percentiles;
+        let mut sr = SceneResult {
+            scene: spec.name.clone(),
+            passed: false,
+            flip_mean: super::round6(c.metrics.mean_flip),
+            flip_p50: p.p50,
+            flip_p90: p.p90,
+            flip_p99: p.p99,
+            flip_p999: p.p999,
+            flip_max: c.metrics.max_flip,
+            pixels: c.metrics.pixels,
+            coverage_mismatch,
+            nan_pixels: nan,
+            inf_pixels: inf,
+            image: image_rel,
+            diff: diff_rel,
+            render_ms: frame.draw_time.as_secs_f64() * 1e3,
+        };
+        sr.passed = nan + inf == 0
+            && c.metrics.mean_flip <= thresholds.mean_flip
+            && f64::from(thresholds.percentile.of(&sr)) <= thresholds.percentile_flip;
+        if spec.role != Role::General {
+            kept.push(Kept {
+                role: spec.role,
+                name: spec.name.clone(),
+                scene,
+                reference,
+                submission,
+                mask,
+                reference_mask: ref_mask,
+                passed: sr.passed,
+                flip_mean: c.metrics.mean_flip,
+                nan: nan + inf > 0,
+            });
+        }
+        result.scenes.push(sr);
+        let t_p = Instant::now();
+        on_progress(&finish(result.clone(), &db, &diags));
+        eprintln!("progress {:.2}", ms(t_p));
+    }
+    if nan_scenes.len() > 1 {
+        if let Some(d) = diags.iter_mut().find(|d| d.code == "nan-pixels") {
+            d.notes.push(format!(
+                "NaN or Inf pixels also in: {}",
+                nan_scenes[1..].join(", ")
+            ));
+        }
+    }
+    if bind_failed {
+        result.status = Status::Error;
+        result.message = first_error("does not bind", &diags);
+        result.score = 0.0;
+        return Ok(finish(result, &db, &diags));
+    }
+
+    eprintln!("scenes done at {:.1}", ms(start));
+    // Per-term diagnosis.
+    let shots: BTreeMap<Role, Shot> = kept
+        .iter()
+        .map(|k| {
+            (
+                k.role,
+                Shot {
+                    scene_name: &k.name,
+                    scene: &k.scene,
+                    reference: &k.reference,
+                    submission: &k.submission,
+                    mask: &k.mask,
+                    reference_mask: &k.reference_mask,
+                    passed: k.passed,
+                    flip_mean: k.flip_mean,
+                    nan: k.nan,
+                },
+            )
+        })
+        .collect();
+    let mut why: BTreeMap<Term, String> = BTreeMap::new();
+    for s in &job.skipped {
+        if let Some(t) = scenes::Role::of_name(&s.scene).term() {
+            why.insert(t, format!("not tested: scene {} skipped ({})", s.scene, s.reason));
+        }
+    }
+    result.terms = diagnose::diagnose(&shots, &why);
+
+    eprintln!("diagnosis done at {:.1}", ms(start));
+    let failed: Vec<&SceneResult> = result.scenes.iter().filter(|s| !s.passed).collect();
+    result.status = if failed.is_empty() {
+        Status::Pass
+    } else {
+        Status::Fail
+    };
+    result.score = score(result.status, &result.scenes, result.penalty);
+    result.message = if failed.is_empty() {
+        String::new()
+    } else if !nan_scenes.is_empty() {
+        format!(
+            "NaN or Inf pixels in {} scene(s) ({})",
+            nan_scenes.len(),
+            nan_scenes.join(", ")
+        )
+    } else if let Some(t) = result
+        .terms
+        .iter()
+        .find(|t| t.verdict == super::Verdict::Wrong)
+    {
+        t.message.clone()
+    } else {
+        let list: Vec<String> = failed
+            .iter()
+            .take(3)
+            .map(|s| match exposes(&s.scene) {
+                Some(e) => format!("{} ({e}: mean FLIP {:.4})", s.scene, s.flip_mean),
+                None => format!("{} (mean FLIP {:.4})", s.scene, s.flip_mean),
+            })
+            .collect();
+        format!(
+            "{} of {} scenes differ from the reference: {}{}",
+            failed.len(),
+            result.scenes.len(),
+            list.join(", "),
+            if failed.len() > 3 { ", ..." } else { "" }
+        )
+    };
+    Ok(finish(result, &db, &diags))
+}
+
+fn first_error(what: &str, diags: &[Diagnostic]) -> String {
+    match diags.iter().find(|d| d.is_error()) {
+        Some(d) => format!("{what}: {}", d.message),
+        None => what.to_string(),
+    }
+}
