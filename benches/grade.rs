@@ -106,7 +106,7 @@ fn parts_of(dir: &Path, reference_dir: &Path) -> Parts {
             let (t, _) = once(|| render::nan::explain(&frame, &scene));
             p.explain = ms(t);
         }
-        let sub = shadecheck::grade::frame_rgb8(&frame);
+        let sub = shadecheck::grade::frame_rgb8(&frame).0;
         let reference =
             compare::load_rgb(&reference_dir.join(format!("{}.png", spec.name))).unwrap();
         let mask = Mask::new(sub.width(), sub.height(), frame.coverage_mask()).unwrap();
@@ -171,7 +171,10 @@ fn main() {
         let name = format!("s{i:03}_{}", from.file_name().unwrap().to_string_lossy());
         copy_dir(from, &class.join(name));
     }
-    println!("class: {n} submissions, copies of {} kinds, default scenes at 512x512", kinds.len());
+    println!(
+        "class: {n} submissions, copies of {} kinds, default scenes at 512x512",
+        kinds.len()
+    );
 
     let t1 = grade(&class, &tmp.join("out-1"), 1);
     let t2 = grade(&class, &tmp.join("out-2"), 2);
@@ -194,18 +197,32 @@ fn main() {
         total.explain += p.explain;
     }
     // Per kind: the child's own wall time (from its result) against its parts.
-    println!("{:<24} {:>10} {:>10} {:>7}", "kind", "parts ms", "child ms", "ratio");
+    println!(
+        "{:<24} {:>10} {:>10} {:>7}",
+        "kind", "parts ms", "child ms", "ratio"
+    );
     for (k, p) in kinds.iter().zip(&per_kind) {
         let name = k.file_name().unwrap().to_string_lossy().to_string();
         let mut child = Vec::new();
-        for e in std::fs::read_dir(tmp.join("out-1/submissions")).unwrap().flatten() {
-            if e.file_name().to_string_lossy().ends_with(&format!("_{name}")) {
+        for e in std::fs::read_dir(tmp.join("out-1/submissions"))
+            .unwrap()
+            .flatten()
+        {
+            if e.file_name()
+                .to_string_lossy()
+                .ends_with(&format!("_{name}"))
+            {
                 let r = shadecheck::grade::read_result(&e.path().join("result.json")).unwrap();
                 child.push(r.elapsed_s * 1e3);
             }
         }
         let c = child.iter().sum::<f64>() / child.len().max(1) as f64;
-        println!("{name:<24} {:>10.1} {:>10.1} {:>7.2}", p.sum(), c, c / p.sum().max(1e-9));
+        println!(
+            "{name:<24} {:>10.1} {:>10.1} {:>7.2}",
+            p.sum(),
+            c,
+            c / p.sum().max(1e-9)
+        );
     }
     let per = |x: f64| x / n as f64;
     println!(

@@ -14,3 +14,7 @@ $sc reflect shaders/glsl/phong
 $sc render shaders/glsl/phong -o demo-out/phong.png --against phong
 $sc reference --model phong -o demo-out/reference.png
 $sc compare demo-out/reference.png demo-out/phong.png --diff demo-out/difference.png
+# Grade the shipped example class (one correct submission, broken ones, an endless loop): exit 1
+# means "some submissions fail", which is what this class is for.
+$sc grade fixtures/class/submissions --reference fixtures/class/reference \
+  --out demo-out/grade --force --report demo-out/grade/report.html || [ $? -eq 1 ]

@@ -214,7 +214,12 @@ fn outputs(
             })?
         ),
         Format::Human => {
-            let width = plain.iter().map(|r| r.name.len()).max().unwrap_or(10).max(10);
+            let width = plain
+                .iter()
+                .map(|r| r.name.len())
+                .max()
+                .unwrap_or(10)
+                .max(10);
             println!(
                 "{:<width$}  {:<7}  {:>5}  {:>6}  first problem",
                 "submission", "status", "score", "scenes"
@@ -260,6 +265,9 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
         anyhow::bail!("--timeout must be a positive number of seconds");
     }
     let mut subs = batch::list_submissions(&args.submissions)?;
+    // An output folder inside the submissions folder is not a submission.
+    let out_dir = args.out.canonicalize().ok();
+    subs.retain(|s| s.dir.canonicalize().ok() != out_dir || out_dir.is_none());
     if let Some(shard) = args.shard {
         subs = shard.select(subs);
     }
@@ -277,7 +285,10 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
                 "{}",
                 diagnostics::render_human(&db, &diags, std::io::stderr().is_terminal())
             );
-            eprintln!("error: the reference {} cannot be graded against", args.reference.display());
+            eprintln!(
+                "error: the reference {} cannot be graded against",
+                args.reference.display()
+            );
             return Ok(2);
         }
         Err(SetupError::Grade(e)) => return Err(e.into()),
@@ -291,7 +302,9 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
         timeout: Duration::from_secs_f64(args.timeout),
         force: args.force,
     };
-    let results = batch::run(&job, &job_json, &out, &subs, &run_opts, &|e| progress.event(e));
+    let results = batch::run(&job, &job_json, &out, &subs, &run_opts, &|e| {
+        progress.event(e)
+    });
     progress.finish();
     let results = results?;
     let with_dir: Vec<(OutDir, SubmissionResult)> =
@@ -318,8 +331,8 @@ pub fn merge(args: MergeArgs) -> Result<u8> {
 
 /// The child: grades one submission and writes `result.json`.
 pub fn grade_one(args: GradeOneArgs) -> Result<u8> {
-    let job_json = std::fs::read(&args.job)
-        .with_context(|| format!("cannot read {}", args.job.display()))?;
+    let job_json =
+        std::fs::read(&args.job).with_context(|| format!("cannot read {}", args.job.display()))?;
     let job: Job = serde_json::from_slice(&job_json)
         .with_context(|| format!("cannot parse {}", args.job.display()))?;
     watchdog(Duration::from_secs_f64(job.timeout_s * 2.0 + 5.0));
@@ -333,7 +346,14 @@ pub fn grade_one(args: GradeOneArgs) -> Result<u8> {
         // Progress is best effort; the final result is what counts.
         let _ = grade::write_json_atomic(&partial, r);
     };
-    let r = grade::one::grade(&job, &job_json, &args.name, &args.dir, &out, &mut write_partial)?;
+    let r = grade::one::grade(
+        &job,
+        &job_json,
+        &args.name,
+        &args.dir,
+        &out,
+        &mut write_partial,
+    )?;
     grade::write_json_atomic(&out.result(&args.name), &r)?;
     Ok(0)
 }

@@ -173,7 +173,11 @@ fn example_class_grades_with_the_expected_statuses_and_diagnoses() {
     says("missing_specular", "specular", "no specular highlight");
     says("no_attenuation", "attenuation", "no attenuation");
     says("ambient_uses_kd", "ambient", "uses Kd instead of Ka");
-    says("light_wrong_space", "specular", "specular highlight in the wrong place");
+    says(
+        "light_wrong_space",
+        "specular",
+        "specular highlight in the wrong place",
+    );
     says("light_wrong_space", "diffuse", "wrong direction");
 
     // A normal transformed by the world matrix shows under the non-uniform scale only.
@@ -204,7 +208,10 @@ fn example_class_grades_with_the_expected_statuses_and_diagnoses() {
     let syn = submission(doc, "syntax_error");
     let d = &syn["diagnostics"][0];
     assert_eq!(d["code"], "syntax");
-    assert!(d["file"].as_str().unwrap().ends_with("syntax_error/shader.fs"));
+    assert!(d["file"]
+        .as_str()
+        .unwrap()
+        .ends_with("syntax_error/shader.fs"));
     assert!(d["line"].as_u64().unwrap() > 0);
     assert!(syn["scenes"].as_array().unwrap().is_empty());
 
@@ -306,7 +313,10 @@ fn killed_batch_resumes_to_the_same_report() {
     child.kill().unwrap();
     child.wait().unwrap();
     let done = finished(&out);
-    assert!(done < 9, "the kill came too late to test anything ({done} done)");
+    assert!(
+        done < 9,
+        "the kill came too late to test anything ({done} done)"
+    );
     // The child it was running died with it.
     std::thread::sleep(Duration::from_millis(300));
     assert!(children_of(&out).is_empty(), "{:?}", children_of(&out));
@@ -324,15 +334,29 @@ fn killed_batch_resumes_to_the_same_report() {
     copy_dir(&root().join(CLASS), &class);
     std::fs::remove_dir_all(class.join("endless_loop")).unwrap();
     let out2 = common::scratch_dir("grade-resume-edit");
-    let first = run(grade_cmd(class.to_str().unwrap(), &out2, &["--format", "json"]));
+    let first = run(grade_cmd(
+        class.to_str().unwrap(),
+        &out2,
+        &["--format", "json"],
+    ));
     assert_eq!(first.status.code(), Some(1));
     let fs = class.join("missing_specular/shader.fs");
     let fixed = std::fs::read_to_string(root().join(REFERENCE).join("phong.fs")).unwrap();
     std::fs::write(&fs, fixed).unwrap();
-    let second = run(grade_cmd(class.to_str().unwrap(), &out2, &["--format", "json"]));
+    let second = run(grade_cmd(
+        class.to_str().unwrap(),
+        &out2,
+        &["--format", "json"],
+    ));
     let stderr = String::from_utf8_lossy(&second.stderr);
-    assert!(stderr.contains("7 of 8 submission(s) already graded"), "{stderr}");
-    assert_eq!(submission(&json_of(&second), "missing_specular")["status"], "pass");
+    assert!(
+        stderr.contains("7 of 8 submission(s) already graded"),
+        "{stderr}"
+    );
+    assert_eq!(
+        submission(&json_of(&second), "missing_specular")["status"],
+        "pass"
+    );
 }
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -353,8 +377,16 @@ fn shards_merge_to_the_full_report() {
     let _t = turn();
     let a = common::scratch_dir("grade-shard-1");
     let b = common::scratch_dir("grade-shard-2");
-    let oa = run(grade_cmd(CLASS, &a, &["--shard", "1/2", "--format", "json"]));
-    let ob = run(grade_cmd(CLASS, &b, &["--shard", "2/2", "--format", "json"]));
+    let oa = run(grade_cmd(
+        CLASS,
+        &a,
+        &["--shard", "1/2", "--format", "json"],
+    ));
+    let ob = run(grade_cmd(
+        CLASS,
+        &b,
+        &["--shard", "2/2", "--format", "json"],
+    ));
     let (ja, jb) = (json_of(&oa), json_of(&ob));
     let names = |j: &Value| -> Vec<String> {
         j["submissions"]
@@ -408,7 +440,10 @@ fn gradescope_results_per_submission_and_for_the_class() {
         let sum: f64 = tests.iter().map(|t| t["score"].as_f64().unwrap()).sum();
         assert!((g["score"].as_f64().unwrap() - sum).abs() < 1e-9, "{name}");
         let expect = s["score"].as_f64().unwrap() * scenes as f64;
-        assert!((g["score"].as_f64().unwrap() - expect).abs() < 1e-3, "{name}");
+        assert!(
+            (g["score"].as_f64().unwrap() - expect).abs() < 1e-3,
+            "{name}"
+        );
     }
     let class: Value =
         serde_json::from_slice(&std::fs::read(out.join("gradescope.json")).unwrap()).unwrap();
@@ -431,7 +466,11 @@ fn a_crashing_child_is_a_crash_and_the_batch_goes_on() {
     let doc = json_of(&o);
     let s = submission(&doc, "correct");
     assert_eq!(s["status"], "crash");
-    assert!(s["message"].as_str().unwrap().contains("signal"), "{}", s["message"]);
+    assert!(
+        s["message"].as_str().unwrap().contains("signal"),
+        "{}",
+        s["message"]
+    );
     assert_eq!(submission(&doc, "missing_specular")["status"], "fail");
 }
 
@@ -460,7 +499,10 @@ fn spot_reference_diagnoses_the_cone() {
         .args(COMMON)
         .args(["--format", "json"]);
     let doc = json_of(&run(c));
-    assert!(doc["summary"]["skipped_scenes"].as_array().unwrap().is_empty());
+    assert!(doc["summary"]["skipped_scenes"]
+        .as_array()
+        .unwrap()
+        .is_empty());
     let ok = submission(&doc, "spot_ok");
     assert_eq!(ok["status"], "pass");
     assert_eq!(term(ok, "spot")["verdict"], "ok");
@@ -480,7 +522,10 @@ fn a_folder_of_reference_images_grades_like_the_program() {
     }
     // The images alone, without the coverage masks: the background tells coverage.
     let images = common::scratch_dir("grade-images-ref");
-    for e in std::fs::read_dir(out_full.join("reference")).unwrap().flatten() {
+    for e in std::fs::read_dir(out_full.join("reference"))
+        .unwrap()
+        .flatten()
+    {
         let name = e.file_name().to_string_lossy().to_string();
         if !name.ends_with(".mask.png") {
             std::fs::copy(e.path(), images.join(&name)).unwrap();
@@ -508,7 +553,11 @@ fn a_folder_of_reference_images_grades_like_the_program() {
 
 fn chromium() -> &'static str {
     for c in ["chromium", "chromium-browser", "google-chrome"] {
-        if Command::new(c).arg("--version").output().is_ok_and(|o| o.status.success()) {
+        if Command::new(c)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+        {
             return c;
         }
     }
@@ -541,12 +590,19 @@ fn report_loads_in_headless_chromium_with_every_image() {
         .map(|s| s["scenes"].as_array().unwrap().len())
         .sum();
     let imgs = dom.matches("<img ").count();
-    assert_eq!(imgs, 3 * scenes, "reference, submission and difference per scene");
+    assert_eq!(
+        imgs,
+        3 * scenes,
+        "reference, submission and difference per scene"
+    );
     assert!(
         dom.contains(&format!("data-images=\"{imgs}\"")),
         "the page's load check did not run"
     );
-    assert!(dom.contains("data-images-broken=\"0\""), "an image did not decode");
+    assert!(
+        dom.contains("data-images-broken=\"0\""),
+        "an image did not decode"
+    );
     assert!(!dom.contains("class=\"missing\""));
     for s in doc["submissions"].as_array().unwrap() {
         assert!(dom.contains(s["name"].as_str().unwrap()));

@@ -91,8 +91,14 @@ impl std::str::FromStr for Shard {
     type Err = String;
     fn from_str(s: &str) -> Result<Shard, String> {
         let (k, n) = s.split_once('/').ok_or("expected K/N, e.g. 2/4")?;
-        let k: usize = k.trim().parse().map_err(|_| format!("bad shard index `{k}`"))?;
-        let n: usize = n.trim().parse().map_err(|_| format!("bad shard count `{n}`"))?;
+        let k: usize = k
+            .trim()
+            .parse()
+            .map_err(|_| format!("bad shard index `{k}`"))?;
+        let n: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("bad shard count `{n}`"))?;
         if n == 0 || k == 0 || k > n {
             return Err(format!("shard {k}/{n}: need 1 <= K <= N"));
         }
@@ -134,7 +140,11 @@ pub struct SetupOptions {
 
 /// The light kinds a program reads, from what binding it resolves.
 pub fn light_kinds(program: &front::Program) -> Result<Vec<LightKind>, Vec<Diagnostic>> {
-    let bound = render::bind(program, &crate::scene::Scene::default(), &Profile::default())?;
+    let bound = render::bind(
+        program,
+        &crate::scene::Scene::default(),
+        &Profile::default(),
+    )?;
     let mut kinds: Vec<LightKind> = bound
         .bound
         .iter()
@@ -164,11 +174,8 @@ pub fn setup(
     })?;
     let (kind, kinds, specs, skipped) = if has_shaders(reference) {
         let mut db = SourceDb::new();
-        let (programs, mut diags) = source::load_programs(
-            &mut db,
-            &[reference.to_path_buf()],
-            &LoadOptions::default(),
-        );
+        let (programs, mut diags) =
+            source::load_programs(&mut db, &[reference.to_path_buf()], &LoadOptions::default());
         let program = programs.first().and_then(|p| {
             let (built, d) = front::build(&db, p);
             diags.extend(d);
@@ -201,7 +208,7 @@ pub fn setup(
             }
             write_png_atomic(
                 &out.reference_image(&spec.name),
-                &DynamicImage::ImageRgb8(super::frame_rgb8(&frame)),
+                &DynamicImage::ImageRgb8(super::frame_rgb8(&frame).0),
             )?;
             let mask = image::GrayImage::from_raw(
                 frame.width,
@@ -267,7 +274,10 @@ pub fn setup(
     };
     let mut h = Fnv::default();
     for spec in &specs {
-        for p in [out.reference_image(&spec.name), out.reference_mask(&spec.name)] {
+        for p in [
+            out.reference_image(&spec.name),
+            out.reference_mask(&spec.name),
+        ] {
             h.write(&std::fs::read(&p).unwrap_or_default());
         }
     }
@@ -303,7 +313,10 @@ pub struct RunOptions {
 #[derive(Debug)]
 pub enum Event<'a> {
     /// How many submissions will be graded now (after reuse).
-    Planned { total: usize, reused: usize },
+    Planned {
+        total: usize,
+        reused: usize,
+    },
     Reused(&'a SubmissionResult),
     Started(&'a str),
     Finished(&'a SubmissionResult),
@@ -314,17 +327,29 @@ fn diag_json(d: Diagnostic) -> serde_json::Value {
     diagnostics::to_json_value(&db, &[d])["diagnostics"][0].clone()
 }
 
+/// Why a child did not finish, for [`unfinished`].
+struct Unfinished {
+    status: Status,
+    message: String,
+    /// Notes for the diagnostic (the child's last stderr lines).
+    detail: Vec<String>,
+    elapsed: Duration,
+}
+
 /// The result for a child that did not finish: `partial.json` if any, with the status set.
 fn unfinished(
     out: &OutDir,
     sub: &Submission,
     fp: &str,
     job: &Job,
-    status: Status,
-    message: String,
-    detail: Vec<String>,
-    elapsed: Duration,
+    why: Unfinished,
 ) -> SubmissionResult {
+    let Unfinished {
+        status,
+        message,
+        detail,
+        elapsed,
+    } = why;
     let mut r = read_result(&out.partial(&sub.name)).unwrap_or_else(|_| SubmissionResult {
         name: sub.name.clone(),
         status,
@@ -343,7 +368,10 @@ fn unfinished(
     });
     let next = job.scenes.get(r.scenes.len()).map(|s| s.name.clone());
     let message = match (&next, status) {
-        (Some(n), Status::Timeout) => format!("{message} (while rendering scene `{n}`)"),
+        (Some(n), Status::Timeout) => {
+            format!("{message}, while rendering scene `{n}` (an endless or very heavy loop?)")
+        }
+        (None, Status::Timeout) => format!("{message} (an endless or very heavy loop?)"),
         _ => message,
     };
     let mut d = Diagnostic::error(
@@ -449,13 +477,14 @@ fn grade_in_child(
             sub,
             fp,
             job,
-            Status::Timeout,
-            format!(
-                "did not finish within {:.0} s (an endless or very heavy loop?)",
-                opts.timeout.as_secs_f64()
-            ),
-            vec!["the grader stopped it; the other submissions are not affected".into()],
-            elapsed,
+            Unfinished {
+                status: Status::Timeout,
+                message: format!("did not finish within {} s", opts.timeout.as_secs_f64()),
+                detail: vec![
+                    "the grader stopped it; the other submissions are not affected".into(),
+                ],
+                elapsed,
+            },
         ),
         // A child that wrote its result and then died in teardown still finished.
         Some(s) => match read_result(&out.result(&sub.name)) {
@@ -470,10 +499,12 @@ fn grade_in_child(
                     sub,
                     fp,
                     job,
-                    Status::Crash,
-                    format!("the grading process crashed ({how})"),
-                    tail(&stderr_path, 5),
-                    elapsed,
+                    Unfinished {
+                        status: Status::Crash,
+                        message: format!("the grading process crashed ({how})"),
+                        detail: tail(&stderr_path, 5),
+                        elapsed,
+                    },
                 )
             }
         },

@@ -151,7 +151,10 @@ fn ambient(shot: &Shot) -> TermResult {
             clamp(m.kd.as_dvec3() * ia),
         ),
         ("ambient term ignores Ka (Ia alone)", clamp(ia)),
-        ("ambient term ignores the ambient light (Ka alone)", clamp(m.ka.as_dvec3())),
+        (
+            "ambient term ignores the ambient light (Ka alone)",
+            clamp(m.ka.as_dvec3()),
+        ),
         ("no ambient term", [0.0; 3]),
     ];
     let dist = |a: [f64; 3], b: [f64; 3]| (0..3).map(|c| (a[c] - b[c]).abs()).fold(0.0, f64::max);
@@ -186,10 +189,15 @@ fn diffuse(shot: &Shot) -> TermResult {
     let r = stats(shot.reference, shot.mask);
     let names = [shot.scene_name];
     if r.energy > 0.0 && s.energy < 0.05 * r.energy {
-        return wrong(t, "no diffuse term (the object is black under a single light with Ks = 0)", &names);
+        return wrong(
+            t,
+            "no diffuse term (the object is black under a single light with Ks = 0)",
+            &names,
+        );
     }
     let radius = (r.pixels as f64 / std::f64::consts::PI).sqrt().max(1.0);
-    let moved = ((s.centroid.0 - r.centroid.0).powi(2) + (s.centroid.1 - r.centroid.1).powi(2)).sqrt();
+    let moved =
+        ((s.centroid.0 - r.centroid.0).powi(2) + (s.centroid.1 - r.centroid.1).powi(2)).sqrt();
     // 4 % of the radius: an 11 degree rotation of the light (world vs view space under the
     // lecture's camera) moves it 6 %, a too-bright or saturated image under 1 %.
     if moved > (0.04 * radius).max(2.0) {
@@ -202,14 +210,25 @@ fn diffuse(shot: &Shot) -> TermResult {
     let ratio = s.energy / r.energy.max(1e-9);
     // The scene failed already: a few percent of brightness is the likely reason.
     if ratio > 1.03 {
-        return wrong(t, format!("diffuse term is too bright ({ratio:.2}x the reference)"), &names);
+        return wrong(
+            t,
+            format!("diffuse term is too bright ({ratio:.2}x the reference)"),
+            &names,
+        );
     }
     if ratio < 0.97 {
-        return wrong(t, format!("diffuse term is too dark ({ratio:.2}x the reference)"), &names);
+        return wrong(
+            t,
+            format!("diffuse term is too dark ({ratio:.2}x the reference)"),
+            &names,
+        );
     }
     wrong(
         t,
-        format!("diffuse term differs from the reference (mean FLIP {:.4})", shot.flip_mean),
+        format!(
+            "diffuse term differs from the reference (mean FLIP {:.4})",
+            shot.flip_mean
+        ),
         &names,
     )
 }
@@ -217,7 +236,11 @@ fn diffuse(shot: &Shot) -> TermResult {
 fn specular(shot: &Shot) -> TermResult {
     let t = Term::Specular;
     if shot.passed {
-        return ok(t, "specular highlight matches the reference", &[shot.scene_name]);
+        return ok(
+            t,
+            "specular highlight matches the reference",
+            &[shot.scene_name],
+        );
     }
     if shot.nan {
         return nan_message(t, shot);
@@ -228,7 +251,8 @@ fn specular(shot: &Shot) -> TermResult {
     if r.energy > 0.0 && s.energy < 0.05 * r.energy {
         return wrong(t, "no specular highlight", &names);
     }
-    let moved = ((s.centroid.0 - r.centroid.0).powi(2) + (s.centroid.1 - r.centroid.1).powi(2)).sqrt();
+    let moved =
+        ((s.centroid.0 - r.centroid.0).powi(2) + (s.centroid.1 - r.centroid.1).powi(2)).sqrt();
     if moved > (0.5 * r.spread).max(3.0) {
         return wrong(
             t,
@@ -248,20 +272,33 @@ fn specular(shot: &Shot) -> TermResult {
     if size < 0.94 {
         return wrong(
             t,
-            format!("specular highlight too small ({size:.2}x the reference's; a larger exponent?)"),
+            format!(
+                "specular highlight too small ({size:.2}x the reference's; a larger exponent?)"
+            ),
             &names,
         );
     }
     let ratio = s.energy / r.energy.max(1e-9);
     if ratio > 1.05 {
-        return wrong(t, format!("specular highlight too bright ({ratio:.2}x the reference)"), &names);
+        return wrong(
+            t,
+            format!("specular highlight too bright ({ratio:.2}x the reference)"),
+            &names,
+        );
     }
     if ratio < 0.95 {
-        return wrong(t, format!("specular highlight too dark ({ratio:.2}x the reference)"), &names);
+        return wrong(
+            t,
+            format!("specular highlight too dark ({ratio:.2}x the reference)"),
+            &names,
+        );
     }
     wrong(
         t,
-        format!("specular term differs from the reference (mean FLIP {:.4})", shot.flip_mean),
+        format!(
+            "specular term differs from the reference (mean FLIP {:.4})",
+            shot.flip_mean
+        ),
         &names,
     )
 }
@@ -270,14 +307,28 @@ fn attenuation(near: &Shot, far: &Shot) -> TermResult {
     let t = Term::Attenuation;
     let names = [near.scene_name, far.scene_name];
     if near.passed && far.passed {
-        return ok(t, "the point light falls off as the reference's (1/d²)", &names);
+        return ok(
+            t,
+            "the point light falls off as the reference's (1/d²)",
+            &names,
+        );
     }
     if near.nan || far.nan {
-        return wrong(t, "attenuation: NaN or Inf pixels (see the nan-pixels diagnostic)", &names);
+        return wrong(
+            t,
+            "attenuation: NaN or Inf pixels (see the nan-pixels diagnostic)",
+            &names,
+        );
     }
     let l = |img: &RgbImage, mask: &[bool]| stats(img, mask).luminance;
-    let (sn, sf) = (l(near.submission, near.reference_mask), l(far.submission, far.reference_mask));
-    let (rn, rf) = (l(near.reference, near.reference_mask), l(far.reference, far.reference_mask));
+    let (sn, sf) = (
+        l(near.submission, near.reference_mask),
+        l(far.submission, far.reference_mask),
+    );
+    let (rn, rf) = (
+        l(near.reference, near.reference_mask),
+        l(far.reference, far.reference_mask),
+    );
     if sn < 1.0 / 255.0 && sf < 1.0 / 255.0 {
         return wrong(t, "no light from the point light at all", &names);
     }
@@ -287,13 +338,20 @@ fn attenuation(near: &Shot, far: &Shot) -> TermResult {
     let (r_ref, r_sub) = (rn / rf, sn / sf);
     // The submission's near/far ratio as a power of the reference's: 1 is 1/d², 0 no falloff.
     let k = r_sub.max(1e-9).ln() / r_ref.ln();
-    let msg = |what: &str| {
-        format!("{what} (near/far brightness {r_sub:.2}x, the reference {r_ref:.2}x)")
-    };
+    let msg =
+        |what: &str| format!("{what} (near/far brightness {r_sub:.2}x, the reference {r_ref:.2}x)");
     if k < 0.25 {
-        wrong(t, msg("no attenuation: the point light is as bright far away as near"), &names)
+        wrong(
+            t,
+            msg("no attenuation: the point light is as bright far away as near"),
+            &names,
+        )
     } else if k < 0.75 {
-        wrong(t, msg("attenuation too weak (1/d instead of 1/d²?)"), &names)
+        wrong(
+            t,
+            msg("attenuation too weak (1/d instead of 1/d²?)"),
+            &names,
+        )
     } else if k > 1.4 {
         wrong(t, msg("attenuation too strong"), &names)
     } else {
@@ -339,28 +397,49 @@ fn spot(shot: &Shot) -> TermResult {
             &names,
         );
     }
-    let (s_all, r_all) = (stats(shot.submission, shot.reference_mask), stats(shot.reference, shot.reference_mask));
+    let (s_all, r_all) = (
+        stats(shot.submission, shot.reference_mask),
+        stats(shot.reference, shot.reference_mask),
+    );
     let area = s_all.lit as f64 / r_all.lit.max(1) as f64;
     if area < 0.87 {
-        return wrong(t, format!("spot cone too narrow ({area:.2}x the reference's lit area)"), &names);
+        return wrong(
+            t,
+            format!("spot cone too narrow ({area:.2}x the reference's lit area)"),
+            &names,
+        );
     }
     let ratio = s_in.energy / r_in.energy.max(1e-9);
     if ratio > 1.2 {
-        return wrong(t, format!("spot light too bright inside the cone ({ratio:.2}x)"), &names);
+        return wrong(
+            t,
+            format!("spot light too bright inside the cone ({ratio:.2}x)"),
+            &names,
+        );
     }
     if ratio < 0.83 {
-        return wrong(t, format!("spot light too dark inside the cone ({ratio:.2}x)"), &names);
+        return wrong(
+            t,
+            format!("spot light too dark inside the cone ({ratio:.2}x)"),
+            &names,
+        );
     }
     wrong(
         t,
-        format!("spot falloff differs from the reference (mean FLIP {:.4})", shot.flip_mean),
+        format!(
+            "spot falloff differs from the reference (mean FLIP {:.4})",
+            shot.flip_mean
+        ),
         &names,
     )
 }
 
 /// The diagnosis from the term scenes that were rendered; `untested` names why a term was not
 /// (from `why_untested`, else "no scene isolates it").
-pub fn diagnose(shots: &BTreeMap<Role, Shot>, why_untested: &BTreeMap<Term, String>) -> Vec<TermResult> {
+pub fn diagnose(
+    shots: &BTreeMap<Role, Shot>,
+    why_untested: &BTreeMap<Term, String>,
+) -> Vec<TermResult> {
     Term::ALL
         .iter()
         .map(|&term| {

@@ -50,10 +50,7 @@ pub fn results(r: &SubmissionResult, job: &Job) -> Value {
         .scenes
         .iter()
         .map(|spec| {
-            let passed = r
-                .scenes
-                .iter()
-                .any(|s| s.scene == spec.name && s.passed)
+            let passed = r.scenes.iter().any(|s| s.scene == spec.name && s.passed)
                 && matches!(r.status, Status::Pass | Status::Fail);
             json!({
                 "name": format!("scene {}", spec.name),

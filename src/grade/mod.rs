@@ -389,7 +389,8 @@ pub struct Timings {
     pub render_ms: f64,
     /// FLIP and the heat maps, all scenes.
     pub compare_ms: f64,
-    /// Reading the reference images, writing the renders and heat maps.
+    /// Reading the reference images, writing the renders and heat maps (in helper threads,
+    /// overlapped with the rest).
     pub io_ms: f64,
 }
 
@@ -443,24 +444,38 @@ impl Summary {
 }
 
 /// The 8-bit RGB image of a frame, exactly [`crate::render::Frame::to_rgba8`] without alpha (GL's
-/// clamp and round, NaN as 0), in one pass and without `roundf` calls: the conversion was a tenth
-/// of a submission's time.
-pub fn frame_rgb8(frame: &crate::render::Frame) -> image::RgbImage {
-    let to8 = |c: f32| -> u8 {
-        if !(c > 0.0) {
-            return 0; // negative, zero or NaN
-        }
-        let x = c.min(1.0) * 255.0;
+/// clamp and round, NaN as 0), and its NaN and Inf pixel counts, as
+/// [`crate::render::Frame::nan_inf`]: in one pass and without `roundf` calls (the conversions
+/// were a tenth of a submission's time).
+pub fn frame_rgb8(frame: &crate::render::Frame) -> (image::RgbImage, usize, usize) {
+    #[inline]
+    fn to8(c: f32) -> u8 {
+        // f32::max returns the other operand for NaN: NaN becomes 0, as in to_rgba8 (clamp
+        // would keep the NaN).
+        #[allow(clippy::manual_clamp)]
+        let x = c.max(0.0).min(1.0) * 255.0;
         let i = x as u32;
         // x - i is exact here, so this is round-half-away-from-zero, as f32::round.
         (i + u32::from(x - i as f32 >= 0.5)) as u8
-    };
-    let data = frame
-        .rgba
-        .iter()
-        .flat_map(|p| [to8(p[0]), to8(p[1]), to8(p[2])])
-        .collect();
-    image::RgbImage::from_raw(frame.width, frame.height, data).expect("one pixel per value")
+    }
+    let mut data = vec![0u8; frame.rgba.len() * 3];
+    let (mut nan, mut inf) = (0, 0);
+    // No short-circuits, so the loop vectorizes.
+    for (o, p) in data.chunks_exact_mut(3).zip(&frame.rgba) {
+        o[0] = to8(p[0]);
+        o[1] = to8(p[1]);
+        o[2] = to8(p[2]);
+        let (mut n, mut f) = (false, false);
+        for c in p {
+            n |= c.is_nan();
+            f |= c.is_infinite();
+        }
+        nan += usize::from(n);
+        inf += usize::from(f);
+    }
+    let img =
+        image::RgbImage::from_raw(frame.width, frame.height, data).expect("one pixel per value");
+    (img, nan, inf)
 }
 
 /// Rounded to 4 decimals, so JSON stays readable and stable.
@@ -488,7 +503,10 @@ pub fn score(status: Status, scenes: &[SceneResult], penalty: f64) -> f64 {
 }
 
 /// The penalty for a set of lint codes: the sum of the table's entries, each code once, at most 1.
-pub fn penalty<'a>(penalties: &BTreeMap<String, f64>, codes: impl IntoIterator<Item = &'a str>) -> f64 {
+pub fn penalty<'a>(
+    penalties: &BTreeMap<String, f64>,
+    codes: impl IntoIterator<Item = &'a str>,
+) -> f64 {
     let codes: std::collections::BTreeSet<&str> = codes.into_iter().collect();
     round4(
         codes
@@ -531,10 +549,20 @@ pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<(), Gra
     write_atomic(path, &text)
 }
 
-/// Encodes a PNG and writes it atomically.
+/// Encodes a PNG and writes it atomically. The "up" filter alone: half the time of the adaptive
+/// filter to encode and decode (a tenth of a submission's time went to PNGs), files a third
+/// larger.
 pub fn write_png_atomic(path: &Path, img: &image::DynamicImage) -> Result<(), GradeError> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::ImageEncoder as _;
     let mut bytes = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+    PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Up)
+        .write_image(
+            img.as_bytes(),
+            img.width(),
+            img.height(),
+            img.color().into(),
+        )
         .map_err(|source| GradeError::Image {
             path: path.to_path_buf(),
             source,
@@ -581,7 +609,11 @@ pub fn fingerprint(job_json: &[u8], submission: &Path) -> String {
         .unwrap_or_default();
     files.sort();
     for f in files {
-        h.write(f.file_name().map(|n| n.as_encoded_bytes()).unwrap_or_default());
+        h.write(
+            f.file_name()
+                .map(|n| n.as_encoded_bytes())
+                .unwrap_or_default(),
+        );
         h.write(&std::fs::read(&f).unwrap_or_default());
     }
     h.hex()

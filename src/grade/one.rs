@@ -8,7 +8,10 @@
 //! Order: load, build and link (errors: `error`, nothing rendered), lint (reported, penalised
 //! per the job's table), then every scene: bind (errors: `error`), draw, NaN/Inf count (with the
 //! likely cause, `render::nan::explain`), FLIP against the reference over the object, pass or
-//! fail per [`super::Thresholds`]; then the per-term diagnosis and the score.
+//! fail per [`super::Thresholds`]; then the per-term diagnosis and the score. Two helper threads
+//! read the reference images ahead and write the renders and heat maps behind, so file I/O
+//! overlaps opening the device, drawing and FLIP; the result is returned once every image is on
+//! disk.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -58,16 +61,19 @@ struct Kept {
 }
 
 /// The reference's coverage: its mask image, else every pixel that is not the background.
-fn reference_mask(out: &OutDir, scene_name: &str, reference: &RgbImage, scene: &Scene) -> Vec<bool> {
+fn reference_mask(
+    out: &OutDir,
+    scene_name: &str,
+    reference: &RgbImage,
+    background: glam::Vec3,
+) -> Vec<bool> {
     if let Ok(m) = image::open(out.reference_mask(scene_name)) {
         let m = m.into_luma8();
         if m.dimensions() == reference.dimensions() {
             return m.pixels().map(|p| p.0[0] > 127).collect();
         }
     }
-    let bg = scene
-        .render
-        .background
+    let bg = background
         .to_array()
         .map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
     reference.pixels().map(|p| p.0 != bg).collect()
@@ -165,134 +171,180 @@ pub fn grade(
     result.timings.lint_ms = ms(t);
     on_progress(&finish(result.clone(), &db, &diags));
 
-    // Scenes.
-    eprintln!("before device {:.1}", ms(start));
-    let t = Instant::now();
-    let renderer = Renderer::shared()?;
-    result.timings.device_ms = ms(t);
+    // Scenes. Reading the reference images and writing the renders run in two helper threads,
+    // overlapped with opening the device, drawing and FLIP (a tenth of the time otherwise).
     let thresholds = job.config.thresholds;
     let mut kept: Vec<Kept> = Vec::new();
     let mut nan_scenes: Vec<String> = Vec::new();
     let mut bind_failed = false;
+    let mut prepared = Vec::new();
     for spec in &job.scenes {
-        let scene = match scenes::prepare(spec, &job.light_kinds, job.size) {
-            Ok(Ok(s)) => s,
+        match scenes::prepare(spec, &job.light_kinds, job.size) {
+            Ok(Ok(s)) => prepared.push(s),
             // The parent checked every scene of the job; a failure here is a changed job.
             Ok(Err(reason)) => {
                 return Err(GradeError::Usage(format!("scene {}: {reason}", spec.name)))
             }
             Err(e) => return Err(GradeError::Usage(format!("scene {}: {e}", spec.name))),
-        };
-        let t = Instant::now();
-        let bound = match render::bind(&program, &scene, &profile) {
-            Ok(b) => b,
-            Err(d) => {
-                diags.extend(d);
-                bind_failed = true;
-                break;
-            }
-        };
-        let rendered = renderer.render(&bound, &scene);
-        result.timings.render_ms += ms(t);
-        let frame = match rendered {
-            Ok(f) => f,
-            Err(e) => {
-                diags.push(Diagnostic::error("render", e.to_string()));
-                bind_failed = true;
-                break;
-            }
-        };
-        let t_misc = Instant::now();
-        let (nan, inf) = frame.nan_inf();
-        if nan + inf > 0 {
-            if nan_scenes.is_empty() {
-                if let Some(d) = render::nan::explain(&frame, &scene) {
-                    diags.push(d.with_note(format!("in scene `{}`", spec.name)));
+        }
+    }
+    let io_ms = std::sync::Mutex::new(0.0f64);
+    let add_io = |t: Instant| {
+        if let Ok(mut v) = io_ms.lock() {
+            *v += ms(t);
+        }
+    };
+    std::thread::scope(|threads| -> Result<(), GradeError> {
+        let (ref_tx, ref_rx) = std::sync::mpsc::channel();
+        let backgrounds: Vec<glam::Vec3> = prepared.iter().map(|s| s.render.background).collect();
+        let add_io = &add_io;
+        threads.spawn(move || {
+            for (spec, bg) in job.scenes.iter().zip(backgrounds) {
+                let t = Instant::now();
+                let loaded = compare::load_rgb(&out.reference_image(&spec.name)).map(|img| {
+                    let mask = reference_mask(out, &spec.name, &img, bg);
+                    (img, mask)
+                });
+                add_io(t);
+                if ref_tx.send(loaded).is_err() {
+                    return;
                 }
             }
-            nan_scenes.push(spec.name.clone());
-        }
-        let submission = super::frame_rgb8(&frame);
-        eprintln!("misc1 {:.2}", ms(t_misc));
+        });
+        let (png_tx, png_rx) = std::sync::mpsc::channel::<(std::path::PathBuf, DynamicImage)>();
+        let writer = threads.spawn(move || -> Result<(), GradeError> {
+            for (path, img) in png_rx {
+                let t = Instant::now();
+                super::write_png_atomic(&path, &img)?;
+                add_io(t);
+            }
+            Ok(())
+        });
+
         let t = Instant::now();
-        let ref_path = out.reference_image(&spec.name);
-        let reference = compare::load_rgb(&ref_path)?;
-        if reference.dimensions() != submission.dimensions() {
-            return Err(GradeError::Usage(format!(
-                "{} is {}x{}, the scene renders {}x{}",
-                ref_path.display(),
-                reference.width(),
-                reference.height(),
-                submission.width(),
-                submission.height()
-            )));
+        let renderer = Renderer::shared()?;
+        result.timings.device_ms = ms(t);
+        for (spec, scene) in job.scenes.iter().zip(prepared) {
+            let t = Instant::now();
+            let bound = match render::bind(&program, &scene, &profile) {
+                Ok(b) => b,
+                Err(d) => {
+                    diags.extend(d);
+                    bind_failed = true;
+                    break;
+                }
+            };
+            let rendered = renderer.render(&bound, &scene);
+            result.timings.render_ms += ms(t);
+            let frame = match rendered {
+                Ok(f) => f,
+                Err(e) => {
+                    diags.push(Diagnostic::error("render", e.to_string()));
+                    bind_failed = true;
+                    break;
+                }
+            };
+            let (submission, nan, inf) = super::frame_rgb8(&frame);
+            if nan + inf > 0 {
+                if nan_scenes.is_empty() {
+                    if let Some(d) = render::nan::explain(&frame, &scene) {
+                        diags.push(d.with_note(format!("in scene `{}`", spec.name)));
+                    }
+                }
+                nan_scenes.push(spec.name.clone());
+            }
+            let (reference, ref_mask) = ref_rx
+                .recv()
+                .map_err(|_| GradeError::Usage("the reference reader stopped".into()))??;
+            if reference.dimensions() != submission.dimensions() {
+                return Err(GradeError::Usage(format!(
+                    "{} is {}x{}, the scene renders {}x{}",
+                    out.reference_image(&spec.name).display(),
+                    reference.width(),
+                    reference.height(),
+                    submission.width(),
+                    submission.height()
+                )));
+            }
+            let t = Instant::now();
+            let covered = frame.coverage_mask();
+            let mut mask: Vec<bool> = ref_mask
+                .iter()
+                .zip(&covered)
+                .map(|(a, b)| *a || *b)
+                .collect();
+            let coverage_mismatch = ref_mask
+                .iter()
+                .zip(&covered)
+                .filter(|(a, b)| a != b)
+                .count();
+            if !mask.iter().any(|m| *m) {
+                // Nothing drawn in either: compare the whole frame.
+                mask.iter_mut().for_each(|m| *m = true);
+            }
+            let m = Mask::new(submission.width(), submission.height(), mask.clone())?;
+            let c = compare::compare(
+                &reference,
+                &submission,
+                &CompareOptions {
+                    mask: Some(&m),
+                    ..Default::default()
+                },
+            )?;
+            let heat = compare::heatmap(&c.flip_map);
+            result.timings.compare_ms += ms(t);
+            let (image_rel, diff_rel) = OutDir::scene_files(name, &spec.name);
+            // A send fails only when the writer stopped on an error, reported at its join.
+            let _ = png_tx.send((
+                out.root.join(&image_rel),
+                DynamicImage::ImageRgb8(submission.clone()),
+            ));
+            let _ = png_tx.send((out.root.join(&diff_rel), DynamicImage::ImageRgb8(heat)));
+            let p = &c.metrics.flip_percentiles;
+            let mut sr = SceneResult {
+                scene: spec.name.clone(),
+                passed: false,
+                flip_mean: super::round6(c.metrics.mean_flip),
+                flip_p50: p.p50,
+                flip_p90: p.p90,
+                flip_p99: p.p99,
+                flip_p999: p.p999,
+                flip_max: c.metrics.max_flip,
+                pixels: c.metrics.pixels,
+                coverage_mismatch,
+                nan_pixels: nan,
+                inf_pixels: inf,
+                image: image_rel,
+                diff: diff_rel,
+                render_ms: frame.draw_time.as_secs_f64() * 1e3,
+            };
+            sr.passed = nan + inf == 0
+                && c.metrics.mean_flip <= thresholds.mean_flip
+                && f64::from(thresholds.percentile.of(&sr)) <= thresholds.percentile_flip;
+            if spec.role != Role::General {
+                kept.push(Kept {
+                    role: spec.role,
+                    name: spec.name.clone(),
+                    scene,
+                    reference,
+                    submission,
+                    mask,
+                    reference_mask: ref_mask,
+                    passed: sr.passed,
+                    flip_mean: c.metrics.mean_flip,
+                    nan: nan + inf > 0,
+                });
+            }
+            result.scenes.push(sr);
+            on_progress(&finish(result.clone(), &db, &diags));
         }
-        let ref_mask = reference_mask(out, &spec.name, &reference, &scene);
-        result.timings.io_ms += ms(t);
-        let t = Instant::now();
-        let covered = frame.coverage_mask();
-        let mut mask: Vec<bool> = ref_mask.iter().zip(&covered).map(|(a, b)| *a || *b).collect();
-        let coverage_mismatch = ref_mask.iter().zip(&covered).filter(|(a, b)| a != b).count();
-        if !mask.iter().any(|m| *m) {
-            // Nothing drawn in either: compare the whole frame.
-            mask.iter_mut().for_each(|m| *m = true);
-        }
-        let m = Mask::new(submission.width(), submission.height(), mask.clone())?;
-        let c = compare::compare(
-            &reference,
-            &submission,
-            &CompareOptions {
-                mask: Some(&m),
-                ..Default::default()
-            },
-        )?;
-        let heat = compare::heatmap(&c.flip_map);
-        result.timings.compare_ms += ms(t);
-        let t = Instant::now();
-        let (image_rel, diff_rel) = OutDir::scene_files(name, &spec.name);
-        super::write_png_atomic(&out.root.join(&image_rel), &DynamicImage::ImageRgb8(submission.clone()))?;
-        super::write_png_atomic(&out.root.join(&diff_rel), &DynamicImage::ImageRgb8(heat))?;
-        result.timings.io_ms += ms(t);
-        let p = &c.metrics.flip_percentiles;
-        let mut sr = SceneResult {
-            scene: spec.name.clone(),
-            passed: false,
-            flip_mean: super::round6(c.metrics.mean_flip),
-            flip_p50: p.p50,
-            flip_p90: p.p90,
-            flip_p99: p.p99,
-            flip_p999: p.p999,
-            flip_max: c.metrics.max_flip,
-            pixels: c.metrics.pixels,
-            coverage_mismatch,
-            nan_pixels: nan,
-            inf_pixels: inf,
-            image: image_rel,
-            diff: diff_rel,
-            render_ms: frame.draw_time.as_secs_f64() * 1e3,
-        };
-        sr.passed = nan + inf == 0
-            && c.metrics.mean_flip <= thresholds.mean_flip
-            && f64::from(thresholds.percentile.of(&sr)) <= thresholds.percentile_flip;
-        if spec.role != Role::General {
-            kept.push(Kept {
-                role: spec.role,
-                name: spec.name.clone(),
-                scene,
-                reference,
-                submission,
-                mask,
-                reference_mask: ref_mask,
-                passed: sr.passed,
-                flip_mean: c.metrics.mean_flip,
-                nan: nan + inf > 0,
-            });
-        }
-        result.scenes.push(sr);
-        let t_p = Instant::now();
-        on_progress(&finish(result.clone(), &db, &diags));
-        eprintln!("progress {:.2}", ms(t_p));
-    }
+        // Every image is on disk before the result says it is.
+        drop(png_tx);
+        writer
+            .join()
+            .unwrap_or_else(|_| Err(GradeError::Usage("the image writer panicked".into())))
+    })?;
+    result.timings.io_ms = io_ms.into_inner().unwrap_or(0.0);
     if nan_scenes.len() > 1 {
         if let Some(d) = diags.iter_mut().find(|d| d.code == "nan-pixels") {
             d.notes.push(format!(
@@ -308,7 +360,6 @@ pub fn grade(
         return Ok(finish(result, &db, &diags));
     }
 
-    eprintln!("scenes done at {:.1}", ms(start));
     // Per-term diagnosis.
     let shots: BTreeMap<Role, Shot> = kept
         .iter()
@@ -332,12 +383,14 @@ pub fn grade(
     let mut why: BTreeMap<Term, String> = BTreeMap::new();
     for s in &job.skipped {
         if let Some(t) = scenes::Role::of_name(&s.scene).term() {
-            why.insert(t, format!("not tested: scene {} skipped ({})", s.scene, s.reason));
+            why.insert(
+                t,
+                format!("not tested: scene {} skipped ({})", s.scene, s.reason),
+            );
         }
     }
     result.terms = diagnose::diagnose(&shots, &why);
 
-    eprintln!("diagnosis done at {:.1}", ms(start));
     let failed: Vec<&SceneResult> = result.scenes.iter().filter(|s| !s.passed).collect();
     result.status = if failed.is_empty() {
         Status::Pass
@@ -349,9 +402,11 @@ pub fn grade(
         String::new()
     } else if !nan_scenes.is_empty() {
         format!(
-            "NaN or Inf pixels in {} scene(s) ({})",
+            "NaN or Inf pixels in {} of {} scenes ({}{})",
             nan_scenes.len(),
-            nan_scenes.join(", ")
+            result.scenes.len(),
+            nan_scenes[..nan_scenes.len().min(3)].join(", "),
+            if nan_scenes.len() > 3 { ", ..." } else { "" }
         )
     } else if let Some(t) = result
         .terms

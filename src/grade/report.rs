@@ -81,7 +81,10 @@ fn img(root: &OutDir, rel: &str, alt: &str, keep_max: bool) -> String {
         .and_then(|i| {
             let mut bytes = Vec::new();
             image::DynamicImage::ImageRgb8(shrink(i.into_rgb8(), keep_max))
-                .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+                .write_to(
+                    &mut std::io::Cursor::new(&mut bytes),
+                    image::ImageFormat::Png,
+                )
                 .map_err(|e| e.to_string())?;
             Ok(bytes)
         });
@@ -160,7 +163,12 @@ pub fn html(job: &Job, summary: &Summary, results: &[(OutDir, SubmissionResult)]
         esc(&summary.scenes.join(", "))
     );
     for s in &summary.skipped_scenes {
-        let _ = writeln!(h, "<p>Skipped scene {}: {}.</p>", esc(&s.scene), esc(&s.reason));
+        let _ = writeln!(
+            h,
+            "<p>Skipped scene {}: {}.</p>",
+            esc(&s.scene),
+            esc(&s.reason)
+        );
     }
     h.push_str("<table class=\"summary\"><tr><th>submission</th><th>status</th><th>score</th><th>scenes passed</th><th>first problem</th></tr>\n");
     for (_, r) in results {

@@ -98,7 +98,10 @@ fn shards_are_disjoint_and_cover_the_class() {
         seen.extend(part.into_iter().map(|s| s.name));
     }
     seen.sort();
-    assert_eq!(seen, subs.iter().map(|s| s.name.clone()).collect::<Vec<_>>());
+    assert_eq!(
+        seen,
+        subs.iter().map(|s| s.name.clone()).collect::<Vec<_>>()
+    );
     for bad in ["0/3", "4/3", "1/0", "x/2", "3"] {
         assert!(bad.parse::<Shard>().is_err(), "{bad}");
     }
@@ -107,7 +110,10 @@ fn shards_are_disjoint_and_cover_the_class() {
 #[test]
 fn roles_come_from_the_scene_names() {
     assert_eq!(Role::of_name("term-specular"), Role::Specular);
-    assert_eq!(Role::of_name("term-attenuation-far").term(), Some(Term::Attenuation));
+    assert_eq!(
+        Role::of_name("term-attenuation-far").term(),
+        Some(Term::Attenuation)
+    );
     assert_eq!(Role::of_name("high-ns"), Role::General);
     assert_eq!(Role::of_name("term-whatever"), Role::General);
 }
@@ -118,7 +124,12 @@ fn the_default_set_parses_and_covers_what_the_issue_asks() {
     let all = LightKind::ALL;
     let prepared: Vec<(String, Scene)> = set
         .iter()
-        .map(|s| (s.name.clone(), scenes::prepare(s, &all, None).unwrap().unwrap()))
+        .map(|s| {
+            (
+                s.name.clone(),
+                scenes::prepare(s, &all, None).unwrap().unwrap(),
+            )
+        })
         .collect();
     let get = |n: &str| &prepared.iter().find(|(m, _)| m == n).unwrap().1;
     // Off-axis camera with rotation, non-uniform scale.
@@ -150,7 +161,10 @@ fn the_default_set_parses_and_covers_what_the_issue_asks() {
         assert!(roles.contains(&r), "{r:?}");
     }
     let spec = get("term-specular");
-    assert_eq!((spec.material.kd.length(), spec.material.ka.length()), (0.0, 0.0));
+    assert_eq!(
+        (spec.material.kd.length(), spec.material.ka.length()),
+        (0.0, 0.0)
+    );
     assert_eq!(get("term-diffuse").material.ks.length(), 0.0);
 }
 
@@ -187,9 +201,15 @@ fn only_lights_the_reference_reads_are_on() {
         .map(LightKind::of)
         .collect();
     assert_eq!(on, vec![LightKind::Point]);
-    assert_eq!(s.lights.len(), 3, "the missing kinds are added, switched off");
+    assert_eq!(
+        s.lights.len(),
+        3,
+        "the missing kinds are added, switched off"
+    );
     // The spot scene does not apply to a reference without a spot light.
-    let why = scenes::prepare(by("term-spot"), &kinds, None).unwrap().unwrap_err();
+    let why = scenes::prepare(by("term-spot"), &kinds, None)
+        .unwrap()
+        .unwrap_err();
     assert!(why.contains("spot"), "{why}");
     // Ambient only: every light off, all kinds there (a correct normalize() never sees 0).
     let s = scenes::prepare(by("term-ambient"), &kinds, None)
@@ -215,7 +235,10 @@ fn config_files_are_checked() {
     let c = Config::load(&p).unwrap();
     assert_eq!(c.thresholds.mean_flip, 0.02);
     assert_eq!(c.thresholds.percentile, Percentile::P999);
-    assert_eq!(c.thresholds.percentile_flip, Thresholds::default().percentile_flip);
+    assert_eq!(
+        c.thresholds.percentile_flip,
+        Thresholds::default().percentile_flip
+    );
     assert_eq!(c.penalties["unclamped-pow"], 0.25);
     for bad in [
         "[penalties]\nnot-a-lint = 0.1\n",
@@ -271,7 +294,13 @@ fn disc(w: u32, c: (f64, f64), r: f64, f: impl Fn(f64, f64) -> f64) -> (RgbImage
     (img, mask)
 }
 
-fn diagnose_one(role: Role, scene: &Scene, reference: &RgbImage, sub: &RgbImage, mask: &[bool]) -> TermResult {
+fn diagnose_one(
+    role: Role,
+    scene: &Scene,
+    reference: &RgbImage,
+    sub: &RgbImage,
+    mask: &[bool],
+) -> TermResult {
     let shot = Shot {
         scene_name: "s",
         scene,
@@ -303,12 +332,22 @@ fn diagnosis_names_the_classic_mistakes() {
     let (wide, _) = disc(64, (32.0, 32.0), 24.0, highlight(5.0, -5.0, 5.0));
     let msg = |sub: &RgbImage| diagnose_one(Role::Specular, &scene, &r, sub, &mask).message;
     assert_eq!(msg(&black), "no specular highlight");
-    assert!(msg(&moved).starts_with("specular highlight in the wrong place"), "{}", msg(&moved));
-    assert!(msg(&wide).starts_with("specular highlight too large"), "{}", msg(&wide));
+    assert!(
+        msg(&moved).starts_with("specular highlight in the wrong place"),
+        "{}",
+        msg(&moved)
+    );
+    assert!(
+        msg(&wide).starts_with("specular highlight too large"),
+        "{}",
+        msg(&wide)
+    );
 
     // Ambient only: the flat colour says which constant was used.
-    let mut s = Scene::default();
-    s.ambient = glam::Vec3::splat(0.5);
+    let mut s = Scene {
+        ambient: glam::Vec3::splat(0.5),
+        ..Scene::default()
+    };
     s.material.ka = glam::Vec3::new(0.2, 0.5, 0.9);
     s.material.kd = glam::Vec3::new(0.9, 0.4, 0.1);
     let flat = |c: glam::Vec3| {
@@ -318,7 +357,10 @@ fn diagnosis_names_the_classic_mistakes() {
     let all = vec![true; 64];
     let reference = flat(s.material.ka * s.ambient);
     let amb = |sub: &RgbImage| diagnose_one(Role::Ambient, &s, &reference, sub, &all).message;
-    assert_eq!(amb(&flat(s.material.kd * s.ambient)), "ambient term uses Kd instead of Ka");
+    assert_eq!(
+        amb(&flat(s.material.kd * s.ambient)),
+        "ambient term uses Kd instead of Ka"
+    );
     assert_eq!(amb(&flat(glam::Vec3::ZERO)), "no ambient term");
     assert!(amb(&flat(glam::Vec3::new(0.3, 0.3, 0.3))).starts_with("ambient term is wrong"));
 }
@@ -402,7 +444,10 @@ fn gradescope_has_a_test_per_scene_and_the_penalty() {
     let e = result("y", Status::Error, Vec::new());
     let g = gradescope::results(&e, &job());
     assert_eq!(g["score"], 0.0);
-    assert!(g["tests"][0]["output"].as_str().unwrap().starts_with("not rendered"));
+    assert!(g["tests"][0]["output"]
+        .as_str()
+        .unwrap()
+        .starts_with("not rendered"));
 }
 
 #[test]
@@ -436,7 +481,16 @@ fn frame_rgb8_rounds_exactly_as_to_rgba8() {
             x = f32::from_bits(x.to_bits() + 1);
         }
     }
-    values.extend([-1.0, -0.0, 1.0, 1.5, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, 1e-45]);
+    values.extend([
+        -1.0,
+        -0.0,
+        1.0,
+        1.5,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::NAN,
+        1e-45,
+    ]);
     let frame = crate::render::Frame {
         width: values.len() as u32,
         height: 1,
@@ -444,7 +498,8 @@ fn frame_rgb8_rounds_exactly_as_to_rgba8() {
         depth: vec![1.0; values.len()],
         draw_time: std::time::Duration::ZERO,
     };
-    let a = frame_rgb8(&frame);
+    let (a, nan, inf) = frame_rgb8(&frame);
+    assert_eq!((nan, inf), frame.nan_inf());
     let b = frame.to_rgba8();
     for (i, (p, q)) in a.pixels().zip(b.pixels()).enumerate() {
         assert_eq!(p.0, [q.0[0], q.0[1], q.0[2]], "value {}", values[i]);
