@@ -7,10 +7,11 @@
 //! 1. Per submission, `grade --jobs 1` (its wall time over the class, everything included: the
 //!    reference renders, one child process per submission, the device it opens, the images it
 //!    reads and writes) against the sum of its parts run alone in this process, each once as the
-//!    child runs it: check, lint, and per scene binding and pipeline creation, the draw with
-//!    readback (llvmpipe compiles the pipeline at its first draw), FLIP with the heat map, the
-//!    NaN explanation. Target: at most 1.5x. Also per kind of submission: the child's own wall
-//!    time (from its result) against its parts.
+//!    child runs it and with the child's thread budget (one core: `--jobs 1`): check, lint, and
+//!    per scene binding and pipeline creation, the draw with readback (llvmpipe compiles the
+//!    pipeline at its first draw), FLIP with the heat map, the NaN explanation. Target: at most
+//!    1.5x. Also per kind of submission: the child's own wall time (from its result) against
+//!    its parts.
 //! 2. `grade --jobs 1` against `grade --jobs 2` on the same class (two cores here). Target: at
 //!    least 1.7x faster.
 //!
@@ -138,6 +139,9 @@ fn grade(class: &Path, out: &Path, jobs: usize) -> Duration {
         .arg("--out")
         .arg(out)
         .args(["--jobs", &jobs.to_string(), "--format", "json"])
+        // grade's own thread policy, not this process's.
+        .env_remove("RAYON_NUM_THREADS")
+        .env_remove("LP_NUM_THREADS")
         .output()
         .expect("run shadecheck grade");
     let took = t.elapsed();
@@ -150,6 +154,10 @@ fn grade(class: &Path, out: &Path, jobs: usize) -> Duration {
 }
 
 fn main() {
+    // The parts run with the thread budget of a `--jobs 1` child: one core.
+    for var in ["RAYON_NUM_THREADS", "LP_NUM_THREADS"] {
+        std::env::set_var(var, "1");
+    }
     let n: usize = std::env::args()
         .skip(1)
         .find_map(|a| a.parse().ok())

@@ -29,7 +29,8 @@ pub struct GradeArgs {
     /// Folder of scene files (TOML); the shipped set (`fixtures/grade-scenes/`) when absent.
     #[arg(long)]
     scenes: Option<PathBuf>,
-    /// Submissions graded at once (default: the number of cores).
+    /// Cores to use: submissions graded at once, one thread each (default: the number of
+    /// cores).
     #[arg(long)]
     jobs: Option<usize>,
     /// Time limit per submission, seconds.
@@ -75,14 +76,19 @@ pub struct MergeArgs {
 
 #[derive(clap::Args)]
 pub struct GradeOneArgs {
-    /// The submission's folder.
-    dir: PathBuf,
+    /// The submission's folder (or, with `--wait`, from standard input).
+    #[arg(required_unless_present = "wait")]
+    dir: Option<PathBuf>,
     #[arg(long)]
     job: PathBuf,
     #[arg(long)]
     out: PathBuf,
+    #[arg(long, required_unless_present = "wait")]
+    name: Option<String>,
+    /// Open the device, then read the submission (one JSON line: name, dir) from standard
+    /// input; exit quietly at end of input.
     #[arg(long)]
-    name: String,
+    wait: bool,
 }
 
 /// Prints progress: a bar on a terminal, one line per submission otherwise.
@@ -331,31 +337,53 @@ pub fn merge(args: MergeArgs) -> Result<u8> {
 
 /// The child: grades one submission and writes `result.json`.
 pub fn grade_one(args: GradeOneArgs) -> Result<u8> {
+    reuse_freed_memory();
     let job_json =
         std::fs::read(&args.job).with_context(|| format!("cannot read {}", args.job.display()))?;
     let job: Job = serde_json::from_slice(&job_json)
         .with_context(|| format!("cannot parse {}", args.job.display()))?;
+    let (name, dir) = if args.wait {
+        // Start-up first, while the previous submission is still being graded; a failure to
+        // open the device is reported by the grading below.
+        let _ = shadecheck::render::Renderer::shared();
+        let mut line = String::new();
+        std::io::stdin().read_line(&mut line)?;
+        if line.trim().is_empty() {
+            return Ok(0); // not needed
+        }
+        let a: batch::Assignment =
+            serde_json::from_str(&line).context("cannot parse the assignment")?;
+        (a.name, a.dir)
+    } else {
+        (args.name.unwrap_or_default(), args.dir.unwrap_or_default())
+    };
     watchdog(Duration::from_secs_f64(job.timeout_s * 2.0 + 5.0));
     // Test hook: the crash path cannot be reached by a shader on demand.
-    if std::env::var_os("SHADECHECK_TEST_CRASH").is_some_and(|n| n == args.name.as_str()) {
+    if std::env::var_os("SHADECHECK_TEST_CRASH").is_some_and(|n| n == name.as_str()) {
         std::process::abort();
     }
     let out = OutDir::new(&args.out);
-    let partial = out.partial(&args.name);
+    let partial = out.partial(&name);
     let mut write_partial = |r: &SubmissionResult| {
         // Progress is best effort; the final result is what counts.
         let _ = grade::write_json_atomic(&partial, r);
     };
-    let r = grade::one::grade(
-        &job,
-        &job_json,
-        &args.name,
-        &args.dir,
-        &out,
-        &mut write_partial,
-    )?;
-    grade::write_json_atomic(&out.result(&args.name), &r)?;
+    let r = grade::one::grade(&job, &job_json, &name, &dir, &out, &mut write_partial)?;
+    grade::write_json_atomic(&out.result(&name), &r)?;
     Ok(0)
+}
+
+/// Every scene allocates the same tens of megabytes (frames, FLIP's planes) and frees them; by
+/// default glibc maps each large block fresh from the kernel and the kernel zeroes every page
+/// (a child took 31,000 page faults, 17,000 with this). Keep freed memory in the heap for
+/// reuse instead.
+fn reuse_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes allocator thresholds; called before any other thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 512 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
 }
 
 /// A child left running by a parent that could not kill it ends itself: its parent's limit

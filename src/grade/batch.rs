@@ -407,14 +407,84 @@ fn tail(path: &Path, lines: usize) -> Vec<String> {
         .collect()
 }
 
-/// Runs one child to completion or its time limit.
+/// What a waiting child is told to grade: one JSON line on its standard input.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Assignment {
+    pub name: String,
+    pub dir: PathBuf,
+}
+
+/// A child started ahead of its submission: it reads the job and opens the GPU device (about a
+/// tenth of a submission's time), then waits on its standard input for an [`Assignment`], so
+/// that start-up overlaps the submission before it. Still one process per submission.
+struct Spare {
+    child: std::process::Child,
+    stdin: Option<std::process::ChildStdin>,
+    stderr_path: PathBuf,
+}
+
+impl Spare {
+    fn spawn(out: &OutDir, opts: &RunOptions, threads: usize) -> Result<Spare, GradeError> {
+        static COUNT: AtomicUsize = AtomicUsize::new(0);
+        let dir = out.root.join(".spares");
+        std::fs::create_dir_all(&dir).map_err(|source| GradeError::Write {
+            path: dir.clone(),
+            source,
+        })?;
+        let stderr_path = dir.join(format!(
+            "{}-{}.stderr.txt",
+            std::process::id(),
+            COUNT.fetch_add(1, Ordering::SeqCst)
+        ));
+        let stderr = std::fs::File::create(&stderr_path).map_err(|source| GradeError::Write {
+            path: stderr_path.clone(),
+            source,
+        })?;
+        let mut cmd = Command::new(&opts.exe);
+        cmd.arg("grade-one")
+            .arg("--job")
+            .arg(out.job())
+            .arg("--out")
+            .arg(&out.root)
+            .arg("--wait")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(stderr);
+        // Each child gets its share of the cores (rayon for FLIP, llvmpipe for the draw).
+        for var in ["RAYON_NUM_THREADS", "LP_NUM_THREADS"] {
+            if std::env::var_os(var).is_none() {
+                cmd.env(var, threads.to_string());
+            }
+        }
+        die_with_parent(&mut cmd);
+        let mut child = cmd.spawn().map_err(|source| GradeError::Spawn {
+            exe: opts.exe.clone(),
+            source,
+        })?;
+        let stdin = child.stdin.take();
+        Ok(Spare {
+            child,
+            stdin,
+            stderr_path,
+        })
+    }
+
+    /// A spare no submission needs: end of input, it exits.
+    fn retire(mut self) {
+        drop(self.stdin.take());
+        let _ = self.child.wait();
+        let _ = std::fs::remove_file(&self.stderr_path);
+    }
+}
+
+/// Runs one submission in `spare` to completion or its time limit.
 fn grade_in_child(
+    mut spare: Spare,
     job: &Job,
     out: &OutDir,
     sub: &Submission,
     fp: &str,
     opts: &RunOptions,
-    threads: usize,
 ) -> Result<SubmissionResult, GradeError> {
     let dir = out.submission(&sub.name);
     std::fs::create_dir_all(&dir).map_err(|source| GradeError::Write {
@@ -425,35 +495,18 @@ fn grade_in_child(
     for p in [out.partial(&sub.name), out.result(&sub.name)] {
         let _ = std::fs::remove_file(p);
     }
-    let stderr_path = out.stderr(&sub.name);
-    let stderr = std::fs::File::create(&stderr_path).map_err(|source| GradeError::Write {
-        path: stderr_path.clone(),
-        source,
-    })?;
-    let mut cmd = Command::new(&opts.exe);
-    cmd.arg("grade-one")
-        .arg("--job")
-        .arg(out.job())
-        .arg("--out")
-        .arg(&out.root)
-        .arg("--name")
-        .arg(&sub.name)
-        .arg(&sub.dir)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(stderr);
-    // Each child gets its share of the cores (rayon for FLIP, llvmpipe for the draw).
-    for var in ["RAYON_NUM_THREADS", "LP_NUM_THREADS"] {
-        if std::env::var_os(var).is_none() {
-            cmd.env(var, threads.to_string());
-        }
-    }
-    die_with_parent(&mut cmd);
+    let mut line = serde_json::to_vec(&Assignment {
+        name: sub.name.clone(),
+        dir: sub.dir.clone(),
+    })
+    .expect("an assignment serializes");
+    line.push(b'\n');
     let start = Instant::now();
-    let mut child = cmd.spawn().map_err(|source| GradeError::Spawn {
-        exe: opts.exe.clone(),
-        source,
-    })?;
+    if let Some(mut stdin) = spare.stdin.take() {
+        // A child that died while waiting fails the write; its exit is reported below.
+        let _ = std::io::Write::write_all(&mut stdin, &line);
+    }
+    let child = &mut spare.child;
     let deadline = start + opts.timeout;
     let status = loop {
         match child.try_wait() {
@@ -471,6 +524,10 @@ fn grade_in_child(
         }
     };
     let elapsed = start.elapsed();
+    let stderr_path = out.stderr(&sub.name);
+    if std::fs::rename(&spare.stderr_path, &stderr_path).is_err() {
+        let _ = std::fs::remove_file(&spare.stderr_path);
+    }
     let result = match status {
         None => unfinished(
             out,
@@ -575,38 +632,65 @@ pub fn run(
     for r in &done {
         on_event(Event::Reused(r));
     }
+    // `--jobs N` is a budget of N cores: N children of one thread each, or, when fewer
+    // submissions than N are left (a single Gradescope submission), fewer children sharing them.
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let workers = opts.jobs.max(1).min(todo.len().max(1));
-    let threads = (cores / workers).max(1);
+    let jobs = opts.jobs.max(1);
+    let workers = jobs.min(todo.len().max(1));
+    let threads = (jobs.min(cores) / workers).max(1);
     let next = AtomicUsize::new(0);
     let results = Mutex::new(Vec::new());
     let first_error: Mutex<Option<GradeError>> = Mutex::new(None);
     std::thread::scope(|s| {
         for _ in 0..workers {
-            s.spawn(|| loop {
-                if first_error.lock().map(|e| e.is_some()).unwrap_or(true) {
-                    return;
+            s.spawn(|| {
+                let fail = |e: GradeError| {
+                    if let Ok(mut slot) = first_error.lock() {
+                        slot.get_or_insert(e);
+                    }
+                };
+                let mut spare: Option<Spare> = None;
+                loop {
+                    if first_error.lock().map(|e| e.is_some()).unwrap_or(true) {
+                        break;
+                    }
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some((sub, fp)) = todo.get(i) else { break };
+                    let current = match spare.take() {
+                        Some(c) => c,
+                        None => match Spare::spawn(out, opts, threads) {
+                            Ok(c) => c,
+                            Err(e) => {
+                                fail(e);
+                                break;
+                            }
+                        },
+                    };
+                    // The next child starts up while this one grades.
+                    if next.load(Ordering::SeqCst) < todo.len() {
+                        spare = Spare::spawn(out, opts, threads).ok();
+                    }
+                    on_event(Event::Started(&sub.name));
+                    match grade_in_child(current, job, out, sub, fp, opts) {
+                        Ok(r) => {
+                            on_event(Event::Finished(&r));
+                            if let Ok(mut v) = results.lock() {
+                                v.push(r);
+                            }
+                        }
+                        Err(e) => {
+                            fail(e);
+                            break;
+                        }
+                    }
                 }
-                let i = next.fetch_add(1, Ordering::SeqCst);
-                let Some((sub, fp)) = todo.get(i) else { return };
-                on_event(Event::Started(&sub.name));
-                match grade_in_child(job, out, sub, fp, opts, threads) {
-                    Ok(r) => {
-                        on_event(Event::Finished(&r));
-                        if let Ok(mut v) = results.lock() {
-                            v.push(r);
-                        }
-                    }
-                    Err(e) => {
-                        if let Ok(mut slot) = first_error.lock() {
-                            slot.get_or_insert(e);
-                        }
-                        return;
-                    }
+                if let Some(c) = spare {
+                    c.retire();
                 }
             });
         }
     });
+    let _ = std::fs::remove_dir(out.root.join(".spares"));
     if let Some(e) = first_error.into_inner().unwrap_or(None) {
         return Err(e);
     }

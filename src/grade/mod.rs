@@ -19,8 +19,11 @@
 //! it busy for minutes, and no in-process watchdog can stop a draw call. The child is killed at
 //! the limit (`timeout`); a child that exits without writing its result (a panic, a signal, a
 //! device loss) is a `crash`. On Linux a child dies with its parent (`PR_SET_PDEATHSIG`), so a
-//! killed batch leaves no stray renders behind. `--jobs` children run at once, each given
-//! `cores / jobs` threads (rayon and llvmpipe), so the machine is used but not oversubscribed.
+//! killed batch leaves no stray renders behind. `--jobs N` is a budget of N cores: N children
+//! at once with one rasterizer and FLIP thread each (rayon, llvmpipe), or, when fewer than N
+//! submissions are left, fewer children sharing the N cores. Each child starts one submission
+//! ahead (`grade-one --wait`: it opens its device, then reads its [`batch::Assignment`] from
+//! standard input), so start-up overlaps grading; the time limit counts from the hand-over.
 //!
 //! # Output folder (`--out`)
 //!
@@ -34,6 +37,7 @@
 //! OUT/submissions/<name>/<scene>.diff.png   FLIP's magma heat map against the reference
 //! OUT/submissions/<name>/partial.json   progress while running (kept for a timeout's report)
 //! OUT/submissions/<name>/stderr.txt     the child's standard error
+//! OUT/.spares/                          while running: stderr of children started ahead
 //! ```
 //!
 //! Every file is written to a temporary name and renamed ([`write_atomic`]), so a killed batch
