@@ -59,6 +59,10 @@ pub struct GradeArgs {
     /// Override every scene's framebuffer size (e.g. 128x128 for a quick run).
     #[arg(long)]
     size: Option<Size>,
+    /// Draw each scene's sphere only as finely as this mean FLIP against the reference program
+    /// on the finest sphere needs (default: the lecture's 32x32 sphere).
+    #[arg(long, value_name = "E")]
+    error_budget: Option<f64>,
 }
 
 #[derive(clap::Args)]
@@ -283,6 +287,7 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
         size: args.size.map(|Size(w, h)| [w, h]),
         config,
         timeout_s: args.timeout,
+        error_budget: args.error_budget,
     };
     let (job, job_json) = match batch::setup(&args.reference, &opts, &out) {
         Ok(j) => j,
@@ -299,6 +304,17 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
         }
         Err(SetupError::Grade(e)) => return Err(e.into()),
     };
+    if let Some(budget) = args.error_budget {
+        let chosen: Vec<String> = job
+            .scenes
+            .iter()
+            .map(|s| match s.sphere {
+                Some([a, b]) => format!("{} {a}x{b}", s.name),
+                None => format!("{} (its own mesh)", s.name),
+            })
+            .collect();
+        eprintln!("error budget {budget}: spheres {}", chosen.join(", "));
+    }
     let progress = Progress::new();
     let run_opts = RunOptions {
         exe: std::env::current_exe().context("cannot find the shadecheck binary")?,

@@ -551,6 +551,81 @@ fn a_folder_of_reference_images_grades_like_the_program() {
     }
 }
 
+fn spheres_of(out: &Path) -> Vec<(String, [u64; 2])> {
+    let job: Value = serde_json::from_slice(&std::fs::read(out.join("job.json")).unwrap()).unwrap();
+    job["scenes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            let sp = s["sphere"].as_array().expect("a chosen sphere");
+            (
+                s["name"].as_str().unwrap().to_string(),
+                [sp[0].as_u64().unwrap(), sp[1].as_u64().unwrap()],
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn error_budget_models_each_scene_only_as_finely_as_it_needs() {
+    let (full, out_full, _) = full_run();
+    let _t = turn();
+    let class = common::scratch_dir("grade-budget-class");
+    for n in ["correct", "missing_specular", "no_attenuation"] {
+        copy_dir(&root().join(CLASS).join(n), &class.join(n));
+    }
+    let mut chosen = Vec::new();
+    for budget in ["0.005", "0.05"] {
+        let out = common::scratch_dir(&format!("grade-budget-{budget}"));
+        let mut c = grade_cmd(class.to_str().unwrap(), &out, &["--format", "json"]);
+        c.args(["--error-budget", budget]);
+        let o = run(c);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            stderr.contains(&format!("error budget {budget}: spheres")),
+            "{stderr}"
+        );
+        let doc = json_of(&o);
+        for n in ["correct", "missing_specular", "no_attenuation"] {
+            let (a, b) = (submission(&doc, n), submission(full, n));
+            assert_eq!(a["status"], b["status"], "{n} with budget {budget}");
+        }
+        chosen.push(spheres_of(&out));
+    }
+    let tris = |s: &[(String, [u64; 2])]| s.iter().map(|(_, [a, b])| a * b).sum::<u64>();
+    let (strict, loose) = (&chosen[0], &chosen[1]);
+    assert_eq!(strict.len(), loose.len());
+    for ((n, s), (_, l)) in strict.iter().zip(loose) {
+        assert!(s[0] * s[1] >= l[0] * l[1], "{n}: strict {s:?}, loose {l:?}");
+    }
+    assert!(tris(loose) < tris(strict), "{strict:?} vs {loose:?}");
+    // Without a budget the job keeps each scene's own sphere.
+    let job: Value =
+        serde_json::from_slice(&std::fs::read(out_full.join("job.json")).unwrap()).unwrap();
+    assert!(job["scenes"][0].get("sphere").is_none());
+
+    // A folder of images has no program to measure the budget against.
+    let images = common::scratch_dir("grade-budget-images");
+    std::fs::copy(
+        out_full.join("reference/directional.png"),
+        images.join("directional.png"),
+    )
+    .unwrap();
+    let out = common::scratch_dir("grade-budget-img-out");
+    let mut c = Command::new(common::bin());
+    c.arg("grade")
+        .arg(&class)
+        .arg("--reference")
+        .arg(&images)
+        .arg("--out")
+        .arg(&out)
+        .args(["--error-budget", "0.01"]);
+    let o = run(c);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("needs a reference program"));
+}
+
 fn chromium() -> &'static str {
     for c in ["chromium", "chromium-browser", "google-chrome"] {
         if Command::new(c)

@@ -136,6 +136,8 @@ pub struct SetupOptions {
     pub size: Option<[u32; 2]>,
     pub config: Config,
     pub timeout_s: f64,
+    /// Model each scene's sphere only as finely as this mean FLIP needs (a reference program only).
+    pub error_budget: Option<f64>,
 }
 
 /// The light kinds a program reads, from what binding it resolves.
@@ -189,8 +191,29 @@ pub fn setup(
             _ => return Err(SetupError::Reference(db, diags)),
         };
         let kinds = light_kinds(&program).map_err(|d| SetupError::Reference(db.clone(), d))?;
-        let (specs, skipped) = scenes::applicable(set, &kinds, opts.size)?;
+        let (mut specs, skipped) = scenes::applicable(set, &kinds, opts.size)?;
         let renderer = Renderer::shared().map_err(GradeError::from)?;
+        if let Some(budget) = opts.error_budget {
+            for spec in &mut specs {
+                let scene = match scenes::prepare(spec, &kinds, opts.size) {
+                    Ok(Ok(s)) => s,
+                    _ => unreachable!("applicable() kept only scenes that prepare"),
+                };
+                let chosen = crate::sweep::choose_converged(
+                    renderer,
+                    &program.name,
+                    &program,
+                    &scene,
+                    budget,
+                )
+                .map_err(|e| {
+                    GradeError::Usage(format!("error budget, scene {}: {e}", spec.name))
+                })?;
+                if let Some((t, _)) = chosen {
+                    spec.sphere = Some([t.slices, t.stacks]);
+                }
+            }
+        }
         for spec in &specs {
             let scene = match scenes::prepare(spec, &kinds, opts.size) {
                 Ok(Ok(s)) => s,
@@ -227,6 +250,12 @@ pub fn setup(
         }
         (ReferenceKind::Program, kinds, specs, skipped)
     } else {
+        if opts.error_budget.is_some() {
+            return Err(GradeError::Usage(
+                "--error-budget needs a reference program (its renders are the truth the budget is measured against), not a folder of images".into(),
+            )
+            .into());
+        }
         // A folder of images named after the scenes: every light kind stays on.
         let kinds = LightKind::ALL.to_vec();
         let mut with_image = Vec::new();

@@ -196,6 +196,9 @@ pub struct SceneSpec {
     pub toml: String,
     /// Where a relative OBJ path resolves (the scene file's folder; empty for the built-in set).
     pub base_dir: PathBuf,
+    /// Sphere tessellation (slices, stacks) chosen by `--error-budget`; the scene's own when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sphere: Option<[u32; 2]>,
 }
 
 impl SceneSpec {
@@ -205,6 +208,7 @@ impl SceneSpec {
             role: Role::of_name(name),
             toml: toml.to_string(),
             base_dir: base_dir.to_path_buf(),
+            sphere: None,
         }
     }
 }
@@ -300,6 +304,9 @@ pub fn prepare(
     if let Some([w, h]) = size {
         scene.render.width = w;
         scene.render.height = h;
+    }
+    if let Some([slices, stacks]) = spec.sphere {
+        scene.set_sphere(slices, stacks);
     }
     let had_lights = !scene.lights.is_empty();
     let mut on = 0;

@@ -267,6 +267,67 @@ pub fn choose_tessellation(
     Ok((None, tried))
 }
 
+/// One tessellation tried by [`choose_converged`]: its mean FLIP against the finest.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Trial {
+    pub slices: u32,
+    pub stacks: u32,
+    pub mean_flip: f64,
+}
+
+/// The error-budget question when the program itself is the truth (grading: the reference
+/// program defines what is right, whatever its model or light kinds): the coarsest of
+/// [`TESSELLATIONS`] whose render is within `budget` mean FLIP of the same program drawn on the
+/// finest one. The finest is returned when nothing coarser meets the budget; a scene whose
+/// object is not a sphere keeps its mesh (`None`).
+pub fn choose_converged(
+    renderer: &Renderer,
+    name: &str,
+    program: &Program,
+    scene: &Scene,
+    budget: f64,
+) -> Result<Option<(Trial, Vec<Trial>)>, SweepError> {
+    if !matches!(scene.object.mesh, crate::scene::MeshSource::Sphere { .. }) {
+        return Ok(None);
+    }
+    let draw = |slices: u32, stacks: u32| -> Result<image::RgbImage, SweepError> {
+        let mut s = scene.clone();
+        s.set_sphere(slices, stacks);
+        let bound =
+            render::bind(program, &s, &Profile::default()).map_err(|d| SweepError::Bind {
+                program: name.to_string(),
+                message: d
+                    .iter()
+                    .map(|d| d.message.clone())
+                    .collect::<Vec<_>>()
+                    .join("; "),
+            })?;
+        Ok(to_rgb(renderer.render(&bound, &s)?.to_rgba8()))
+    };
+    let &(fs, fk) = TESSELLATIONS.last().expect("a tessellation");
+    let finest = draw(fs, fk)?;
+    let mut tried = Vec::new();
+    for &(slices, stacks) in &TESSELLATIONS[..TESSELLATIONS.len() - 1] {
+        let c = compare::compare(&finest, &draw(slices, stacks)?, &CompareOptions::default())?;
+        let t = Trial {
+            slices,
+            stacks,
+            mean_flip: c.metrics.mean_flip,
+        };
+        tried.push(t);
+        if t.mean_flip <= budget {
+            return Ok(Some((t, tried)));
+        }
+    }
+    let t = Trial {
+        slices: fs,
+        stacks: fk,
+        mean_flip: 0.0,
+    };
+    tried.push(t);
+    Ok(Some((t, tried)))
+}
+
 /// Indices of the samples no other sample beats in both time and mean FLIP.
 pub fn pareto_front(samples: &[Sample]) -> Vec<usize> {
     let mut idx: Vec<usize> = (0..samples.len()).collect();
