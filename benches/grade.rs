@@ -88,7 +88,7 @@ fn parts_of(dir: &Path, reference_dir: &Path) -> Parts {
         return p; // does not compile: nothing else runs
     };
     let profile = Profile::default();
-    let (t, _) = once(|| lint::lint(&db, &program, &profile, &LintOptions::default()));
+    let (t, _) = once(|| lint::lint(&db, &program, &profile, &LintOptions { static_only: true }));
     p.lint = ms(t);
     let renderer = Renderer::shared().expect("a wgpu adapter (lavapipe)");
     let kinds = [scenes::LightKind::Directional, scenes::LightKind::Point];

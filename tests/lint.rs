@@ -71,7 +71,11 @@ fn cases() -> Vec<Case> {
 }
 
 /// Builds and lints one program through the library.
-fn lint_program(dir: &Path, profile: Option<&Path>) -> (SourceDb, Vec<Diagnostic>, Vec<Finding>) {
+fn lint_program(
+    dir: &Path,
+    profile: Option<&Path>,
+    opts: &LintOptions,
+) -> (SourceDb, Vec<Diagnostic>, Vec<Finding>) {
     let profile = profile.map_or_else(Profile::default, |p| Profile::load(p).expect("profile"));
     let mut db = SourceDb::new();
     let (programs, mut diags) =
@@ -82,7 +86,7 @@ fn lint_program(dir: &Path, profile: Option<&Path>) -> (SourceDb, Vec<Diagnostic
         diags.extend(d);
         if let Some(program) = program {
             diags.extend(check::link(&program));
-            findings.extend(lint::lint(&db, &program, &profile, &LintOptions::default()));
+            findings.extend(lint::lint(&db, &program, &profile, opts));
         }
     }
     (db, diags, findings)
@@ -101,10 +105,39 @@ struct Tally {
     tp: usize,
     fp: usize,
     fn_: usize,
+    /// True findings a render probe confirmed.
+    probe: usize,
+}
+
+/// Whether a probe confirmed the finding (not just looked and disagreed).
+fn probe_confirmed(f: &Finding) -> bool {
+    f.evidence.iter().any(|e| {
+        matches!(e, lint::Evidence::Probe(_)) && !e.summary().starts_with("probe (not confirmed)")
+    })
 }
 
 #[test]
-fn corpus_precision_and_recall() {
+fn corpus_precision_and_recall_static() {
+    corpus_precision_and_recall(&LintOptions { static_only: true });
+}
+
+/// With the render probes: the same bar (no lint on a correct program, every code found), and
+/// the probes confirm findings of every code they test.
+#[test]
+fn corpus_precision_and_recall_with_probes() {
+    let tally = corpus_precision_and_recall(&LintOptions { static_only: false });
+    for code in [
+        "missing-specular",
+        "missing-attenuation",
+        "mixed-spaces",
+        "normal-matrix",
+        "unclamped-pow",
+    ] {
+        assert!(tally[code].probe > 0, "no probe confirmed any `{code}`");
+    }
+}
+
+fn corpus_precision_and_recall(opts: &LintOptions) -> BTreeMap<&'static str, Tally> {
     let cases = cases();
     assert!(cases.len() >= 40, "the corpus has {} cases", cases.len());
     let mut tally: BTreeMap<&str, Tally> = lint::RULES
@@ -116,7 +149,7 @@ fn corpus_precision_and_recall() {
     let mut total = std::time::Duration::ZERO;
     for case in &cases {
         let t = std::time::Instant::now();
-        let (db, diags, findings) = lint_program(&case.dir, case.profile.as_deref());
+        let (db, diags, findings) = lint_program(&case.dir, case.profile.as_deref(), opts);
         total += t.elapsed();
         let errors: Vec<&Diagnostic> = diags.iter().filter(|d| d.is_error()).collect();
         assert!(
@@ -153,6 +186,12 @@ fn corpus_precision_and_recall() {
         for r in lint::RULES.iter().filter(|r| r.code != "shading-stage") {
             let (e, g) = (case.codes.contains(r.code), got.contains(r.code));
             let t = tally.get_mut(r.code).unwrap();
+            if e && findings
+                .iter()
+                .any(|f| f.code() == r.code && probe_confirmed(f))
+            {
+                t.probe += 1;
+            }
             match (e, g) {
                 (true, true) => t.tp += 1,
                 (false, true) => t.fp += 1,
@@ -171,8 +210,16 @@ fn corpus_precision_and_recall() {
         }
     }
     println!(
-        "{:<22} {:>4} {:>4} {:>4} {:>9} {:>7}",
-        "code", "tp", "fp", "fn", "precision", "recall"
+        "evidence: {}",
+        if opts.static_only {
+            "static"
+        } else {
+            "static + probes"
+        }
+    );
+    println!(
+        "{:<22} {:>4} {:>4} {:>4} {:>9} {:>7} {:>6}",
+        "code", "tp", "fp", "fn", "precision", "recall", "probe"
     );
     let mut never_found = Vec::new();
     for (code, t) in &tally {
@@ -187,8 +234,8 @@ fn corpus_precision_and_recall() {
             t.tp as f64 / (t.tp + t.fn_) as f64
         };
         println!(
-            "{code:<22} {:>4} {:>4} {:>4} {p:>9.2} {r:>7.2}",
-            t.tp, t.fp, t.fn_
+            "{code:<22} {:>4} {:>4} {:>4} {p:>9.2} {r:>7.2} {:>6}",
+            t.tp, t.fp, t.fn_, t.probe
         );
         if t.tp == 0 {
             never_found.push(*code);
@@ -210,6 +257,7 @@ fn corpus_precision_and_recall() {
         never_found.is_empty(),
         "codes with recall 0: {never_found:?}"
     );
+    tally
 }
 
 #[test]
@@ -248,7 +296,7 @@ fn reference_shaders_are_clean() {
     programs.sort();
     assert!(programs.len() >= 12);
     for p in programs {
-        let (db, diags, findings) = lint_program(&p, None);
+        let (db, diags, findings) = lint_program(&p, None, &LintOptions::default());
         assert!(
             !diags.iter().any(Diagnostic::is_error),
             "{}: {}",
@@ -309,6 +357,38 @@ fn json_output_has_evidence() {
     );
     assert_eq!(d["evidence"][0]["kind"], "static");
     assert!(d["line"].as_u64().unwrap() > 0);
+    assert_eq!(
+        d["evidence"].as_array().unwrap().len(),
+        1,
+        "--static adds no probe"
+    );
+
+    // Without --static the render probe confirms it: Ks -> 0 changes no pixel.
+    let out = common::run(&[
+        "lint",
+        "--format",
+        "json",
+        "fixtures/lint/missing_specular_dropped",
+    ]);
+    let v: Value = serde_json::from_slice(&out.stdout).expect("valid JSON");
+    let d = v["diagnostics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|d| d["code"] == "missing-specular")
+        .expect("missing-specular")
+        .clone();
+    let kinds: Vec<&str> = d["evidence"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["kind"].as_str().unwrap())
+        .collect();
+    assert_eq!(kinds, ["static", "probe"], "{d:#}");
+    assert!(d["evidence"][1]["summary"]
+        .as_str()
+        .unwrap()
+        .contains("changes no pixel"));
 }
 
 // ---- SARIF -------------------------------------------------------------------------------------

@@ -155,7 +155,7 @@ pub fn grade(
     let profile = Profile::default();
     let t = Instant::now();
     let findings = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        lint::lint(&db, &program, &profile, &LintOptions::default())
+        lint::lint(&db, &program, &profile, &LintOptions { static_only: true })
     }))
     .unwrap_or_default();
     let lint_diags: Vec<Diagnostic> = findings.iter().map(|f| f.to_diagnostic()).collect();

@@ -13,9 +13,10 @@
 //! interpretation of the vertex then the fragment stage, whose events count only when they reach
 //! an output, so dead code and dropped values are never reported.
 //!
-//! Evidence is [`Evidence::Static`] today; the render probes (perturb `Ks`, `Ns`, the light's
-//! distance, the camera, a non-uniform scale and compare images) add [`Evidence::Probe`] to the
-//! same finding through [`Finding::add_evidence`], matched by code and span.
+//! Every finding carries the [`Evidence`] that found it: [`Evidence::Static`] from the analysis,
+//! and unless `static_only`, [`Evidence::Probe`] from the render probes ([`probe`]: perturb `Ks`,
+//! `Ns`, the light's distance, the camera, a non-uniform scale and compare images), added to the
+//! static finding of the same code or, when the analysis missed it, as a finding of their own.
 
 pub mod analysis;
 mod attenuation;
@@ -23,6 +24,7 @@ mod diffuse;
 mod normal_matrix;
 mod pow;
 mod pow_zero;
+pub mod probe;
 pub mod sarif;
 mod spaces;
 mod specular;
@@ -184,8 +186,7 @@ pub fn is_lint_finding(d: &Diagnostic) -> bool {
 
 #[derive(Debug, Clone, Default)]
 pub struct LintOptions {
-    /// Static evidence only (no render probes). Probes are not implemented yet, so this is
-    /// what every run does today.
+    /// Static evidence only (no render probes; see [`probe`]'s module doc for what they do).
     pub static_only: bool,
 }
 
@@ -250,8 +251,18 @@ pub fn lint(
     db: &SourceDb,
     program: &Program,
     profile: &Profile,
-    _opts: &LintOptions,
+    opts: &LintOptions,
 ) -> Vec<Finding> {
+    lint_with_probes(db, program, profile, opts).0
+}
+
+/// [`lint`], plus what the probes did (how many renders; why they stopped, if they did).
+pub fn lint_with_probes(
+    db: &SourceDb,
+    program: &Program,
+    profile: &Profile,
+    opts: &LintOptions,
+) -> (Vec<Finding>, Option<probe::ProbeRun>) {
     let analysis = analysis::analyze(db, program, profile);
     let live = analysis.live();
     let cx = RuleCx {
@@ -271,6 +282,8 @@ pub fn lint(
     out.extend(spaces::check(&cx));
     out.extend(zero_normalize::check(&cx));
     out.extend(stage::check(&cx));
+    let run =
+        (!opts.static_only).then(|| probe::run(program, profile, &analysis.log.declared, &mut out));
     out.sort_by_key(|f| {
         let p = f.diagnostic.primary.as_ref();
         (
@@ -279,7 +292,7 @@ pub fn lint(
             f.diagnostic.code,
         )
     });
-    out
+    (out, run)
 }
 
 /// The lecture's formula, quoted in the notes.

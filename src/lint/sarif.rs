@@ -122,11 +122,7 @@ pub fn to_sarif(db: &SourceDb, check: &[Diagnostic], findings: &[Finding]) -> Va
         .iter()
         .map(|d| (d, Vec::new()))
         .chain(findings.iter().map(|f| {
-            let ev = f
-                .evidence
-                .iter()
-                .map(|e| json!({ "kind": e.kind(), "summary": e.summary() }))
-                .collect();
+            let ev = f.evidence.iter().map(evidence_json).collect();
             (&f.diagnostic, ev)
         }))
         .collect();
@@ -206,6 +202,19 @@ pub fn to_sarif(db: &SourceDb, check: &[Diagnostic], findings: &[Finding]) -> Va
 }
 
 /// `{"diagnostics": [...]}` as `check --format json` writes it; lint diagnostics also carry
+/// `{"kind", "summary"}`, plus `perturbation` and `change` for a probe.
+fn evidence_json(e: &super::Evidence) -> Value {
+    match e {
+        super::Evidence::Probe(p) => json!({
+            "kind": e.kind(),
+            "summary": e.summary(),
+            "perturbation": p.perturbation,
+            "change": p.change,
+        }),
+        super::Evidence::Static(_) => json!({ "kind": e.kind(), "summary": e.summary() }),
+    }
+}
+
 /// `"evidence": [{"kind", "summary"}]`.
 pub fn to_json(db: &SourceDb, check: &[Diagnostic], findings: &[Finding]) -> Value {
     let mut all: Vec<Diagnostic> = check.to_vec();
@@ -214,12 +223,7 @@ pub fn to_json(db: &SourceDb, check: &[Diagnostic], findings: &[Finding]) -> Val
     if let Some(list) = v["diagnostics"].as_array_mut() {
         for (i, f) in findings.iter().enumerate() {
             if let Some(d) = list.get_mut(check.len() + i) {
-                d["evidence"] = Value::Array(
-                    f.evidence
-                        .iter()
-                        .map(|e| json!({ "kind": e.kind(), "summary": e.summary() }))
-                        .collect(),
-                );
+                d["evidence"] = Value::Array(f.evidence.iter().map(evidence_json).collect());
             }
         }
     }

@@ -83,8 +83,33 @@ fn classify(scene: &Scene, p: DVec3, n: DVec3) -> Cause {
     cause
 }
 
-/// One diagnostic (code `nan-pixels`) when the frame has NaN or Inf pixels, else `None`.
-pub fn explain(frame: &Frame, scene: &Scene) -> Option<Diagnostic> {
+/// The lint code of the most common cause of the frame's NaN/Inf pixels, with the share of the
+/// bad pixels it explains; `None` when there are none or no cause explains them.
+pub fn likely_lint(frame: &Frame, scene: &Scene) -> Option<(&'static str, f64)> {
+    let (counts, total) = tally(frame, scene)?;
+    let top = top_cause(&counts);
+    let (_, lint) = top.words();
+    (!lint.is_empty()).then(|| (lint, counts[top as usize] as f64 / total as f64))
+}
+
+fn top_cause(counts: &[usize; 5]) -> Cause {
+    ORDER
+        .iter()
+        .copied()
+        .max_by_key(|c| (counts[*c as usize], std::cmp::Reverse(*c)))
+        .unwrap_or(Cause::Unexplained)
+}
+
+const ORDER: [Cause; 5] = [
+    Cause::LightOnPoint,
+    Cause::ZeroHalfVector,
+    Cause::PowZeroZero,
+    Cause::NegativeBase,
+    Cause::Unexplained,
+];
+
+/// Bad pixels per cause, and how many there are; `None` when the frame has none.
+fn tally(frame: &Frame, scene: &Scene) -> Option<([usize; 5], usize)> {
     let bad: Vec<usize> = frame
         .rgba
         .iter()
@@ -95,7 +120,6 @@ pub fn explain(frame: &Frame, scene: &Scene) -> Option<Diagnostic> {
     if bad.is_empty() {
         return None;
     }
-    let (nan, inf) = frame.nan_inf();
     let mut counts = [0usize; 5];
     for &i in &bad {
         let (x, y) = (
@@ -108,24 +132,20 @@ pub fn explain(frame: &Frame, scene: &Scene) -> Option<Diagnostic> {
         };
         counts[cause as usize] += 1;
     }
-    let order = [
-        Cause::LightOnPoint,
-        Cause::ZeroHalfVector,
-        Cause::PowZeroZero,
-        Cause::NegativeBase,
-        Cause::Unexplained,
-    ];
-    let top = order
-        .iter()
-        .copied()
-        .max_by_key(|c| (counts[*c as usize], std::cmp::Reverse(*c)))
-        .unwrap_or(Cause::Unexplained);
+    Some((counts, bad.len()))
+}
+
+/// One diagnostic (code `nan-pixels`) when the frame has NaN or Inf pixels, else `None`.
+pub fn explain(frame: &Frame, scene: &Scene) -> Option<Diagnostic> {
+    let (counts, _) = tally(frame, scene)?;
+    let (nan, inf) = frame.nan_inf();
+    let top = top_cause(&counts);
     let (words, lint) = top.words();
     let mut d = Diagnostic::error(
         "nan-pixels",
         format!("{nan} NaN and {inf} Inf pixels: most likely {words}"),
     );
-    for c in order {
+    for c in ORDER {
         let k = counts[c as usize];
         if k > 0 {
             d = d.with_note(format!("{k} pixel(s): {}", c.words().0));

@@ -1,0 +1,578 @@
+//! Render probes: dynamic evidence for the lighting lints, by perturbing one scene quantity at a
+//! time and comparing images (with each other, or with the exact f64 reference).
+//!
+//! In: a validated [`Program`], the binding [`Profile`], the static findings and the uniform
+//! declarations the analysis saw. Out: the findings with [`Evidence::Probe`] added where a probe
+//! confirms one, plus new findings a probe proves that the static analysis missed.
+//!
+//! Every probe scene is small (128 x 128, a 64 x 32 sphere) and lit by the lights the program
+//! reads. The baseline camera sits at the origin looking down -z, so the view matrix is the
+//! identity and world and view space coincide: a coordinate-space mistake is invisible there and
+//! shows once the camera orbits the object. Rules:
+//! - `missing-specular`: `Ks` set to 0 changes no pixel (max change < 1e-3) although `Ks` is bound.
+//! - `missing-attenuation`: with that light alone, diffuse only, moving a point or spot light twice
+//!   as far (along its axis for a spot) does not darken the object at all (mean brightness
+//!   near/far under 1; without a falloff the farther light lights more of the sphere as
+//!   brightly, about 0.76x, while 1/d² gives 4.4x and a weak `kc + kl d + kq d²` 1.07x).
+//! - `mixed-spaces`: diffuse only, one light kind at a time: the program matches the f64 reference
+//!   with the identity view (mean error <= 0.03) but not with an orbiting camera (over 0.03 and
+//!   over 3x the baseline + 0.01): its diffuse changes with the view, so it is in the wrong space.
+//! - `normal-matrix`: the same test with a 2.2 : 0.9 : 1.2 non-uniform scale instead of the orbit.
+//! - NaN/Inf pixels in the baseline (or with `Ns = 0` for `pow-zero-exponent`) confirm the lint
+//!   the NaN tracer names (`render::nan::likely_lint`).
+//!
+//! A probe whose baseline already disagrees with the reference (other conventions, other bugs)
+//! claims nothing. A probe that contradicts a static finding adds evidence saying so.
+
+use glam::Vec3;
+
+use super::{Evidence, Finding, ProbeEvidence};
+use crate::diagnostics::{Diagnostic, Span};
+use crate::front::Program;
+use crate::reference::{self, Model};
+use crate::render::{self, Frame, Profile, Quantity, Renderer};
+use crate::scene::{DirectionalLight, Light, PointLight, Scene, SpotLight};
+
+const SIZE: u32 = 128;
+/// Mean absolute error (0..1, max over channels) under which a probe render matches the reference.
+const MATCH: f64 = 0.03;
+const CENTRE: Vec3 = Vec3::new(0.0, 0.0, -5.0);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Directional,
+    Point,
+    Spot,
+}
+
+impl Kind {
+    fn word(self) -> &'static str {
+        match self {
+            Kind::Directional => "directional",
+            Kind::Point => "point",
+            Kind::Spot => "spot",
+        }
+    }
+    fn light(self) -> Light {
+        match self {
+            Kind::Directional => Light::Directional(DirectionalLight {
+                direction: Vec3::new(-0.5, -0.4, -1.0).normalize(),
+                radiance: Vec3::splat(0.5),
+            }),
+            Kind::Point => Light::Point(PointLight {
+                position: CENTRE + Vec3::new(1.2, 0.8, 1.4),
+                intensity: Vec3::splat(2.0),
+            }),
+            Kind::Spot => Light::Spot(SpotLight {
+                position: CENTRE + Vec3::new(0.0, 1.6, 1.6),
+                direction: Vec3::new(0.0, -1.0, -1.0),
+                intensity: Vec3::splat(3.0),
+                total_width_deg: 40.0,
+                falloff_start_deg: 25.0,
+            }),
+        }
+    }
+}
+
+/// What one probe run measured, for the timing note and tests.
+#[derive(Debug, Clone, Default)]
+pub struct ProbeRun {
+    pub renders: usize,
+    /// Why probing stopped early (no device, the program does not bind), if it did.
+    pub skipped: Option<String>,
+}
+
+fn base_scene(kinds: &[Kind]) -> Scene {
+    let mut s = Scene::default();
+    s.render.width = SIZE;
+    s.render.height = SIZE;
+    s.camera.position = Vec3::ZERO;
+    s.camera.target = Vec3::new(0.0, 0.0, -1.0);
+    s.camera.up = Vec3::Y;
+    s.object.translate = CENTRE;
+    s.object.rotate_deg = Vec3::ZERO;
+    s.object.scale = Vec3::splat(1.5);
+    s.set_sphere(64, 32);
+    s.lights = kinds.iter().map(|k| k.light()).collect();
+    s
+}
+
+/// Diffuse only: no ambient, no specular, one light.
+fn diffuse_scene(kind: Kind) -> Scene {
+    let mut s = base_scene(&[kind]);
+    s.ambient = Vec3::ZERO;
+    s.material.ks = Vec3::ZERO;
+    s
+}
+
+fn orbit(mut s: Scene) -> Scene {
+    s.camera.position = CENTRE + Vec3::new(3.8, 2.2, 2.6);
+    s.camera.target = CENTRE;
+    s
+}
+
+fn squash(mut s: Scene) -> Scene {
+    s.object.scale = Vec3::new(2.2, 0.9, 1.2) * 0.8;
+    s
+}
+
+/// Moves the light twice as far from the object (along its axis for a spot).
+fn farther(mut s: Scene) -> Scene {
+    for l in &mut s.lights {
+        match l {
+            Light::Point(p) => p.position = CENTRE + (p.position - CENTRE) * 2.0,
+            Light::Spot(p) => p.position = CENTRE + (p.position - CENTRE) * 2.0,
+            Light::Directional(_) => {}
+        }
+    }
+    s
+}
+
+struct Prober<'a> {
+    renderer: &'a Renderer,
+    program: &'a Program,
+    profile: &'a Profile,
+    renders: usize,
+}
+
+impl Prober<'_> {
+    fn draw(&mut self, scene: &Scene) -> Result<Frame, String> {
+        let bound = render::bind(self.program, scene, self.profile).map_err(|d| {
+            d.first()
+                .map_or("the program does not bind".into(), |d| d.message.clone())
+        })?;
+        self.renders += 1;
+        self.renderer
+            .render(&bound, scene)
+            .map_err(|e| e.to_string())
+    }
+}
+
+/// Mean and max absolute difference (max over channels) over pixels both images cover; NaN
+/// counts as an error of 1. Unclamped (the targets are `Rgba32Float`), so a term hidden under a
+/// saturated pixel still counts.
+fn diff(a: &Frame, b: &[[f64; 3]], covered_b: &[bool]) -> (f64, f64) {
+    let ca = a.coverage_mask();
+    let (mut sum, mut max, mut n) = (0.0, 0.0f64, 0usize);
+    for (i, px) in a.rgba.iter().enumerate() {
+        if !(ca[i] && covered_b[i]) {
+            continue;
+        }
+        let e = (0..3)
+            .map(|c| (px[c] as f64 - b[i][c]).abs())
+            .fold(0.0, |m: f64, v| if v.is_nan() { 1.0 } else { m.max(v) });
+        sum += e;
+        max = max.max(e);
+        n += 1;
+    }
+    if n == 0 {
+        (1.0, 1.0)
+    } else {
+        (sum / n as f64, max)
+    }
+}
+
+fn frame_rgb(f: &Frame) -> (Vec<[f64; 3]>, Vec<bool>) {
+    (
+        f.rgba
+            .iter()
+            .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64])
+            .collect(),
+        f.coverage_mask(),
+    )
+}
+
+/// Mean brightness (max channel, unclamped) over the covered pixels.
+fn brightness(rgb: &[[f64; 3]], covered: &[bool]) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (p, c) in rgb.iter().zip(covered) {
+        if *c {
+            let v = p.iter().fold(0.0f64, |m, v| m.max(*v));
+            sum += if v.is_nan() { 0.0 } else { v };
+            n += 1;
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        sum / n as f64
+    }
+}
+
+fn truth(scene: &Scene) -> Result<(Vec<[f64; 3]>, Vec<bool>), String> {
+    // Diffuse only (ks = 0) is the same for Phong and Blinn-Phong.
+    let r = reference::render_reference(scene, Model::Phong).map_err(|e| e.to_string())?;
+    Ok((r.rgb, r.mask))
+}
+
+/// What the probes saw, per lint code: confirmations (with the finding to add when the static
+/// analysis has none) and contradictions. Merged once at the end, so a code one light's probe
+/// confirms is not also marked "not confirmed" by another light's.
+#[derive(Default)]
+struct Outcomes {
+    confirmed: Vec<(&'static str, ProbeEvidence, Diagnostic)>,
+    contradicted: Vec<(&'static str, ProbeEvidence)>,
+}
+
+impl Outcomes {
+    fn confirm(&mut self, code: &'static str, e: ProbeEvidence, fresh: Diagnostic) {
+        self.confirmed.push((code, e, fresh));
+    }
+    fn contradict(&mut self, code: &'static str, mut e: ProbeEvidence) {
+        e.summary = format!(
+            "probe (not confirmed): {}",
+            e.summary.trim_start_matches("probe: ")
+        );
+        self.contradicted.push((code, e));
+    }
+    fn merge(self, findings: &mut Vec<Finding>) {
+        let mut confirmed_codes = Vec::new();
+        for (code, e, fresh) in self.confirmed {
+            confirmed_codes.push(code);
+            match findings.iter_mut().find(|f| f.code() == code) {
+                Some(f) => f.add_evidence(Evidence::Probe(e)),
+                None => findings.push(Finding {
+                    diagnostic: fresh,
+                    evidence: vec![Evidence::Probe(e)],
+                }),
+            }
+        }
+        let mut told = Vec::new();
+        for (code, e) in self.contradicted {
+            if confirmed_codes.contains(&code) || told.contains(&code) {
+                continue;
+            }
+            if let Some(f) = findings.iter_mut().find(|f| f.code() == code) {
+                f.add_evidence(Evidence::Probe(e));
+                told.push(code);
+            }
+        }
+    }
+}
+
+/// Runs the probes and merges what they find into `findings`.
+pub(crate) fn run(
+    program: &Program,
+    profile: &Profile,
+    declared: &[(Quantity, String, Option<Span>)],
+    findings: &mut Vec<Finding>,
+) -> ProbeRun {
+    let renderer = match Renderer::shared() {
+        Ok(r) => r,
+        Err(e) => {
+            return ProbeRun {
+                renders: 0,
+                skipped: Some(format!("no render device for probes: {e}")),
+            }
+        }
+    };
+    let mut p = Prober {
+        renderer,
+        program,
+        profile,
+        renders: 0,
+    };
+    let mut outcomes = Outcomes::default();
+    let static_codes: Vec<&'static str> = findings
+        .iter()
+        .filter(|f| super::is_lint_finding(&f.diagnostic))
+        .map(|f| f.code())
+        .collect();
+    let skipped = probe_all(&mut p, declared, &static_codes, &mut outcomes).err();
+    outcomes.merge(findings);
+    ProbeRun {
+        renders: p.renders,
+        skipped,
+    }
+}
+
+fn probe_all(
+    p: &mut Prober<'_>,
+    declared: &[(Quantity, String, Option<Span>)],
+    static_codes: &[&'static str],
+    out: &mut Outcomes,
+) -> Result<(), String> {
+    let all = base_scene(&[Kind::Directional, Kind::Point, Kind::Spot]);
+    let bound = render::bind(p.program, &all, p.profile).map_err(|d| {
+        d.first()
+            .map_or("the program does not bind".into(), |d| d.message.clone())
+    })?;
+    let reads = |q: Quantity| bound.bound.iter().any(|(_, b)| *b == q);
+    let name_of = |q: Quantity| {
+        declared
+            .iter()
+            .find(|(d, _, _)| *d == q)
+            .map_or(q.name().to_string(), |(_, n, _)| n.clone())
+    };
+    let at = |d: Diagnostic, qs: &[Quantity], label: &str| -> Diagnostic {
+        let span = qs.iter().find_map(|q| {
+            declared
+                .iter()
+                .find(|(d, _, s)| d == q && s.is_some())
+                .and_then(|(_, _, s)| s.clone())
+        });
+        match span {
+            Some(s) => d.with_span(s, label),
+            None => match p.program.entry(crate::source::Stage::Fragment) {
+                Some(fs) => d.in_file(p.program.units[fs.unit].file),
+                None => d,
+            },
+        }
+    };
+    let mut kinds = Vec::new();
+    if reads(Quantity::DirLightDir) || reads(Quantity::DirLightRadiance) {
+        kinds.push(Kind::Directional);
+    }
+    if reads(Quantity::PointLightPos) || reads(Quantity::PointLightIntensity) {
+        kinds.push(Kind::Point);
+    }
+    if reads(Quantity::SpotLightPos) || reads(Quantity::SpotLightIntensity) {
+        kinds.push(Kind::Spot);
+    }
+    if kinds.is_empty() {
+        return Err("the program reads no light, so nothing to probe".into());
+    }
+
+    // NaN / Inf in the baseline, then with Ns = 0.
+    let base = base_scene(&kinds);
+    let base_frame = p.draw(&base)?;
+    let (nan, inf) = base_frame.nan_inf();
+    if let Some((code, share)) = render::nan::likely_lint(&base_frame, &base) {
+        let e = ProbeEvidence {
+            perturbation: "none (the probe scene as is)".into(),
+            change: share,
+            summary: format!(
+                "probe: the probe scene renders {nan} NaN and {inf} Inf pixels, traced to `{code}`"
+            ),
+        };
+        out.confirm(code, e, {
+            at(
+                Diagnostic::warning(
+                    code,
+                    format!("the program renders {nan} NaN and {inf} Inf pixels"),
+                ),
+                &[Quantity::Ns],
+                "NaN or Inf where this exponent is used",
+            )
+        });
+    }
+    if reads(Quantity::Ns) {
+        let mut zero = base.clone();
+        zero.material.ns = 0.0;
+        let f = p.draw(&zero)?;
+        let (zn, zi) = f.nan_inf();
+        if zn + zi > nan + inf {
+            let e = ProbeEvidence {
+                perturbation: format!("Ns {} -> 0", base.material.ns),
+                change: (zn + zi) as f64,
+                summary: format!(
+                    "probe: with Ns = 0 the probe scene renders {zn} NaN and {zi} Inf pixels (pow(0, 0))"
+                ),
+            };
+            let ns = name_of(Quantity::Ns);
+            out.confirm("pow-zero-exponent", e, {
+                at(
+                    Diagnostic::warning(
+                        "pow-zero-exponent",
+                        format!("`pow(0, {ns})` is reached when `{ns}` is 0: NaN pixels"),
+                    ),
+                    &[Quantity::Ns],
+                    "an `Ns 0` material makes the specular pow undefined",
+                )
+                .with_help("guard the exponent, pow(x, max(Ns, 1e-4)), or skip the term where the base is 0")
+            });
+        }
+    }
+
+    // Ks -> 0: a specular term that reaches the output changes the image.
+    if reads(Quantity::Ks) && nan + inf == 0 {
+        // A low exponent, so a highlight that is there but slightly off (an unnormalized normal
+        // shrinks dot(R, V)) still shows; "missing" must mean missing.
+        let mut shiny = base.clone();
+        shiny.material.ns = 8.0;
+        let with = p.draw(&shiny)?;
+        let mut matte = shiny.clone();
+        matte.material.ks = Vec3::ZERO;
+        let f = p.draw(&matte)?;
+        let (a, ca) = frame_rgb(&with);
+        let (_, max) = diff(&f, &a, &ca);
+        let ks = name_of(Quantity::Ks);
+        let perturbation = format!("{ks} {} -> 0 (Ns 8)", base.material.ks.x);
+        if max < 1e-3 {
+            let e = ProbeEvidence {
+                perturbation: perturbation.clone(),
+                change: max,
+                summary: format!(
+                    "probe: setting `{ks}` to 0 changes no pixel (max change {max:.5})"
+                ),
+            };
+            // A highlight can also vanish because the normal or a direction is wrong (an
+            // unnormalized normal makes R point into the surface): when the analysis found such
+            // a cause, the probe backs that finding instead of claiming the term is missing.
+            let cause = [
+                "unnormalized-normal",
+                "mixed-spaces",
+                "normal-matrix",
+                "zero-normalize",
+            ]
+            .into_iter()
+            .find(|c| static_codes.contains(c));
+            if let (Some(c), false) = (cause, static_codes.contains(&"missing-specular")) {
+                out.confirm(
+                    c,
+                    ProbeEvidence {
+                        summary: format!(
+                            "{}: no highlight shows, as this mistake predicts",
+                            e.summary
+                        ),
+                        ..e
+                    },
+                    Diagnostic::note(c, "unused: the finding exists"),
+                );
+            } else {
+                out.confirm("missing-specular", e, {
+                at(
+                    Diagnostic::warning(
+                        "missing-specular",
+                        format!("no specular term reaches the output: `{ks}` has no effect on the image"),
+                    ),
+                    &[Quantity::Ks],
+                    "changing this to 0 changes no pixel",
+                )
+                .with_help("add `Ks * I * pow(max(dot(V, R), 0.0), Ns)` for every light to the colour")
+            });
+            }
+        } else {
+            out.contradict(
+                "missing-specular",
+                ProbeEvidence {
+                    perturbation,
+                    change: max,
+                    summary: format!(
+                        "probe: setting `{ks}` to 0 changes the image (max change {max:.3})"
+                    ),
+                },
+            );
+        }
+    }
+
+    // Per light kind, diffuse only: distance, camera orbit, non-uniform scale.
+    for &kind in &kinds {
+        let near = diffuse_scene(kind);
+        let (t_near, tc_near) = truth(&near)?;
+        let f_near = p.draw(&near)?;
+        let (base_err, _) = diff(&f_near, &t_near, &tc_near);
+        let finite = |f: &Frame| f.nan_inf() == (0, 0);
+        // NaN survives `Ks = 0` (0 * NaN): such a frame says nothing about spaces or distance.
+        if !finite(&f_near) {
+            continue;
+        }
+        if kind != Kind::Directional {
+            let far = farther(near.clone());
+            let (t_far, tc_far) = truth(&far)?;
+            let f_far = p.draw(&far)?;
+            if !finite(&f_far) {
+                continue;
+            }
+            let ref_ratio = brightness(&t_near, &tc_near) / brightness(&t_far, &tc_far).max(1e-9);
+            let (a, ca) = frame_rgb(&f_near);
+            let (b, cb) = frame_rgb(&f_far);
+            let ratio = brightness(&a, &ca) / brightness(&b, &cb).max(1e-9);
+            let perturbation = format!("the {} light moved twice as far", kind.word());
+            let e = ProbeEvidence {
+                perturbation: perturbation.clone(),
+                change: ratio,
+                summary: format!(
+                    "probe: moving the {} light twice as far dims the object {ratio:.2}x, diffuse only (the exact reference: {ref_ratio:.2}x)",
+                    kind.word()
+                ),
+            };
+            if brightness(&a, &ca) < 0.005 {
+                // The light does not reach the object in this program: nothing to measure.
+            } else if ratio < 1.0 {
+                let q = if kind == Kind::Point {
+                    Quantity::PointLightIntensity
+                } else {
+                    Quantity::SpotLightIntensity
+                };
+                out.confirm("missing-attenuation", e, {
+                    at(
+                        Diagnostic::warning(
+                            "missing-attenuation",
+                            format!(
+                                "the {} light's contribution does not fall off with distance",
+                                kind.word()
+                            ),
+                        ),
+                        &[q],
+                        "this intensity reaches the output without a 1/d² factor",
+                    )
+                    .with_help("divide the light's intensity by the squared distance: I / (d * d)")
+                });
+            } else {
+                out.contradict("missing-attenuation", e);
+            }
+        }
+        // The space probes need a baseline that agrees with the reference (other conventions
+        // or other bugs leave nothing to compare against); the distance probe compares the
+        // program with itself, so it runs before this.
+        if base_err > MATCH {
+            continue;
+        }
+        for (code, moved, what, qs) in [
+            (
+                "mixed-spaces",
+                orbit(near.clone()),
+                "the camera orbited the object",
+                match kind {
+                    Kind::Directional => vec![Quantity::DirLightDir],
+                    Kind::Point => vec![Quantity::PointLightPos],
+                    Kind::Spot => vec![Quantity::SpotLightPos, Quantity::SpotLightDir],
+                },
+            ),
+            (
+                "normal-matrix",
+                squash(near.clone()),
+                "a 2.2 : 0.9 : 1.2 non-uniform scale",
+                vec![
+                    Quantity::NormalMatrix,
+                    Quantity::WorldNormalMatrix,
+                    Quantity::World,
+                ],
+            ),
+        ] {
+            let (t, tc) = truth(&moved)?;
+            let f = p.draw(&moved)?;
+            if !finite(&f) {
+                continue;
+            }
+            let (err, _) = diff(&f, &t, &tc);
+            let e = ProbeEvidence {
+                perturbation: what.to_string(),
+                change: err,
+                summary: format!(
+                    "probe: with {what} ({} light, diffuse only) the image is off the exact reference by {err:.3} on average, against {base_err:.3} before",
+                    kind.word()
+                ),
+            };
+            if err > MATCH && err > 3.0 * base_err + 0.01 {
+                let message = if code == "mixed-spaces" {
+                    format!("the {} light's diffuse term changes with the view: vectors from different coordinate spaces are combined", kind.word())
+                } else {
+                    "the lighting is wrong under a non-uniform scale: the normal is not transformed by the normal matrix".to_string()
+                };
+                out.confirm(code, e, {
+                    at(Diagnostic::warning(code, message), &qs, "this value's space does not match the others")
+                        .with_help(if code == "mixed-spaces" {
+                            "bring every vector to one space: viewMatrix * vec4(p, 1.0) for points, vec4(d, 0.0) for directions"
+                        } else {
+                            "use normalMatrix, or transpose(inverse(mat3(worldMatrix))) for world space"
+                        })
+                });
+            } else {
+                out.contradict(code, e);
+            }
+        }
+    }
+    Ok(())
+}
