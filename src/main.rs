@@ -82,7 +82,7 @@ impl std::str::FromStr for Size {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         let (w, h) = s
-            .split_once(['x', 'X'])
+            .split_once(['x', 'X', ','])
             .ok_or("expected WxH, e.g. 512x512")?;
         let w: u32 = w.trim().parse().map_err(|_| format!("bad width `{w}`"))?;
         let h: u32 = h.trim().parse().map_err(|_| format!("bad height `{h}`"))?;
@@ -174,6 +174,51 @@ enum Command {
         /// Also compare with the exact f64 reference of this model (sphere scenes).
         #[arg(long, value_enum)]
         against: Option<ModelArg>,
+        #[arg(long, value_enum, default_value = "human")]
+        format: Format,
+    },
+    /// Re-run check, lint and render on every save of a program; write the preview PNG.
+    Watch {
+        /// The program: a folder (its shader files) or a .wgsl file.
+        program: PathBuf,
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        #[arg(long)]
+        profile: Option<PathBuf>,
+        /// Where the preview PNG goes (the last good render).
+        #[arg(short, long, default_value = "preview.png")]
+        output: PathBuf,
+    },
+    /// A local web page (127.0.0.1 only) with the live render, diagnostics beside the source,
+    /// the lecture's light controls, a split view and an exact pixel inspector.
+    Preview {
+        /// The program: a folder (its shader files) or a .wgsl file.
+        program: PathBuf,
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        #[arg(long)]
+        profile: Option<PathBuf>,
+        /// Port on 127.0.0.1 (0: any free port; the URL is printed).
+        #[arg(long, default_value_t = 8330)]
+        port: u16,
+    },
+    /// Render the value one line of the fragment shader assigns, over the object (and its range).
+    Inspect {
+        /// The program: a folder (its shader files) or a .wgsl file.
+        program: PathBuf,
+        /// 1-based line of the fragment stage's file; without it, list the inspectable lines.
+        #[arg(long)]
+        line: Option<usize>,
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        #[arg(long)]
+        profile: Option<PathBuf>,
+        /// Output PNG of the value.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Print the program's quantities at this pixel beside the exact reference's (X,Y).
+        #[arg(long, value_name = "X,Y")]
+        pixel: Option<Size>,
         #[arg(long, value_enum, default_value = "human")]
         format: Format,
     },
@@ -668,6 +713,35 @@ fn run(cli: Cli) -> Result<u8> {
                 u8::from(failed)
             })
         }
+        Command::Watch {
+            program,
+            scene,
+            profile,
+            output,
+        } => run_watch(&program, scene.as_deref(), profile.as_deref(), &output),
+        Command::Preview {
+            program,
+            scene,
+            profile,
+            port,
+        } => run_preview(&program, scene.as_deref(), profile.as_deref(), port),
+        Command::Inspect {
+            program,
+            line,
+            scene,
+            profile,
+            output,
+            pixel,
+            format,
+        } => run_inspect(
+            &program,
+            line,
+            scene.as_deref(),
+            profile.as_deref(),
+            output.as_deref(),
+            pixel,
+            format,
+        ),
         Command::Sweep {
             programs,
             scene,
@@ -892,6 +966,226 @@ fn run_lint(
         return Ok(1);
     }
     Ok(code)
+}
+
+fn load_profile(p: Option<&Path>) -> Result<Profile> {
+    Ok(match p {
+        Some(p) => Profile::load(p)?,
+        None => Profile::default(),
+    })
+}
+
+/// One build of the watch loop, as the terminal shows it.
+fn print_build(s: &shadecheck::live::Session, output: &Path, wrote: Option<&str>) {
+    let b = s.build();
+    let tty = std::io::stdout().is_terminal();
+    if tty {
+        // Clear the screen and go home, as cargo-watch and bacon do.
+        print!("\x1b[2J\x1b[H");
+    } else {
+        println!("----");
+    }
+    print!("{}", b.text);
+    let t = &b.timings;
+    println!(
+        "load {:.1} ms, check {:.1} ms, lint {:.1} ms, render {:.1} ms",
+        t.load_ms, t.check_ms, t.lint_ms, t.render_ms
+    );
+    match (b.ok, wrote, &b.render_error) {
+        (true, Some(w), None) => println!("ok: {} warning(s); wrote {w}", b.warnings),
+        (true, _, Some(e)) => println!("render failed: {e}"),
+        (true, None, None) => println!("ok: {} warning(s)", b.warnings),
+        (false, _, _) => println!(
+            "{} error(s): {} keeps the last good image",
+            b.errors,
+            output.display()
+        ),
+    }
+    let _ = std::io::stdout().flush();
+}
+
+fn write_preview(s: &shadecheck::live::Session, output: &Path) -> Result<Option<String>> {
+    let b = s.build();
+    match (b.ok, s.image()) {
+        (true, Some(png)) if b.render_error.is_none() => {
+            let tmp = output.with_extension("png.tmp");
+            std::fs::write(&tmp, png).with_context(|| format!("cannot write {}", tmp.display()))?;
+            std::fs::rename(&tmp, output)
+                .with_context(|| format!("cannot write {}", output.display()))?;
+            Ok(Some(output.display().to_string()))
+        }
+        _ => Ok(None),
+    }
+}
+
+fn run_watch(
+    program: &Path,
+    scene: Option<&Path>,
+    profile: Option<&Path>,
+    output: &Path,
+) -> Result<u8> {
+    use shadecheck::live::{watch::Watcher, Session};
+    let mut session = Session::open(program, scene, load_profile(profile)?)?;
+    let watcher = Watcher::new(program)?;
+    let wrote = write_preview(&session, output)?;
+    print_build(&session, output, wrote.as_deref());
+    while let Some(changed) = watcher.wait(None) {
+        if changed.is_empty() {
+            continue;
+        }
+        session.rebuild();
+        let wrote = write_preview(&session, output)?;
+        print_build(&session, output, wrote.as_deref());
+    }
+    Ok(0)
+}
+
+fn run_preview(
+    program: &Path,
+    scene: Option<&Path>,
+    profile: Option<&Path>,
+    port: u16,
+) -> Result<u8> {
+    use shadecheck::live::{server::Server, Session};
+    let session = Session::open(program, scene, load_profile(profile)?)?;
+    let server = Server::bind(session, program, port)?;
+    println!(
+        "preview of {} at http://{}/ (127.0.0.1 only; Ctrl-C to stop)",
+        program.display(),
+        server.addr()
+    );
+    let _ = std::io::stdout().flush();
+    server.run(|s| {
+        let b = s.build();
+        eprintln!(
+            "rebuilt: {} error(s), {} warning(s), render {:.1} ms",
+            b.errors, b.warnings, b.timings.render_ms
+        );
+    })?;
+    Ok(0)
+}
+
+fn run_inspect(
+    program: &Path,
+    line: Option<usize>,
+    scene: Option<&Path>,
+    profile: Option<&Path>,
+    output: Option<&Path>,
+    pixel: Option<Size>,
+    format: Format,
+) -> Result<u8> {
+    use shadecheck::inspect;
+    let profile = load_profile(profile)?;
+    let mut db = SourceDb::new();
+    let inputs = Inputs {
+        paths: vec![program.to_path_buf()],
+        stage: None,
+    };
+    let (programs, diags) = build_all(&mut db, &inputs, None);
+    if diags.iter().any(Diagnostic::is_error) || programs.is_empty() {
+        eprint!(
+            "{}",
+            diagnostics::render_human(&db, &diags, use_color(ColorChoice::Auto))
+        );
+        return Ok(exit_code(&diags).max(1));
+    }
+    let p = &programs[0];
+    let scene = match load_scene(&mut db, scene, None) {
+        Ok(s) => s,
+        Err(d) => {
+            eprint!(
+                "{}",
+                diagnostics::render_human(&db, &d, use_color(ColorChoice::Auto))
+            );
+            return Ok(2);
+        }
+    };
+    if let Some(Size(x, y)) = pixel {
+        let model = shadecheck::sweep::model_of(&p.name);
+        let r = inspect::pixel::pixel_report(&db, p, &scene, &profile, model, x, y)?;
+        match format {
+            Format::Json => println!("{}", serde_json::to_string_pretty(&r)?),
+            Format::Human => {
+                println!(
+                    "pixel ({x}, {y}){}",
+                    if r.reference.is_some() {
+                        ""
+                    } else {
+                        ": not on the object"
+                    }
+                );
+                for v in &r.shader {
+                    println!(
+                        "  {:<10} line {:>3} {:<10} shader {:?}  reference {:?} ({}), difference {:.2e}",
+                        v.class.label(),
+                        v.site.line,
+                        v.site.name.clone().unwrap_or_else(|| format!("{}()", v.site.function)),
+                        v.value,
+                        v.reference.clone().unwrap_or_default(),
+                        v.reference_what.clone().unwrap_or_default(),
+                        v.error.unwrap_or(f64::NAN)
+                    );
+                }
+            }
+        }
+        return Ok(0);
+    }
+    let Some(line) = line else {
+        for s in inspect::sites(&db, p) {
+            println!(
+                "line {:>3}: {} in {} ({} component(s))",
+                s.line,
+                s.name.clone().unwrap_or_else(|| "a return".into()),
+                s.function,
+                s.components
+            );
+        }
+        return Ok(0);
+    };
+    let ins = match inspect::rewrite(&db, p, line) {
+        Ok(i) => i,
+        Err(e) => {
+            eprintln!("error[inspect]: {e}");
+            return Ok(1);
+        }
+    };
+    let bound = match render::bind(&ins.program, &scene, &profile) {
+        Ok(b) => b,
+        Err(d) => {
+            eprint!(
+                "{}",
+                diagnostics::render_human(&db, &d, use_color(ColorChoice::Auto))
+            );
+            return Ok(1);
+        }
+    };
+    let frame = Renderer::shared()?.render(&bound, &scene)?;
+    let v = inspect::pixel::visualize(&frame, ins.site.components, inspect::pixel::BACKGROUND);
+    if let Some(out) = output {
+        v.image
+            .save(out)
+            .with_context(|| format!("cannot write {}", out.display()))?;
+    }
+    match format {
+        Format::Json => println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "site": ins.site, "min": v.min, "max": v.max, "mapping": v.mapping,
+                "output": output.map(|o| o.display().to_string()),
+            }))?
+        ),
+        Format::Human => println!(
+            "line {} ({} in {}): min {:?}, max {:?}; {}{}",
+            ins.site.line,
+            ins.site.name.clone().unwrap_or_else(|| "a return".into()),
+            ins.site.function,
+            v.min,
+            v.max,
+            v.mapping,
+            output.map_or(String::new(), |o| format!("; wrote {}", o.display()))
+        ),
+    }
+    Ok(0)
 }
 
 /// Loads the `--host` manifest, if any; its errors point into the TOML file.

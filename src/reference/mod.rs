@@ -395,46 +395,112 @@ impl Shader {
     }
 
     fn shade(&self, p: DVec3, n: DVec3) -> DVec3 {
-        // The eye is never on the surface (rays start at the near plane); N keeps it total.
-        let v = (self.eye - p).try_normalize().unwrap_or(n);
+        let v = self.view_dir(p, n);
         let mut color = self.ka * self.ambient;
         for light in &self.lights {
-            let (l, radiance) = match *light {
-                ShaderLight::Directional { l, radiance } => (l, radiance),
-                ShaderLight::Local {
-                    position,
-                    intensity,
-                    cone,
-                } => {
-                    let to_light = position - p;
-                    let d2 = to_light.length_squared();
-                    let l = if d2 > 0.0 { to_light / d2.sqrt() } else { n };
-                    let mut radiance = intensity / d2.max(MIN_DISTANCE_SQUARED);
-                    if let Some((axis, cos_total, cos_start)) = cone {
-                        radiance *= smoothstep(cos_total, cos_start, (-l).dot(axis));
-                    }
-                    (l, radiance)
-                }
-            };
-            let n_dot_l = n.dot(l);
-            let s = match self.model {
-                Model::Phong => {
-                    let r = 2.0 * n_dot_l * n - l;
-                    v.dot(r).max(0.0)
-                }
-                Model::BlinnPhong => {
-                    let sum = l + v;
-                    let len = sum.length();
-                    if len > 0.0 {
-                        n.dot(sum / len).max(0.0)
-                    } else {
-                        0.0
-                    }
-                }
-            };
-            color += radiance * (self.kd * n_dot_l.max(0.0) + self.ks * s.powf(self.ns));
+            let t = self.light_terms(light, p, n, v);
+            color += t.diffuse + t.specular;
         }
         color
+    }
+
+    fn view_dir(&self, p: DVec3, n: DVec3) -> DVec3 {
+        // The eye is never on the surface (rays start at the near plane); N keeps it total.
+        (self.eye - p).try_normalize().unwrap_or(n)
+    }
+
+    /// One light's share at `p` (the lecture's formula, term by term).
+    fn light_terms(&self, light: &ShaderLight, p: DVec3, n: DVec3, v: DVec3) -> LightTerms {
+        let (l, radiance) = match *light {
+            ShaderLight::Directional { l, radiance } => (l, radiance),
+            ShaderLight::Local {
+                position,
+                intensity,
+                cone,
+            } => {
+                let to_light = position - p;
+                let d2 = to_light.length_squared();
+                let l = if d2 > 0.0 { to_light / d2.sqrt() } else { n };
+                let mut radiance = intensity / d2.max(MIN_DISTANCE_SQUARED);
+                if let Some((axis, cos_total, cos_start)) = cone {
+                    radiance *= smoothstep(cos_total, cos_start, (-l).dot(axis));
+                }
+                (l, radiance)
+            }
+        };
+        let n_dot_l = n.dot(l);
+        let r = 2.0 * n_dot_l * n - l;
+        let sum = l + v;
+        let len = sum.length();
+        let h = if len > 0.0 { sum / len } else { DVec3::ZERO };
+        let s = match self.model {
+            Model::Phong => v.dot(r).max(0.0),
+            Model::BlinnPhong => n.dot(h).max(0.0),
+        };
+        LightTerms {
+            l,
+            h,
+            r,
+            n_dot_l,
+            radiance,
+            diffuse: radiance * self.kd * n_dot_l.max(0.0),
+            specular: radiance * self.ks * s.powf(self.ns),
+        }
+    }
+}
+
+/// One light's share of the colour at a point, world space.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LightTerms {
+    /// Unit direction towards the light.
+    pub l: DVec3,
+    /// Half vector `normalize(L + V)` (zero when `L = -V`).
+    pub h: DVec3,
+    /// Reflection of `L` about `N`.
+    pub r: DVec3,
+    pub n_dot_l: f64,
+    /// The light's radiance at the point (attenuation and cone included).
+    pub radiance: DVec3,
+    pub diffuse: DVec3,
+    pub specular: DVec3,
+}
+
+/// The lecture's quantities at one point, term by term: what a pixel inspector compares with.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Terms {
+    pub position: DVec3,
+    pub n: DVec3,
+    pub v: DVec3,
+    pub ambient: DVec3,
+    /// In scene order, with the light's kind.
+    pub lights: Vec<(&'static str, LightTerms)>,
+    pub color: DVec3,
+}
+
+/// [`shade`], term by term, at a world-space point with unit normal `normal`.
+pub fn terms(scene: &Scene, model: Model, position: DVec3, normal: DVec3) -> Terms {
+    let shader = Shader::new(scene, model);
+    let v = shader.view_dir(position, normal);
+    let ambient = shader.ka * shader.ambient;
+    let mut color = ambient;
+    let mut lights = Vec::new();
+    for (light, src) in shader.lights.iter().zip(&scene.lights) {
+        let t = shader.light_terms(light, position, normal, v);
+        color += t.diffuse + t.specular;
+        let kind = match src {
+            Light::Directional(_) => "directional",
+            Light::Point(_) => "point",
+            Light::Spot(_) => "spot",
+        };
+        lights.push((kind, t));
+    }
+    Terms {
+        position,
+        n: normal,
+        v,
+        ambient,
+        lights,
+        color,
     }
 }
 

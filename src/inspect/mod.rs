@@ -1,0 +1,515 @@
+//! Inspect: make the value a line of the fragment shader assigns the program's output, by
+//! rewriting naga's IR, so it can be rendered over the whole object (SHADERed's pixel inspector,
+//! but exact: the same program, the same rasterizer, the value's own floats).
+//!
+//! In: a validated [`Program`], its [`SourceDb`] and a 1-based line of the fragment stage's file.
+//! Out: an [`Inspected`] program (validated again) whose colour output is that value as RGB (a
+//! scalar as grey, a `vec2` as RG), with alpha 1, plus what was inspected.
+//!
+//! Rules: the candidates on a line are, in the functions the fragment entry point reaches, the
+//! stores (`vec3 N = normalize(...)`, `color += ...`), WGSL `let` bindings and helper returns
+//! whose statement starts on that line, of a float scalar or vector type; the last one on the line
+//! wins. The rewrite stores the value into a new private global right there and makes every
+//! `return` of the entry point write that global to the colour output (location 0) instead; the
+//! rest of the program runs as before, so a helper called once per light shows its last call.
+//! Values computed in the vertex stage (Gouraud shading) are not inspectable yet: the line is
+//! reported as not in the fragment stage.
+
+pub mod pixel;
+
+use std::collections::BTreeMap;
+
+use naga::{
+    AddressSpace, Block, Expression, Function, GlobalVariable, Handle, Literal, Module, Scalar,
+    ScalarKind, Span as NagaSpan, Statement, Type, TypeInner, VectorSize,
+};
+
+use crate::diagnostics::SourceDb;
+use crate::front::Program;
+use crate::source::Stage;
+
+/// What an inspected line holds.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Site {
+    /// 1-based line in the fragment stage's file.
+    pub line: usize,
+    /// The function it is in (the GLSL entry point is `main`).
+    pub function: String,
+    /// The variable assigned, when there is one (`N`, `color`), else what the line returns.
+    pub name: Option<String>,
+    /// 1 (scalar) to 4.
+    pub components: u8,
+}
+
+/// A program whose output is an inspected value.
+#[derive(Debug, Clone)]
+pub struct Inspected {
+    pub program: Program,
+    pub site: Site,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum InspectError {
+    #[error("the program has no fragment stage")]
+    NoFragment,
+    #[error("line {0} assigns no float value in the fragment stage (pick a line with an assignment or a return; Gouraud shading computes its lighting in the vertex stage, which is not inspectable yet)")]
+    NothingOnLine(usize),
+    #[error("the inspected program does not validate: {0}")]
+    Invalid(String),
+}
+
+/// Where a candidate statement is: the function and its index in a pre-order walk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Owner {
+    Entry,
+    Function(Handle<Function>),
+}
+
+#[derive(Debug, Clone)]
+struct Candidate {
+    owner: Owner,
+    /// Pre-order index of the statement in its function.
+    ordinal: usize,
+    value: Handle<Expression>,
+    /// Insert the store after the statement (stores, emits) or before it (returns).
+    after: bool,
+    site: Site,
+}
+
+/// Every inspectable line of the fragment stage, in line order (the last candidate per line).
+pub fn sites(db: &SourceDb, program: &Program) -> Vec<Site> {
+    let mut by_line: BTreeMap<usize, Site> = BTreeMap::new();
+    for c in candidates(db, program).unwrap_or_default() {
+        by_line.insert(c.site.line, c.site);
+    }
+    by_line.into_values().collect()
+}
+
+/// The program with line `line`'s value as its colour output.
+pub fn rewrite(db: &SourceDb, program: &Program, line: usize) -> Result<Inspected, InspectError> {
+    let fs = program
+        .entry(Stage::Fragment)
+        .ok_or(InspectError::NoFragment)?;
+    let chosen = candidates(db, program)?
+        .into_iter()
+        .rfind(|c| c.site.line == line)
+        .ok_or(InspectError::NothingOnLine(line))?;
+    let unit = &program.units[fs.unit];
+    let mut module = unit.module.clone();
+    let info = &unit.info;
+    let value_ty = {
+        let f_info = match chosen.owner {
+            Owner::Entry => info.get_entry_point(fs.index),
+            Owner::Function(h) => &info[h],
+        };
+        match &f_info[chosen.value].ty {
+            naga::proc::TypeResolution::Handle(h) => *h,
+            naga::proc::TypeResolution::Value(inner) => module.types.insert(
+                Type {
+                    name: None,
+                    inner: inner.clone(),
+                },
+                NagaSpan::UNDEFINED,
+            ),
+        }
+    };
+    let zero = module
+        .global_expressions
+        .append(Expression::ZeroValue(value_ty), NagaSpan::UNDEFINED);
+    let global = module.global_variables.append(
+        GlobalVariable {
+            name: Some("_shadecheck_inspect".into()),
+            space: AddressSpace::Private,
+            binding: None,
+            ty: value_ty,
+            init: Some(zero),
+            memory_decorations: naga::MemoryDecorations::empty(),
+        },
+        NagaSpan::UNDEFINED,
+    );
+    // The store, where the value is computed.
+    {
+        let f = match chosen.owner {
+            Owner::Entry => &mut module.entry_points[fs.index].function,
+            Owner::Function(h) => &mut module.functions[h],
+        };
+        let ptr = f
+            .expressions
+            .append(Expression::GlobalVariable(global), NagaSpan::UNDEFINED);
+        let store = Statement::Store {
+            pointer: ptr,
+            value: chosen.value,
+        };
+        let mut n = 0;
+        insert_at(&mut f.body, chosen.ordinal, &mut n, store, chosen.after);
+    }
+    // Every return of the entry point writes the global to location 0.
+    let vec4 = module.types.insert(
+        Type {
+            name: None,
+            inner: TypeInner::Vector {
+                size: VectorSize::Quad,
+                scalar: Scalar::F32,
+            },
+        },
+        NagaSpan::UNDEFINED,
+    );
+    let result = module.entry_points[fs.index]
+        .function
+        .result
+        .clone()
+        .ok_or_else(|| InspectError::Invalid("the fragment entry point returns nothing".into()))?;
+    let layout = match &module.types[result.ty].inner {
+        TypeInner::Struct { members, .. } => {
+            let at = members
+                .iter()
+                .position(|m| {
+                    matches!(m.binding, Some(naga::Binding::Location { location: 0, .. }))
+                })
+                .ok_or_else(|| InspectError::Invalid("no colour output at location 0".into()))?;
+            Some((members.len(), at))
+        }
+        _ => None,
+    };
+    let components = chosen.site.components;
+    let f = &mut module.entry_points[fs.index].function;
+    let mut returns = Vec::new();
+    collect_returns(&f.body, &mut returns);
+    let mut replacements = Vec::new();
+    for r in returns {
+        let ptr = f
+            .expressions
+            .append(Expression::GlobalVariable(global), NagaSpan::UNDEFINED);
+        let one = f
+            .expressions
+            .append(Expression::Literal(Literal::F32(1.0)), NagaSpan::UNDEFINED);
+        let zero = f
+            .expressions
+            .append(Expression::Literal(Literal::F32(0.0)), NagaSpan::UNDEFINED);
+        let start = f.expressions.len();
+        let load = f
+            .expressions
+            .append(Expression::Load { pointer: ptr }, NagaSpan::UNDEFINED);
+        let colour = if components == 4 {
+            load
+        } else {
+            let mut parts = Vec::new();
+            for i in 0..3u32 {
+                parts.push(if components == 1 {
+                    load
+                } else if i < components as u32 {
+                    f.expressions.append(
+                        Expression::AccessIndex {
+                            base: load,
+                            index: i,
+                        },
+                        NagaSpan::UNDEFINED,
+                    )
+                } else {
+                    zero
+                });
+            }
+            parts.push(one);
+            f.expressions.append(
+                Expression::Compose {
+                    ty: vec4,
+                    components: parts,
+                },
+                NagaSpan::UNDEFINED,
+            )
+        };
+        let out = match (layout, r) {
+            (Some((count, at)), Some(orig)) => {
+                let components = (0..count)
+                    .map(|i| {
+                        if i == at {
+                            colour
+                        } else {
+                            f.expressions.append(
+                                Expression::AccessIndex {
+                                    base: orig,
+                                    index: i as u32,
+                                },
+                                NagaSpan::UNDEFINED,
+                            )
+                        }
+                    })
+                    .collect();
+                f.expressions.append(
+                    Expression::Compose {
+                        ty: result.ty,
+                        components,
+                    },
+                    NagaSpan::UNDEFINED,
+                )
+            }
+            _ => colour,
+        };
+        replacements.push((r, f.expressions.range_from(start), out));
+    }
+    let mut k = 0;
+    replace_returns(&mut f.body, &mut replacements, &mut k);
+    let info = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .map_err(|e| InspectError::Invalid(e.into_inner().to_string()))?;
+    let mut program = program.clone();
+    program.units[fs.unit].module = module;
+    program.units[fs.unit].info = info;
+    Ok(Inspected {
+        program,
+        site: chosen.site,
+    })
+}
+
+/// Candidates in the functions the fragment entry point reaches, in pre-order per function.
+fn candidates(db: &SourceDb, program: &Program) -> Result<Vec<Candidate>, InspectError> {
+    let fs = program
+        .entry(Stage::Fragment)
+        .ok_or(InspectError::NoFragment)?;
+    let unit = &program.units[fs.unit];
+    let module = &unit.module;
+    let ep = &module.entry_points[fs.index];
+    let mut reach = Vec::new();
+    calls(&ep.function.body, &mut reach);
+    let mut i = 0;
+    while i < reach.len() {
+        let mut more = Vec::new();
+        calls(&module.functions[reach[i]].body, &mut more);
+        for h in more {
+            if !reach.contains(&h) {
+                reach.push(h);
+            }
+        }
+        i += 1;
+    }
+    let fragment_file = unit.file;
+    let line_of = |span: &NagaSpan| -> Option<usize> {
+        let s = unit.span(*span)?;
+        (s.file == fragment_file).then(|| db.line_col(s.file, s.range.start).0)
+    };
+    let mut out = Vec::new();
+    let mut visit = |owner: Owner, f: &Function, info: &naga::valid::FunctionInfo, name: &str| {
+        let float_components = |h: Handle<Expression>| -> Option<u8> {
+            match info[h].ty.inner_with(&module.types) {
+                TypeInner::Scalar(Scalar {
+                    kind: ScalarKind::Float,
+                    width: 4,
+                }) => Some(1),
+                TypeInner::Vector {
+                    size,
+                    scalar:
+                        Scalar {
+                            kind: ScalarKind::Float,
+                            width: 4,
+                        },
+                } => Some(*size as u8),
+                _ => None,
+            }
+        };
+        let mut n = 0;
+        walk(&f.body, &mut n, &mut |ordinal, stmt, span| {
+            let (value, after, var) = match stmt {
+                // The GLSL front end copies each argument into a local at the signature.
+                Statement::Store { value, .. }
+                    if matches!(f.expressions[*value], Expression::FunctionArgument(_)) =>
+                {
+                    return;
+                }
+                Statement::Store { pointer, value } => {
+                    let var = match f.expressions[*pointer] {
+                        Expression::LocalVariable(l) => f.local_variables[l].name.clone(),
+                        Expression::GlobalVariable(g) => module.global_variables[g].name.clone(),
+                        _ => None,
+                    };
+                    (*value, true, var)
+                }
+                Statement::Return { value: Some(v) } if owner != Owner::Entry => (*v, false, None),
+                Statement::Emit(range) => {
+                    // WGSL `let`: a named expression, at its own line.
+                    for h in range.clone() {
+                        if let Some(nm) = f.named_expressions.get(&h) {
+                            let Some(line) = line_of(&f.expressions.get_span(h)) else {
+                                continue;
+                            };
+                            if let Some(c) = float_components(h) {
+                                out.push(Candidate {
+                                    owner,
+                                    ordinal,
+                                    value: h,
+                                    after: true,
+                                    site: Site {
+                                        line,
+                                        function: name.to_string(),
+                                        name: Some(nm.clone()),
+                                        components: c,
+                                    },
+                                });
+                            }
+                        }
+                    }
+                    return;
+                }
+                _ => return,
+            };
+            let (Some(line), Some(c)) = (line_of(span), float_components(value)) else {
+                return;
+            };
+            out.push(Candidate {
+                owner,
+                ordinal,
+                value,
+                after,
+                site: Site {
+                    line,
+                    function: name.to_string(),
+                    name: var,
+                    components: c,
+                },
+            });
+        });
+    };
+    visit(
+        Owner::Entry,
+        &ep.function,
+        unit.info.get_entry_point(fs.index),
+        &ep.name,
+    );
+    for h in reach {
+        let f = &module.functions[h];
+        visit(
+            Owner::Function(h),
+            f,
+            &unit.info[h],
+            f.name.as_deref().unwrap_or("?"),
+        );
+    }
+    Ok(out)
+}
+
+fn calls(block: &Block, out: &mut Vec<Handle<Function>>) {
+    let mut n = 0;
+    walk(block, &mut n, &mut |_, s, _| {
+        if let Statement::Call { function, .. } = s {
+            if !out.contains(function) {
+                out.push(*function);
+            }
+        }
+    });
+}
+
+/// Pre-order over every statement, nested blocks included.
+fn walk(block: &Block, n: &mut usize, f: &mut dyn FnMut(usize, &Statement, &NagaSpan)) {
+    for (stmt, span) in block.span_iter() {
+        let me = *n;
+        *n += 1;
+        f(me, stmt, span);
+        for b in children(stmt) {
+            walk(b, n, f);
+        }
+    }
+}
+
+fn children(stmt: &Statement) -> Vec<&Block> {
+    match stmt {
+        Statement::Block(b) => vec![b],
+        Statement::If { accept, reject, .. } => vec![accept, reject],
+        Statement::Switch { cases, .. } => cases.iter().map(|c| &c.body).collect(),
+        Statement::Loop {
+            body, continuing, ..
+        } => vec![body, continuing],
+        _ => Vec::new(),
+    }
+}
+
+fn children_mut(stmt: &mut Statement) -> Vec<&mut Block> {
+    match stmt {
+        Statement::Block(b) => vec![b],
+        Statement::If { accept, reject, .. } => vec![accept, reject],
+        Statement::Switch { cases, .. } => cases.iter_mut().map(|c| &mut c.body).collect(),
+        Statement::Loop {
+            body, continuing, ..
+        } => vec![body, continuing],
+        _ => Vec::new(),
+    }
+}
+
+/// Inserts `new` after (or before) the statement with pre-order index `target`; true once done.
+fn insert_at(block: &mut Block, target: usize, n: &mut usize, new: Statement, after: bool) -> bool {
+    let mut new = Some(new);
+    let len = block.len();
+    let mut i = 0;
+    while i < len {
+        let me = *n;
+        *n += 1;
+        if me == target {
+            let stmts: Vec<(Statement, NagaSpan)> =
+                std::mem::take(block).span_into_iter().collect();
+            let mut rebuilt = Block::with_capacity(stmts.len() + 1);
+            for (k, (s, sp)) in stmts.into_iter().enumerate() {
+                if k == i && !after {
+                    rebuilt.push(new.take().expect("once"), sp);
+                }
+                rebuilt.push(s, sp);
+                if k == i && after {
+                    rebuilt.push(new.take().expect("once"), sp);
+                }
+            }
+            *block = rebuilt;
+            return true;
+        }
+        let stmt = &mut block[i];
+        for b in children_mut(stmt) {
+            if let Some(s) = new.take() {
+                if insert_at(b, target, n, s.clone(), after) {
+                    return true;
+                }
+                new = Some(s);
+            }
+        }
+        i += 1;
+    }
+    false
+}
+
+fn collect_returns(block: &Block, out: &mut Vec<Option<Handle<Expression>>>) {
+    let mut n = 0;
+    walk(block, &mut n, &mut |_, s, _| {
+        if let Statement::Return { value } = s {
+            out.push(*value);
+        }
+    });
+}
+
+type Replacement = (
+    Option<Handle<Expression>>,
+    naga::Range<Expression>,
+    Handle<Expression>,
+);
+
+/// Puts an `Emit` of the new expressions before each return (in walk order) and returns `out`.
+fn replace_returns(block: &mut Block, reps: &mut Vec<Replacement>, k: &mut usize) {
+    let stmts: Vec<(Statement, NagaSpan)> = std::mem::take(block).span_into_iter().collect();
+    let mut rebuilt = Block::with_capacity(stmts.len() + 1);
+    for (mut s, sp) in stmts {
+        if let Statement::Return { .. } = s {
+            let (_, range, out) = reps[*k].clone();
+            *k += 1;
+            rebuilt.push(Statement::Emit(range), sp);
+            rebuilt.push(Statement::Return { value: Some(out) }, sp);
+            continue;
+        }
+        for b in children_mut(&mut s) {
+            replace_returns(b, reps, k);
+        }
+        rebuilt.push(s, sp);
+    }
+    *block = rebuilt;
+}
+
+/// Test helper: the module of an inspected program as WGSL (for snapshots and debugging).
+pub fn to_wgsl(module: &Module, info: &naga::valid::ModuleInfo) -> Option<String> {
+    naga::back::wgsl::write_string(module, info, naga::back::wgsl::WriterFlags::empty()).ok()
+}

@@ -1,0 +1,550 @@
+//! The authoring loop: one program, rebuilt on every save, rendered with live controls.
+//!
+//! In: a program path (a folder or a `.wgsl` file), an optional scene and binding profile. Out:
+//! a [`Session`] whose [`Session::rebuild`] re-reads the files and runs check, static lint and a
+//! render ([`Build`], with the time each step took), and whose controls (the lecture's arrow keys
+//! moving the point light, Ka/Kd/Ks/Ns, a toggle per light, a split view, inspect) re-render
+//! without re-reading. [`watch`] reports file changes (the `notify` crate); [`server`] serves the
+//! local preview page.
+//!
+//! Rules: a build with errors keeps the last good program and image (and says so); the session
+//! never writes the student's files; every render goes through the same wgpu path as `render`
+//! (lavapipe without a GPU).
+
+pub mod server;
+pub mod watch;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::Vec3;
+use serde::Serialize;
+
+use crate::diagnostics::{self, SourceDb};
+use crate::front::Program;
+use crate::inspect::{self, pixel, InspectError, Site};
+use crate::lint::{self, LintOptions};
+use crate::reference::Model;
+use crate::render::{self, Profile, Renderer};
+use crate::scene::{Light, Scene};
+use crate::source::{self, LoadOptions};
+use crate::{check, front, sweep};
+
+/// The lecture's `MoveLeft`/`MoveRight`/`MoveUp`/`MoveDown`: `position += moveSpeed * (±0.1, ...)`,
+/// with `lightMoveSpeed` 1.
+pub const LIGHT_STEP: f32 = 0.1;
+
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    #[error("cannot load scene {path}: {message}")]
+    Scene { path: PathBuf, message: String },
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// What the split view shows beside the program.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Split {
+    Off,
+    /// The shipped per-fragment reference of the program's model.
+    Reference,
+    /// The shipped Gouraud shader of the program's model.
+    Gouraud,
+}
+
+/// The live controls.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Controls {
+    /// Where the arrow keys moved the point light from the scene's position.
+    pub light_offset: [f32; 3],
+    pub ka: f32,
+    pub kd: f32,
+    pub ks: f32,
+    pub ns: f32,
+    pub directional: bool,
+    pub point: bool,
+    pub spot: bool,
+    pub split: Split,
+    /// The inspected line of the fragment shader, if any.
+    pub inspect: Option<usize>,
+}
+
+/// One control change, as the page sends it.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Control {
+    /// `ArrowLeft`, `ArrowRight`, `ArrowUp`, `ArrowDown`.
+    Key(String),
+    Ka(f32),
+    Kd(f32),
+    Ks(f32),
+    Ns(f32),
+    Light {
+        kind: String,
+        on: bool,
+    },
+    Split(Split),
+    Inspect(Option<usize>),
+    Reset,
+}
+
+/// Milliseconds per step of the last rebuild or re-render.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Timings {
+    pub load_ms: f64,
+    pub check_ms: f64,
+    pub lint_ms: f64,
+    pub render_ms: f64,
+}
+
+/// What inspecting a line gave.
+#[derive(Debug, Clone, Serialize)]
+pub struct InspectView {
+    pub site: Site,
+    pub min: Vec<f32>,
+    pub max: Vec<f32>,
+    pub mapping: String,
+}
+
+/// The outcome of the latest build, for the terminal and the page.
+#[derive(Debug, Clone, Serialize)]
+pub struct Build {
+    /// Bumped on every change the page should show.
+    pub version: u64,
+    pub ok: bool,
+    /// `check`'s and the lints' diagnostics, rendered as `check --format human` does (no colour).
+    pub text: String,
+    /// The same as JSON (`check --format json`'s entries), lint evidence included.
+    pub diagnostics: serde_json::Value,
+    pub errors: usize,
+    pub warnings: usize,
+    pub timings: Timings,
+    /// Whether the image is from an earlier, good build (this one failed).
+    pub stale_image: bool,
+    /// Why rendering failed, when the program built but did not draw.
+    pub render_error: Option<String>,
+    pub inspect: Option<InspectView>,
+    pub inspect_error: Option<String>,
+}
+
+/// A source file of the program, for the page.
+#[derive(Debug, Clone, Serialize)]
+pub struct FileView {
+    pub path: String,
+    pub stage: Option<String>,
+    pub lines: Vec<String>,
+    /// Whether lines of this file can be inspected (the fragment stage's file).
+    pub fragment: bool,
+}
+
+pub struct Session {
+    path: PathBuf,
+    base_scene: Scene,
+    profile: Profile,
+    pub controls: Controls,
+    db: SourceDb,
+    program: Option<Program>,
+    files: Vec<FileView>,
+    sites: Vec<Site>,
+    image: Option<Vec<u8>>,
+    split_image: Option<Vec<u8>>,
+    build: Build,
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+fn png(img: &image::RgbaImage) -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    image::DynamicImage::ImageRgba8(img.clone())
+        .into_rgb8()
+        .write_to(&mut out, image::ImageFormat::Png)
+        .expect("PNG encoding into memory");
+    out.into_inner()
+}
+
+/// The shipped reference shaders, compiled in so `preview` works from any folder.
+const SHIPPED: &[(&str, &str, &str)] = &[
+    (
+        "phong",
+        include_str!("../../shaders/glsl/phong/phong.vs"),
+        include_str!("../../shaders/glsl/phong/phong.fs"),
+    ),
+    (
+        "blinn_phong",
+        include_str!("../../shaders/glsl/blinn_phong/blinn_phong.vs"),
+        include_str!("../../shaders/glsl/blinn_phong/blinn_phong.fs"),
+    ),
+    (
+        "gouraud_phong",
+        include_str!("../../shaders/glsl/gouraud_phong/gouraud_phong.vs"),
+        include_str!("../../shaders/glsl/gouraud_phong/gouraud_phong.fs"),
+    ),
+    (
+        "gouraud_blinn_phong",
+        include_str!("../../shaders/glsl/gouraud_blinn_phong/gouraud_blinn_phong.vs"),
+        include_str!("../../shaders/glsl/gouraud_blinn_phong/gouraud_blinn_phong.fs"),
+    ),
+];
+
+/// Builds one of the shipped programs from the compiled-in text.
+fn shipped(name: &str) -> Option<Program> {
+    let (_, vs, fs) = SHIPPED.iter().find(|(n, _, _)| *n == name)?;
+    let mut db = SourceDb::new();
+    let dir = PathBuf::from(format!("<shipped>/{name}"));
+    let files = [("vs", vs), ("fs", fs)]
+        .iter()
+        .map(|(ext, text)| {
+            let path = dir.join(format!("{name}.{ext}"));
+            let id = db.add(&path, text.to_string());
+            source::SourceFile {
+                id,
+                language: source::Language::Glsl,
+                stage: Some(if *ext == "vs" {
+                    source::Stage::Vertex
+                } else {
+                    source::Stage::Fragment
+                }),
+                binary: None,
+            }
+        })
+        .collect();
+    let src = source::Program {
+        name: name.to_string(),
+        files,
+    };
+    front::build(&db, &src).0
+}
+
+impl Session {
+    pub fn open(path: &Path, scene: Option<&Path>, profile: Profile) -> Result<Session, LiveError> {
+        let base_scene = match scene {
+            Some(p) => Scene::load(p).map_err(|e| LiveError::Scene {
+                path: p.to_path_buf(),
+                message: e.to_string(),
+            })?,
+            None => Scene::default(),
+        };
+        if !path.exists() {
+            return Err(LiveError::Usage(format!(
+                "{} does not exist",
+                path.display()
+            )));
+        }
+        let m = &base_scene.material;
+        let controls = Controls {
+            light_offset: [0.0; 3],
+            ka: m.ka.x,
+            kd: m.kd.x,
+            ks: m.ks.x,
+            ns: m.ns,
+            directional: true,
+            point: true,
+            spot: true,
+            split: Split::Off,
+            inspect: None,
+        };
+        let mut s = Session {
+            path: path.to_path_buf(),
+            base_scene,
+            profile,
+            controls,
+            db: SourceDb::new(),
+            program: None,
+            files: Vec::new(),
+            sites: Vec::new(),
+            image: None,
+            split_image: None,
+            build: Build {
+                version: 0,
+                ok: false,
+                text: String::new(),
+                diagnostics: serde_json::json!([]),
+                errors: 0,
+                warnings: 0,
+                timings: Timings::default(),
+                stale_image: false,
+                render_error: None,
+                inspect: None,
+                inspect_error: None,
+            },
+        };
+        s.rebuild();
+        Ok(s)
+    }
+
+    pub fn build(&self) -> &Build {
+        &self.build
+    }
+    pub fn image(&self) -> Option<&[u8]> {
+        self.image.as_deref()
+    }
+    pub fn split_image(&self) -> Option<&[u8]> {
+        self.split_image.as_deref()
+    }
+    pub fn files(&self) -> &[FileView] {
+        &self.files
+    }
+    pub fn sites(&self) -> &[Site] {
+        &self.sites
+    }
+    /// The scene with the controls applied: what is drawn.
+    pub fn scene(&self) -> Scene {
+        let mut s = self.base_scene.clone();
+        let c = &self.controls;
+        s.material.ka = Vec3::splat(c.ka);
+        s.material.kd = Vec3::splat(c.kd);
+        s.material.ks = Vec3::splat(c.ks);
+        s.material.ns = c.ns;
+        s.lights.retain(|l| match l {
+            Light::Directional(_) => c.directional,
+            Light::Point(_) => c.point,
+            Light::Spot(_) => c.spot,
+        });
+        for l in &mut s.lights {
+            if let Light::Point(p) = l {
+                p.position += Vec3::from(c.light_offset);
+            }
+        }
+        s
+    }
+    /// The point light's position now, if the scene has one.
+    pub fn point_light(&self) -> Option<[f32; 3]> {
+        self.scene().lights.iter().find_map(|l| match l {
+            Light::Point(p) => Some(p.position.to_array()),
+            _ => None,
+        })
+    }
+
+    /// Re-reads the program's files: check, static lint, render. Errors keep the last image.
+    pub fn rebuild(&mut self) {
+        let t = Instant::now();
+        let mut db = SourceDb::new();
+        let (programs, mut diags) = source::load_programs(
+            &mut db,
+            std::slice::from_ref(&self.path),
+            &LoadOptions::default(),
+        );
+        let load_ms = ms(t);
+        let t = Instant::now();
+        let mut built = None;
+        if let Some(p) = programs.first() {
+            let (program, d) = front::build(&db, p);
+            diags.extend(d);
+            if let Some(program) = program {
+                diags.extend(check::link(&program));
+                diags.extend(crate::layout::binding_checks(
+                    &program,
+                    crate::layout::Provider::Profile(&self.profile),
+                ));
+                built = Some(program);
+            }
+        }
+        let check_ms = ms(t);
+        let t = Instant::now();
+        let errors = diags.iter().filter(|d| d.is_error()).count();
+        let findings = match (&built, errors) {
+            (Some(p), 0) => lint::lint(&db, p, &self.profile, &LintOptions { static_only: true }),
+            _ => Vec::new(),
+        };
+        let lint_ms = ms(t);
+        let mut all = diags.clone();
+        all.extend(findings.iter().map(lint::Finding::to_diagnostic));
+        let warnings = all
+            .iter()
+            .filter(|d| d.severity == diagnostics::Severity::Warning)
+            .count();
+        self.files = programs
+            .first()
+            .map(|p| {
+                let fragment_file = built.as_ref().and_then(|b| {
+                    b.entry(source::Stage::Fragment)
+                        .map(|e| b.units[e.unit].file)
+                });
+                p.files
+                    .iter()
+                    .filter(|f| f.binary.is_none())
+                    .map(|f| FileView {
+                        path: db.path(f.id).display().to_string(),
+                        stage: f.stage.map(|s| s.name().to_string()),
+                        lines: db.text(f.id).lines().map(str::to_string).collect(),
+                        fragment: fragment_file == Some(f.id),
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        let ok = errors == 0 && built.is_some();
+        self.build.ok = ok;
+        self.build.text = lint::sarif::to_human(&db, &diags, &findings, false);
+        self.build.diagnostics =
+            lint::sarif::to_json(&db, &diags, &findings)["diagnostics"].clone();
+        self.build.errors = errors;
+        self.build.warnings = warnings;
+        self.build.timings = Timings {
+            load_ms,
+            check_ms,
+            lint_ms,
+            render_ms: 0.0,
+        };
+        if ok {
+            self.sites = built
+                .as_ref()
+                .map(|p| inspect::sites(&db, p))
+                .unwrap_or_default();
+            self.program = built;
+            self.db = db;
+            self.render();
+        } else {
+            self.build.stale_image = self.image.is_some();
+            self.build.version += 1;
+        }
+    }
+
+    /// Applies a control and re-renders. Unknown keys and kinds are a usage error.
+    pub fn control(&mut self, c: Control) -> Result<(), LiveError> {
+        let k = &mut self.controls;
+        match c {
+            Control::Key(key) => {
+                let step = match key.as_str() {
+                    "ArrowLeft" => [-LIGHT_STEP, 0.0, 0.0],
+                    "ArrowRight" => [LIGHT_STEP, 0.0, 0.0],
+                    "ArrowUp" => [0.0, LIGHT_STEP, 0.0],
+                    "ArrowDown" => [0.0, -LIGHT_STEP, 0.0],
+                    other => return Err(LiveError::Usage(format!("unknown key `{other}`"))),
+                };
+                for (o, d) in k.light_offset.iter_mut().zip(step) {
+                    *o += d;
+                }
+            }
+            Control::Ka(v) => k.ka = finite(v, 0.0, 1.0)?,
+            Control::Kd(v) => k.kd = finite(v, 0.0, 1.0)?,
+            Control::Ks(v) => k.ks = finite(v, 0.0, 1.0)?,
+            Control::Ns(v) => k.ns = finite(v, 0.0, 1e4)?,
+            Control::Light { kind, on } => match kind.as_str() {
+                "directional" => k.directional = on,
+                "point" => k.point = on,
+                "spot" => k.spot = on,
+                other => return Err(LiveError::Usage(format!("unknown light `{other}`"))),
+            },
+            Control::Split(s) => k.split = s,
+            Control::Inspect(line) => k.inspect = line,
+            Control::Reset => {
+                let inspect = k.inspect;
+                let split = k.split;
+                let m = &self.base_scene.material;
+                *k = Controls {
+                    light_offset: [0.0; 3],
+                    ka: m.ka.x,
+                    kd: m.kd.x,
+                    ks: m.ks.x,
+                    ns: m.ns,
+                    directional: true,
+                    point: true,
+                    spot: true,
+                    split,
+                    inspect,
+                };
+            }
+        }
+        self.render();
+        Ok(())
+    }
+
+    /// Renders the current program (or its inspected line) and the split view.
+    fn render(&mut self) {
+        let t = Instant::now();
+        self.build.version += 1;
+        self.build.render_error = None;
+        self.build.inspect = None;
+        self.build.inspect_error = None;
+        let Some(program) = &self.program else {
+            return;
+        };
+        let scene = self.scene();
+        let renderer = match Renderer::shared() {
+            Ok(r) => r,
+            Err(e) => {
+                self.build.render_error = Some(e.to_string());
+                return;
+            }
+        };
+        let draw = |p: &Program| -> Result<render::Frame, String> {
+            let bound = render::bind(p, &scene, &self.profile).map_err(|d| {
+                d.iter()
+                    .map(|d| d.message.clone())
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            })?;
+            renderer.render(&bound, &scene).map_err(|e| e.to_string())
+        };
+        let main = match self.controls.inspect {
+            Some(line) => match inspect::rewrite(&self.db, program, line) {
+                Ok(ins) => draw(&ins.program).map(|f| {
+                    let v = pixel::visualize(&f, ins.site.components, pixel::BACKGROUND);
+                    self.build.inspect = Some(InspectView {
+                        site: ins.site,
+                        min: v.min,
+                        max: v.max,
+                        mapping: v.mapping,
+                    });
+                    v.image
+                }),
+                Err(e) => {
+                    self.build.inspect_error = Some(e.to_string());
+                    draw(program).map(|f| f.to_rgba8())
+                }
+            },
+            None => draw(program).map(|f| f.to_rgba8()),
+        };
+        match main {
+            Ok(img) => {
+                self.image = Some(png(&img));
+                self.build.stale_image = false;
+            }
+            Err(e) => self.build.render_error = Some(e),
+        }
+        self.split_image = match self.controls.split {
+            Split::Off => None,
+            s => {
+                let model = sweep::model_of(&program.name);
+                let name = match (s, model) {
+                    (Split::Reference, Model::Phong) => "phong",
+                    (Split::Reference, Model::BlinnPhong) => "blinn_phong",
+                    (_, Model::Phong) => "gouraud_phong",
+                    (_, Model::BlinnPhong) => "gouraud_blinn_phong",
+                };
+                shipped(name)
+                    .and_then(|p| draw(&p).ok())
+                    .map(|f| png(&f.to_rgba8()))
+            }
+        };
+        self.build.timings.render_ms = ms(t);
+    }
+
+    /// A pixel's values from the shader beside the f64 reference's (see [`pixel::pixel_report`]).
+    pub fn pixel(&self, x: u32, y: u32) -> Result<pixel::PixelReport, pixel::PixelError> {
+        let program = self
+            .program
+            .as_ref()
+            .ok_or(pixel::PixelError::Inspect(InspectError::NoFragment))?;
+        pixel::pixel_report(
+            &self.db,
+            program,
+            &self.scene(),
+            &self.profile,
+            sweep::model_of(&program.name),
+            x,
+            y,
+        )
+    }
+}
+
+fn finite(v: f32, lo: f32, hi: f32) -> Result<f32, LiveError> {
+    if v.is_finite() {
+        Ok(v.clamp(lo, hi))
+    } else {
+        Err(LiveError::Usage(format!("not a finite number: {v}")))
+    }
+}
