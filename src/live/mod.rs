@@ -310,6 +310,22 @@ impl Session {
         }
         s
     }
+    /// The light kinds the scene has (what the toggles can switch).
+    pub fn scene_lights(&self) -> Vec<&'static str> {
+        let mut k: Vec<&'static str> = self
+            .base_scene
+            .lights
+            .iter()
+            .map(|l| match l {
+                Light::Directional(_) => "directional",
+                Light::Point(_) => "point",
+                Light::Spot(_) => "spot",
+            })
+            .collect();
+        k.dedup();
+        k
+    }
+
     /// The point light's position now, if the scene has one.
     pub fn point_light(&self) -> Option<[f32; 3]> {
         self.scene().lights.iter().find_map(|l| match l {

@@ -341,6 +341,7 @@ pub fn state(s: &Session) -> serde_json::Value {
         "light_step": LIGHT_STEP,
         "files": s.files(),
         "sites": s.sites(),
+        "scene_lights": s.scene_lights(),
         "has_image": s.image().is_some(),
         "has_split": s.split_image().is_some(),
     })
