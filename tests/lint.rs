@@ -24,6 +24,7 @@ struct Case {
     name: String,
     dir: PathBuf,
     codes: BTreeSet<String>,
+    probe_only: BTreeSet<String>,
     shading: Option<String>,
     profile: Option<PathBuf>,
 }
@@ -33,6 +34,9 @@ struct Case {
 struct Expected {
     codes: Vec<String>,
     shading: Option<String>,
+    /// Codes only the render probes can find (the IR looks right; the image does not).
+    #[serde(default)]
+    probe_only: Vec<String>,
 }
 
 fn corpus() -> PathBuf {
@@ -61,6 +65,7 @@ fn cases() -> Vec<Case> {
         out.push(Case {
             name: dir.file_name().unwrap().to_string_lossy().into_owned(),
             codes: e.codes.into_iter().collect(),
+            probe_only: e.probe_only.into_iter().collect(),
             shading: e.shading,
             profile: profile.is_file().then_some(profile),
             dir,
@@ -146,6 +151,7 @@ fn corpus_precision_and_recall(opts: &LintOptions) -> BTreeMap<&'static str, Tal
         .collect();
     let mut false_alarms = Vec::new();
     let mut mismatches = Vec::new();
+    let mut probe_only_missed = Vec::new();
     let mut total = std::time::Duration::ZERO;
     for case in &cases {
         let t = std::time::Instant::now();
@@ -159,6 +165,11 @@ fn corpus_precision_and_recall(opts: &LintOptions) -> BTreeMap<&'static str, Tal
             shadecheck::diagnostics::render_human(&db, &diags, false)
         );
         let got = lint_codes(&findings);
+        let expected: BTreeSet<String> = if opts.static_only {
+            case.codes.difference(&case.probe_only).cloned().collect()
+        } else {
+            case.codes.clone()
+        };
         // The note: "vertex", "fragment" or none.
         let stage = findings
             .iter()
@@ -202,11 +213,18 @@ fn corpus_precision_and_recall(opts: &LintOptions) -> BTreeMap<&'static str, Tal
         if case.codes.is_empty() && !got.is_empty() {
             false_alarms.push(format!("{}: {got:?}", case.name));
         }
-        if got != case.codes || case.shading.as_deref() != stage {
+        if got != expected || case.shading.as_deref() != stage {
             mismatches.push(format!(
-                "{}: expected {:?} (shading {:?}), got {got:?} (shading {stage:?})",
-                case.name, case.codes, case.shading
+                "{}: expected {expected:?} (shading {:?}), got {got:?} (shading {stage:?})",
+                case.name, case.shading
             ));
+        }
+        if !opts.static_only {
+            for c in &case.probe_only {
+                if !got.contains(c) {
+                    probe_only_missed.push(format!("{}: {c}", case.name));
+                }
+            }
         }
     }
     println!(
@@ -256,6 +274,10 @@ fn corpus_precision_and_recall(opts: &LintOptions) -> BTreeMap<&'static str, Tal
     assert!(
         never_found.is_empty(),
         "codes with recall 0: {never_found:?}"
+    );
+    assert!(
+        probe_only_missed.is_empty(),
+        "cases only the probes can find, missed: {probe_only_missed:?}"
     );
     tally
 }
