@@ -211,20 +211,20 @@ pub enum PixelError {
     Render(String),
 }
 
-/// The shader's named quantities at pixel `(x, y)` beside the f64 reference's.
-pub fn pixel_report(
+/// The shader's named quantities, each rendered over the whole frame by [`rewrite`]: what
+/// [`report_at`] reads, reusable for every pixel of one scene.
+pub struct Quantities {
+    frames: Vec<(Class, Site, Frame)>,
+}
+
+/// Renders every named quantity of the fragment stage (the last assignment of each variable).
+pub fn render_quantities(
     db: &SourceDb,
     program: &Program,
     scene: &Scene,
     profile: &Profile,
-    model: Model,
-    x: u32,
-    y: u32,
-) -> Result<PixelReport, PixelError> {
+) -> Result<Quantities, PixelError> {
     let renderer = Renderer::shared().map_err(|e| PixelError::Render(e.to_string()))?;
-    let hit = reference::trace_pixel(scene, x, y).ok().flatten();
-    let terms = hit.map(|h| reference::terms(scene, model, h.position, h.normal));
-    // The last site of each (class, name): what the variable holds at the end.
     let mut chosen: Vec<(Class, Site)> = Vec::new();
     for s in sites(db, program) {
         if let Some(c) = Class::of(&s) {
@@ -233,8 +233,7 @@ pub fn pixel_report(
         }
     }
     chosen.truncate(12);
-    let mut shader = Vec::new();
-    let mut covered = false;
+    let mut frames = Vec::new();
     for (class, site) in chosen {
         let inspected = rewrite(db, program, site.line)?;
         let bound = render::bind(&inspected.program, scene, profile).map_err(|d| {
@@ -246,30 +245,54 @@ pub fn pixel_report(
         let frame = renderer
             .render(&bound, scene)
             .map_err(|e| PixelError::Render(e.to_string()))?;
-        let Some(value) = value_at(&frame, x, y, site.components) else {
+        frames.push((class, site, frame));
+    }
+    Ok(Quantities { frames })
+}
+
+/// The quantities at pixel `(x, y)` beside the f64 reference's.
+pub fn report_at(q: &Quantities, scene: &Scene, model: Model, x: u32, y: u32) -> PixelReport {
+    let hit = reference::trace_pixel(scene, x, y).ok().flatten();
+    let terms = hit.map(|h| reference::terms(scene, model, h.position, h.normal));
+    let mut shader = Vec::new();
+    for (class, site, frame) in &q.frames {
+        let Some(value) = value_at(frame, x, y, site.components) else {
             continue;
         };
-        covered = true;
         let (what, reference, error) = match &terms {
-            Some(t) => nearest(class, &value, t, scene),
+            Some(t) => nearest(*class, &value, t, scene),
             None => (None, None, None),
         };
         shader.push(ShaderValue {
-            class,
-            site,
+            class: *class,
+            site: site.clone(),
             value,
             reference_what: what,
             reference,
             error,
         });
     }
-    Ok(PixelReport {
+    PixelReport {
         x,
         y,
-        covered: covered || terms.is_some(),
+        covered: !shader.is_empty() || terms.is_some(),
         shader,
         reference: terms,
-    })
+    }
+}
+
+/// The shader's named quantities at pixel `(x, y)` beside the f64 reference's.
+pub fn pixel_report(
+    db: &SourceDb,
+    program: &Program,
+    scene: &Scene,
+    profile: &Profile,
+    model: Model,
+    x: u32,
+    y: u32,
+) -> Result<PixelReport, PixelError> {
+    let q = render_quantities(db, program, scene, profile)?;
+    Ok(report_at(&q, scene, model, x, y))
 }
 
 /// The reference quantity of `class` nearest to `value`.

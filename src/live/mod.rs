@@ -150,6 +150,8 @@ pub struct Session {
     image: Option<Vec<u8>>,
     split_image: Option<Vec<u8>>,
     build: Build,
+    /// The pixel inspector's renders, for the build version they were made at.
+    quantities: Option<(u64, pixel::Quantities)>,
 }
 
 fn ms(t: Instant) -> f64 {
@@ -257,6 +259,7 @@ impl Session {
             sites: Vec::new(),
             image: None,
             split_image: None,
+            quantities: None,
             build: Build {
                 version: 0,
                 ok: false,
@@ -539,21 +542,27 @@ impl Session {
         self.build.timings.render_ms = ms(t);
     }
 
-    /// A pixel's values from the shader beside the f64 reference's (see [`pixel::pixel_report`]).
-    pub fn pixel(&self, x: u32, y: u32) -> Result<pixel::PixelReport, pixel::PixelError> {
+    /// A pixel's values from the shader beside the f64 reference's (see [`pixel::pixel_report`]);
+    /// the renders are kept until the next change, so further clicks only read them.
+    pub fn pixel(&mut self, x: u32, y: u32) -> Result<pixel::PixelReport, pixel::PixelError> {
         let program = self
             .program
             .as_ref()
             .ok_or(pixel::PixelError::Inspect(InspectError::NoFragment))?;
-        pixel::pixel_report(
-            &self.db,
-            program,
-            &self.scene(),
-            &self.profile,
+        let scene = self.scene();
+        let version = self.build.version;
+        if self.quantities.as_ref().map(|(v, _)| *v) != Some(version) {
+            let q = pixel::render_quantities(&self.db, program, &scene, &self.profile)?;
+            self.quantities = Some((version, q));
+        }
+        let (_, q) = self.quantities.as_ref().expect("just made");
+        Ok(pixel::report_at(
+            q,
+            &scene,
             sweep::model_of(&program.name),
             x,
             y,
-        )
+        ))
     }
 }
 

@@ -295,7 +295,7 @@ fn handle(mut stream: TcpStream, shared: &Shared, addr: SocketAddr) -> std::io::
             Some(b) => Response::new(200, "image/png", b.to_vec()),
             None => Response::text(404, "no split view"),
         },
-        ("GET", "/pixel") => pixel(&shared.session(), &query),
+        ("GET", "/pixel") => pixel(&mut shared.session(), &query),
         ("GET", "/events") => return events(stream, shared),
         ("POST", "/control") => {
             let c: Result<Control, _> = serde_json::from_slice(&body);
@@ -347,7 +347,7 @@ pub fn state(s: &Session) -> serde_json::Value {
     })
 }
 
-fn pixel(s: &Session, query: &str) -> Response {
+fn pixel(s: &mut Session, query: &str) -> Response {
     let mut x = None;
     let mut y = None;
     for kv in query.split('&') {
