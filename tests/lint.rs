@@ -137,6 +137,7 @@ fn corpus_precision_and_recall_with_probes() {
         "mixed-spaces",
         "normal-matrix",
         "unclamped-pow",
+        "unclamped-diffuse",
     ] {
         assert!(tally[code].probe > 0, "no probe confirmed any `{code}`");
     }

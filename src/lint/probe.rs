@@ -18,6 +18,8 @@
 //!   with the identity view (mean error <= 0.03) but not with an orbiting camera (over 0.03 and
 //!   over 3x the baseline + 0.01): its diffuse changes with the view, so it is in the wrong space.
 //! - `normal-matrix`: the same test with a 2.2 : 0.9 : 1.2 non-uniform scale instead of the orbit.
+//! - `unclamped-diffuse`: in a diffuse-only probe (no ambient, no specular), a covered pixel below
+//!   -1e-3 in the float target: light was subtracted where the surface faces away from it.
 //! - NaN/Inf pixels in the baseline (or with `Ns = 0` for `pow-zero-exponent`) confirm the lint
 //!   the NaN tracer names (`render::nan::likely_lint`).
 //!
@@ -466,6 +468,41 @@ fn probe_all(
         // NaN survives `Ks = 0` (0 * NaN): such a frame says nothing about spaces or distance.
         if !finite(&f_near) {
             continue;
+        }
+        // The float target keeps negative values a framebuffer would clamp.
+        let covered = f_near.coverage_mask();
+        let (neg, lowest) = f_near
+            .rgba
+            .iter()
+            .zip(&covered)
+            .filter(|(_, c)| **c)
+            .map(|(px, _)| px[0].min(px[1]).min(px[2]))
+            .fold((0usize, 0.0f32), |(n, lo), v| {
+                (n + usize::from(v < -1e-3), lo.min(v))
+            });
+        let e = ProbeEvidence {
+            perturbation: format!("the {} light alone, diffuse only", kind.word()),
+            change: f64::from(lowest),
+            summary: format!(
+                "probe: with the {} light alone and no ambient or specular term, {neg} pixels are negative (down to {lowest:.3}): light is subtracted where the surface faces away",
+                kind.word()
+            ),
+        };
+        if neg > 0 {
+            let kd = name_of(Quantity::Kd);
+            out.confirm("unclamped-diffuse", e, {
+                at(
+                    Diagnostic::warning(
+                        "unclamped-diffuse",
+                        format!("the diffuse term goes negative where the surface faces away from the {} light", kind.word()),
+                    ),
+                    &[Quantity::Kd],
+                    &format!("`{kd}` times a negative N·L"),
+                )
+                .with_help("use max(dot(N, L), 0.0)")
+            });
+        } else {
+            out.contradict("unclamped-diffuse", e);
         }
         if kind != Kind::Directional {
             let far = farther(near.clone());
