@@ -206,9 +206,13 @@ enum Command {
     Inspect {
         /// The program: a folder (its shader files) or a .wgsl file.
         program: PathBuf,
-        /// 1-based line of the fragment stage's file; without it, list the inspectable lines.
+        /// 1-based line of the fragment stage's file (or, with `--in vertex`, the vertex
+        /// stage's); without it, list the inspectable lines.
         #[arg(long)]
         line: Option<usize>,
+        /// Whose file `--line` is in: `fragment` or `vertex` (Gouraud shading).
+        #[arg(long = "in", value_name = "STAGE", default_value = "fragment")]
+        in_stage: Stage,
         #[arg(long)]
         scene: Option<PathBuf>,
         #[arg(long)]
@@ -728,6 +732,7 @@ fn run(cli: Cli) -> Result<u8> {
         Command::Inspect {
             program,
             line,
+            in_stage,
             scene,
             profile,
             output,
@@ -736,6 +741,7 @@ fn run(cli: Cli) -> Result<u8> {
         } => run_inspect(
             &program,
             line,
+            in_stage,
             scene.as_deref(),
             profile.as_deref(),
             output.as_deref(),
@@ -1065,9 +1071,11 @@ fn run_preview(
     Ok(0)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run_inspect(
     program: &Path,
     line: Option<usize>,
+    stage: Stage,
     scene: Option<&Path>,
     profile: Option<&Path>,
     output: Option<&Path>,
@@ -1133,7 +1141,8 @@ fn run_inspect(
     let Some(line) = line else {
         for s in inspect::sites(&db, p) {
             println!(
-                "line {:>3}: {} in {} ({} component(s))",
+                "{:<8} line {:>3}: {} in {} ({} component(s))",
+                s.stage,
                 s.line,
                 s.name.clone().unwrap_or_else(|| "a return".into()),
                 s.function,
@@ -1142,7 +1151,7 @@ fn run_inspect(
         }
         return Ok(0);
     };
-    let ins = match inspect::rewrite(&db, p, line) {
+    let ins = match inspect::rewrite(&db, p, stage, line) {
         Ok(i) => i,
         Err(e) => {
             eprintln!("error[inspect]: {e}");
@@ -1175,7 +1184,8 @@ fn run_inspect(
             }))?
         ),
         Format::Human => println!(
-            "line {} ({} in {}): min {:?}, max {:?}; {}{}",
+            "{} line {} ({} in {}): min {:?}, max {:?}; {}{}",
+            ins.site.stage,
             ins.site.line,
             ins.site.name.clone().unwrap_or_else(|| "a return".into()),
             ins.site.function,

@@ -214,6 +214,40 @@ fn inspect_renders_a_line_and_reads_a_pixel_against_the_reference() {
     let n = rows.iter().find(|r| r["class"] == "normal").unwrap();
     assert_eq!(n["reference_what"], "N, view space");
 
+    // Gouraud: a vertex-stage value comes through an added varying, interpolated.
+    let o = common::run(&[
+        "inspect",
+        "shaders/glsl/gouraud_phong",
+        "--in",
+        "vertex",
+        "--line",
+        "55",
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["site"]["name"], "vsNormal");
+    assert_eq!(v["site"]["stage"], "vertex");
+    assert!(v["max"][2].as_f64().unwrap() > 0.99, "{v}");
+    let o = common::run(&[
+        "inspect",
+        "shaders/glsl/gouraud_phong",
+        "--pixel",
+        "300,200",
+        "--format",
+        "json",
+    ]);
+    let p: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let n = p["shader"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["class"] == "normal")
+        .unwrap_or_else(|| panic!("no N in {p:#}"));
+    assert_eq!(n["site"]["stage"], "vertex");
+    assert!(n["error"].as_f64().unwrap() < 0.02, "{n:#}");
+
     // WGSL: `let` bindings are inspectable too.
     let o = common::run(&["inspect", "shaders/wgsl/phong.wgsl"]);
     assert!(o.status.success());
@@ -572,7 +606,7 @@ fn preview_page_in_headless_chromium() {
 
     // Pick line 44 (`vec3 N = normalize(iNormalView);`): the image becomes N.
     let before = image_bytes(port);
-    d.click(".line.inspectable[data-line='44'] .ln");
+    d.click(".line.inspectable[data-stage='fragment'][data-line='44'] .ln");
     wait_until("line 44 to be inspected", limit, || {
         d.js("return state.build.inspect ? state.build.inspect.site.line : null;") == json!(44)
     });
@@ -589,7 +623,7 @@ fn preview_page_in_headless_chromium() {
         .js("return document.getElementById('inspect-info').textContent;")
         .as_str()
         .unwrap()
-        .contains("line 44 (N)"));
+        .contains("fragment line 44 (N)"));
 
     // Click a pixel above the centre: the shader's N, V, L and colour there match the reference.
     d.click_at("#main", 0, -60);

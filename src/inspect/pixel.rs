@@ -148,34 +148,71 @@ impl Class {
         }
     }
 
-    /// The class of a site, from its variable's name or its helper function's.
-    pub fn of(site: &Site) -> Option<Class> {
-        let by = |name: &str| -> Option<Class> {
-            let n: String = name
-                .chars()
-                .filter(|c| c.is_alphanumeric())
-                .collect::<String>()
-                .to_ascii_lowercase();
-            Some(match n.as_str() {
+    /// The class of a name, as course code spells it: `N`, `normal`, `lightDir`, `vsNormal`,
+    /// `iNormalView`, `halfway`, `NdotL`, `diffuseColor`...
+    fn of_name(name: &str) -> Option<Class> {
+        let n: String = name
+            .chars()
+            .filter(|c| c.is_alphanumeric())
+            .collect::<String>()
+            .to_ascii_lowercase();
+        let exact = |n: &str| -> Option<Class> {
+            Some(match n {
                 "n" | "nn" | "normal" | "norm" | "unitnormal" => Class::Normal,
                 "l" | "ldir" | "lightdir" | "lightdirection" | "tolightdir" => Class::ToLight,
-                "v" | "e" | "eye" | "viewdir" | "viewdirection" | "toeye" | "toviewer" => {
-                    Class::ToViewer
-                }
+                "v" | "e" | "eye" | "viewdir" | "viewdirection" | "toeye" | "toviewer"
+                | "eyedir" => Class::ToViewer,
                 "h" | "half" | "halfway" | "halfvector" | "halfdir" => Class::Half,
                 "r" | "refl" | "reflection" | "reflectdir" => Class::Reflect,
                 "ndotl" | "nl" | "ndl" | "lambert" | "cosine" => Class::NDotL,
                 "color" | "colour" | "fragcolor" | "result" | "outcolor" => Class::Color,
-                _ if n.contains("ambient") => Class::Ambient,
-                _ if n.contains("diffuse") => Class::Diffuse,
-                _ if n.contains("specular") || n == "spec" => Class::Specular,
                 _ => return None,
             })
         };
+        // Stage and space prefixes and suffixes students add: vsNormal, iNormalView, normalWS.
+        const PRE: &[&str] = &[
+            "vs", "fs", "ws", "es", "in", "out", "i", "o", "v", "f", "frag", "vert", "world",
+            "view", "eye", "unit",
+        ];
+        const SUF: &[&str] = &["view", "world", "ws", "vs", "es", "eye", "n"];
+        let mut forms = vec![n.clone()];
+        for p in PRE {
+            if let Some(r) = n.strip_prefix(p) {
+                forms.push(r.to_string());
+            }
+        }
+        for f in forms.clone() {
+            for x in SUF {
+                if let Some(r) = f.strip_suffix(x) {
+                    forms.push(r.to_string());
+                }
+            }
+        }
+        if let Some(c) = forms
+            .iter()
+            .filter(|f| !f.is_empty())
+            .find_map(|f| exact(f))
+        {
+            return Some(c);
+        }
+        if n.contains("ambient") {
+            Some(Class::Ambient)
+        } else if n.contains("diffuse") {
+            Some(Class::Diffuse)
+        } else if n.contains("specular") || n == "spec" {
+            Some(Class::Specular)
+        } else {
+            None
+        }
+    }
+
+    /// The class of a site, from its variable's name or its helper function's.
+    pub fn of(site: &Site) -> Option<Class> {
         match &site.name {
-            Some(n) => by(n),
+            Some(n) => Class::of_name(n),
             // A helper's return: `Diffuse(...)`, `Specular(...)`.
-            None => by(&site.function).filter(|c| matches!(c, Class::Diffuse | Class::Specular)),
+            None => Class::of_name(&site.function)
+                .filter(|c| matches!(c, Class::Diffuse | Class::Specular)),
         }
     }
 }
@@ -228,14 +265,15 @@ pub fn render_quantities(
     let mut chosen: Vec<(Class, Site)> = Vec::new();
     for s in sites(db, program) {
         if let Some(c) = Class::of(&s) {
-            chosen.retain(|(k, t)| !(*k == c && t.name == s.name && t.function == s.function));
+            // A quantity the fragment stage recomputes replaces the vertex stage's.
+            chosen.retain(|(k, t)| !(*k == c && (t.name == s.name || t.stage != s.stage)));
             chosen.push((c, s));
         }
     }
     chosen.truncate(12);
     let mut frames = Vec::new();
     for (class, site) in chosen {
-        let inspected = rewrite(db, program, site.line)?;
+        let inspected = rewrite(db, program, site.stage(), site.line)?;
         let bound = render::bind(&inspected.program, scene, profile).map_err(|d| {
             PixelError::Render(
                 d.first()

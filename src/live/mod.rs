@@ -66,8 +66,8 @@ pub struct Controls {
     pub point: bool,
     pub spot: bool,
     pub split: Split,
-    /// The inspected line of the fragment shader, if any.
-    pub inspect: Option<usize>,
+    /// The inspected line, if any.
+    pub inspect: Option<inspect::Target>,
 }
 
 /// One control change, as the page sends it.
@@ -85,7 +85,7 @@ pub enum Control {
         on: bool,
     },
     Split(Split),
-    Inspect(Option<usize>),
+    Inspect(Option<inspect::Target>),
     Reset,
 }
 
@@ -134,8 +134,8 @@ pub struct FileView {
     pub path: String,
     pub stage: Option<String>,
     pub lines: Vec<String>,
-    /// Whether lines of this file can be inspected (the fragment stage's file).
-    pub fragment: bool,
+    /// The stages whose code this file holds (`vertex`, `fragment`; both for WGSL).
+    pub stages: Vec<&'static str>,
 }
 
 pub struct Session {
@@ -378,10 +378,15 @@ impl Session {
         self.files = programs
             .first()
             .map(|p| {
-                let fragment_file = built.as_ref().and_then(|b| {
-                    b.entry(source::Stage::Fragment)
-                        .map(|e| b.units[e.unit].file)
-                });
+                let file_of = |stage: source::Stage| {
+                    built
+                        .as_ref()
+                        .and_then(|b| b.entry(stage).map(|e| b.units[e.unit].file))
+                };
+                let (vs_file, fs_file) = (
+                    file_of(source::Stage::Vertex),
+                    file_of(source::Stage::Fragment),
+                );
                 p.files
                     .iter()
                     .filter(|f| f.binary.is_none())
@@ -389,7 +394,11 @@ impl Session {
                         path: db.path(f.id).display().to_string(),
                         stage: f.stage.map(|s| s.name().to_string()),
                         lines: db.text(f.id).lines().map(str::to_string).collect(),
-                        fragment: fragment_file == Some(f.id),
+                        stages: [("vertex", vs_file), ("fragment", fs_file)]
+                            .into_iter()
+                            .filter(|(_, file)| *file == Some(f.id))
+                            .map(|(n, _)| n)
+                            .collect(),
                     })
                     .collect()
             })
@@ -499,7 +508,7 @@ impl Session {
             renderer.render(&bound, &scene).map_err(|e| e.to_string())
         };
         let main = match self.controls.inspect {
-            Some(line) => match inspect::rewrite(&self.db, program, line) {
+            Some(t) => match inspect::rewrite(&self.db, program, t.stage, t.line) {
                 Ok(ins) => draw(&ins.program).map(|f| {
                     let v = pixel::visualize(&f, ins.site.components, pixel::BACKGROUND);
                     self.build.inspect = Some(InspectView {
