@@ -12,8 +12,8 @@
 //!    pipeline at its first draw), FLIP with the heat map, the NaN explanation. Target: at most
 //!    1.5x. Also per kind of submission: the child's own wall time (from its result) against
 //!    its parts.
-//! 2. `grade --jobs 1` against `grade --jobs 2` on the same class (two cores here). Target: at
-//!    least 1.7x faster.
+//! 2. `grade --jobs 1` against `grade --jobs 2` on the same class (two cores here), alternating,
+//!    `SHADECHECK_BENCH_RUNS` (3) runs of each, medians and minima. Target: at least 1.7x faster.
 //!
 //! Not a test: timings depend on the machine and on what else runs on it.
 
@@ -184,10 +184,22 @@ fn main() {
         kinds.len()
     );
 
-    let t1 = grade(&class, &tmp.join("out-1"), 1);
-    let t2 = grade(&class, &tmp.join("out-2"), 2);
-    let t1b = grade(&class, &tmp.join("out-1"), 1);
-    let t1 = t1.min(t1b);
+    // Alternating runs, the same number of each, so a slow spell on a shared machine does not
+    // land on one side only; the ratio is of the medians (and of the minima, printed too).
+    let runs: usize = std::env::var("SHADECHECK_BENCH_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3);
+    let mut r1 = Vec::new();
+    let mut r2 = Vec::new();
+    for _ in 0..runs {
+        r1.push(grade(&class, &tmp.join("out-1"), 1));
+        r2.push(grade(&class, &tmp.join("out-2"), 2));
+    }
+    r1.sort();
+    r2.sort();
+    let (t1, t2) = (r1[runs / 2], r2[runs / 2]);
+    let (m1, m2) = (r1[0], r2[0]);
 
     // The parts, per kind of submission, then weighted as the class holds them.
     let reference_dir = tmp.join("out-1/reference");
@@ -245,15 +257,18 @@ fn main() {
     );
     let batch = ms(t1) / n as f64;
     println!(
-        "grade --jobs 1: {:.2} s, {:.1} ms per submission: {:.2}x the sum of its parts (target <= 1.5x)",
+        "grade --jobs 1: {:.2} s (median), {:.1} ms per submission: {:.2}x the sum of its parts (target <= 1.5x)",
         t1.as_secs_f64(),
         batch,
         batch / per(total.sum())
     );
     println!(
-        "grade --jobs 2: {:.2} s: {:.2}x faster than --jobs 1 (target >= 1.7x)",
+        "grade --jobs 2: {:.2} s: {:.2}x faster than --jobs 1 (medians of {runs}; target >= 1.7x); minima {:.2} s against {:.2} s: {:.2}x",
         t2.as_secs_f64(),
-        t1.as_secs_f64() / t2.as_secs_f64()
+        t1.as_secs_f64() / t2.as_secs_f64(),
+        m2.as_secs_f64(),
+        m1.as_secs_f64(),
+        m1.as_secs_f64() / m2.as_secs_f64()
     );
     if std::env::var_os("SHADECHECK_BENCH_KEEP").is_none() {
         let _ = std::fs::remove_dir_all(&tmp);
