@@ -70,6 +70,25 @@ pub struct Controls {
     pub inspect: Option<inspect::Target>,
 }
 
+impl Controls {
+    /// The scene's own values (its material, every light on, the light where the scene puts it).
+    fn of(scene: &Scene, split: Split, inspect: Option<inspect::Target>) -> Controls {
+        let m = &scene.material;
+        Controls {
+            light_offset: [0.0; 3],
+            ka: m.ka.x,
+            kd: m.kd.x,
+            ks: m.ks.x,
+            ns: m.ns,
+            directional: true,
+            point: true,
+            spot: true,
+            split,
+            inspect,
+        }
+    }
+}
+
 /// One control change, as the page sends it.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
@@ -235,19 +254,7 @@ impl Session {
                 path.display()
             )));
         }
-        let m = &base_scene.material;
-        let controls = Controls {
-            light_offset: [0.0; 3],
-            ka: m.ka.x,
-            kd: m.kd.x,
-            ks: m.ks.x,
-            ns: m.ns,
-            directional: true,
-            point: true,
-            spot: true,
-            split: Split::Off,
-            inspect: None,
-        };
+        let controls = Controls::of(&base_scene, Split::Off, None);
         let mut s = Session {
             path: path.to_path_buf(),
             base_scene,
@@ -315,16 +322,7 @@ impl Session {
     }
     /// The light kinds the scene has (what the toggles can switch).
     pub fn scene_lights(&self) -> Vec<&'static str> {
-        let mut k: Vec<&'static str> = self
-            .base_scene
-            .lights
-            .iter()
-            .map(|l| match l {
-                Light::Directional(_) => "directional",
-                Light::Point(_) => "point",
-                Light::Spot(_) => "spot",
-            })
-            .collect();
+        let mut k: Vec<&'static str> = self.base_scene.lights.iter().map(Light::kind).collect();
         k.dedup();
         k
     }
@@ -458,23 +456,7 @@ impl Session {
             },
             Control::Split(s) => k.split = s,
             Control::Inspect(line) => k.inspect = line,
-            Control::Reset => {
-                let inspect = k.inspect;
-                let split = k.split;
-                let m = &self.base_scene.material;
-                *k = Controls {
-                    light_offset: [0.0; 3],
-                    ka: m.ka.x,
-                    kd: m.kd.x,
-                    ks: m.ks.x,
-                    ns: m.ns,
-                    directional: true,
-                    point: true,
-                    spot: true,
-                    split,
-                    inspect,
-                };
-            }
+            Control::Reset => *k = Controls::of(&self.base_scene, k.split, k.inspect),
         }
         self.render();
         Ok(())
@@ -499,12 +481,8 @@ impl Session {
             }
         };
         let draw = |p: &Program| -> Result<render::Frame, String> {
-            let bound = render::bind(p, &scene, &self.profile).map_err(|d| {
-                d.iter()
-                    .map(|d| d.message.clone())
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            })?;
+            let bound =
+                render::bind(p, &scene, &self.profile).map_err(|d| render::bind::messages(&d))?;
             renderer.render(&bound, &scene).map_err(|e| e.to_string())
         };
         let main = match self.controls.inspect {

@@ -487,12 +487,7 @@ pub fn terms(scene: &Scene, model: Model, position: DVec3, normal: DVec3) -> Ter
     for (light, src) in shader.lights.iter().zip(&scene.lights) {
         let t = shader.light_terms(light, position, normal, v);
         color += t.diffuse + t.specular;
-        let kind = match src {
-            Light::Directional(_) => "directional",
-            Light::Point(_) => "point",
-            Light::Spot(_) => "spot",
-        };
-        lights.push((kind, t));
+        lights.push((src.kind(), t));
     }
     Terms {
         position,

@@ -234,6 +234,15 @@ fn decl_span(
     member_span(program, unit, ty, name)
 }
 
+/// A failed [`bind`]'s diagnostics as one line, for errors that carry text.
+pub fn messages(diagnostics: &[Diagnostic]) -> String {
+    diagnostics
+        .iter()
+        .map(|d| d.message.clone())
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
 /// Resolves every uniform and vertex input of `program` against `scene`.
 pub fn bind<'p>(
     program: &'p Program,

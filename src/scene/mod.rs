@@ -206,6 +206,17 @@ pub enum Light {
     Spot(SpotLight),
 }
 
+impl Light {
+    /// `directional`, `point` or `spot`, as scene files spell the kind.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Light::Directional(_) => "directional",
+            Light::Point(_) => "point",
+            Light::Spot(_) => "spot",
+        }
+    }
+}
+
 /// Deposits `radiance` from one direction everywhere (no attenuation).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DirectionalLight {

@@ -149,11 +149,7 @@ fn measure(
     let bound =
         render::bind(program, scene, &Profile::default()).map_err(|d| SweepError::Bind {
             program: name.to_string(),
-            message: d
-                .iter()
-                .map(|d| d.message.clone())
-                .collect::<Vec<_>>()
-                .join("; "),
+            message: render::bind::messages(&d),
         })?;
     let prepared = renderer.prepare(&bound, scene)?;
     let mut frame = renderer.draw(&prepared, scene)?; // warm-up
@@ -296,11 +292,7 @@ pub fn choose_converged(
         let bound =
             render::bind(program, &s, &Profile::default()).map_err(|d| SweepError::Bind {
                 program: name.to_string(),
-                message: d
-                    .iter()
-                    .map(|d| d.message.clone())
-                    .collect::<Vec<_>>()
-                    .join("; "),
+                message: render::bind::messages(&d),
             })?;
         Ok(to_rgb(renderer.render(&bound, &s)?.to_rgba8()))
     };
