@@ -935,10 +935,17 @@ fn run_lint(
     let mut bindings = |p: &front::Program| layout::binding_checks(p, Provider::Profile(&profile));
     let (programs, diags) = build_all(&mut db, inputs, Some(&mut bindings));
     let opts = lint::LintOptions { static_only };
-    let findings: Vec<lint::Finding> = programs
-        .iter()
-        .flat_map(|p| lint::lint(&db, p, &profile, &opts))
-        .collect();
+    let mut findings: Vec<lint::Finding> = Vec::new();
+    for p in &programs {
+        let (f, probes) = lint::lint_with_probes(&db, p, &profile, &opts);
+        findings.extend(f);
+        if let Some(why) = probes.and_then(|r| r.skipped) {
+            eprintln!(
+                "note: {}: render probes skipped ({why}); static evidence only",
+                p.name
+            );
+        }
+    }
     match format {
         LintFormat::Human => {
             print!(

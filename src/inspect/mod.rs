@@ -803,8 +803,3 @@ fn replace_returns(block: &mut Block, reps: &mut Vec<Replacement>, k: &mut usize
     }
     *block = rebuilt;
 }
-
-/// Test helper: the module of an inspected program as WGSL (for snapshots and debugging).
-pub fn to_wgsl(module: &Module, info: &naga::valid::ModuleInfo) -> Option<String> {
-    naga::back::wgsl::write_string(module, info, naga::back::wgsl::WriterFlags::empty()).ok()
-}
