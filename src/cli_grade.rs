@@ -44,8 +44,9 @@ pub struct GradeArgs {
     /// Write Gradescope's results.json (one submission), or `{name: results}` for a class.
     #[arg(long, value_name = "FILE")]
     gradescope: Option<PathBuf>,
-    /// Write the HTML report (one self-contained file).
-    #[arg(long, value_name = "FILE")]
+    /// Write the HTML report: `FILE.html` one self-contained file, any other path a folder
+    /// (index.html + img/) for classes too large for one file.
+    #[arg(long, value_name = "PATH")]
     report: Option<PathBuf>,
     /// Grade only the K-th of N shards of the class (1-based); combine with `merge`.
     #[arg(long, value_name = "K/N")]
@@ -74,7 +75,8 @@ pub struct MergeArgs {
     format: Format,
     #[arg(long, value_name = "FILE")]
     gradescope: Option<PathBuf>,
-    #[arg(long, value_name = "FILE")]
+    /// As `grade --report`: `FILE.html` one file, any other path a folder.
+    #[arg(long, value_name = "PATH")]
     report: Option<PathBuf>,
 }
 
@@ -213,7 +215,20 @@ fn outputs(
         grade::write_json_atomic(p, &doc)?;
     }
     if let Some(p) = report_path {
-        grade::write_atomic(p, report::html(job, &summary, results).as_bytes())?;
+        // `report.html`: one self-contained file; any other name: a folder with index.html.
+        let single = p
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("html") || e.eq_ignore_ascii_case("htm"));
+        if single {
+            grade::write_atomic(
+                p,
+                report::html(job, &summary, results, &report::Images::Embed).as_bytes(),
+            )?;
+        } else {
+            let images = report::Images::folder(p);
+            let html = report::html(job, &summary, results, &images);
+            grade::write_atomic(&p.join("index.html"), html.as_bytes())?;
+        }
     }
     match format {
         Format::Json => println!(

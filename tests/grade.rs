@@ -683,6 +683,52 @@ fn report_loads_in_headless_chromium_with_every_image() {
         assert!(dom.contains(s["name"].as_str().unwrap()));
     }
 
+    // The folder form (for classes too large for one file): the same page, images as files,
+    // each source image once (the reference's once for the whole class).
+    let folder = common::scratch_dir("grade-report-folder");
+    let o = Command::new(common::bin())
+        .arg("merge")
+        .arg(out)
+        .arg("--report")
+        .arg(folder.join("report"))
+        .output()
+        .unwrap();
+    assert!(
+        o.status.code() == Some(0) || o.status.code() == Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let index = folder.join("report/index.html");
+    let html = std::fs::read_to_string(&index).unwrap();
+    assert!(
+        !html.contains("data:image/png"),
+        "the folder report inlines images"
+    );
+    let files = std::fs::read_dir(folder.join("report/img"))
+        .unwrap()
+        .count();
+    let references = doc["summary"]["scenes"].as_array().map_or(0, |a| a.len());
+    assert_eq!(files, 2 * scenes + references, "one file per source image");
+    let dom2 = Command::new(browser)
+        .args([
+            "--headless",
+            "--disable-gpu",
+            "--no-sandbox",
+            "--virtual-time-budget=10000",
+            "--allow-file-access-from-files",
+            "--dump-dom",
+            &format!("file://{}", index.display()),
+        ])
+        .output()
+        .expect("run chromium");
+    let dom2 = String::from_utf8_lossy(&dom2.stdout);
+    assert_eq!(dom2.matches("<img ").count(), imgs);
+    assert!(dom2.contains(&format!("data-images=\"{imgs}\"")));
+    assert!(
+        dom2.contains("data-images-broken=\"0\""),
+        "an image of the folder report did not load"
+    );
+
     // A screenshot: the page draws (not blank): many colours, no colour taking it all.
     let shot = out.join("report.png");
     let o = Command::new(browser)

@@ -1,6 +1,8 @@
 //! The HTML report: one self-contained file (images inline as base64 PNG data URIs, no external
-//! resources), for course staff to open in any browser or attach to a mail. Images are embedded
-//! at most [`EMBED_WIDTH`] pixels wide (the full-size ones stay in the output folder).
+//! resources), for course staff to open in any browser or attach to a mail; or, for a class too
+//! large for one file (about 0.45 MB per submission inline), a folder: `index.html` beside an
+//! `img/` folder of PNG files it links ([`Images::Folder`]). Images are at most [`EMBED_WIDTH`]
+//! pixels wide either way (the full-size ones stay in the output folder).
 //!
 //! In: the job and the results, each with the output folder holding its images. Out: the HTML
 //! text: a summary table (status, score, first problem, linked to each submission), then per
@@ -75,8 +77,34 @@ fn shrink(img: image::RgbImage, keep_max: bool) -> image::RgbImage {
     })
 }
 
-fn img(root: &OutDir, rel: &str, alt: &str, keep_max: bool) -> String {
-    let png = image::open(root.root.join(rel))
+/// Where the report's images go.
+pub enum Images<'a> {
+    /// Inline, as data URIs: one self-contained file.
+    Embed,
+    /// PNG files under `<dir>/img/`, linked from `<dir>/index.html`; each source image once.
+    Folder {
+        dir: &'a std::path::Path,
+        written: std::cell::RefCell<std::collections::HashMap<std::path::PathBuf, String>>,
+    },
+}
+
+impl<'a> Images<'a> {
+    pub fn folder(dir: &'a std::path::Path) -> Images<'a> {
+        Images::Folder {
+            dir,
+            written: Default::default(),
+        }
+    }
+}
+
+fn img(images: &Images, root: &OutDir, rel: &str, alt: &str, keep_max: bool) -> String {
+    let source = root.root.join(rel);
+    if let Images::Folder { written, .. } = images {
+        if let Some(name) = written.borrow().get(&source) {
+            return format!("<img src=\"{}\" alt=\"{}\">", esc(name), esc(alt));
+        }
+    }
+    let png = image::open(&source)
         .map_err(|e| e.to_string())
         .and_then(|i| {
             let mut bytes = Vec::new();
@@ -88,6 +116,21 @@ fn img(root: &OutDir, rel: &str, alt: &str, keep_max: bool) -> String {
                 .map_err(|e| e.to_string())?;
             Ok(bytes)
         });
+    let png = match (png, images) {
+        (Ok(bytes), Images::Folder { dir, written }) => {
+            // Numbered names: submission folders may hold any characters.
+            let name = format!("img/{:05}.png", written.borrow().len());
+            let path = dir.join(&name);
+            match super::write_atomic(&path, &bytes) {
+                Ok(()) => {
+                    written.borrow_mut().insert(source, name.clone());
+                    return format!("<img src=\"{}\" alt=\"{}\">", esc(&name), esc(alt));
+                }
+                Err(e) => Err(e.to_string()),
+            }
+        }
+        (png, _) => png,
+    };
     match png {
         Ok(bytes) => format!(
             "<img src=\"data:image/png;base64,{}\" alt=\"{}\">",
@@ -138,7 +181,12 @@ fn badge(s: Status) -> String {
 }
 
 /// The report for `results` (each with the folder its images are in).
-pub fn html(job: &Job, summary: &Summary, results: &[(OutDir, SubmissionResult)]) -> String {
+pub fn html(
+    job: &Job,
+    summary: &Summary,
+    results: &[(OutDir, SubmissionResult)],
+    images: &Images,
+) -> String {
     let mut h = String::new();
     let t = &job.config.thresholds;
     let _ = write!(
@@ -260,9 +308,9 @@ pub fn html(job: &Job, summary: &Summary, results: &[(OutDir, SubmissionResult)]
                 s.flip_max,
                 s.coverage_mismatch,
                 nan,
-                img(out, &format!("reference/{}.png", s.scene), "reference", false),
-                img(out, &s.image, "submission", false),
-                img(out, &s.diff, "FLIP difference", true),
+                img(images, out, &format!("reference/{}.png", s.scene), "reference", false),
+                img(images, out, &s.image, "submission", false),
+                img(images, out, &s.diff, "FLIP difference", true),
             );
         }
         if !r.scenes.is_empty() {

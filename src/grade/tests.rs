@@ -457,7 +457,12 @@ fn the_report_escapes_names_and_notes_missing_images() {
     let job = job();
     let summary = Summary::of(std::slice::from_ref(&r), &job);
     let dir = std::env::temp_dir().join("shadecheck-grade-report-none");
-    let html = report::html(&job, &summary, &[(OutDir::new(dir), r)]);
+    let html = report::html(
+        &job,
+        &summary,
+        &[(OutDir::new(dir), r)],
+        &report::Images::Embed,
+    );
     assert!(html.contains("&lt;b&gt;x&amp;y&lt;/b&gt;"));
     assert!(!html.contains("<script> in"));
     assert!(html.contains("class=\"missing\""));
