@@ -8,8 +8,8 @@
 //!    reference renders, one child process per submission, the device it opens, the images it
 //!    reads and writes) against the sum of its parts run alone in this process, each once as the
 //!    child runs it and with the child's thread budget (one core: `--jobs 1`): check, lint, and
-//!    per scene binding and pipeline creation, the draw with readback (llvmpipe compiles the
-//!    pipeline at its first draw), FLIP with the heat map, the NaN explanation. Target: at most
+//!    per scene binding and pipeline creation or retargeting, the draw with readback (llvmpipe
+//!    compiles the pipeline at its first draw), FLIP with the heat map, the NaN explanation. Target: at most
 //!    1.5x. Also per kind of submission: the child's own wall time (from its result) against
 //!    its parts.
 //! 2. `grade --jobs 1` against `grade --jobs 2` on the same class (two cores here), alternating,
@@ -69,8 +69,8 @@ fn once<T>(f: impl FnOnce() -> T) -> (Duration, T) {
 }
 
 /// The parts of grading one submission, in this process, one after the other, each once, as
-/// the child runs them: a pipeline is created (and compiled by llvmpipe at its first draw) per
-/// scene, as in grading, so nothing here is warmer than there.
+/// the child runs them: one pipeline per submission (compiled by llvmpipe at its first draw),
+/// retargeted to each further scene, as in grading, so nothing here is warmer than there.
 fn parts_of(dir: &Path, reference_dir: &Path) -> Parts {
     let mut p = Parts::default();
     let (t, (db, program)) = once(|| {
@@ -93,14 +93,21 @@ fn parts_of(dir: &Path, reference_dir: &Path) -> Parts {
     let renderer = Renderer::shared().expect("a wgpu adapter (lavapipe)");
     let kinds = [scenes::LightKind::Directional, scenes::LightKind::Point];
     let (set, _) = scenes::applicable(scenes::default_set(), &kinds, None).unwrap();
+    let mut ready: Option<render::gpu::Prepared> = None;
     for spec in &set {
         let scene = scenes::prepare(spec, &kinds, None).unwrap().unwrap();
-        let (t, prepared) = once(|| {
+        let (t, ()) = once(|| {
             let bound = render::bind(&program, &scene, &profile).unwrap();
-            renderer.prepare(&bound, &scene).unwrap()
+            let reused = ready
+                .as_mut()
+                .is_some_and(|r| renderer.retarget(r, &bound, &scene));
+            if !reused {
+                ready = Some(renderer.prepare(&bound, &scene).unwrap());
+            }
         });
         p.pipeline += ms(t);
-        let (t, frame) = once(|| renderer.draw(&prepared, &scene).unwrap());
+        let prepared = ready.as_ref().expect("prepared");
+        let (t, frame) = once(|| renderer.draw(prepared, &scene).unwrap());
         p.draw += ms(t);
         if frame.nan_inf() != (0, 0) && p.explain == 0.0 {
             // The grader explains the first scene with NaN pixels.

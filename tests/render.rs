@@ -163,6 +163,43 @@ fn repeated_renders_are_byte_identical() {
     assert_eq!(a.to_rgba8().as_raw(), b.to_rgba8().as_raw());
 }
 
+/// A prepared program pointed at other scenes (`Renderer::retarget`, as grading does) draws
+/// exactly what a fresh pipeline draws: other lights, material, camera and scale, and another
+/// mesh; a scene of another size needs a new pipeline.
+#[test]
+fn retargeted_draws_equal_fresh_ones() {
+    let renderer = Renderer::shared().expect("a wgpu adapter");
+    let (_, p) = program("shaders/glsl/phong");
+    let first = scene(Some("fixtures/scenes/spot.toml"), |_| {});
+    let others = [
+        scene(None, |_| {}),
+        scene(None, |s| {
+            s.material.kd = glam::Vec3::new(0.2, 0.7, 0.3);
+            s.object.scale = glam::Vec3::new(2.0, 0.8, 1.2);
+            s.camera.position = glam::Vec3::new(3.0, 2.0, 4.0);
+        }),
+        scene(None, fine_sphere),
+    ];
+    let bound = render::bind(&p, &first, &Profile::default()).unwrap();
+    let mut prepared = renderer.prepare(&bound, &first).unwrap();
+    for (i, s) in others.iter().enumerate() {
+        let bound = render::bind(&p, s, &Profile::default()).unwrap();
+        assert!(renderer.retarget(&mut prepared, &bound, s), "scene {i}");
+        let reused = renderer.draw(&prepared, s).unwrap();
+        let fresh = renderer.render(&bound, s).unwrap();
+        assert!(
+            reused.rgba == fresh.rgba && reused.depth == fresh.depth,
+            "scene {i}: the retargeted draw differs from a fresh one"
+        );
+    }
+    let small = scene(None, |s| {
+        s.render.width = 64;
+        s.render.height = 64;
+    });
+    let bound = render::bind(&p, &small, &Profile::default()).unwrap();
+    assert!(!renderer.retarget(&mut prepared, &bound, &small));
+}
+
 /// Per-image FLIP thresholds: lavapipe is deterministic, so these only leave room for other
 /// drivers (GPUs differ from llvmpipe by a few 8-bit levels on edges, NOTES.md).
 struct Threshold {

@@ -224,6 +224,8 @@ pub fn grade(
         let t = Instant::now();
         let renderer = Renderer::shared()?;
         result.timings.device_ms = ms(t);
+        // One pipeline, targets and readback buffer for every scene they fit (see `retarget`).
+        let mut ready: Option<render::gpu::Prepared> = None;
         for (spec, scene) in job.scenes.iter().zip(prepared) {
             let t = Instant::now();
             let bound = match render::bind(&program, &scene, &profile) {
@@ -234,7 +236,17 @@ pub fn grade(
                     break;
                 }
             };
-            let rendered = renderer.render(&bound, &scene);
+            let reused = ready
+                .as_mut()
+                .is_some_and(|p| renderer.retarget(p, &bound, &scene));
+            let rendered = match (&ready, reused) {
+                (Some(p), true) => renderer.draw(p, &scene),
+                _ => renderer.prepare(&bound, &scene).and_then(|p| {
+                    let f = renderer.draw(&p, &scene);
+                    ready = Some(p);
+                    f
+                }),
+            };
             result.timings.render_ms += ms(t);
             let frame = match rendered {
                 Ok(f) => f,

@@ -209,6 +209,7 @@ impl Renderer {
         let max_group = bound.buffers.iter().map(|b| b.group).max();
         let mut layouts = Vec::new();
         let mut groups = Vec::new();
+        let mut uniforms = Vec::new();
         if let Some(max_group) = max_group {
             for g in 0..=max_group {
                 let entries: Vec<_> = bound
@@ -252,6 +253,7 @@ impl Renderer {
                         resource: buf.as_entire_binding(),
                     })
                     .collect();
+                uniforms.extend(buffers.iter().map(|(b, buf)| (g, *b, buf.clone())));
                 groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
                     label: None,
                     layout: &layout,
@@ -267,13 +269,8 @@ impl Renderer {
             immediate_size: 0,
         });
 
-        // One interleaved vertex buffer: position then normal, 3 floats each.
         let mesh = &scene.mesh;
-        let mut vertices: Vec<f32> = Vec::with_capacity(mesh.positions.len() * 6);
-        for (p, n) in mesh.positions.iter().zip(&mesh.normals) {
-            vertices.extend_from_slice(p);
-            vertices.extend_from_slice(n);
-        }
+        let vertices = interleaved(mesh);
         let attributes: Vec<wgpu::VertexAttribute> = bound
             .vertex_inputs
             .iter()
@@ -409,6 +406,9 @@ impl Renderer {
         Ok(Prepared {
             pipeline,
             groups,
+            uniforms,
+            mesh_source: scene.object.mesh.clone(),
+            depth_test: scene.render.depth_test,
             vertex_buffer,
             index_buffer,
             index_count: mesh.indices.len() as u32,
@@ -420,6 +420,51 @@ impl Renderer {
             width: w,
             height: h,
         })
+    }
+
+    /// Points a prepared program at another scene it can draw without a new pipeline (the same
+    /// size and depth test, the same uniform layout): rewrites its uniforms, and its mesh when the
+    /// scene's differs, keeping the pipeline, targets and readback buffer, so a batch of scenes
+    /// does not allocate and fault in fresh device memory for each. `false`, with nothing
+    /// changed, when the scene needs a new [`Prepared`].
+    pub fn retarget(&self, p: &mut Prepared, bound: &Bound, scene: &Scene) -> bool {
+        if (scene.render.width, scene.render.height) != (p.width, p.height)
+            || scene.render.depth_test != p.depth_test
+            || bound.buffers.len() != p.uniforms.len()
+        {
+            return false;
+        }
+        let mut targets = Vec::with_capacity(bound.buffers.len());
+        for b in &bound.buffers {
+            match p.uniforms.iter().find(|(g, bi, buf)| {
+                *g == b.group && *bi == b.binding && buf.size() == b.data.len().max(16) as u64
+            }) {
+                Some((_, _, buf)) => targets.push((buf, &b.data)),
+                None => return false,
+            }
+        }
+        let _turn = self.gate.lock().unwrap_or_else(|e| e.into_inner());
+        for (buf, data) in targets {
+            self.queue.write_buffer(buf, 0, data);
+        }
+        if scene.object.mesh != p.mesh_source {
+            let vertices = interleaved(&scene.mesh);
+            p.vertex_buffer = create_init(
+                &self.device,
+                &self.queue,
+                bytemuck::cast_slice(&vertices),
+                wgpu::BufferUsages::VERTEX,
+            );
+            p.index_buffer = create_init(
+                &self.device,
+                &self.queue,
+                bytemuck::cast_slice(&scene.mesh.indices),
+                wgpu::BufferUsages::INDEX,
+            );
+            p.index_count = scene.mesh.indices.len() as u32;
+            p.mesh_source = scene.object.mesh.clone();
+        }
+        true
     }
 
     /// Draws a prepared program and reads both targets back.
@@ -567,6 +612,10 @@ impl Renderer {
 pub struct Prepared {
     pipeline: wgpu::RenderPipeline,
     groups: Vec<wgpu::BindGroup>,
+    /// The uniform buffers behind `groups`: (group, binding, buffer).
+    uniforms: Vec<(u32, u32, wgpu::Buffer)>,
+    mesh_source: crate::scene::MeshSource,
+    depth_test: bool,
     vertex_buffer: wgpu::Buffer,
     index_buffer: wgpu::Buffer,
     index_count: u32,
@@ -577,6 +626,16 @@ pub struct Prepared {
     depth_row: u32,
     width: u32,
     height: u32,
+}
+
+/// One interleaved vertex buffer's contents: position then normal, 3 floats each.
+fn interleaved(mesh: &crate::scene::Mesh) -> Vec<f32> {
+    let mut vertices: Vec<f32> = Vec::with_capacity(mesh.positions.len() * 6);
+    for (p, n) in mesh.positions.iter().zip(&mesh.normals) {
+        vertices.extend_from_slice(p);
+        vertices.extend_from_slice(n);
+    }
+    vertices
 }
 
 fn padded_row(bytes: u32) -> u32 {
