@@ -103,6 +103,17 @@ fn rgb255(c: [f64; 3]) -> String {
     )
 }
 
+/// `bright` above `hi`, `dark` below `lo`: a brightness ratio against the reference that is off.
+fn off_ratio(ratio: f64, lo: f64, hi: f64) -> Option<&'static str> {
+    if ratio > hi {
+        Some("bright")
+    } else if ratio < lo {
+        Some("dark")
+    } else {
+        None
+    }
+}
+
 fn wrong(term: Term, message: impl Into<String>, scenes: &[&str]) -> TermResult {
     TermResult {
         term,
@@ -209,17 +220,10 @@ fn diffuse(shot: &Shot) -> TermResult {
     }
     let ratio = s.energy / r.energy.max(1e-9);
     // The scene failed already: a few percent of brightness is the likely reason.
-    if ratio > 1.03 {
+    if let Some(w) = off_ratio(ratio, 0.97, 1.03) {
         return wrong(
             t,
-            format!("diffuse term is too bright ({ratio:.2}x the reference)"),
-            &names,
-        );
-    }
-    if ratio < 0.97 {
-        return wrong(
-            t,
-            format!("diffuse term is too dark ({ratio:.2}x the reference)"),
+            format!("diffuse term is too {w} ({ratio:.2}x the reference)"),
             &names,
         );
     }
@@ -279,17 +283,10 @@ fn specular(shot: &Shot) -> TermResult {
         );
     }
     let ratio = s.energy / r.energy.max(1e-9);
-    if ratio > 1.05 {
+    if let Some(w) = off_ratio(ratio, 0.95, 1.05) {
         return wrong(
             t,
-            format!("specular highlight too bright ({ratio:.2}x the reference)"),
-            &names,
-        );
-    }
-    if ratio < 0.95 {
-        return wrong(
-            t,
-            format!("specular highlight too dark ({ratio:.2}x the reference)"),
+            format!("specular highlight too {w} ({ratio:.2}x the reference)"),
             &names,
         );
     }
@@ -410,17 +407,10 @@ fn spot(shot: &Shot) -> TermResult {
         );
     }
     let ratio = s_in.energy / r_in.energy.max(1e-9);
-    if ratio > 1.2 {
+    if let Some(w) = off_ratio(ratio, 0.83, 1.2) {
         return wrong(
             t,
-            format!("spot light too bright inside the cone ({ratio:.2}x)"),
-            &names,
-        );
-    }
-    if ratio < 0.83 {
-        return wrong(
-            t,
-            format!("spot light too dark inside the cone ({ratio:.2}x)"),
+            format!("spot light too {w} inside the cone ({ratio:.2}x)"),
             &names,
         );
     }
