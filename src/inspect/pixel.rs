@@ -274,12 +274,8 @@ pub fn render_quantities(
     let mut frames = Vec::new();
     for (class, site) in chosen {
         let inspected = rewrite(db, program, site.stage(), site.line)?;
-        let bound = render::bind(&inspected.program, scene, profile).map_err(|d| {
-            PixelError::Render(
-                d.first()
-                    .map_or("the program does not bind".into(), |d| d.message.clone()),
-            )
-        })?;
+        let bound = render::bind(&inspected.program, scene, profile)
+            .map_err(|d| PixelError::Render(render::bind::messages(&d)))?;
         let frame = renderer
             .render(&bound, scene)
             .map_err(|e| PixelError::Render(e.to_string()))?;

@@ -139,10 +139,8 @@ struct Prober<'a> {
 
 impl Prober<'_> {
     fn draw(&mut self, scene: &Scene) -> Result<Frame, String> {
-        let bound = render::bind(self.program, scene, self.profile).map_err(|d| {
-            d.first()
-                .map_or("the program does not bind".into(), |d| d.message.clone())
-        })?;
+        let bound = render::bind(self.program, scene, self.profile)
+            .map_err(|d| render::bind::messages(&d))?;
         self.renders += 1;
         self.renderer
             .render(&bound, scene)
@@ -295,10 +293,7 @@ fn probe_all(
     out: &mut Outcomes,
 ) -> Result<(), String> {
     let all = base_scene(&[Kind::Directional, Kind::Point, Kind::Spot]);
-    let bound = render::bind(p.program, &all, p.profile).map_err(|d| {
-        d.first()
-            .map_or("the program does not bind".into(), |d| d.message.clone())
-    })?;
+    let bound = render::bind(p.program, &all, p.profile).map_err(|d| render::bind::messages(&d))?;
     let reads = |q: Quantity| bound.bound.iter().any(|(_, b)| *b == q);
     let name_of = |q: Quantity| {
         declared

@@ -236,6 +236,9 @@ fn decl_span(
 
 /// A failed [`bind`]'s diagnostics as one line, for errors that carry text.
 pub fn messages(diagnostics: &[Diagnostic]) -> String {
+    if diagnostics.is_empty() {
+        return "the program does not bind".into();
+    }
     diagnostics
         .iter()
         .map(|d| d.message.clone())

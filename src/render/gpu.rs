@@ -270,7 +270,6 @@ impl Renderer {
         });
 
         let mesh = &scene.mesh;
-        let vertices = interleaved(mesh);
         let attributes: Vec<wgpu::VertexAttribute> = bound
             .vertex_inputs
             .iter()
@@ -283,18 +282,7 @@ impl Renderer {
                 shader_location: vi.location,
             })
             .collect();
-        let vertex_buffer = create_init(
-            device,
-            &self.queue,
-            bytemuck::cast_slice(&vertices),
-            wgpu::BufferUsages::VERTEX,
-        );
-        let index_buffer = create_init(
-            device,
-            &self.queue,
-            bytemuck::cast_slice(&mesh.indices),
-            wgpu::BufferUsages::INDEX,
-        );
+        let (vertex_buffer, index_buffer) = self.mesh_buffers(mesh);
 
         let vs_ep = program.entry_point(vs).name.clone();
         let fs_ep = program.entry_point(fs).name.clone();
@@ -422,6 +410,25 @@ impl Renderer {
         })
     }
 
+    /// The mesh's vertex buffer (position then normal, 3 floats each) and index buffer.
+    fn mesh_buffers(&self, mesh: &crate::scene::Mesh) -> (wgpu::Buffer, wgpu::Buffer) {
+        let vertices = interleaved(mesh);
+        (
+            create_init(
+                &self.device,
+                &self.queue,
+                bytemuck::cast_slice(&vertices),
+                wgpu::BufferUsages::VERTEX,
+            ),
+            create_init(
+                &self.device,
+                &self.queue,
+                bytemuck::cast_slice(&mesh.indices),
+                wgpu::BufferUsages::INDEX,
+            ),
+        )
+    }
+
     /// Points a prepared program at another scene it can draw without a new pipeline (the same
     /// size and depth test, the same uniform layout): rewrites its uniforms, and its mesh when the
     /// scene's differs, keeping the pipeline, targets and readback buffer, so a batch of scenes
@@ -448,19 +455,7 @@ impl Renderer {
             self.queue.write_buffer(buf, 0, data);
         }
         if scene.object.mesh != p.mesh_source {
-            let vertices = interleaved(&scene.mesh);
-            p.vertex_buffer = create_init(
-                &self.device,
-                &self.queue,
-                bytemuck::cast_slice(&vertices),
-                wgpu::BufferUsages::VERTEX,
-            );
-            p.index_buffer = create_init(
-                &self.device,
-                &self.queue,
-                bytemuck::cast_slice(&scene.mesh.indices),
-                wgpu::BufferUsages::INDEX,
-            );
+            (p.vertex_buffer, p.index_buffer) = self.mesh_buffers(&scene.mesh);
             p.index_count = scene.mesh.indices.len() as u32;
             p.mesh_source = scene.object.mesh.clone();
         }
