@@ -241,7 +241,11 @@ fn outputs(
         Format::Human => {
             let width = plain
                 .iter()
-                .map(|r| r.name.len())
+                .map(|r| {
+                    shadecheck::diagnostics::terminal_safe(&r.name)
+                        .chars()
+                        .count()
+                })
                 .max()
                 .unwrap_or(10)
                 .max(10);
@@ -253,11 +257,11 @@ fn outputs(
                 let passed = r.scenes.iter().filter(|s| s.passed).count();
                 println!(
                     "{:<width$}  {:<7}  {:>5.2}  {:>6}  {}",
-                    r.name,
+                    shadecheck::diagnostics::terminal_safe(&r.name),
                     r.status.word(),
                     r.score,
                     format!("{passed}/{}", job.scenes.len()),
-                    r.message
+                    shadecheck::diagnostics::terminal_safe(&r.message)
                 );
             }
             println!(
@@ -272,6 +276,21 @@ fn outputs(
             );
             for s in &summary.skipped_scenes {
                 eprintln!("note: scene {} skipped: {}", s.scene, s.reason);
+            }
+            for g in &summary.identical {
+                eprintln!(
+                    "note: identical sources: {}",
+                    g.iter()
+                        .map(|n| shadecheck::diagnostics::terminal_safe(n))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
+            for n in &summary.same_as_reference {
+                eprintln!(
+                    "note: {} has the reference's sources",
+                    shadecheck::diagnostics::terminal_safe(n)
+                );
             }
             for p in [gradescope_path, report_path].into_iter().flatten() {
                 eprintln!("wrote {}", p.display());
@@ -384,6 +403,7 @@ pub fn grade_one(args: GradeOneArgs) -> Result<u8> {
         }
         let a: batch::Assignment =
             serde_json::from_str(&line).context("cannot parse the assignment")?;
+        close_stdin();
         (a.name, a.dir)
     } else {
         (args.name.unwrap_or_default(), args.dir.unwrap_or_default())
@@ -432,4 +452,16 @@ fn watchdog(limit: Duration) {
         #[cfg(not(unix))]
         std::process::exit(124);
     });
+}
+
+/// Standard input from /dev/null from here on: the assignment was the only input a child takes.
+fn close_stdin() {
+    #[cfg(unix)]
+    if let Ok(null) = std::fs::File::open("/dev/null") {
+        use std::os::fd::AsRawFd;
+        // SAFETY: dup2 onto fd 0 with a valid open descriptor; no Rust object owns fd 0's handle.
+        unsafe {
+            libc::dup2(null.as_raw_fd(), 0);
+        }
+    }
 }

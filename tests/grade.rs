@@ -766,3 +766,139 @@ fn report_loads_in_headless_chromium_with_every_image() {
         .count();
     assert!(blue > 10_000, "{blue} background pixels");
 }
+
+/// A hostile class built at test time (links cannot be shipped portably): a shader linked to a
+/// secret file of the grader's, one linked to `/proc/self/environ`, a submission folder that is a
+/// link to the reference, shaders linked to the reference's, two identical copies and a name with
+/// terminal escape codes. Nothing of the secrets may reach any output; the links are refused.
+#[test]
+#[cfg(unix)]
+fn hostile_submissions_never_leak_the_graders_files() {
+    use std::os::unix::fs::symlink;
+    let _t = turn();
+    let base = common::scratch_dir("grade-hostile");
+    let class = base.join("class");
+    let reference = root().join(REFERENCE);
+    let secret = base.join("grader-secret.txt");
+    std::fs::write(&secret, "GRADER_SECRET_7f3a9 line one\nsecond line\n").unwrap();
+    let copy_of_reference = |dir: &Path| {
+        std::fs::create_dir_all(dir).unwrap();
+        for f in ["phong.vs", "phong.fs"] {
+            std::fs::copy(reference.join(f), dir.join(f)).unwrap();
+        }
+    };
+    let secret_link = class.join("secret_link");
+    std::fs::create_dir_all(&secret_link).unwrap();
+    std::fs::copy(reference.join("phong.vs"), secret_link.join("phong.vs")).unwrap();
+    symlink(&secret, secret_link.join("phong.fs")).unwrap();
+    let environ = class.join("environ_link");
+    std::fs::create_dir_all(&environ).unwrap();
+    std::fs::copy(reference.join("phong.vs"), environ.join("phong.vs")).unwrap();
+    symlink("/proc/self/environ", environ.join("phong.fs")).unwrap();
+    symlink(&reference, class.join("folder_link")).unwrap();
+    let linked = class.join("shaders_linked");
+    std::fs::create_dir_all(&linked).unwrap();
+    for f in ["phong.vs", "phong.fs"] {
+        symlink(reference.join(f), linked.join(f)).unwrap();
+    }
+    copy_of_reference(&class.join("copy_a"));
+    copy_of_reference(&class.join("copy_b"));
+    let escape = "esc\u{1b}]0;pwned\u{7}\r\nname";
+    copy_of_reference(&class.join(escape));
+    let out = base.join("out");
+    let gradescope = base.join("gradescope.json");
+    let report = base.join("report.html");
+    let run_grade = |format: &str| {
+        let mut c = Command::new(common::bin());
+        c.arg("grade")
+            .arg(&class)
+            .arg("--reference")
+            .arg(&reference)
+            .arg("--out")
+            .arg(&out)
+            .args(COMMON)
+            .args(["--format", format, "--gradescope"])
+            .arg(&gradescope)
+            .arg("--report")
+            .arg(&report)
+            .env("NO_COLOR", "1")
+            .env("GRADER_TOKEN", "GRADER_SECRET_ENV_51c2")
+            .current_dir(root());
+        run(c)
+    };
+    let o = run_grade("json");
+    let doc = json_of(&o);
+    for name in [
+        "secret_link",
+        "environ_link",
+        "folder_link",
+        "shaders_linked",
+    ] {
+        let s = submission(&doc, name);
+        assert_eq!(s["status"], "error", "{name}: {s}");
+        assert!(
+            s["message"].as_str().unwrap().contains("link"),
+            "{name}: {}",
+            s["message"]
+        );
+    }
+    assert!(submission(&doc, "secret_link")["message"]
+        .as_str()
+        .unwrap()
+        .contains("`phong.fs` is a link to a file outside the submission"));
+    for name in ["copy_a", "copy_b", escape] {
+        assert_eq!(submission(&doc, name)["status"], "pass", "{name}");
+    }
+    let identical = &doc["summary"]["identical"];
+    assert_eq!(identical.as_array().unwrap().len(), 1, "{identical}");
+    let group: Vec<&str> = identical[0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(group, ["copy_a", "copy_b", escape]);
+    assert_eq!(
+        doc["summary"]["same_as_reference"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+    // No secret in anything written or printed.
+    let human = run_grade("human");
+    let mut texts = vec![
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+        String::from_utf8_lossy(&human.stdout).into_owned(),
+        String::from_utf8_lossy(&human.stderr).into_owned(),
+    ];
+    fn walk(dir: &Path, texts: &mut Vec<String>) {
+        for e in std::fs::read_dir(dir).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(&p, texts);
+            } else {
+                texts.push(String::from_utf8_lossy(&std::fs::read(&p).unwrap()).into_owned());
+            }
+        }
+    }
+    walk(&out, &mut texts);
+    texts.push(std::fs::read_to_string(&gradescope).unwrap());
+    texts.push(std::fs::read_to_string(&report).unwrap());
+    for t in &texts {
+        assert!(!t.contains("GRADER_SECRET"), "a secret leaked:\n{t}");
+        assert!(!t.contains("grader-secret.txt"), "the target's path leaked");
+    }
+    // The terminal table escapes control characters in names.
+    let table = String::from_utf8_lossy(&human.stdout);
+    assert!(
+        !table.contains('\u{1b}') && table.contains("esc\\e]0;pwned"),
+        "{table}"
+    );
+    let notes = String::from_utf8_lossy(&human.stderr);
+    assert!(
+        notes.contains("note: identical sources: copy_a, copy_b"),
+        "{notes}"
+    );
+}

@@ -362,3 +362,20 @@ mod tests {
         assert_eq!(d0["end_column"], 4);
     }
 }
+
+/// A name as it may be printed to a terminal: control characters escaped (`\e`, `\r`, `\n`,
+/// `\t`, otherwise `\u{..}`), so a folder name cannot move the cursor or retitle the window.
+pub fn terminal_safe(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '\u{1b}' => out.push_str("\\e"),
+            '\r' => out.push_str("\\r"),
+            '\n' => out.push_str("\\n"),
+            '\t' => out.push_str("\\t"),
+            c if c.is_control() => out.push_str(&format!("\\u{{{:x}}}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out
+}

@@ -66,9 +66,10 @@ pub fn list_submissions(dir: &Path) -> Result<Vec<Submission>, GradeError> {
             .ok()
             .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
             .unwrap_or_else(|| "submission".into());
+        // The folder the grader named: resolved, so a link there is the grader's choice.
         return Ok(vec![Submission {
             name,
-            dir: dir.to_path_buf(),
+            dir: dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf()),
         }]);
     }
     if subs.is_empty() {
@@ -174,6 +175,7 @@ pub fn setup(
         path: ref_dir.clone(),
         source,
     })?;
+    let mut reference_sources = String::new();
     let (kind, kinds, specs, skipped) = if has_shaders(reference) {
         let mut db = SourceDb::new();
         let (programs, mut diags) =
@@ -190,6 +192,7 @@ pub fn setup(
             Some(p) if !diags.iter().any(Diagnostic::is_error) => p,
             _ => return Err(SetupError::Reference(db, diags)),
         };
+        reference_sources = super::sources_hash(&db, &programs[0]);
         let kinds = light_kinds(&program).map_err(|d| SetupError::Reference(db.clone(), d))?;
         let (mut specs, skipped) = scenes::applicable(set, &kinds, opts.size)?;
         let renderer = Renderer::shared().map_err(GradeError::from)?;
@@ -322,6 +325,7 @@ pub fn setup(
         config: opts.config.clone(),
         timeout_s: opts.timeout_s,
         reference_hash: h.hex(),
+        reference_sources,
     };
     let json = serde_json::to_vec_pretty(&job).expect("a job serializes");
     write_atomic(&out.job(), &json)?;
@@ -379,29 +383,24 @@ fn unfinished(
         detail,
         elapsed,
     } = why;
-    let mut r = read_result(&out.partial(&sub.name)).unwrap_or_else(|_| SubmissionResult {
-        name: sub.name.clone(),
-        status,
-        score: 0.0,
-        message: String::new(),
-        scenes: Vec::new(),
-        terms: Vec::new(),
-        diagnostics: Vec::new(),
-        lint: Vec::new(),
-        penalty: 0.0,
-        diagnostics_text: String::new(),
-        lint_text: String::new(),
-        elapsed_s: 0.0,
-        timings: Default::default(),
-        fingerprint: fp.to_string(),
-    });
-    let next = job.scenes.get(r.scenes.len()).map(|s| s.name.clone());
-    let message = match (&next, status) {
-        (Some(n), Status::Timeout) => {
-            format!("{message}, while rendering scene `{n}` (an endless or very heavy loop?)")
+    let mut r = read_result(&out.partial(&sub.name))
+        .unwrap_or_else(|_| SubmissionResult::new(&sub.name, status, fp));
+    // The phase the child last reported; a child that reported nothing was still checking.
+    let phase = match r.phase.as_str() {
+        "" if r.timings.check_ms == 0.0 => "checking the program".to_string(),
+        "" => job
+            .scenes
+            .get(r.scenes.len())
+            .map_or(String::new(), |s| format!("rendering scene `{}`", s.name)),
+        p => p.to_string(),
+    };
+    let message = match (phase.is_empty(), status) {
+        (false, Status::Timeout) => {
+            format!("{message}, while {phase} (an endless or very heavy loop?)")
         }
-        (None, Status::Timeout) => format!("{message} (an endless or very heavy loop?)"),
-        _ => message,
+        (true, Status::Timeout) => format!("{message} (an endless or very heavy loop?)"),
+        (false, _) => format!("{message}, while {phase}"),
+        (true, _) => message,
     };
     let mut d = Diagnostic::error(
         if status == Status::Timeout {
@@ -422,6 +421,7 @@ fn unfinished(
     r.score = 0.0;
     r.message = message;
     r.terms.clear();
+    r.phase.clear();
     r.elapsed_s = elapsed.as_secs_f64();
     r.fingerprint = fp.to_string();
     r
@@ -479,6 +479,13 @@ impl Spare {
             .stdin(Stdio::piped())
             .stdout(Stdio::null())
             .stderr(stderr);
+        // The child sees only what drawing needs, not the grader's environment (tokens, keys).
+        cmd.env_clear();
+        for (k, v) in std::env::vars_os() {
+            if child_keeps(&k.to_string_lossy()) {
+                cmd.env(k, v);
+            }
+        }
         // Each child gets its share of the cores (rayon for FLIP, llvmpipe for the draw).
         for var in ["RAYON_NUM_THREADS", "LP_NUM_THREADS"] {
             if std::env::var_os(var).is_none() {
@@ -504,6 +511,35 @@ impl Spare {
         let _ = self.child.wait();
         let _ = std::fs::remove_file(&self.stderr_path);
     }
+}
+
+/// The environment variables a grading child inherits: the loader's and the drivers' (Vulkan,
+/// Mesa, EGL, wgpu), thread counts, locale and temporary folder, and shadecheck's own test hooks.
+/// Everything else, secrets included, is dropped.
+pub fn child_keeps(var: &str) -> bool {
+    const EXACT: [&str; 10] = [
+        "PATH",
+        "HOME",
+        "XDG_CACHE_HOME",
+        "LD_LIBRARY_PATH",
+        "TMPDIR",
+        "LANG",
+        "XDG_RUNTIME_DIR",
+        "RAYON_NUM_THREADS",
+        "RUST_BACKTRACE",
+        "DISPLAY",
+    ];
+    const PREFIX: [&str; 8] = [
+        "VK_",
+        "MESA_",
+        "LP_",
+        "GALLIUM_",
+        "EGL_",
+        "LIBGL_",
+        "WGPU_",
+        "SHADECHECK_",
+    ];
+    EXACT.contains(&var) || PREFIX.iter().any(|p| var.starts_with(p))
 }
 
 /// Runs one submission in `spare` to completion or its time limit.

@@ -68,6 +68,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::diagnostics::SourceDb;
+
 pub use scenes::{LightKind, Role, SceneSpec, Term};
 
 /// The default time limit per submission.
@@ -287,6 +289,9 @@ pub struct Job {
     pub timeout_s: f64,
     /// Hash of the reference images, so a changed reference regrades everything.
     pub reference_hash: String,
+    /// [`sources_hash`] of the reference program (empty for an image reference).
+    #[serde(default)]
+    pub reference_sources: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -379,6 +384,62 @@ pub struct SubmissionResult {
     #[serde(default)]
     pub timings: Timings,
     pub fingerprint: String,
+    /// A hash of the shader texts graded (see [`sources_hash`]); empty when nothing was read.
+    /// Equal hashes mean identical sources: the summary lists them.
+    #[serde(default)]
+    pub sources: String,
+    /// What the child was doing when this was written ("linting", "rendering scene `x`"): in
+    /// `partial.json`, so a time limit or crash names the phase it hit. Empty when finished.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub phase: String,
+}
+
+impl SubmissionResult {
+    /// A result with nothing graded yet.
+    pub fn new(name: &str, status: Status, fingerprint: &str) -> SubmissionResult {
+        SubmissionResult {
+            name: name.to_string(),
+            status,
+            score: 0.0,
+            message: String::new(),
+            scenes: Vec::new(),
+            terms: Vec::new(),
+            diagnostics: Vec::new(),
+            lint: Vec::new(),
+            penalty: 0.0,
+            diagnostics_text: String::new(),
+            lint_text: String::new(),
+            elapsed_s: 0.0,
+            timings: Timings::default(),
+            fingerprint: fingerprint.to_string(),
+            sources: String::new(),
+            phase: String::new(),
+        }
+    }
+}
+
+/// A hash of a program's shader texts, independent of file names and order, of line endings and
+/// of trailing blanks: two submissions with the same hash hand in the same code.
+pub fn sources_hash(db: &SourceDb, program: &crate::source::Program) -> String {
+    let mut texts: Vec<String> = program
+        .files
+        .iter()
+        .map(|f| {
+            let t = db.text(f.id);
+            let mut norm: String = t.lines().map(|l| l.trim_end().to_string() + "\n").collect();
+            if let Some(b) = &f.binary {
+                norm.push_str(&format!("{b:?}"));
+            }
+            norm.trim_end().to_string()
+        })
+        .collect();
+    texts.sort();
+    let mut h = Fnv::default();
+    for t in &texts {
+        h.write(t.as_bytes());
+        h.write(&[0]);
+    }
+    h.hex()
 }
 
 /// Milliseconds per phase of grading one submission (inside the child).
@@ -413,6 +474,12 @@ pub struct Summary {
     pub skipped_scenes: Vec<Skipped>,
     pub thresholds: Thresholds,
     pub penalties: BTreeMap<String, f64>,
+    /// Groups of submissions whose sources are identical (a note, not a verdict).
+    #[serde(default)]
+    pub identical: Vec<Vec<String>>,
+    /// Submissions whose sources are identical to the reference program's.
+    #[serde(default)]
+    pub same_as_reference: Vec<String>,
 }
 
 /// `grade --format json`: `{"submissions": [...], "summary": {...}}`.
@@ -443,8 +510,32 @@ impl Summary {
             skipped_scenes: job.skipped.clone(),
             thresholds: job.config.thresholds,
             penalties: job.config.penalties.clone(),
+            identical: identical_groups(results),
+            same_as_reference: results
+                .iter()
+                .filter(|r| !r.sources.is_empty() && r.sources == job.reference_sources)
+                .map(|r| r.name.clone())
+                .collect(),
         }
     }
+}
+
+/// Names of submissions sharing a sources hash, groups of two or more, sorted.
+fn identical_groups(results: &[SubmissionResult]) -> Vec<Vec<String>> {
+    let mut by: BTreeMap<&str, Vec<String>> = BTreeMap::new();
+    for r in results.iter().filter(|r| !r.sources.is_empty()) {
+        by.entry(&r.sources).or_default().push(r.name.clone());
+    }
+    let mut groups: Vec<Vec<String>> = by
+        .into_values()
+        .filter(|g| g.len() > 1)
+        .map(|mut g| {
+            g.sort();
+            g
+        })
+        .collect();
+    groups.sort();
+    groups
 }
 
 /// The 8-bit RGB image of a frame, exactly [`crate::render::Frame::to_rgba8`] without alpha (GL's
@@ -618,7 +709,19 @@ pub fn fingerprint(job_json: &[u8], submission: &Path) -> String {
                 .map(|n| n.as_encoded_bytes())
                 .unwrap_or_default(),
         );
-        h.write(&std::fs::read(&f).unwrap_or_default());
+        // A link is hashed by where it points, never read: its target may be a secret.
+        match std::fs::symlink_metadata(&f) {
+            Ok(m) if m.file_type().is_symlink() => {
+                h.write(b"link:");
+                h.write(
+                    std::fs::read_link(&f)
+                        .unwrap_or_default()
+                        .as_os_str()
+                        .as_encoded_bytes(),
+                );
+            }
+            _ => h.write(&std::fs::read(&f).unwrap_or_default()),
+        }
     }
     h.hex()
 }

@@ -96,25 +96,23 @@ pub fn grade(
     out: &OutDir,
     on_progress: &mut dyn FnMut(&SubmissionResult),
 ) -> Result<SubmissionResult, GradeError> {
+    let mut r = grade_phases(job, job_json, name, dir, out, on_progress)?;
+    r.phase.clear();
+    Ok(r)
+}
+
+fn grade_phases(
+    job: &Job,
+    job_json: &[u8],
+    name: &str,
+    dir: &Path,
+    out: &OutDir,
+    on_progress: &mut dyn FnMut(&SubmissionResult),
+) -> Result<SubmissionResult, GradeError> {
     let start = Instant::now();
     let mut db = SourceDb::new();
     let mut diags: Vec<Diagnostic> = Vec::new();
-    let mut result = SubmissionResult {
-        name: name.to_string(),
-        status: Status::Error,
-        score: 0.0,
-        message: String::new(),
-        scenes: Vec::new(),
-        terms: Vec::new(),
-        diagnostics: Vec::new(),
-        lint: Vec::new(),
-        penalty: 0.0,
-        diagnostics_text: String::new(),
-        lint_text: String::new(),
-        elapsed_s: 0.0,
-        timings: Default::default(),
-        fingerprint: fingerprint(job_json, dir),
-    };
+    let mut result = SubmissionResult::new(name, Status::Error, &fingerprint(job_json, dir));
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
     let finish = |mut r: SubmissionResult, db: &SourceDb, diags: &[Diagnostic]| {
         r.diagnostics = json_diags(db, diags);
@@ -123,11 +121,30 @@ pub fn grade(
         r
     };
 
-    // Load, build, link.
+    // Load, build, link. A submission is graded on its own files only: a folder that is a link,
+    // or a shader linked to a file outside the folder, is refused unread.
     let t = Instant::now();
-    let (programs, d) =
-        source::load_programs(&mut db, &[dir.to_path_buf()], &LoadOptions::default());
+    if std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink()) {
+        diags.push(
+            Diagnostic::error(
+                "link-outside",
+                format!("the submission folder `{name}` is a link; it was not read"),
+            )
+            .with_help("submit a folder of shader files, not a link to one"),
+        );
+        result.message = first_error("does not compile", &diags);
+        return Ok(finish(result, &db, &diags));
+    }
+    let load = LoadOptions {
+        links: source::Links::Refuse,
+        ..LoadOptions::default()
+    };
+    let (programs, d) = source::load_programs(&mut db, &[dir.to_path_buf()], &load);
     diags.extend(d);
+    // Only whole submissions are compared: one with a refused file would match on what is left.
+    if let (Some(p), false) = (programs.first(), diags.iter().any(Diagnostic::is_error)) {
+        result.sources = super::sources_hash(&db, p);
+    }
     let program = match programs.first() {
         Some(p) if programs.len() == 1 => {
             let (built, d) = front::build(&db, p);
@@ -153,6 +170,8 @@ pub fn grade(
 
     // Lint: reported, penalised by the job's table. A lint bug must not cost a student a grade.
     let profile = Profile::default();
+    result.phase = "linting".into();
+    on_progress(&finish(result.clone(), &db, &diags));
     let t = Instant::now();
     let findings = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         lint::lint(&db, &program, &profile, &LintOptions { static_only: true })
@@ -221,12 +240,16 @@ pub fn grade(
             Ok(())
         });
 
+        result.phase = "opening the GPU device".into();
+        on_progress(&finish(result.clone(), &db, &diags));
         let t = Instant::now();
         let renderer = Renderer::shared()?;
         result.timings.device_ms = ms(t);
         // One pipeline, targets and readback buffer for every scene they fit (see `retarget`).
         let mut ready: Option<render::gpu::Prepared> = None;
         for (spec, scene) in job.scenes.iter().zip(prepared) {
+            result.phase = format!("rendering scene `{}`", spec.name);
+            on_progress(&finish(result.clone(), &db, &diags));
             let t = Instant::now();
             let bound = match render::bind(&program, &scene, &profile) {
                 Ok(b) => b,

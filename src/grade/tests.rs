@@ -34,20 +34,11 @@ fn scene_result(name: &str, passed: bool) -> SceneResult {
 
 fn result(name: &str, status: Status, scenes: Vec<SceneResult>) -> SubmissionResult {
     SubmissionResult {
-        name: name.into(),
-        status,
         score: score(status, &scenes, 0.0),
-        message: String::new(),
         scenes,
-        terms: Vec::new(),
-        diagnostics: Vec::new(),
-        lint: Vec::new(),
-        penalty: 0.0,
-        diagnostics_text: String::new(),
-        lint_text: String::new(),
         elapsed_s: 0.5,
-        timings: Timings::default(),
         fingerprint: "0".into(),
+        ..SubmissionResult::new(name, status, "0")
     }
 }
 
@@ -422,6 +413,7 @@ fn job() -> Job {
         config: Config::default(),
         timeout_s: 10.0,
         reference_hash: "0".into(),
+        reference_sources: String::new(),
     }
 }
 

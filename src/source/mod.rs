@@ -9,6 +9,8 @@
 //! form one program. Files over [`MAX_FILE_BYTES`] are refused before parsing, so a huge input
 //! answers at once.
 
+pub mod guard;
+
 use std::path::{Path, PathBuf};
 
 use crate::diagnostics::{Diagnostic, FileId, SourceDb};
@@ -101,6 +103,47 @@ pub struct Program {
 pub struct LoadOptions {
     /// Stage for `.glsl` files (and any GLSL file whose extension says nothing).
     pub stage: Option<Stage>,
+    /// What to do with a file in a folder that is a link to a file outside that folder.
+    pub links: Links,
+}
+
+/// The policy for a symbolic link inside a program folder whose target lies outside the folder.
+/// A link inside the folder (`shader.fs -> phong.fs`) is always read.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Links {
+    /// Read it, with a `link-outside` warning naming the target (check, lint, render: the user
+    /// named the folder and may mean it).
+    #[default]
+    Warn,
+    /// Refuse it without reading or naming the target (grading: a submission is judged on its own
+    /// files, and what a student sees must not echo the grader's).
+    Refuse,
+}
+
+/// Where a folder's entry really lives, when it is a link leading out of the folder.
+enum Containment {
+    Inside,
+    /// A link whose target is outside `dir` (canonical target, when it resolves).
+    Outside(Option<PathBuf>),
+}
+
+fn containment(dir_canonical: Option<&Path>, file: &Path) -> Containment {
+    let is_link = std::fs::symlink_metadata(file).is_ok_and(|m| m.file_type().is_symlink());
+    if !is_link {
+        return Containment::Inside;
+    }
+    match (dir_canonical, file.canonicalize()) {
+        (Some(dir), Ok(target)) if target.starts_with(dir) => Containment::Inside,
+        (_, Ok(target)) => Containment::Outside(Some(target)),
+        (_, Err(_)) => Containment::Outside(None),
+    }
+}
+
+/// The file name alone, for messages a student may see.
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
 }
 
 /// Classifies a path by its extension. `None`: not a shader file.
@@ -184,6 +227,7 @@ pub fn load_file(
         }
     };
     let id = db.add(path, text);
+    guard::check(id, db.text(id))?;
     if language == Language::Glsl && stage.is_none() {
         return Err(Diagnostic::error(
             "stage",
@@ -242,7 +286,37 @@ pub fn load_programs(
                         name: path.display().to_string(),
                         files: Vec::new(),
                     };
+                    let dir_canonical = path.canonicalize().ok();
                     for f in files {
+                        if let Containment::Outside(target) =
+                            containment(dir_canonical.as_deref(), &f)
+                        {
+                            if opts.links == Links::Refuse {
+                                diags.push(
+                                    Diagnostic::error(
+                                        "link-outside",
+                                        format!(
+                                            "`{}` is a link to a file outside the submission; \
+                                             it was not read",
+                                            file_name(&f)
+                                        ),
+                                    )
+                                    .with_help("submit the shader file itself, not a link"),
+                                );
+                                continue;
+                            }
+                            let to = target
+                                .map(|t| format!("`{}`", t.display()))
+                                .unwrap_or_else(|| "a missing file".into());
+                            diags.push(Diagnostic::warning(
+                                "link-outside",
+                                format!(
+                                    "`{}` is a link to {to}, outside `{}`; read through the link",
+                                    f.display(),
+                                    path.display()
+                                ),
+                            ));
+                        }
                         match load_file(db, &f, opts) {
                             Ok(sf) => program.files.push(sf),
                             Err(d) => diags.push(d),
