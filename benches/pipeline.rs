@@ -1,6 +1,7 @@
 //! Criterion benchmarks of each stage on the course's programs: `cargo bench --bench pipeline`.
 //!
-//! check (load + dialect + naga parse/validate + link) of the lecture's Gouraud demo, transpile
+//! check (load + dialect + naga parse/validate + link) of the lecture's Gouraud demo, the depth
+//! guard alone on the same two files, transpile
 //! to SPIR-V and WGSL, a warm render + readback at 512x512, the f64 reference at 512x512, and
 //! FLIP on a 512x512 pair. Side-by-side ratios against other tools are in `scripts/bench-all.sh`.
 
@@ -38,6 +39,21 @@ fn benches(c: &mut Criterion) {
             })
         },
     );
+    // The depth guard's share of `check`: the same files' texts scanned alone (issue target:
+    // at most 2% of the check above).
+    let texts: Vec<String> = ["gouraud_shading_demo.vs", "gouraud_shading_demo.fs"]
+        .iter()
+        .filter_map(|f| {
+            std::fs::read_to_string(path("fixtures/programs/gouraud_demo").join(f)).ok()
+        })
+        .collect();
+    c.bench_function("depth guard on gouraud_demo (both stages)", |b| {
+        b.iter(|| {
+            for t in &texts {
+                std::hint::black_box(source::guard::check(0, t).is_ok());
+            }
+        })
+    });
     let (db, program) = build("shaders/glsl/phong");
     c.bench_function("transpile phong to SPIR-V", |b| {
         b.iter(|| transpile::transpile(&db, &program, Target::SpirV { flip_y: false }).unwrap())

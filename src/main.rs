@@ -93,6 +93,33 @@ impl std::str::FromStr for Size {
     }
 }
 
+/// `--sphere SLICESxSTACKS`, within the scene file's bounds.
+#[derive(Clone, Copy)]
+struct Tessellation(u32, u32);
+
+impl std::str::FromStr for Tessellation {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (a, b) = s
+            .split_once(['x', 'X', ','])
+            .ok_or("expected SLICESxSTACKS, e.g. 128x64")?;
+        let slices: u32 = a
+            .trim()
+            .parse()
+            .map_err(|_| format!("bad slice count `{a}`"))?;
+        let stacks: u32 = b
+            .trim()
+            .parse()
+            .map_err(|_| format!("bad stack count `{b}`"))?;
+        if !(3..=4096).contains(&slices) || !(2..=4096).contains(&stacks) {
+            return Err(format!(
+                "slices must be in 3..=4096 and stacks in 2..=4096 (as in a scene file), got {slices}x{stacks}"
+            ));
+        }
+        Ok(Tessellation(slices, stacks))
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Parse, validate and link-check programs, and check their bindings.
@@ -165,9 +192,10 @@ enum Command {
         /// Override the scene's framebuffer size.
         #[arg(long)]
         size: Option<Size>,
-        /// Override the sphere's tessellation, SLICESxSTACKS (e.g. 128x64).
+        /// Override the sphere's tessellation, SLICESxSTACKS (e.g. 128x64; slices 3..=4096,
+        /// stacks 2..=4096, as in a scene file).
         #[arg(long)]
-        sphere: Option<Size>,
+        sphere: Option<Tessellation>,
         /// Pick the coarsest sphere whose render is within this mean FLIP of the exact reference.
         #[arg(long, conflicts_with = "sphere")]
         error_budget: Option<f64>,
@@ -310,8 +338,16 @@ fn main() -> ExitCode {
     if std::env::var_os("SHADECHECK_BACKTRACE").is_none() {
         std::panic::set_hook(Box::new(|_| {}));
     }
-    let cli = Cli::parse();
-    match std::panic::catch_unwind(|| run(cli)) {
+    // The pipeline runs on a thread with a stack sized for the depth guard's limits: naga's
+    // parsers and back ends recurse once per nesting level (the main thread has 8 MiB).
+    let work = || std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(Cli::parse())));
+    let outcome = std::thread::Builder::new()
+        .name("shadecheck".into())
+        .stack_size(shadecheck::source::guard::STACK_BYTES)
+        .spawn(work)
+        .map(|h| h.join().unwrap_or_else(Err))
+        .unwrap_or_else(|_| work());
+    match outcome {
         Ok(Ok(code)) => ExitCode::from(code),
         Ok(Err(e)) => {
             eprintln!("error: {e:#}");
@@ -377,6 +413,7 @@ fn build_all(
 ) -> (Vec<front::Program>, Vec<Diagnostic>) {
     let opts = LoadOptions {
         stage: inputs.stage,
+        ..LoadOptions::default()
     };
     let (programs, mut diags) = source::load_programs(db, &inputs.paths, &opts);
     let mut built = Vec::new();
@@ -436,9 +473,23 @@ fn run(cli: Cli) -> Result<u8> {
                     return Ok(2);
                 }
             };
+            let size = std::fs::metadata(&rust)
+                .with_context(|| format!("cannot read {}", rust.display()))?
+                .len();
+            if size > layout::rust::MAX_RUST_BYTES {
+                anyhow::bail!(
+                    "{} is {size} bytes; Rust files over {} bytes are refused",
+                    rust.display(),
+                    layout::rust::MAX_RUST_BYTES
+                );
+            }
             let text = std::fs::read_to_string(&rust)
                 .with_context(|| format!("cannot read {}", rust.display()))?;
             let rust_file = db.add(&rust, text);
+            if let Err(d) = source::guard::check_rust(rust_file, db.text(rust_file)) {
+                print_diags(&db, &[d], format, use_color(color));
+                return Ok(2);
+            }
             let structs = match layout::rust::read(&db, rust_file) {
                 Ok(s) => s,
                 Err(d) => {
@@ -580,7 +631,7 @@ fn run(cli: Cli) -> Result<u8> {
             let (programs, mut diags) = build_all(&mut db, &inputs, None);
             let scene = match load_scene(&mut db, scene.as_deref(), size) {
                 Ok(mut s) => {
-                    if let Some(Size(slices, stacks)) = sphere {
+                    if let Some(Tessellation(slices, stacks)) = sphere {
                         s.set_sphere(slices, stacks);
                     }
                     Some(s)
@@ -763,7 +814,7 @@ fn run(cli: Cli) -> Result<u8> {
                         "{}",
                         diagnostics::render_human(&db, &d, use_color(ColorChoice::Auto))
                     );
-                    return Ok(1);
+                    return Ok(exit_code(&d).max(1));
                 }
             };
             let mut built = Vec::new();
@@ -837,7 +888,7 @@ fn run(cli: Cli) -> Result<u8> {
                         "{}",
                         diagnostics::render_human(&db, &d, use_color(ColorChoice::Auto))
                     );
-                    return Ok(1);
+                    return Ok(exit_code(&d).max(1));
                 }
             };
             let start = std::time::Instant::now();
@@ -854,6 +905,12 @@ fn run(cli: Cli) -> Result<u8> {
                 took.as_secs_f64() * 1e3,
                 output.display()
             );
+            let skipped = scene.lights.len() - scene.bound_lights().len();
+            if skipped > 0 {
+                println!(
+                    "note: {skipped} scene light(s) beyond the first of each kind not evaluated (a program is given one light per kind)"
+                );
+            }
             Ok(0)
         }
         Command::Compare {
@@ -1112,7 +1169,7 @@ fn run_inspect(
                 "{}",
                 diagnostics::render_human(&db, &d, use_color(ColorChoice::Auto))
             );
-            return Ok(2);
+            return Ok(exit_code(&d).max(1));
         }
     };
     if let Some(Size(x, y)) = pixel {
@@ -1226,6 +1283,10 @@ fn load_scene(
         None => Scene::default(),
         Some(p) => match Scene::load(p) {
             Ok(s) => s,
+            Err(e) if e.is_missing_file() => {
+                // A file that cannot be read is an I/O error (exit 2), like a missing shader.
+                return Err(vec![Diagnostic::error("io", e.to_string()).at_path(p)]);
+            }
             Err(e) => {
                 let text = std::fs::read_to_string(p).unwrap_or_default();
                 let id = db.add(p, text);

@@ -120,6 +120,44 @@ pub(super) fn member_span(
     unit.map.map(r.start + at..r.start + at + name.len())
 }
 
+/// [`member_span`] of every word in the struct's body at once (the first place each is written).
+fn member_spans(
+    unit: &Unit,
+    ty: Handle<Type>,
+    global: Option<Handle<naga::GlobalVariable>>,
+) -> HashMap<String, Span> {
+    let mut out = HashMap::new();
+    let Some(r) = region(unit, ty, global) else {
+        return out;
+    };
+    let Some(text) = unit.text.get(r.clone()) else {
+        return out;
+    };
+    let body = text.find('{').unwrap_or(0);
+    let ident = |c: char| c.is_alphanumeric() || c == '_';
+    let mut start = None;
+    for (i, c) in text[body..]
+        .char_indices()
+        .chain([(text.len() - body, ' ')])
+    {
+        match (ident(c), start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                let word = &text[body + s..body + i];
+                if !out.contains_key(word) {
+                    let at = r.start + body + s;
+                    if let Some(span) = unit.map.map(at..at + word.len()) {
+                        out.insert(word.to_string(), span);
+                    }
+                }
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
 fn find_word(text: &str, name: &str) -> Option<usize> {
     let ident = |c: char| c.is_alphanumeric() || c == '_';
     text.match_indices(name)
@@ -281,20 +319,33 @@ impl Cmp<'_> {
         } else {
             None
         };
+        // Looked up once per struct, not once per member: blocks can have thousands.
+        let decls: HashMap<&str, _> = default
+            .map(|d| {
+                d.members
+                    .iter()
+                    .rev()
+                    .map(|x| (x.name.as_str(), x))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let spans = if default.is_none() {
+            member_spans(self.unit, sty, top.then_some(self.block.global))
+        } else {
+            HashMap::new()
+        };
         members
             .iter()
             .map(|m| {
                 let name = m.name.clone().unwrap_or_default();
-                let decl = default.and_then(|d| d.members.iter().find(|x| x.name == name));
+                let decl = decls.get(name.as_str()).copied();
                 let written = decl
                     .map(|d| d.ty.split_whitespace().collect::<String>())
                     .filter(|t| t.starts_with("bool") || t.starts_with("bvec"));
                 Member {
                     span: match decl {
                         Some(d) => Some(d.decl.clone()),
-                        None => {
-                            member_span(self.unit, sty, top.then_some(self.block.global), &name)
-                        }
+                        None => spans.get(name.as_str()).cloned(),
                     },
                     name,
                     ty: m.ty,
@@ -421,12 +472,16 @@ impl Cmp<'_> {
         let cand: Vec<usize> = (0..n).filter(|&i| !is_pad(&host.fields[i])).collect();
         let mut pair: Vec<Option<usize>> = vec![None; members.len()];
         let mut taken = vec![false; n];
+        // Candidates by normalized name, in field order (one map, not a scan per member).
+        let mut by_name: HashMap<String, std::collections::VecDeque<usize>> = HashMap::new();
+        for &hi in &cand {
+            by_name
+                .entry(norm(&host.fields[hi].name))
+                .or_default()
+                .push_back(hi);
+        }
         for (mi, m) in members.iter().enumerate() {
-            let key = norm(&m.name);
-            if let Some(&hi) = cand
-                .iter()
-                .find(|&&hi| !taken[hi] && norm(&host.fields[hi].name) == key)
-            {
+            if let Some(hi) = by_name.get_mut(&norm(&m.name)).and_then(|q| q.pop_front()) {
                 pair[mi] = Some(hi);
                 taken[hi] = true;
             }

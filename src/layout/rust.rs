@@ -218,6 +218,12 @@ impl Reader<'_> {
                     if self.structs.contains_key(&name) {
                         return match self.resolve_struct(&name) {
                             Some(s) => HostTy::structure(s),
+                            None if self.stack.len() >= MAX_STRUCT_NESTING => unknown(
+                                name.clone(),
+                                format!(
+                                    "`{name}` nests structs deeper than {MAX_STRUCT_NESTING} levels"
+                                ),
+                            ),
                             None => unknown(
                                 name.clone(),
                                 format!("`{name}` is generic or contains itself"),
@@ -251,7 +257,9 @@ impl Reader<'_> {
         if let Some(m) = self.memo.get(name) {
             return m.clone();
         }
-        if self.stack.iter().any(|n| n == name) {
+        // A struct holds copies of the structs inside it: a chain of thousands would copy
+        // quadratically many fields. No host struct nests this deep.
+        if self.stack.iter().any(|n| n == name) || self.stack.len() >= MAX_STRUCT_NESTING {
             return None;
         }
         let s = *self.structs.get(name)?;
@@ -330,6 +338,11 @@ fn repr(attrs: &[syn::Attribute]) -> (Repr, Option<u32>, Option<u32>) {
     }
     (if c { Repr::C } else { Repr::Rust }, align, packed)
 }
+
+/// Rust files larger than this are refused unread (a host crate's file is a few tens of KiB).
+pub const MAX_RUST_BYTES: u64 = 1 << 20;
+/// Structs nested inside structs, at most.
+pub const MAX_STRUCT_NESTING: usize = 64;
 
 /// Reads every struct of a Rust file, in file order.
 pub fn read(db: &SourceDb, file: FileId) -> Result<Vec<HostStruct>, Diagnostic> {
