@@ -263,7 +263,9 @@ pub fn lint_with_probes(
     profile: &Profile,
     opts: &LintOptions,
 ) -> (Vec<Finding>, Option<probe::ProbeRun>) {
+    let started = std::time::Instant::now();
     let analysis = analysis::analyze(db, program, profile);
+    let analysis_ms = started.elapsed().as_secs_f64() * 1e3;
     let live = analysis.live();
     let cx = RuleCx {
         db,
@@ -282,6 +284,20 @@ pub fn lint_with_probes(
     out.extend(spaces::check(&cx));
     out.extend(zero_normalize::check(&cx));
     out.extend(stage::check(&cx));
+    if analysis.steps > analysis::interp::MAX_STEPS {
+        let file = program.units.first().map(|u| u.file);
+        let mut d = Diagnostic::note(
+            "analysis-budget",
+            format!(
+                "analysis stopped after {} steps ({analysis_ms:.0} ms): findings may be incomplete",
+                analysis::interp::MAX_STEPS
+            ),
+        );
+        if let Some(f) = file {
+            d = d.in_file(f);
+        }
+        out.push(Finding::new(d, "the interpreter's step budget ran out"));
+    }
     let run =
         (!opts.static_only).then(|| probe::run(program, profile, &analysis.log.declared, &mut out));
     out.sort_by_key(|f| {

@@ -30,6 +30,12 @@ pub type Env = BTreeMap<Slot, Av>;
 const MAX_DEPTH: u32 = 24;
 /// Loop iterations before widening.
 const LOOP_ROUNDS: usize = 3;
+/// Loops nested deeper than this run one pass over a head where every slot the loop may store
+/// to is unknown (sound without iterating), so the work is linear, not exponential, in the
+/// nesting: each iterated level multiplies the passes of the levels inside it by up to 4.
+const ITERATED_LOOP_NESTING: u32 = 2;
+/// Interpreter steps for one program before the analysis stops with what it has.
+pub const MAX_STEPS: u64 = 2_000_000;
 
 /// Shared state of one program's analysis.
 pub struct Ctx<'a> {
@@ -44,6 +50,8 @@ pub struct Ctx<'a> {
     depth: u32,
     /// Steps taken, to bound the work on adversarial inputs.
     pub steps: u64,
+    /// Loops open around the statement being interpreted, across inlined calls.
+    loop_nesting: u32,
 }
 
 /// Which function of the unit a frame runs, for event keys.
@@ -207,6 +215,7 @@ impl<'a> Ctx<'a> {
             next_frame: 0,
             depth: 0,
             steps: 0,
+            loop_nesting: 0,
         }
     }
 
@@ -361,6 +370,10 @@ impl<'a> Ctx<'a> {
         let mut env = env?;
         for (stmt, span) in block.span_iter() {
             self.steps += 1;
+            if self.steps > MAX_STEPS {
+                // Out of budget: the analysis reports what it found so far (see `exhausted`).
+                return Some(env);
+            }
             match stmt {
                 S::Emit(range) => {
                     for h in range.clone() {
@@ -517,6 +530,66 @@ impl<'a> Ctx<'a> {
         break_if: Option<naga::Handle<naga::Expression>>,
         entry: Env,
     ) -> Option<Env> {
+        if self.loop_nesting >= ITERATED_LOOP_NESTING {
+            self.loop_nesting += 1;
+            let out = self.exec_loop_once(f, body, continuing, break_if, entry);
+            self.loop_nesting -= 1;
+            return out;
+        }
+        self.loop_nesting += 1;
+        let out = self.exec_loop_iterated(f, body, continuing, break_if, entry);
+        self.loop_nesting -= 1;
+        out
+    }
+
+    /// A deep loop in one pass: the head is the entry with every slot the loop may store to made
+    /// unknown, which every iteration's state is below, so one pass sees what any would.
+    fn exec_loop_once(
+        &mut self,
+        f: &mut Frame<'a>,
+        body: &'a naga::Block,
+        continuing: &'a naga::Block,
+        break_if: Option<naga::Handle<naga::Expression>>,
+        entry: Env,
+    ) -> Option<Env> {
+        let mut stored = Vec::new();
+        let mut everything = false;
+        let module = self.module();
+        for b in [body, continuing] {
+            stored_slots(f, module, b, &mut stored, &mut everything);
+        }
+        let mut head = entry;
+        for (slot, v) in head.iter_mut() {
+            if everything || stored.contains(slot) {
+                *v = unknown_like(v);
+            }
+        }
+        f.loops.push(LoopAcc {
+            breaks: None,
+            continues: None,
+        });
+        let end = self.exec_block(f, body, Some(head));
+        let acc = f.loops.pop().expect("pushed above");
+        let mut exits = acc.breaks;
+        let cont = join_env(end, acc.continues);
+        let after = self.exec_block(f, continuing, cont);
+        if break_if.is_some() {
+            exits = join_env(exits, after.clone());
+        }
+        // A break at the top of a later iteration sees what this pass computed: join it in, so
+        // the terms the body adds reach the exit. A loop without a reachable exit (`for (;;)`
+        // without break) still ends the path.
+        exits.map(|e| join_env(Some(e), after.clone()).expect("present"))
+    }
+
+    fn exec_loop_iterated(
+        &mut self,
+        f: &mut Frame<'a>,
+        body: &'a naga::Block,
+        continuing: &'a naga::Block,
+        break_if: Option<naga::Handle<naga::Expression>>,
+        entry: Env,
+    ) -> Option<Env> {
         let mut head = entry.clone();
         let mut exits: Option<Env> = None;
         for round in 0..=LOOP_ROUNDS {
@@ -547,6 +620,11 @@ impl<'a> Ctx<'a> {
         exits
     }
 
+    /// True when the step budget ran out, so the findings may be incomplete.
+    pub fn exhausted(&self) -> bool {
+        self.steps > MAX_STEPS
+    }
+
     fn call(
         &mut self,
         function: naga::Handle<naga::Function>,
@@ -554,7 +632,7 @@ impl<'a> Ctx<'a> {
         env: Env,
         refine: Vec<Refinement>,
     ) -> (Option<Av>, Env) {
-        if self.depth >= MAX_DEPTH || self.steps > 2_000_000 {
+        if self.depth >= MAX_DEPTH || self.steps > MAX_STEPS {
             return (Some(Av::V(Val::top())), env);
         }
         let module = self.module();
@@ -1451,3 +1529,138 @@ impl<'a> Ctx<'a> {
 }
 
 mod ops;
+
+/// The value a loop-carried slot may have in any iteration: no numeric fact survives (range,
+/// unit length, linear form, matrix, w), what it was computed from does (its provenance, for
+/// which terms reach the output), and it gets a value number of its own.
+fn unknown_like(v: &Av) -> Av {
+    match v {
+        Av::V(x) => Av::V(Val {
+            lax: Iv::TOP,
+            strict: Iv::TOP,
+            lin: None,
+            unit: Unitness::Unknown,
+            mat: None,
+            hw: None,
+            key: hash_of(("loop-carried", x.key)),
+            ..x.clone()
+        }),
+        Av::S(m) => Av::S(m.iter().map(unknown_like).collect()),
+        Av::A(e) => Av::A(Box::new(unknown_like(e))),
+        Av::P(p) => Av::P(p.clone()),
+    }
+}
+
+/// Collects the slots `block` may store to, from the statements alone (called functions
+/// included). `everything`: a store through a pointer whose slot the statements do not tell.
+fn stored_slots(
+    f: &Frame<'_>,
+    module: &naga::Module,
+    block: &naga::Block,
+    out: &mut Vec<Slot>,
+    everything: &mut bool,
+) {
+    // The slot a pointer expression leads to, if the statements tell.
+    let root = |mut h: naga::Handle<naga::Expression>| loop {
+        match f.func.expressions[h] {
+            E::Access { base, .. } | E::AccessIndex { base, .. } => h = base,
+            E::LocalVariable(l) => return Some(Slot::Local(f.id, l)),
+            E::GlobalVariable(g) => return Some(Slot::Global(g)),
+            E::FunctionArgument(i) => match f.args.get(i as usize) {
+                Some(Av::P(p)) => return Some(p.slot),
+                _ => return None,
+            },
+            _ => return None,
+        }
+    };
+    let push = |h, out: &mut Vec<Slot>, everything: &mut bool| match root(h) {
+        Some(s) => out.push(s),
+        None => *everything = true,
+    };
+    for stmt in block.iter() {
+        match stmt {
+            S::Store { pointer, .. } => push(*pointer, out, everything),
+            S::Call {
+                function,
+                arguments,
+                ..
+            } => {
+                // Out-parameters (pointer arguments), and the globals the callee (or what it
+                // calls) stores to.
+                for a in arguments {
+                    let is_pointer = matches!(
+                        f.info[*a].ty.inner_with(&module.types),
+                        TypeInner::Pointer { .. } | TypeInner::ValuePointer { .. }
+                    );
+                    if is_pointer {
+                        push(*a, out, everything);
+                    }
+                }
+                let mut globals = Vec::new();
+                callee_globals(module, *function, &mut Vec::new(), &mut globals);
+                out.extend(globals.into_iter().map(Slot::Global));
+            }
+            S::Block(b) => stored_slots(f, module, b, out, everything),
+            S::If { accept, reject, .. } => {
+                stored_slots(f, module, accept, out, everything);
+                stored_slots(f, module, reject, out, everything);
+            }
+            S::Switch { cases, .. } => {
+                for c in cases {
+                    stored_slots(f, module, &c.body, out, everything);
+                }
+            }
+            S::Loop {
+                body, continuing, ..
+            } => {
+                stored_slots(f, module, body, out, everything);
+                stored_slots(f, module, continuing, out, everything);
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The globals `function` and the functions it calls store to (each function visited once).
+fn callee_globals(
+    module: &naga::Module,
+    function: naga::Handle<naga::Function>,
+    seen: &mut Vec<naga::Handle<naga::Function>>,
+    out: &mut Vec<naga::Handle<naga::GlobalVariable>>,
+) {
+    if seen.contains(&function) {
+        return;
+    }
+    seen.push(function);
+    let func = &module.functions[function];
+    let root = |mut h: naga::Handle<naga::Expression>| loop {
+        match func.expressions[h] {
+            E::Access { base, .. } | E::AccessIndex { base, .. } => h = base,
+            E::GlobalVariable(g) => return Some(g),
+            _ => return None,
+        }
+    };
+    let mut stack: Vec<&naga::Block> = vec![&func.body];
+    while let Some(block) = stack.pop() {
+        for stmt in block.iter() {
+            match stmt {
+                S::Store { pointer, .. } => out.extend(root(*pointer)),
+                S::Call {
+                    function,
+                    arguments,
+                    ..
+                } => {
+                    out.extend(arguments.iter().filter_map(|a| root(*a)));
+                    callee_globals(module, *function, seen, out);
+                }
+                S::Block(b) => stack.push(b),
+                S::If { accept, reject, .. } => stack.extend([accept, reject]),
+                S::Switch { cases, .. } => stack.extend(cases.iter().map(|c| &c.body)),
+                S::Loop {
+                    body, continuing, ..
+                } => stack.extend([body, continuing]),
+                _ => {}
+            }
+        }
+    }
+}
