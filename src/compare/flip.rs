@@ -182,6 +182,12 @@ impl Filters {
     }
 }
 
+/// How far, in pixels, a FLIP value depends on its neighbours: a pixel's value is the same in
+/// any crop that keeps this many pixels around it (or reaches the image edge).
+pub(super) fn support(ppd: f32) -> usize {
+    Filters::new(ppd).max_radius()
+}
+
 /// `color3::computeMaxDistance`: the HyAB distance between green and blue raised to `GQC`, the
 /// largest colour difference FLIP expects; computed with libm like the reference.
 fn max_distance() -> f32 {

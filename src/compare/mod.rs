@@ -68,13 +68,22 @@ pub enum CompareError {
     EmptyMask,
     #[error("pixels per degree must be in (0, {MAX_PIXELS_PER_DEGREE}], got {0}")]
     InvalidPixelsPerDegree(f32),
+    /// The decoder's message is part of this one (not a `source`), so it is printed once.
     #[error("cannot read image {}: {source}", .path.display())]
     Read {
         path: PathBuf,
-        #[source]
         source: image::ImageError,
     },
+    #[error("image {} is {width}x{height}; images over {MAX_IMAGE_PIXELS} pixels are refused", .path.display())]
+    TooLarge {
+        path: PathBuf,
+        width: u32,
+        height: u32,
+    },
 }
+
+/// Images with more pixels than this (4096 x 4096) are refused before they are decoded.
+pub const MAX_IMAGE_PIXELS: u64 = 4096 * 4096;
 
 /// Which pixels enter the statistics (`true` = compared).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -151,6 +160,9 @@ pub struct CompareOptions<'a> {
     pub tolerance: u8,
     /// Only these pixels enter the [`Metrics`]; `None` = all.
     pub mask: Option<&'a Mask>,
+    /// With a mask, compute FLIP only on the mask's bounding box and the filters' support
+    /// around it: the metrics are the same, the map is zero further out. On by default.
+    pub crop_to_mask: bool,
 }
 
 impl Default for CompareOptions<'_> {
@@ -159,6 +171,7 @@ impl Default for CompareOptions<'_> {
             pixels_per_degree: DEFAULT_PIXELS_PER_DEGREE,
             tolerance: DEFAULT_TOLERANCE,
             mask: None,
+            crop_to_mask: true,
         }
     }
 }
@@ -237,6 +250,48 @@ pub fn flip(
     )
 }
 
+/// A crop `(x, y, width, height)`: the mask's bounding box grown by `margin` pixels, when it
+/// saves at least a fifth of the pixels.
+fn crop_box(mask: &Mask, margin: usize) -> Option<(u32, u32, u32, u32)> {
+    let (w, h) = (mask.width as usize, mask.height as usize);
+    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0usize, 0usize);
+    for (y, row) in mask.pixels.chunks_exact(w).enumerate() {
+        if let (Some(a), Some(b)) = (row.iter().position(|m| *m), row.iter().rposition(|m| *m)) {
+            x0 = x0.min(a);
+            x1 = x1.max(b);
+            y0 = y0.min(y);
+            y1 = y;
+        }
+    }
+    if x0 == usize::MAX {
+        return None;
+    }
+    let (x0, y0) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
+    let (x1, y1) = ((x1 + margin).min(w - 1), (y1 + margin).min(h - 1));
+    let (cw, ch) = (x1 - x0 + 1, y1 - y0 + 1);
+    (cw * ch * 5 <= w * h * 4).then_some((x0 as u32, y0 as u32, cw as u32, ch as u32))
+}
+
+/// The FLIP map computed on a crop only (zero outside it). Inside the mask the values equal
+/// the full map's: every masked pixel keeps its whole filter support in the crop.
+fn flip_cropped(
+    reference: &RgbImage,
+    test: &RgbImage,
+    ppd: f32,
+    (x0, y0, cw, ch): (u32, u32, u32, u32),
+) -> FlipMap {
+    let r = image::imageops::crop_imm(reference, x0, y0, cw, ch).to_image();
+    let t = image::imageops::crop_imm(test, x0, y0, cw, ch).to_image();
+    let part = flip::flip_map(&r, &t, ppd);
+    let (w, h) = reference.dimensions();
+    let mut full = vec![0.0f32; w as usize * h as usize];
+    for (y, row) in part.chunks_exact(cw as usize).enumerate() {
+        let start = (y0 as usize + y) * w as usize + x0 as usize;
+        full[start..start + cw as usize].copy_from_slice(row);
+    }
+    FlipMap::from_raw(w, h, full).expect("map has one value per pixel")
+}
+
 /// Compare `test` against `reference`: FLIP map plus [`Metrics`] over the (masked) pixels.
 pub fn compare(
     reference: &RgbImage,
@@ -262,7 +317,13 @@ pub fn compare(
         return Err(CompareError::EmptyMask);
     }
 
-    let flip_map = flip(reference, test, opts.pixels_per_degree)?;
+    let flip_map = match opts
+        .mask
+        .and_then(|m| crop_box(m, flip::support(opts.pixels_per_degree)))
+    {
+        Some(b) if opts.crop_to_mask => flip_cropped(reference, test, opts.pixels_per_degree, b),
+        _ => flip(reference, test, opts.pixels_per_degree)?,
+    };
 
     let mask = opts.mask.map(|m| &m.pixels[..]);
     let map = flip_map.as_raw();
@@ -494,13 +555,30 @@ pub fn heatmap(map: &FlipMap) -> RgbImage {
 }
 
 /// Load an image file as 8-bit sRGB RGB (alpha, if any, is dropped, not composited).
+/// The size is read from the header first: an image over [`MAX_IMAGE_PIXELS`] is refused
+/// before any pixel is decoded (a small PNG can claim 13000 x 13000).
 pub fn load_rgb(path: &Path) -> Result<RgbImage, CompareError> {
-    image::open(path)
-        .map(|img| img.into_rgb8())
-        .map_err(|source| CompareError::Read {
+    let read = |source| CompareError::Read {
+        path: path.to_path_buf(),
+        source,
+    };
+    let reader = || {
+        image::ImageReader::open(path)
+            .map_err(image::ImageError::IoError)
+            .and_then(|r| r.with_guessed_format().map_err(image::ImageError::IoError))
+    };
+    let (width, height) = reader().and_then(|r| r.into_dimensions()).map_err(read)?;
+    if u64::from(width) * u64::from(height) > MAX_IMAGE_PIXELS {
+        return Err(CompareError::TooLarge {
             path: path.to_path_buf(),
-            source,
-        })
+            width,
+            height,
+        });
+    }
+    reader()
+        .and_then(|r| r.decode())
+        .map(|img| img.into_rgb8())
+        .map_err(read)
 }
 
 #[cfg(test)]
@@ -511,6 +589,42 @@ mod tests {
         RgbImage::from_fn(w, h, |x, y| {
             image::Rgb([(x * 255 / w) as u8, (y * 255 / h) as u8, 128])
         })
+    }
+
+    #[test]
+    fn cropping_to_the_mask_keeps_every_masked_value_and_metric() {
+        let (w, h) = (160u32, 120u32);
+        let a = gradient(w, h);
+        let b = RgbImage::from_fn(w, h, |x, y| {
+            let p = a.get_pixel(x, y).0;
+            let d = ((x * 7 + y * 13) % 23) as u8;
+            image::Rgb([p[0].saturating_add(d), p[1], p[2].saturating_sub(d / 2)])
+        });
+        // A disc well inside the frame, as a sphere's coverage is.
+        let pixels: Vec<bool> = (0..h)
+            .flat_map(|y| {
+                (0..w).map(move |x| (x as i32 - 70).pow(2) + (y as i32 - 60).pow(2) < 900)
+            })
+            .collect();
+        let mask = Mask::new(w, h, pixels.clone()).unwrap();
+        assert!(crop_box(&mask, flip::support(DEFAULT_PIXELS_PER_DEGREE)).is_some());
+        let opts = |crop| CompareOptions {
+            mask: Some(&mask),
+            crop_to_mask: crop,
+            ..Default::default()
+        };
+        let full = compare(&a, &b, &opts(false)).unwrap();
+        let cropped = compare(&a, &b, &opts(true)).unwrap();
+        assert_eq!(full.metrics, cropped.metrics);
+        for (i, m) in pixels.iter().enumerate() {
+            if *m {
+                assert_eq!(
+                    full.flip_map.as_raw()[i],
+                    cropped.flip_map.as_raw()[i],
+                    "pixel {i}"
+                );
+            }
+        }
     }
 
     #[test]

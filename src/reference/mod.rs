@@ -20,6 +20,9 @@
 //!
 //! # Shading (world space, nothing added)
 //!
+//! The lights are the scene's bound ones ([`Scene::bound_lights`]: the first of each kind, what
+//! the renderer gives a program); further lights are not evaluated.
+//!
 //! `V = normalize(eye - P)`, and per light a unit `L` toward the light and a radiance `I`:
 //! directional `L = -normalize(direction)`, `I = radiance`; point `L = normalize(pos - P)`,
 //! `I = intensity / d²`; spot as point, times `smoothstep(cos(total_width), cos(falloff_start),
@@ -359,8 +362,8 @@ impl Shader {
     fn new(scene: &Scene, model: Model) -> Shader {
         let m = &scene.material;
         let lights = scene
-            .lights
-            .iter()
+            .bound_lights()
+            .into_iter()
             .map(|light| match light {
                 Light::Directional(d) => ShaderLight::Directional {
                     l: -d.direction.as_dvec3().normalize(),
@@ -484,7 +487,7 @@ pub fn terms(scene: &Scene, model: Model, position: DVec3, normal: DVec3) -> Ter
     let ambient = shader.ka * shader.ambient;
     let mut color = ambient;
     let mut lights = Vec::new();
-    for (light, src) in shader.lights.iter().zip(&scene.lights) {
+    for (light, src) in shader.lights.iter().zip(scene.bound_lights()) {
         let t = shader.light_terms(light, position, normal, v);
         color += t.diffuse + t.specular;
         lights.push((src.kind(), t));

@@ -97,6 +97,70 @@ pub(crate) enum ObjLoadError {
     Obj(tobj::LoadError),
     Mtl(tobj::LoadError),
     Empty,
+    /// Refused before loading (see [`MAX_OBJ_BYTES`], [`MAX_TRIANGLES`]).
+    Refused(String),
+}
+
+/// OBJ and MTL files larger than this are refused unread (the course's models are a few MiB).
+pub const MAX_OBJ_BYTES: u64 = 64 << 20;
+/// Triangles an OBJ may have after triangulation (each face of n vertices gives n - 2).
+pub const MAX_TRIANGLES: u64 = 4_000_000;
+
+/// Refuses what is not a regular file of at most [`MAX_OBJ_BYTES`] (`/dev/zero` reports
+/// length 0 and never ends).
+fn check_file(path: &Path, what: &str) -> Result<(), ObjLoadError> {
+    let Ok(meta) = std::fs::metadata(path) else {
+        return Ok(()); // tobj reports the missing file
+    };
+    if !meta.is_file() {
+        return Err(ObjLoadError::Refused(format!(
+            "{what} {} is not a regular file",
+            path.display()
+        )));
+    }
+    if meta.len() > MAX_OBJ_BYTES {
+        return Err(ObjLoadError::Refused(format!(
+            "{what} {} is {} bytes; files over {MAX_OBJ_BYTES} bytes are refused",
+            path.display(),
+            meta.len()
+        )));
+    }
+    Ok(())
+}
+
+/// The size checks of an OBJ before tobj reads it: the file, its material libraries, and its
+/// triangle count, counted from the `f` lines.
+fn precheck(path: &Path) -> Result<(), ObjLoadError> {
+    check_file(path, "OBJ")?;
+    let Ok(bytes) = std::fs::read(path) else {
+        return Ok(());
+    };
+    let mut triangles: u64 = 0;
+    for line in bytes.split(|&b| b == b'\n') {
+        let line = line.trim_ascii_start();
+        if let Some(rest) = line
+            .strip_prefix(b"f ")
+            .or_else(|| line.strip_prefix(b"f\t"))
+        {
+            let vertices = rest
+                .split(|b| b.is_ascii_whitespace())
+                .filter(|w| !w.is_empty());
+            triangles += (vertices.count() as u64).saturating_sub(2);
+            if triangles > MAX_TRIANGLES {
+                return Err(ObjLoadError::Refused(format!(
+                    "OBJ {} has more than {MAX_TRIANGLES} triangles; larger meshes are refused",
+                    path.display()
+                )));
+            }
+        } else if let Some(rest) = line.strip_prefix(b"mtllib") {
+            let name = String::from_utf8_lossy(rest).trim().to_string();
+            if !name.is_empty() {
+                let mtl = path.parent().unwrap_or(Path::new(".")).join(name);
+                check_file(&mtl, "material library")?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Loads an OBJ (all its models merged into one mesh) and the material of the first model
@@ -105,6 +169,7 @@ pub(crate) enum ObjLoadError {
 /// points and lines are dropped); a model
 /// without normals gets area-weighted smooth vertex normals.
 pub(crate) fn load_obj(path: &Path) -> Result<(Mesh, MtlValues), ObjLoadError> {
+    precheck(path)?;
     let (models, materials) =
         tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS).map_err(ObjLoadError::Obj)?;
     // A missing or broken `mtllib` is an error: silently falling back to grey would grade

@@ -75,7 +75,10 @@
 //! at least 1e-6 (the world matrix must be invertible, in f32 too, for the normal matrix);
 //! `ns >= 0`; light and spot-axis directions non-zero; `0 <= falloff_start <= total_width <=
 //! 180`; a light table only has its kind's fields; sphere-only fields only with
-//! `mesh = "sphere"`.
+//! `mesh = "sphere"`; vectors and colours have exactly 3 numbers; at most
+//! [`defaults::MAX_LIGHTS`] lights. Files refused unread (exit 2): a scene over
+//! [`MAX_SCENE_BYTES`], an OBJ or MTL over [`mesh::MAX_OBJ_BYTES`] or with more than
+//! [`mesh::MAX_TRIANGLES`] triangles, and anything that is not a regular file.
 //!
 //! # Matrices
 //!
@@ -140,6 +143,8 @@ pub mod defaults {
     pub const MAX_MAGNITUDE: f32 = 1.0e6;
     /// Largest accepted framebuffer width or height.
     pub const MAX_SIZE: u32 = 8192;
+    /// `[[light]]` tables a scene may have: the f64 reference evaluates every one per pixel.
+    pub const MAX_LIGHTS: usize = 64;
 }
 
 /// A fully resolved scene: one object, its material, the lights, a camera and a framebuffer.
@@ -295,9 +300,29 @@ pub enum SceneError {
         path: PathBuf,
         span: Option<Range<usize>>,
     },
+    /// An OBJ or material library refused before it is read: too large, too many triangles,
+    /// or not a regular file (`/dev/zero`).
+    #[error("{message}")]
+    Refused {
+        message: String,
+        span: Option<Range<usize>>,
+    },
 }
 
 impl SceneError {
+    /// The scene file, its OBJ or its material library could not be opened (missing, a
+    /// folder, no permission) or was refused unread (over a size cap): an I/O error, not a
+    /// mistake in the scene's contents.
+    pub fn is_missing_file(&self) -> bool {
+        match self {
+            SceneError::Io { .. } | SceneError::Refused { .. } => true,
+            SceneError::Obj { source, .. } | SceneError::Mtl { source, .. } => {
+                matches!(source, tobj::LoadError::OpenFileFailed)
+            }
+            _ => false,
+        }
+    }
+
     /// Byte range in the TOML text this error is about, if known.
     pub fn span(&self) -> Option<Range<usize>> {
         match self {
@@ -306,7 +331,8 @@ impl SceneError {
             | SceneError::Invalid { span, .. }
             | SceneError::Obj { span, .. }
             | SceneError::Mtl { span, .. }
-            | SceneError::EmptyObj { span, .. } => span.clone(),
+            | SceneError::EmptyObj { span, .. }
+            | SceneError::Refused { span, .. } => span.clone(),
         }
     }
 
@@ -378,7 +404,28 @@ pub fn default_lights() -> Vec<Light> {
     ]
 }
 
+/// Scene files larger than this are refused unread (a scene is a few hundred bytes).
+pub const MAX_SCENE_BYTES: u64 = 1 << 20;
+
 impl Scene {
+    /// The lights a program is given: the first of each kind, in scene order (the binding model
+    /// holds one directional, one point and one spot light). The renderer binds these and the
+    /// exact reference evaluates only these, so a scene with thousands of lights costs what
+    /// three cost, and the reference shows what the program was given.
+    pub fn bound_lights(&self) -> Vec<&Light> {
+        let mut seen: Vec<&'static str> = Vec::new();
+        self.lights
+            .iter()
+            .filter(|l| {
+                let first = !seen.contains(&l.kind());
+                if first {
+                    seen.push(l.kind());
+                }
+                first
+            })
+            .collect()
+    }
+
     /// Parses a scene; a relative OBJ path resolves against the current directory.
     pub fn from_toml_str(text: &str) -> Result<Scene, SceneError> {
         raw::parse(text, None)
@@ -392,6 +439,23 @@ impl Scene {
     /// Reads and parses a scene file; a relative OBJ path resolves against the file's folder.
     pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
         let path = path.as_ref();
+        if let Ok(meta) = std::fs::metadata(path) {
+            if !meta.is_file() || meta.len() > MAX_SCENE_BYTES {
+                return Err(SceneError::Refused {
+                    message: format!(
+                        "scene file {} is {}; scene files are regular files of at most \
+                         {MAX_SCENE_BYTES} bytes",
+                        path.display(),
+                        if meta.is_file() {
+                            format!("{} bytes", meta.len())
+                        } else {
+                            "not a regular file".to_string()
+                        }
+                    ),
+                    span: None,
+                });
+            }
+        }
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
             path: path.to_path_buf(),
             source,

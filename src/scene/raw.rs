@@ -17,10 +17,28 @@ use super::{
 
 type Field<T> = Option<Spanned<T>>;
 
+/// Three numbers, exactly: serde's `[f32; 3]` would take the first three of a longer array and
+/// drop the rest without a word.
+#[derive(Debug, Clone, Copy)]
+struct V3([f32; 3]);
+
+impl<'de> Deserialize<'de> for V3 {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<V3, D::Error> {
+        let v = Vec::<f32>::deserialize(d)?;
+        <[f32; 3]>::try_from(v.as_slice()).map(V3).map_err(|_| {
+            serde::de::Error::custom(format!(
+                "expected an array of 3 numbers, got {} element{}",
+                v.len(),
+                if v.len() == 1 { "" } else { "s" }
+            ))
+        })
+    }
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawScene {
-    ambient: Field<[f32; 3]>,
+    ambient: Field<V3>,
     camera: Option<RawCamera>,
     object: Option<RawObject>,
     material: Option<RawMaterial>,
@@ -31,9 +49,9 @@ struct RawScene {
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct RawCamera {
-    position: Field<[f32; 3]>,
-    target: Field<[f32; 3]>,
-    up: Field<[f32; 3]>,
+    position: Field<V3>,
+    target: Field<V3>,
+    up: Field<V3>,
     fovy: Field<f32>,
     near: Field<f32>,
     far: Field<f32>,
@@ -46,17 +64,17 @@ struct RawObject {
     slices: Field<u32>,
     stacks: Field<u32>,
     radius: Field<f32>,
-    scale: Field<[f32; 3]>,
-    rotate: Field<[f32; 3]>,
-    translate: Field<[f32; 3]>,
+    scale: Field<V3>,
+    rotate: Field<V3>,
+    translate: Field<V3>,
 }
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct RawMaterial {
-    ka: Field<[f32; 3]>,
-    kd: Field<[f32; 3]>,
-    ks: Field<[f32; 3]>,
+    ka: Field<V3>,
+    kd: Field<V3>,
+    ks: Field<V3>,
     ns: Field<f32>,
 }
 
@@ -66,10 +84,10 @@ struct RawMaterial {
 #[serde(deny_unknown_fields)]
 struct RawLight {
     kind: Spanned<String>,
-    position: Field<[f32; 3]>,
-    direction: Field<[f32; 3]>,
-    radiance: Field<[f32; 3]>,
-    intensity: Field<[f32; 3]>,
+    position: Field<V3>,
+    direction: Field<V3>,
+    radiance: Field<V3>,
+    intensity: Field<V3>,
     total_width: Field<f32>,
     falloff_start: Field<f32>,
 }
@@ -79,16 +97,35 @@ struct RawLight {
 struct RawRender {
     width: Field<u32>,
     height: Field<u32>,
-    background: Field<[f32; 3]>,
+    background: Field<V3>,
     depth_test: Field<bool>,
 }
 
 pub(super) fn parse(text: &str, base_dir: Option<&Path>) -> Result<Scene, SceneError> {
     let raw: RawScene = toml::from_str(text).map_err(|e| SceneError::Toml {
-        message: e.message().to_string(),
+        message: match e.span().and_then(|s| key_before(text, s.start)) {
+            Some(key) if !e.message().contains(&format!("`{key}`")) => {
+                format!("`{key}`: {}", e.message())
+            }
+            _ => e.message().to_string(),
+        },
         span: e.span(),
     })?;
     resolve(raw, base_dir)
+}
+
+/// The key of the `key = value` line a byte offset is on, for naming the field in type errors
+/// (toml's own message names the expected type, not the field).
+fn key_before(text: &str, offset: usize) -> Option<&str> {
+    let offset = offset.min(text.len());
+    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let (key, _) = text[line_start..offset].split_once('=')?;
+    let key = key.trim();
+    let ok = !key.is_empty()
+        && key
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.');
+    ok.then_some(key)
 }
 
 fn invalid(span: Option<Range<usize>>, message: impl Into<String>) -> SceneError {
@@ -124,17 +161,17 @@ fn scalar(
 }
 
 fn vec3(
-    f: &Field<[f32; 3]>,
+    f: &Field<V3>,
     default: [f32; 3],
     name: &str,
 ) -> Result<(Vec3, Option<Range<usize>>), SceneError> {
     match f {
         None => Ok((default.into(), None)),
         Some(s) => {
-            for &x in s.get_ref() {
+            for &x in &s.get_ref().0 {
                 check_number(x, &s.span(), name)?;
             }
-            Ok(((*s.get_ref()).into(), Some(s.span())))
+            Ok((s.get_ref().0.into(), Some(s.span())))
         }
     }
 }
@@ -148,6 +185,15 @@ fn resolve(raw: RawScene, base_dir: Option<&Path>) -> Result<Scene, SceneError> 
     let material = resolve_material(&raw.material.unwrap_or_default(), mtl)?;
     let lights = match raw.light {
         None => super::default_lights(),
+        Some(list) if list.len() > MAX_LIGHTS => {
+            return Err(invalid(
+                Some(list[MAX_LIGHTS].span()),
+                format!(
+                    "a scene has at most {MAX_LIGHTS} lights, this one has {}",
+                    list.len()
+                ),
+            ))
+        }
         Some(list) => list.iter().map(resolve_light).collect::<Result<_, _>>()?,
     };
     Ok(Scene {
@@ -305,6 +351,10 @@ fn resolve_object(
             },
             ObjLoadError::Empty => SceneError::EmptyObj {
                 path: path.clone(),
+                span: span.clone(),
+            },
+            ObjLoadError::Refused(message) => SceneError::Refused {
+                message,
                 span: span.clone(),
             },
         })?;
