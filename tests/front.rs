@@ -218,7 +218,11 @@ fn glslang_accepts_what_we_accept() {
                 "{}.{ext}",
                 f.file_stem().unwrap().to_string_lossy()
             ));
-            std::fs::copy(&f, &to).unwrap();
+            // glslang rejects a UTF-8 byte-order mark; we read past it with an `encoding`
+            // warning (utf8_bom). The rest of the file must still be valid GLSL to glslang.
+            let bytes = std::fs::read(&f).unwrap();
+            let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&bytes);
+            std::fs::write(&to, bytes).unwrap();
             files.push(to.to_string_lossy().into_owned());
         }
         if files.is_empty() {

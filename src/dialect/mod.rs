@@ -28,6 +28,7 @@
 //! unchanged (but for `gl_PerVertex`), except that an `in`/`out` (variable or block) without a
 //! location is an error there (`location`), since naga would silently give all of them location 0.
 
+pub mod consts;
 pub mod scan;
 
 use std::collections::{BTreeMap, HashMap};
@@ -108,6 +109,9 @@ impl SpanMap {
 enum Piece {
     Synth(String),
     Copy(FileId, Range<usize>),
+    /// Synthesized text standing for the bytes at this offset of a file (a constant's value
+    /// written for its name).
+    SynthAt(String, FileId, usize),
 }
 
 #[derive(Debug, Clone)]
@@ -156,6 +160,16 @@ fn apply(db: &SourceDb, file: FileId, mut edits: Vec<Edit>) -> (String, SpanMap)
                     out.push_str(&s);
                 }
                 Piece::Copy(f, r) => copy(&mut out, &mut map, f, r),
+                Piece::SynthAt(s, f, at) => {
+                    map.segments.push(Segment {
+                        out_start: out.len(),
+                        len: s.len(),
+                        file: f,
+                        orig_start: at,
+                        copied: false,
+                    });
+                    out.push_str(&s);
+                }
             }
         }
         pos = e.range.end;
@@ -250,7 +264,7 @@ fn is_opaque_type(name: &str) -> bool {
 }
 
 /// How many locations a varying of this type takes (GL 4.5 spec, 4.4.1).
-fn location_count(ty_name: &str, arrays: &str) -> u32 {
+fn location_count(ty_name: &str, arrays: &str, consts: &consts::Constants) -> u32 {
     let cols = ["mat", "dmat"]
         .iter()
         .find_map(|p| ty_name.strip_prefix(p))
@@ -259,7 +273,12 @@ fn location_count(ty_name: &str, arrays: &str) -> u32 {
         .unwrap_or(1);
     let mut n = cols;
     for part in arrays.split('[').skip(1) {
-        let len: u32 = part.trim_end_matches(']').trim().parse().unwrap_or(1);
+        let size = part.trim_end_matches(']').trim();
+        let len = size
+            .parse()
+            .ok()
+            .or_else(|| consts.eval_text(size).and_then(|v| u32::try_from(v).ok()))
+            .unwrap_or(1);
         n = n.saturating_mul(len.max(1));
     }
     n
@@ -326,13 +345,29 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
                 continue;
             }
         };
+        let mut edits = Vec::new();
+        if text.starts_with('\u{FEFF}') {
+            // Editors on Windows write one; GL drivers differ, naga's preprocessor rejects it.
+            let bom = 0..'\u{FEFF}'.len_utf8();
+            rw.diagnostics.push(
+                Diagnostic::warning("encoding", "the file starts with a UTF-8 byte-order mark")
+                    .with_span(Span::new(file, bom.clone()), "byte-order mark (U+FEFF)")
+                    .with_note("shadecheck reads the file without it; some GL drivers reject a byte-order mark before `#version`")
+                    .with_help("save the file as UTF-8 without a byte-order mark (\"UTF-8\", not \"UTF-8 with BOM\")"),
+            );
+            edits.push(Edit {
+                range: bom.clone(),
+                anchor: bom.start,
+                pieces: vec![],
+            });
+        }
         units.push(Unit {
             file,
             stage,
             text,
             scan,
             flavor,
-            edits: Vec::new(),
+            edits,
         });
     }
     // Vertex first, as a GL linker sees the pipeline.
@@ -355,6 +390,10 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
                         anchor: stmt.start,
                         pieces: vec![],
                     });
+                } else if matches!(u.flavor, Flavor::Vulkan { .. }) {
+                    // GL files get theirs with the locations (`rewrite_varyings`).
+                    u.edits
+                        .extend(interface_block_edit(u.file, u.text, d, None));
                 }
             }
         }
@@ -490,7 +529,7 @@ fn head_pieces(
     }
 }
 
-fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
+fn rewrite_uniforms<'a>(units: &mut [Unit<'a>], gl: &[usize], rw: &mut Rewrite) {
     // Program-wide: explicit bindings in use, so synthesized ones avoid them.
     let mut used: Vec<u32> = Vec::new();
     for &i in gl {
@@ -524,6 +563,14 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
     // Members of the default block, program-wide, in first-declaration order.
     let mut members: Vec<DefaultMember> = Vec::new();
     let mut member_src: Vec<(FileId, Range<usize>, Range<usize>)> = Vec::new(); // (file, type, declarator)
+                                                                                // The members' types with array sizes evaluated, for the type check across stages.
+    let mut resolved_ty: Vec<String> = Vec::new();
+    let texts: HashMap<FileId, &'a str> =
+        gl.iter().map(|&i| (units[i].file, units[i].text)).collect();
+    let consts: HashMap<FileId, consts::Constants> = gl
+        .iter()
+        .map(|&i| (units[i].file, consts::Constants::of(units[i].text)))
+        .collect();
     let mut by_name: HashMap<String, usize> = HashMap::new();
     let mut struct_src: HashMap<String, (FileId, Range<usize>)> = HashMap::new();
     for &i in gl {
@@ -544,10 +591,16 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                 } if !is_opaque_type(ty_name) => {
                     for dd in declarators {
                         let full_ty = format!("{}{}", &u.text[ty.clone()], dd.array);
+                        let c = &consts[&u.file];
+                        let resolved = format!(
+                            "{}{}",
+                            resolved_text(u.file, u.text, c, ty.clone()).1,
+                            resolved_text(u.file, u.text, c, dd.name_range.end..dd.range.end).1
+                        );
                         let span = Span::new(u.file, dd.name_range.clone());
                         if let Some(&k) = by_name.get(&dd.name) {
                             let m = &mut members[k];
-                            if normalize_ty(&m.ty) != normalize_ty(&full_ty) {
+                            if normalize_ty(&resolved_ty[k]) != normalize_ty(&resolved) {
                                 rw.diagnostics.push(
                                     Diagnostic::error(
                                         "uniform-type-mismatch",
@@ -577,6 +630,7 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                                 stages: vec![u.stage],
                             });
                             member_src.push((u.file, ty.clone(), dd.range.clone()));
+                            resolved_ty.push(resolved);
                         }
                         if let Some(init) = &dd.init {
                             rw.diagnostics.push(
@@ -690,7 +744,7 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                 } else if let Some((f, r)) = struct_src.get(&base) {
                     if !copied_structs.contains(&base) {
                         copied_structs.push(base.clone());
-                        pieces.push(Piece::Copy(*f, r.clone()));
+                        pieces.extend(resolved_text(*f, texts[f], &consts[f], r.clone()).0);
                         pieces.push(Piece::Synth("\n".into()));
                     }
                 }
@@ -699,12 +753,13 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                 "layout(std140, binding = {binding}) uniform {DEFAULT_BLOCK} {{\n"
             )));
             for ((file, ty, decl), m) in member_src.iter().zip(&members) {
+                let (text, c) = (texts[file], &consts[file]);
                 match bool_storage(&m.ty) {
                     Some((stored, _)) => pieces.push(Piece::Synth(stored.into())),
-                    None => pieces.push(Piece::Copy(*file, ty.clone())),
+                    None => pieces.extend(resolved_text(*file, text, c, ty.clone()).0),
                 }
                 pieces.push(Piece::Synth(" ".into()));
-                pieces.push(Piece::Copy(*file, decl.clone()));
+                pieces.extend(resolved_text(*file, text, c, decl.clone()).0);
                 pieces.push(Piece::Synth(";\n".into()));
             }
             pieces.push(Piece::Synth("};\n".into()));
@@ -741,10 +796,11 @@ fn rewrite_uniforms(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
     }
 }
 
-/// Edits wrapping each read of the bool uniform `name` in `read(...)`. None when the name is also
-/// declared as something else in this file (a local or parameter shadowing it), where wrapping
-/// could change what the code means: reads of the uniform there then fail naga's type checks as
-/// `uint`s, at the read. Struct and block bodies (member names) and `.name` fields are skipped.
+/// Edits wrapping each read of the bool uniform `name` in `read(...)`. A parameter or local
+/// declared with the same name shadows the uniform in its scope (the function body, the rest of
+/// its `{ ... }` block, or a `for` statement), where its reads stay as written; a second global
+/// declaration of the name (an error in GL) turns the rewrite off for the file. Struct and block
+/// bodies (member names) and `.name` fields are skipped.
 fn bool_reads(
     file: FileId,
     text: &str,
@@ -754,7 +810,9 @@ fn bool_reads(
 ) -> Vec<Edit> {
     const BEFORE_EXPR: &[&str] = &["return", "case", "else", "do"];
     let toks = scan::lex(text);
-    let mut edits = Vec::new();
+    let tree = Brackets::of(&toks);
+    let mut shadowed: Vec<Range<usize>> = Vec::new(); // token index ranges
+    let mut reads = Vec::new();
     for (k, t) in toks.iter().enumerate() {
         if t.kind != scan::TokKind::Ident || &text[t.range.clone()] != name {
             continue;
@@ -772,21 +830,131 @@ fn bool_reads(
                 if p.kind == scan::TokKind::Ident
                     && !BEFORE_EXPR.contains(&&text[p.range.clone()]) =>
             {
-                return Vec::new(); // `float name`: declared again here
+                // `float name`: declared again here.
+                match tree.scope_of_declaration(text, &toks, k) {
+                    Some(r) => shadowed.push(r),
+                    None => return Vec::new(),
+                }
+                continue;
             }
             _ => {}
         }
-        edits.push(Edit {
-            range: t.range.clone(),
-            anchor: t.range.start,
-            pieces: vec![
-                Piece::Synth(format!("{read}(")),
-                Piece::Copy(file, t.range.clone()),
-                Piece::Synth(")".into()),
-            ],
-        });
+        reads.push(k);
     }
-    edits
+    reads
+        .into_iter()
+        .filter(|k| !shadowed.iter().any(|r| r.contains(k)))
+        .map(|k| {
+            let range = toks[k].range.clone();
+            Edit {
+                range: range.clone(),
+                anchor: range.start,
+                pieces: vec![
+                    Piece::Synth(format!("{read}(")),
+                    Piece::Copy(file, range),
+                    Piece::Synth(")".into()),
+                ],
+            }
+        })
+        .collect()
+}
+
+/// The bracket structure of a token list: for each token its innermost enclosing open bracket,
+/// and for each open bracket its closing one.
+struct Brackets {
+    parent: Vec<Option<usize>>,
+    close: HashMap<usize, usize>,
+}
+
+impl Brackets {
+    fn of(toks: &[scan::Token]) -> Self {
+        let mut parent = Vec::with_capacity(toks.len());
+        let mut close = HashMap::new();
+        let mut stack: Vec<usize> = Vec::new();
+        for (k, t) in toks.iter().enumerate() {
+            match t.kind {
+                scan::TokKind::Punct(b')' | b']' | b'}') => {
+                    if let Some(open) = stack.pop() {
+                        close.insert(open, k);
+                    }
+                    parent.push(stack.last().copied());
+                }
+                scan::TokKind::Punct(b'(' | b'[' | b'{') => {
+                    parent.push(stack.last().copied());
+                    stack.push(k);
+                }
+                _ => parent.push(stack.last().copied()),
+            }
+        }
+        Brackets { parent, close }
+    }
+
+    fn close_of(&self, open: usize, toks: &[scan::Token]) -> usize {
+        self.close.get(&open).copied().unwrap_or(toks.len())
+    }
+
+    /// The tokens where a declaration of the name at token `k` is in scope (from after its
+    /// initializer, as GLSL scopes begin), or `None` for a declaration at global scope.
+    fn scope_of_declaration(
+        &self,
+        text: &str,
+        toks: &[scan::Token],
+        k: usize,
+    ) -> Option<Range<usize>> {
+        use scan::TokKind::Punct;
+        let open = self.parent[k]?;
+        let word = |i: usize| toks.get(i).map(|t| &text[t.range.clone()]);
+        // The scope begins after the declarator (its initializer reads the outer name).
+        let mut begin = k + 1;
+        if toks.get(begin).map(|t| t.kind) == Some(Punct(b'=')) {
+            while begin < toks.len()
+                && !(self.parent[begin] == self.parent[k]
+                    && matches!(toks[begin].kind, Punct(b',' | b';' | b')')))
+            {
+                begin += 1;
+            }
+        }
+        let end = match toks[open].kind {
+            Punct(b'(') => {
+                let close = self.close_of(open, toks);
+                let after = close + 1;
+                if self.parent[open].is_none() {
+                    // A parameter: in scope in the function's body, if this is a definition.
+                    if toks.get(after).map(|t| t.kind) != Some(Punct(b'{')) {
+                        return Some(begin..begin); // a prototype
+                    }
+                    self.close_of(after, toks)
+                } else if open > 0 && word(open - 1) == Some("for") {
+                    // A `for` loop's variable: in scope to the end of the loop's statement.
+                    if toks.get(after).map(|t| t.kind) == Some(Punct(b'{')) {
+                        self.close_of(after, toks)
+                    } else {
+                        (after..toks.len())
+                            .find(|&i| {
+                                self.parent[i] == self.parent[open] && toks[i].kind == Punct(b';')
+                            })
+                            .unwrap_or(toks.len())
+                    }
+                } else {
+                    self.enclosing_block_end(open, toks)?
+                }
+            }
+            Punct(b'{') => self.close_of(open, toks),
+            _ => self.enclosing_block_end(open, toks)?,
+        };
+        Some(begin..end.max(begin))
+    }
+
+    /// The closing brace of the innermost `{` around token `k`.
+    fn enclosing_block_end(&self, mut k: usize, toks: &[scan::Token]) -> Option<usize> {
+        while let Some(open) = self.parent[k] {
+            if toks[open].kind == scan::TokKind::Punct(b'{') {
+                return Some(self.close_of(open, toks));
+            }
+            k = open;
+        }
+        None
+    }
 }
 
 /// naga cannot keep `bool` in a uniform block (WGSL has no host-shareable bool), but GL's std140
@@ -802,6 +970,60 @@ fn bool_storage(ty: &str) -> Option<(&'static str, &'static str)> {
         "bvec4" => ("uvec4", "bvec4"),
         _ => return None,
     })
+}
+
+/// The text of `range` of a file as pieces, each array size that is not a literal but a constant
+/// expression of the file (`[NR_POINT_LIGHTS]`) written as its value; and that text.
+fn resolved_text(
+    file: FileId,
+    text: &str,
+    consts: &consts::Constants,
+    range: Range<usize>,
+) -> (Vec<Piece>, String) {
+    use scan::TokKind::{Number, Punct};
+    let toks: Vec<scan::Token> = scan::lex(&text[range.clone()])
+        .into_iter()
+        .map(|mut t| {
+            t.range = t.range.start + range.start..t.range.end + range.start;
+            t
+        })
+        .collect();
+    let mut pieces = Vec::new();
+    let mut out = String::new();
+    let mut pos = range.start;
+    let mut k = 0;
+    while k < toks.len() {
+        if toks[k].kind != Punct(b'[') {
+            k += 1;
+            continue;
+        }
+        let mut depth = 0usize;
+        let close = (k..toks.len()).find(|&j| {
+            match toks[j].kind {
+                Punct(b'[') => depth += 1,
+                Punct(b']') => depth -= 1,
+                _ => {}
+            }
+            depth == 0
+        });
+        let Some(close) = close else { break };
+        let inner = &toks[k + 1..close];
+        let literal = matches!(inner, [t] if t.kind == Number);
+        if !inner.is_empty() && !literal {
+            let expr = inner[0].range.start..inner[inner.len() - 1].range.end;
+            if let Some(v) = consts.eval(expr.clone()) {
+                pieces.push(Piece::Copy(file, pos..expr.start));
+                out.push_str(&text[pos..expr.start]);
+                pieces.push(Piece::SynthAt(v.to_string(), file, expr.start));
+                out.push_str(&v.to_string());
+                pos = expr.end;
+            }
+        }
+        k = close + 1;
+    }
+    pieces.push(Piece::Copy(file, pos..range.end));
+    out.push_str(&text[pos..range.end]);
+    (pieces, out)
 }
 
 fn normalize_ty(t: &str) -> String {
@@ -890,30 +1112,28 @@ fn struct_members(scan: &scan::Scan) -> HashMap<&str, &[scan::Member]> {
         .collect()
 }
 
+/// What sizing a unit's varyings needs: its struct types and its integer constants (array sizes
+/// such as `[NR_LIGHTS]`).
+struct Shapes<'s> {
+    structs: HashMap<&'s str, &'s [scan::Member]>,
+    consts: consts::Constants,
+}
+
 /// Locations a varying of type `ty_name` with array suffix `arrays` takes, structs included.
-fn type_locations(
-    ty_name: &str,
-    arrays: &str,
-    structs: &HashMap<&str, &[scan::Member]>,
-    depth: u32,
-) -> u32 {
-    match structs.get(ty_name) {
+fn type_locations(ty_name: &str, arrays: &str, shapes: &Shapes, depth: u32) -> u32 {
+    match shapes.structs.get(ty_name) {
         Some(members) if depth < 8 => {
-            let one = members_locations(members, structs, depth + 1).max(1);
-            one.saturating_mul(location_count("", arrays))
+            let one = members_locations(members, shapes, depth + 1).max(1);
+            one.saturating_mul(location_count("", arrays, &shapes.consts))
         }
-        _ => location_count(ty_name, arrays),
+        _ => location_count(ty_name, arrays, &shapes.consts),
     }
 }
 
-fn members_locations(
-    members: &[scan::Member],
-    structs: &HashMap<&str, &[scan::Member]>,
-    depth: u32,
-) -> u32 {
+fn members_locations(members: &[scan::Member], shapes: &Shapes, depth: u32) -> u32 {
     members
         .iter()
-        .map(|m| type_locations(&m.ty_name, &m.array, structs, depth))
+        .map(|m| type_locations(&m.ty_name, &m.array, shapes, depth))
         .fold(0u32, u32::saturating_add)
 }
 
@@ -925,7 +1145,10 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
     let mut max_vs_out = 0u32;
     for &i in gl {
         let u = &mut units[i];
-        let structs = struct_members(&u.scan);
+        let shapes = Shapes {
+            structs: struct_members(&u.scan),
+            consts: consts::Constants::of(u.text),
+        };
         let mut per_storage: Vec<(Storage, Allocator)> = Vec::new();
         for s in [Storage::In, Storage::Out] {
             let explicit = u
@@ -946,7 +1169,7 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                             type_array(u.text, ty, ty_name),
                             declarators[0].array
                         );
-                        l..l + type_locations(ty_name, &arrays, &structs, 0)
+                        l..l + type_locations(ty_name, &arrays, &shapes, 0)
                     }),
                     Decl::Block {
                         storage,
@@ -958,8 +1181,8 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                         ..
                     } if *storage == s && name != "gl_PerVertex" => {
                         location_value(u.text, &(stmt.start..name_range.start)).map(|l| {
-                            let n = members_locations(members, &structs, 0)
-                                .saturating_mul(location_count("", instance_array));
+                            let n = members_locations(members, &shapes, 0)
+                                .saturating_mul(location_count("", instance_array, &shapes.consts));
                             l..l + n
                         })
                     }
@@ -998,8 +1221,9 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                 if name == "gl_PerVertex" {
                     continue;
                 }
-                let per_instance = members_locations(members, &structs, 0);
-                let count = per_instance.saturating_mul(location_count("", instance_array));
+                let per_instance = members_locations(members, &shapes, 0);
+                let count =
+                    per_instance.saturating_mul(location_count("", instance_array, &shapes.consts));
                 let linked = u.stage == Stage::Fragment && *storage == Storage::In;
                 let (loc, explicit) = match location_value(u.text, &(stmt.start..name_range.start))
                 {
@@ -1009,10 +1233,15 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                             Some(&l) if linked => l,
                             _ => alloc(*storage, count.max(1)),
                         };
-                        edits.push(insert(stmt.start, format!("layout(location = {l}) ")));
                         (l, false)
                     }
                 };
+                edits.extend(interface_block_edit(
+                    u.file,
+                    u.text,
+                    d,
+                    (!explicit).then_some(loc),
+                ));
                 if u.stage == Stage::Vertex && *storage == Storage::Out {
                     vs_blocks.insert(name.clone(), loc);
                     max_vs_out = max_vs_out.max(loc + count);
@@ -1032,7 +1261,7 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
                         explicit,
                         span: Span::new(u.file, m.name_range.clone()),
                     });
-                    at += type_locations(&m.ty_name, &m.array, &structs, 0);
+                    at += type_locations(&m.ty_name, &m.array, &shapes, 0);
                 }
                 continue;
             }
@@ -1051,7 +1280,7 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
             };
             let ty_array = type_array(u.text, ty, ty_name);
             let count_of = |dd: &scan::Declarator| {
-                type_locations(ty_name, &format!("{ty_array}{}", dd.array), &structs, 0)
+                type_locations(ty_name, &format!("{ty_array}{}", dd.array), &shapes, 0)
             };
             if let Some(l) = location_value(u.text, stmt) {
                 if let Some(w) = legacy {
@@ -1116,6 +1345,60 @@ fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
         }
         u.edits.extend(edits);
     }
+}
+
+/// The edit of an `in`/`out` interface block: its location written when `location` is given, and a
+/// block with an instance name (`in VS_OUT { vec3 color; } fs_in;`) declared as a struct and a
+/// variable of it (`struct VS_OUT { vec3 color; }; in VS_OUT fs_in;`). naga's GLSL reader declares
+/// the members of every block as globals by their own names, instance name or not, so a member
+/// would hide a global of the same name declared before the block (`out vec4 color;`) and take
+/// its reads and writes; GL reaches such a member only as `fs_in.color`. naga gives a struct
+/// variable the same IR as the block (the members flattened to consecutive locations). Arrays of
+/// blocks are left as blocks.
+fn interface_block_edit(
+    file: FileId,
+    text: &str,
+    block: &Decl,
+    location: Option<u32>,
+) -> Option<Edit> {
+    let Decl::Block {
+        stmt,
+        name_range,
+        instance,
+        instance_array,
+        ..
+    } = block
+    else {
+        return None;
+    };
+    let loc = location.map(|l| Piece::Synth(format!("layout(location = {l}) ")));
+    let close = text[stmt.clone()].rfind('}').map(|c| stmt.start + c);
+    let (Some(close), Some(_), true) = (close, instance, instance_array.is_empty()) else {
+        return loc.map(|p| Edit {
+            range: stmt.start..stmt.start,
+            anchor: stmt.start,
+            pieces: vec![p],
+        });
+    };
+    let mut pieces = vec![
+        Piece::Synth("struct ".into()),
+        Piece::Copy(file, name_range.start..close + 1),
+        Piece::Synth(";\n".into()),
+    ];
+    pieces.extend(loc);
+    pieces.extend([
+        Piece::Copy(file, stmt.start..name_range.start),
+        Piece::Copy(file, name_range.clone()),
+    ]);
+    if !text[close + 1..].starts_with(char::is_whitespace) {
+        pieces.push(Piece::Synth(" ".into()));
+    }
+    pieces.push(Piece::Copy(file, close + 1..stmt.end));
+    Some(Edit {
+        range: stmt.clone(),
+        anchor: stmt.start,
+        pieces,
+    })
 }
 
 /// The array suffix written on a declaration's type (`[2]` in `vec3[2] a`), empty if none.
@@ -1253,7 +1536,15 @@ mod tests {
         assert_eq!(loc(Stage::Fragment, "fi.n"), 4);
         assert_eq!(loc(Stage::Fragment, "c"), 0);
         assert!(loc(Stage::Fragment, "z") >= 5);
-        assert!(rw.units[1].text.contains("layout(location = 1) in V {"));
+        // Declared as a struct and a variable of it, so naga does not make the members globals.
+        assert!(
+            rw.units[1]
+                .text
+                .contains("struct V { vec3 p; mat2 m; vec3 n; };\nlayout(location = 1) in V fi;"),
+            "{}",
+            rw.units[1].text
+        );
+        assert!(rw.units[0].text.contains("layout(location = 1) out V vo;"));
     }
 
     #[test]
@@ -1285,13 +1576,84 @@ mod tests {
     }
 
     #[test]
-    fn a_local_shadowing_a_bool_uniform_turns_the_rewrite_off() {
+    fn a_parameter_or_local_shadows_a_bool_uniform_in_its_scope() {
         let (db, ids) = db_with(&[(
             "a.fs",
-            "#version 330\nuniform bool b;\nfloat f(float b){ return b; }\nvoid main(){}\n",
+            "#version 330\nuniform bool b;\nfloat f(float b){ return b; }\nfloat g(bool b);\n\
+             void main(){ f(b ? 1.0 : 0.0); { bool b = b; if (b) {} } for (int b = 0; b < 2; b++) k(b); if (b) {} }\n",
         )]);
         let rw = rewrite_program(&db, &ids);
-        assert!(rw.units[0].text.contains("return b;"));
+        let t = &rw.units[0].text;
+        assert!(t.contains("float f(float b){ return b; }"), "{t}");
+        assert!(t.contains("f(bool(b) ? 1.0 : 0.0);"), "{t}");
+        // A local's scope begins after its initializer.
+        assert!(t.contains("{ bool b = bool(b); if (b) {} }"), "{t}");
+        assert!(
+            t.contains("for (int b = 0; b < 2; b++) k(b); if (bool(b)) {}"),
+            "{t}"
+        );
+        // A second global declaration is an error; the rewrite leaves that file alone.
+        let (db, ids) = db_with(&[(
+            "a.fs",
+            "#version 330\nuniform bool b;\nfloat b;\nvoid main(){ if (b) {} }\n",
+        )]);
+        let rw = rewrite_program(&db, &ids);
+        assert!(rw.units[0].text.contains("if (b)"));
+    }
+
+    #[test]
+    fn array_sizes_from_constants_are_written_as_values() {
+        let (db, ids) = db_with(&[
+            (
+                "a.vs",
+                "#version 330\nuniform mat4 MVP;\nvoid main(){ gl_Position = MVP[0]; }\n",
+            ),
+            (
+                "a.fs",
+                "#version 330\nconst int K = 1;\nstruct L { vec3 p[K]; };\nuniform vec3 c;\n#define MAX 2\n\
+                 const int N = MAX * 2;\nuniform L lights[N];\nuniform vec3 d[MAX];\nout vec4 o;\nvoid main(){ o = vec4(c, 1); }\n",
+            ),
+        ]);
+        let rw = rewrite_program(&db, &ids);
+        assert!(rw.diagnostics.is_empty(), "{:?}", rw.diagnostics);
+        for u in &rw.units {
+            assert!(u.text.contains("L lights[4];\nvec3 d[2];\n"), "{}", u.text);
+        }
+        // The struct copied into the vertex stage has its size too; the value maps to the name.
+        let vs = &rw.units[0];
+        let at = vs.text.find("struct L { vec3 p[1]; };").unwrap() + 18;
+        let span = vs.map.map(at..at + 1).unwrap();
+        assert_eq!(
+            &db.text(span.file)[span.range.start..span.range.start + 1],
+            "K"
+        );
+        // Same size, spelled differently: no type mismatch.
+        let (db, ids) = db_with(&[
+            ("a.vs", "#version 330\nuniform vec3 d[2];\nvoid main(){}\n"),
+            (
+                "a.fs",
+                "#version 330\n#define N 2\nuniform vec3 d[N];\nvoid main(){}\n",
+            ),
+        ]);
+        assert!(rewrite_program(&db, &ids).diagnostics.is_empty());
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_a_warning_and_is_dropped() {
+        let (db, ids) = db_with(&[(
+            "a.fs",
+            "\u{FEFF}#version 330 core\nuniform vec3 c;\nout vec4 o;\nvoid main(){ o = vec4(c, 1); }\n",
+        )]);
+        let rw = rewrite_program(&db, &ids);
+        assert_eq!(rw.diagnostics.len(), 1);
+        let d = &rw.diagnostics[0];
+        assert_eq!((d.code, d.is_error()), ("encoding", false));
+        assert_eq!(d.primary.as_ref().unwrap().range, 0..3);
+        let u = &rw.units[0];
+        assert!(u.text.starts_with("#version 450 core\n"), "{}", u.text);
+        let at = u.text.find("main").unwrap();
+        let span = u.map.map(at..at + 4).unwrap();
+        assert_eq!(&db.text(span.file)[span.range], "main");
     }
 
     #[test]
@@ -1338,8 +1700,11 @@ mod tests {
 
     #[test]
     fn location_counts() {
-        assert_eq!(location_count("mat4", ""), 4);
-        assert_eq!(location_count("vec3", "[3]"), 3);
-        assert_eq!(location_count("mat3x2", "[2]"), 6);
+        let c = consts::Constants::of("#define N 2\nconst int M = N * 2;\n");
+        assert_eq!(location_count("mat4", "", &c), 4);
+        assert_eq!(location_count("vec3", "[3]", &c), 3);
+        assert_eq!(location_count("mat3x2", "[2]", &c), 6);
+        assert_eq!(location_count("vec3", "[M]", &c), 4);
+        assert_eq!(location_count("vec3", "[N + 1]", &c), 3);
     }
 }

@@ -23,7 +23,8 @@ pub struct Token {
 pub fn lex(text: &str) -> Vec<Token> {
     let b = text.as_bytes();
     let mut toks = Vec::new();
-    let mut i = 0;
+    // A UTF-8 byte-order mark is not part of the text (the dialect warns about it).
+    let mut i = if text.starts_with('\u{FEFF}') { 3 } else { 0 };
     let mut line_start = true;
     while i < b.len() {
         let c = b[i];

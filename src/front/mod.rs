@@ -13,6 +13,8 @@ use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 use crate::dialect::{self, DefaultBlock, Flavor, SpanMap, VaryingDecl};
 use crate::source::{self, Language, Stage};
 
+mod words;
+
 /// One parsed and validated module, from one file.
 #[derive(Debug, Clone)]
 pub struct Unit {
@@ -117,22 +119,6 @@ fn glsl_code(kind: &naga::front::glsl::ErrorKind) -> &'static str {
     }
 }
 
-fn glsl_message(kind: &naga::front::glsl::ErrorKind) -> String {
-    use naga::front::glsl::ErrorKind as K;
-    match kind {
-        K::UnknownVariable(v) => format!("unknown variable `{v}`"),
-        K::UnknownType(t) => format!("unknown type `{t}`"),
-        K::UnknownField(f) => format!("unknown field `{f}`"),
-        K::VariableAlreadyDeclared(v) => format!("`{v}` is already declared"),
-        K::PreprocessorError(e) => format!("preprocessor: {e:?}"),
-        K::SemanticError(m) if m == "Missing entry point" => {
-            "no `void main()`: a shader file needs a `main` function to be a stage of a program"
-                .into()
-        }
-        other => other.to_string(),
-    }
-}
-
 fn full_error_chain(e: &dyn std::error::Error) -> String {
     let mut msg = e.to_string();
     let mut src = e.source();
@@ -149,8 +135,9 @@ fn full_error_chain(e: &dyn std::error::Error) -> String {
 
 /// naga's validation messages name IR handles (`Function [0]`, `[8]`); students wrote names.
 fn humanize_validation(msg: &str) -> String {
+    let msg = &words::strip_debug(msg);
     let mut out = String::with_capacity(msg.len());
-    let mut rest = msg;
+    let mut rest = msg.as_str();
     while let Some(i) = rest.find('[') {
         let (head, tail) = rest.split_at(i);
         let close = tail.find(']');
@@ -266,7 +253,7 @@ fn explain_glsl(
     kind: &naga::front::glsl::ErrorKind,
     sp: Span,
 ) -> Diagnostic {
-    use naga::front::glsl::{ErrorKind as K, ExpectedToken};
+    use naga::front::glsl::{ErrorKind as K, ExpectedToken, TokenValue};
     let text = db.text(sp.file);
     if let K::InvalidToken(found, expected) = kind {
         let wants_semicolon = expected.iter().any(|t| {
@@ -281,7 +268,10 @@ fn explain_glsl(
             let at = prev.len();
             return Diagnostic::error("syntax", "expected `;` at the end of the line")
                 .with_span(Span::new(sp.file, at..at), "`;` missing here")
-                .with_label(sp, format!("the next line starts with {found:?}"));
+                .with_label(
+                    sp,
+                    format!("the next line starts with {}", words::token(found)),
+                );
         }
     }
     let token = text.get(sp.range.clone()).unwrap_or("").trim();
@@ -302,23 +292,48 @@ fn explain_glsl(
             ));
         }
     }
-    if let K::NotImplemented("variable qualifier") = kind {
-        let sampler = token
-            .strip_prefix(['i', 'u'])
-            .unwrap_or(token)
-            .strip_prefix("sampler")
-            .is_some_and(|rest| !rest.is_empty() && rest != "Shadow");
-        if sampler {
-            return Diagnostic::error(
-                "unsupported",
-                format!("combined image samplers such as `{token}` are not supported"),
-            )
-            .with_span(sp, "naga's GLSL reader has no combined sampler types")
-            .with_note("shadecheck reads GLSL with naga, which keeps textures and samplers apart (gfx-rs/wgpu#4342)")
-            .with_help(format!(
-                "in Vulkan-style GLSL, declare `uniform texture2D tex; uniform sampler smp;` and sample with `texture(sampler2D(tex, smp), uv)` (likewise for `{token}`)"
-            ));
+    if let K::InvalidToken(found @ (TokenValue::RightBrace | TokenValue::Semicolon), expected) =
+        kind
+    {
+        // naga wants another global declaration or the end of the file here.
+        if expected.iter().any(|t| matches!(t, ExpectedToken::Eof)) {
+            return if *found == TokenValue::RightBrace {
+                Diagnostic::error("syntax", "unmatched `}`: no block is open here")
+                    .with_span(sp, "this `}` closes nothing")
+                    .with_help("remove it, or add the `{` it was meant to close above")
+            } else {
+                Diagnostic::error("syntax", "stray `;` outside any function or declaration")
+                    .with_span(sp, "")
+                    .with_note("GLSL before 4.60 has no empty declarations: a function's closing `}` takes no `;`")
+                    .with_help("remove the `;`")
+            };
         }
+    }
+    let sampler = |t: &str| {
+        t.strip_prefix(['i', 'u'])
+            .unwrap_or(t)
+            .strip_prefix("sampler")
+            .is_some_and(|rest| !rest.is_empty() && rest != "Shadow")
+    };
+    let as_type = matches!(kind, K::UnknownType(t) if sampler(t));
+    if matches!(kind, K::NotImplemented("variable qualifier")) && sampler(token) || as_type {
+        let d = Diagnostic::error(
+            "unsupported",
+            format!("combined image samplers such as `{token}` are not supported"),
+        )
+        .with_span(sp, "naga's GLSL reader has no combined sampler types")
+        .with_note("shadecheck reads GLSL with naga, which keeps textures and samplers apart (gfx-rs/wgpu#4342)");
+        return if as_type {
+            d.with_help(format!(
+                "in Vulkan-style GLSL, declare the texture and the sampler as uniforms of their own, not as struct members or parameters: `uniform texture2D tex; uniform sampler smp;`, sampled with `texture(sampler2D(tex, smp), uv)` (likewise for `{token}`)"
+            ))
+        } else {
+            d.with_help(format!(
+                "in Vulkan-style GLSL, declare `uniform texture2D tex; uniform sampler smp;` and sample with `texture(sampler2D(tex, smp), uv)` (likewise for `{token}`)"
+            ))
+        };
+    }
+    if let K::NotImplemented("variable qualifier") = kind {
         return Diagnostic::error(
             "unsupported",
             format!("`{token}` is not a type or qualifier naga's GLSL reader knows"),
@@ -505,8 +520,12 @@ fn parse_glsl(db: &SourceDb, rw: &dialect::Rewritten) -> Result<naga::Module, Ve
             .errors
             .iter()
             .map(|e| {
-                let d = Diagnostic::error(glsl_code(&e.kind), glsl_message(&e.kind));
-                match e.meta.to_range().and_then(|r| rw.map.map(r)) {
+                let sp = e.meta.to_range().and_then(|r| rw.map.map(r));
+                let found = sp
+                    .as_ref()
+                    .and_then(|sp| db.text(sp.file).get(sp.range.clone()));
+                let d = Diagnostic::error(glsl_code(&e.kind), words::glsl_message(&e.kind, found));
+                match sp {
                     Some(sp) => explain_glsl(db, d, &e.kind, sp),
                     None => d.in_file(rw.file),
                 }
@@ -641,6 +660,23 @@ pub fn build(db: &SourceDb, src: &source::Program) -> (Option<Program>, Vec<Diag
             }
         }
     }
+    // The same error reached from two stages (a struct of one stage copied into the other's
+    // block of loose uniforms) is one error.
+    let mut seen = Vec::new();
+    diags.retain(|d| {
+        let key = (
+            d.severity,
+            d.code,
+            d.message.clone(),
+            d.primary.clone(),
+            d.file,
+        );
+        let first = !seen.contains(&key);
+        if first {
+            seen.push(key);
+        }
+        first
+    });
     if failed {
         return (None, diags);
     }
