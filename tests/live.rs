@@ -40,7 +40,11 @@ impl Drop for Guard {
 
 /// A child's stdout lines, as they come.
 fn lines_of(child: &mut Child) -> mpsc::Receiver<String> {
-    let out = child.stdout.take().expect("piped stdout");
+    lines(child.stdout.take().expect("piped stdout"))
+}
+
+/// A reader's lines, as they come.
+fn lines(out: impl Read + Send + 'static) -> mpsc::Receiver<String> {
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {
         for l in BufReader::new(out).lines().map_while(Result::ok) {
@@ -260,18 +264,26 @@ struct Preview {
     _child: Guard,
     port: u16,
     stdout: mpsc::Receiver<String>,
+    /// The server's stderr lines (a `rebuilt: ...` line per rebuild shown).
+    stderr: mpsc::Receiver<String>,
 }
 
 fn start_preview(dir: &Path) -> Preview {
+    start_preview_with(dir, &[])
+}
+
+fn start_preview_with(dir: &Path, env: &[(&str, &str)]) -> Preview {
     let mut child = Command::new(common::bin())
         .arg("preview")
         .arg(dir)
         .args(["--port", "0"])
+        .envs(env.iter().copied())
         .stdout(Stdio::piped())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     let rx = lines_of(&mut child);
+    let stderr = lines(child.stderr.take().expect("piped stderr"));
     let first = wait_line(&rx, "http://127.0.0.1:", Duration::from_secs(60));
     let line = first.last().unwrap();
     let port: u16 = line
@@ -284,6 +296,7 @@ fn start_preview(dir: &Path) -> Preview {
         _child: Guard(child),
         port,
         stdout: rx,
+        stderr,
     }
 }
 
@@ -299,6 +312,22 @@ fn raw(port: u16, request: &[u8]) -> u16 {
         .nth(1)
         .and_then(|c| c.parse().ok())
         .unwrap_or(0)
+}
+
+/// `GET /state`: how long the answer took, and the state.
+fn timed_state(port: u16) -> (Duration, Value) {
+    let t = Instant::now();
+    let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(15))).unwrap();
+    s.write_all(format!("GET /state HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n").as_bytes())
+        .unwrap();
+    let mut out = Vec::new();
+    s.read_to_end(&mut out).unwrap();
+    let took = t.elapsed();
+    let text = String::from_utf8(out).unwrap();
+    let (head, body) = text.split_once("\r\n\r\n").expect("an HTTP answer");
+    assert!(head.starts_with("HTTP/1.1 200"), "{head}");
+    (took, serde_json::from_str(body).unwrap())
 }
 
 fn get(port: u16, path: &str) -> u16 {
@@ -342,6 +371,40 @@ fn preview_serves_only_its_own_page_and_refuses_bad_requests() {
         403
     );
     assert_eq!(raw(port, b"GET /state HTTP/1.1\r\n\r\n"), 403);
+    // Host names in any case, with this server's port; exactly one Host.
+    let with_host = |host: &str| {
+        raw(
+            port,
+            format!("GET /state HTTP/1.1\r\nHost: {host}\r\n\r\n").as_bytes(),
+        )
+    };
+    assert_eq!(with_host(&format!("localhost:{port}")), 200);
+    assert_eq!(with_host(&format!("LOCALHOST:{port}")), 200);
+    assert_eq!(with_host(&format!("LocalHost:{port}")), 200);
+    assert_eq!(with_host("localhost"), 403);
+    assert_eq!(
+        with_host(&format!("localhost:{}", port.wrapping_add(1))),
+        403
+    );
+    assert_eq!(with_host(&format!("evil.example:{port}")), 403);
+    assert_eq!(
+        raw(
+            port,
+            format!(
+                "GET /state HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nHost: 127.0.0.1:{port}\r\n\r\n"
+            )
+            .as_bytes()
+        ),
+        400
+    );
+    assert_eq!(
+        raw(
+            port,
+            format!("GET /state HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nhost: evil.example\r\n\r\n")
+                .as_bytes()
+        ),
+        400
+    );
     // Malformed and huge.
     assert_eq!(raw(port, b"HELLO\r\n\r\n"), 400);
     assert_eq!(raw(port, b"GET / HTTP/1.1\r\nHost\r\n\r\n"), 400);
@@ -350,6 +413,21 @@ fn preview_serves_only_its_own_page_and_refuses_bad_requests() {
         "a".repeat(100_000)
     );
     assert_eq!(raw(port, long.as_bytes()), 414);
+    // The request line's limit holds however the head arrives: 2 KiB passes, a byte more and
+    // 2-4 KiB (which fit in two reads with the rest of the head) are 414.
+    let line_of = |len: usize| {
+        let fixed = "GET /state? HTTP/1.1".len();
+        let line = format!("GET /state?{} HTTP/1.1", "q".repeat(len - fixed));
+        assert_eq!(line.len(), len);
+        raw(
+            port,
+            format!("{line}\r\nHost: 127.0.0.1:{port}\r\n\r\n").as_bytes(),
+        )
+    };
+    assert_eq!(line_of(2048), 200);
+    assert_eq!(line_of(2049), 414);
+    assert_eq!(line_of(3000), 414);
+    assert_eq!(line_of(4000), 414);
     let mut many = format!("GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n");
     for i in 0..200 {
         many.push_str(&format!("X-{i}: {i}\r\n"));
@@ -361,6 +439,12 @@ fn preview_serves_only_its_own_page_and_refuses_bad_requests() {
         "b".repeat(40_000)
     );
     assert_eq!(raw(port, big_head.as_bytes()), 431);
+    // Just over 16 KiB (in the last read with its end) is over too.
+    let just_over = format!(
+        "GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nX-Big: {}\r\n\r\n",
+        "b".repeat(16 * 1024)
+    );
+    assert_eq!(raw(port, just_over.as_bytes()), 431);
     let post = |body: &str, length: Option<usize>| {
         let len = length.map_or(String::new(), |l| format!("Content-Length: {l}\r\n"));
         raw(
@@ -374,6 +458,28 @@ fn preview_serves_only_its_own_page_and_refuses_bad_requests() {
     assert_eq!(post("not json", Some(8)), 400);
     assert_eq!(post(r#"{"key":"F13"}"#, Some(13)), 400);
     assert_eq!(post(r#"{"ka":0.25}"#, Some(11)), 200);
+    // A POST from a page elsewhere (its Origin) is refused; the page's own origin, in any case,
+    // and tools that send none are not.
+    let post_from = |origin: &str| {
+        raw(
+            port,
+            format!(
+                "POST /control HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nOrigin: {origin}\r\nContent-Length: 11\r\n\r\n{{\"ka\":0.25}}"
+            )
+            .as_bytes(),
+        )
+    };
+    assert_eq!(post_from("http://evil.example"), 403);
+    assert_eq!(post_from(&format!("http://evil.example:{port}")), 403);
+    assert_eq!(post_from("null"), 403);
+    assert_eq!(post_from(&format!("https://127.0.0.1:{port}")), 403);
+    assert_eq!(
+        post_from(&format!("http://127.0.0.1:{}", port.wrapping_add(1))),
+        403
+    );
+    assert_eq!(post_from(&format!("http://127.0.0.1:{port}")), 200);
+    assert_eq!(post_from(&format!("http://localhost:{port}")), 200);
+    assert_eq!(post_from(&format!("HTTP://LOCALHOST:{port}")), 200);
     // Still serving, and the student's files untouched.
     assert_eq!(get(port, "/state"), 200);
     for (f, b) in ["phong.vs", "phong.fs"].iter().zip(&before) {
@@ -384,7 +490,169 @@ fn preview_serves_only_its_own_page_and_refuses_bad_requests() {
     drop(pv.stdout);
 }
 
+#[test]
+fn preview_answers_while_a_slow_rebuild_runs_and_shows_the_newest_save() {
+    // Nothing real is reliably slow (deeply nested loops lint in milliseconds now), so the
+    // server's test hook holds each rebuild after a save open for this long, after it read the
+    // files, as a slow lint would. Each answer must come well inside the hold (a quarter of it,
+    // loose for a loaded CI machine: a server that waited for the rebuild would take the whole
+    // hold); the slowest is printed (tens of milliseconds here, the target is 100 ms).
+    let hold = Duration::from_millis(2000);
+    let dir = phong_copy("live-slow-rebuild");
+    let pv = start_preview_with(
+        &dir,
+        &[(
+            "SHADECHECK_TEST_REBUILD_DELAY_MS",
+            &hold.as_millis().to_string(),
+        )],
+    );
+    let port = pv.port;
+    let (_, s0) = timed_state(port);
+    let v0 = s0["version"].as_u64().unwrap();
+    let fs = dir.join("phong.fs");
+    let text = std::fs::read_to_string(&fs).unwrap();
+    let marked = |n: u32| format!("{text}\n// save {n}\n");
+    let shown = |s: &Value| -> Option<u32> {
+        (1..=3).find(|n| {
+            s["files"].as_array().unwrap().iter().any(|f| {
+                f["lines"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .any(|l| l == &json!(format!("// save {n}")))
+            })
+        })
+    };
+    let start = Instant::now();
+    save(&fs, &marked(1));
+    // The first rebuild has read save 1 (60 ms to settle) and is held open; two more saves
+    // arrive during it.
+    std::thread::sleep(Duration::from_millis(500));
+    save(&fs, &marked(2));
+    std::thread::sleep(Duration::from_millis(100));
+    save(&fs, &marked(3));
+    let mut worst = Duration::ZERO;
+    let mut seen = Vec::new();
+    let mut answers = 0;
+    let end = start + Duration::from_secs(30);
+    let last = loop {
+        let (took, s) = timed_state(port);
+        answers += 1;
+        worst = worst.max(took);
+        assert!(
+            took < hold / 4,
+            "/state took {took:?} at {:?} after the first save",
+            start.elapsed()
+        );
+        if let Some(n) = shown(&s) {
+            if seen.last() != Some(&n) {
+                seen.push(n);
+            }
+        }
+        if seen.last() == Some(&3) && s["build"]["ok"] == json!(true) {
+            break s;
+        }
+        assert!(
+            Instant::now() < end,
+            "save 3 not shown within 30 s; shown: {seen:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    // A rebuild takes the hold at least, so the polls above ran during both.
+    assert!(start.elapsed() >= hold * 2, "{:?}", start.elapsed());
+    assert!(last["version"].as_u64().unwrap() > v0);
+    assert_eq!(last["has_image"], json!(true));
+    // Saves 2 and 3 came during the first rebuild: only the newest was built next.
+    assert!(!seen.contains(&2), "save 2 was shown: {seen:?}");
+    // And no rebuild shows over it later (one more hold and a render to be sure).
+    let after = Instant::now() + hold + Duration::from_millis(1500);
+    while Instant::now() < after {
+        let (took, s) = timed_state(port);
+        answers += 1;
+        worst = worst.max(took);
+        assert!(took < hold / 4, "/state took {took:?}");
+        assert_eq!(
+            shown(&s),
+            Some(3),
+            "an older save was shown over the newest"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let rebuilt: Vec<String> = pv
+        .stderr
+        .try_iter()
+        .filter(|l| l.contains("rebuilt"))
+        .collect();
+    assert_eq!(rebuilt.len(), 2, "three saves, two rebuilds: {rebuilt:?}");
+    println!(
+        "/state during and after slow rebuilds: {answers} answers, slowest {worst:?}; shown {seen:?}"
+    );
+}
+
 // ---- headless Chromium through ChromeDriver ---------------------------------------------------
+
+/// The phong shader with `depth` levels of `wrap(i)` ... `}` around the line that writes the
+/// colour.
+fn phong_nested(text: &str, depth: usize, wrap: impl Fn(usize) -> String) -> String {
+    let line = text
+        .lines()
+        .find(|l| l.contains("FragColor ="))
+        .expect("phong.fs writes FragColor");
+    let open: String = (0..depth).map(&wrap).collect();
+    text.replacen(line, &format!("{open}{line}\n{}", "}\n".repeat(depth)), 1)
+}
+
+#[test]
+fn preview_survives_saves_of_deep_nesting_and_nested_loops() {
+    // Issue 16: 781 nested blocks aborted the server (a small rebuild stack) and 9 nested `for`
+    // loops left it at 100% CPU. Each save below must be rebuilt and shown, with `/state`
+    // answering throughout, and the server must still show the restored file afterwards.
+    let dir = phong_copy("live-hostile-saves");
+    let pv = start_preview(&dir);
+    let port = pv.port;
+    let fs = dir.join("phong.fs");
+    let text = std::fs::read_to_string(&fs).unwrap();
+    let cases = [
+        (
+            "9 nested for loops",
+            phong_nested(&text, 9, |i| {
+                format!("for (int i{i} = 0; i{i} < 2; i{i}++) {{\n")
+            }),
+            true,
+        ),
+        (
+            "4200 nested blocks",
+            phong_nested(&text, 4200, |_| "{\n".into()),
+            true,
+        ),
+        (
+            "12000 nested blocks (over the depth limit)",
+            phong_nested(&text, 12000, |_| "{\n".into()),
+            false,
+        ),
+        ("the file restored", text.clone(), true),
+    ];
+    for (what, body, ok) in cases {
+        let (_, before) = timed_state(port);
+        let v = before["version"].as_u64().unwrap();
+        save(&fs, &body);
+        let mut last = Value::Null;
+        wait_until(what, Duration::from_secs(60), || {
+            let (_, s) = timed_state(port);
+            let done = s["version"].as_u64().unwrap() > v;
+            last = s;
+            done
+        });
+        assert_eq!(last["build"]["ok"], json!(ok), "{what}: {last}");
+    }
+    // The server thread that rebuilt these is alive: no internal error was reported.
+    let errors: Vec<String> = pv
+        .stderr
+        .try_iter()
+        .filter(|l| l.contains("internal error"))
+        .collect();
+    assert!(errors.is_empty(), "{errors:?}");
+}
 
 fn free_port() -> u16 {
     TcpListener::bind("127.0.0.1:0")

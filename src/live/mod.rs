@@ -15,6 +15,7 @@ pub mod server;
 pub mod watch;
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use glam::Vec3;
@@ -157,20 +158,305 @@ pub struct FileView {
     pub stages: Vec<&'static str>,
 }
 
-pub struct Session {
-    path: PathBuf,
-    base_scene: Scene,
-    profile: Profile,
-    pub controls: Controls,
+/// A good program with the sources it was built from, shared by the session and the renders
+/// that draw it (a render runs without the session's lock, see [`server`]).
+pub struct Built {
     db: SourceDb,
-    program: Option<Program>,
+    program: Program,
+}
+
+/// What one rebuild made of the program's files: diagnostics, files, and the program if it built
+/// without errors. Made from the path and profile alone ([`Compiler`]), so a server can make it
+/// while the session goes on answering.
+pub struct Compiled {
+    built: Option<Arc<Built>>,
+    sites: Vec<Site>,
+    files: Vec<FileView>,
+    ok: bool,
+    text: String,
+    diagnostics: serde_json::Value,
+    errors: usize,
+    warnings: usize,
+    timings: Timings,
+    /// Failed inside shadecheck: the files shown stay as they were.
+    internal: bool,
+}
+
+impl Compiled {
+    pub fn ok(&self) -> bool {
+        self.ok
+    }
+
+    /// A build that failed inside shadecheck (a panic), shown as one error; the last good image
+    /// is kept as for any failed build.
+    pub fn internal_error(message: &str) -> Compiled {
+        Compiled {
+            built: None,
+            sites: Vec::new(),
+            files: Vec::new(),
+            ok: false,
+            text: format!("error: internal error while rebuilding: {message}\n"),
+            diagnostics: serde_json::json!([{
+                "severity": "error",
+                "code": "internal",
+                "message": format!("internal error while rebuilding: {message}"),
+            }]),
+            errors: 1,
+            warnings: 0,
+            timings: Timings::default(),
+            internal: true,
+        }
+    }
+}
+
+/// What a rebuild reads besides the files: the program's path and the binding profile.
+#[derive(Clone)]
+pub struct Compiler {
+    path: PathBuf,
+    profile: Arc<Profile>,
+}
+
+impl Compiler {
+    /// Reads the program's files: load, check, static lint (no render).
+    pub fn compile(&self) -> Compiled {
+        let t = Instant::now();
+        let mut db = SourceDb::new();
+        let (programs, mut diags) = source::load_programs(
+            &mut db,
+            std::slice::from_ref(&self.path),
+            &LoadOptions::default(),
+        );
+        let load_ms = ms(t);
+        let t = Instant::now();
+        let mut built = None;
+        if let Some(p) = programs.first() {
+            let (program, d) = front::build(&db, p);
+            diags.extend(d);
+            if let Some(program) = program {
+                diags.extend(check::link(&program));
+                diags.extend(crate::layout::binding_checks(
+                    &program,
+                    crate::layout::Provider::Profile(&self.profile),
+                ));
+                built = Some(program);
+            }
+        }
+        let check_ms = ms(t);
+        let t = Instant::now();
+        let errors = diags.iter().filter(|d| d.is_error()).count();
+        let findings = match (&built, errors) {
+            (Some(p), 0) => lint::lint(&db, p, &self.profile, &LintOptions { static_only: true }),
+            _ => Vec::new(),
+        };
+        let lint_ms = ms(t);
+        let mut all = diags.clone();
+        all.extend(findings.iter().map(lint::Finding::to_diagnostic));
+        let warnings = all
+            .iter()
+            .filter(|d| d.severity == diagnostics::Severity::Warning)
+            .count();
+        let files = programs
+            .first()
+            .map(|p| {
+                let file_of = |stage: source::Stage| {
+                    built
+                        .as_ref()
+                        .and_then(|b| b.entry(stage).map(|e| b.units[e.unit].file))
+                };
+                let (vs_file, fs_file) = (
+                    file_of(source::Stage::Vertex),
+                    file_of(source::Stage::Fragment),
+                );
+                p.files
+                    .iter()
+                    .filter(|f| f.binary.is_none())
+                    .map(|f| FileView {
+                        path: db.path(f.id).display().to_string(),
+                        stage: f.stage.map(|s| s.name().to_string()),
+                        lines: db.text(f.id).lines().map(str::to_string).collect(),
+                        stages: [("vertex", vs_file), ("fragment", fs_file)]
+                            .into_iter()
+                            .filter(|(_, file)| *file == Some(f.id))
+                            .map(|(n, _)| n)
+                            .collect(),
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        let ok = errors == 0 && built.is_some();
+        let text = lint::sarif::to_human(&db, &diags, &findings, false);
+        let diagnostics = lint::sarif::to_json(&db, &diags, &findings)["diagnostics"].clone();
+        let (built, sites) = match built {
+            Some(program) if ok => {
+                let sites = inspect::sites(&db, &program);
+                (Some(Arc::new(Built { db, program })), sites)
+            }
+            _ => (None, Vec::new()),
+        };
+        Compiled {
+            built,
+            sites,
+            files,
+            ok,
+            text,
+            diagnostics,
+            errors,
+            warnings,
+            timings: Timings {
+                load_ms,
+                check_ms,
+                lint_ms,
+                render_ms: 0.0,
+            },
+            internal: false,
+        }
+    }
+}
+
+/// Everything one render reads, taken from the session so it can run without it.
+pub struct RenderJob {
+    built: Option<Arc<Built>>,
+    scene: Scene,
+    profile: Arc<Profile>,
+    split: Split,
+    inspect: Option<inspect::Target>,
+}
+
+/// What a [`RenderJob`] drew, for [`Session::apply`].
+pub struct Rendered {
+    /// `None`: there was no good program to draw.
+    main: Option<Result<Vec<u8>, String>>,
+    split_image: Option<Vec<u8>>,
+    inspect: Option<InspectView>,
+    inspect_error: Option<String>,
+    render_ms: f64,
+}
+
+impl Rendered {
+    /// A render that failed inside shadecheck (a panic): the image is kept, the error shown.
+    pub fn internal_error(message: &str) -> Rendered {
+        Rendered {
+            main: Some(Err(format!("internal error while rendering: {message}"))),
+            split_image: None,
+            inspect: None,
+            inspect_error: None,
+            render_ms: 0.0,
+        }
+    }
+}
+
+impl RenderJob {
+    /// Renders the program (or its inspected line) and the split view.
+    pub fn run(&self) -> Rendered {
+        let t = Instant::now();
+        let mut out = Rendered {
+            main: None,
+            split_image: None,
+            inspect: None,
+            inspect_error: None,
+            render_ms: 0.0,
+        };
+        let Some(built) = &self.built else {
+            return out;
+        };
+        let (db, program) = (&built.db, &built.program);
+        let scene = &self.scene;
+        let renderer = match Renderer::shared() {
+            Ok(r) => r,
+            Err(e) => {
+                out.main = Some(Err(e.to_string()));
+                return out;
+            }
+        };
+        let draw = |p: &Program| -> Result<render::Frame, String> {
+            let bound =
+                render::bind(p, scene, &self.profile).map_err(|d| render::bind::messages(&d))?;
+            renderer.render(&bound, scene).map_err(|e| e.to_string())
+        };
+        let main = match self.inspect {
+            Some(t) => match inspect::rewrite(db, program, t.stage, t.line) {
+                Ok(ins) => draw(&ins.program).map(|f| {
+                    let v = pixel::visualize(&f, ins.site.components, pixel::BACKGROUND);
+                    out.inspect = Some(InspectView {
+                        site: ins.site,
+                        min: v.min,
+                        max: v.max,
+                        mapping: v.mapping,
+                    });
+                    v.image
+                }),
+                Err(e) => {
+                    out.inspect_error = Some(e.to_string());
+                    draw(program).map(|f| f.to_rgba8())
+                }
+            },
+            None => draw(program).map(|f| f.to_rgba8()),
+        };
+        out.main = Some(main.map(|img| png(&img)));
+        out.split_image = match self.split {
+            Split::Off => None,
+            s => {
+                let model = sweep::model_of(&program.name);
+                let name = match (s, model) {
+                    (Split::Reference, Model::Phong) => "phong",
+                    (Split::Reference, Model::BlinnPhong) => "blinn_phong",
+                    (_, Model::Phong) => "gouraud_phong",
+                    (_, Model::BlinnPhong) => "gouraud_blinn_phong",
+                };
+                shipped(name)
+                    .and_then(|p| draw(&p).ok())
+                    .map(|f| png(&f.to_rgba8()))
+            }
+        };
+        out.render_ms = ms(t);
+        out
+    }
+}
+
+/// What the pixel inspector reads, taken from the session so its renders run without it.
+pub struct PixelJob {
+    built: Arc<Built>,
+    scene: Scene,
+    profile: Arc<Profile>,
+    version: u64,
+    cached: Option<Arc<pixel::Quantities>>,
+}
+
+impl PixelJob {
+    /// The build version the quantities are for.
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
+    /// The renders of every quantity: the session's, when it has them for this version.
+    pub fn quantities(&self) -> Result<Arc<pixel::Quantities>, pixel::PixelError> {
+        if let Some(q) = &self.cached {
+            return Ok(Arc::clone(q));
+        }
+        let b = &self.built;
+        pixel::render_quantities(&b.db, &b.program, &self.scene, &self.profile).map(Arc::new)
+    }
+
+    /// One pixel's report, read from `q` (no render).
+    pub fn report(&self, q: &pixel::Quantities, x: u32, y: u32) -> pixel::PixelReport {
+        let model = sweep::model_of(&self.built.program.name);
+        pixel::report_at(q, &self.scene, model, x, y)
+    }
+}
+
+pub struct Session {
+    compiler: Compiler,
+    base_scene: Scene,
+    pub controls: Controls,
+    /// The last good program (a build with errors keeps it).
+    current: Option<Arc<Built>>,
     files: Vec<FileView>,
     sites: Vec<Site>,
     image: Option<Vec<u8>>,
     split_image: Option<Vec<u8>>,
     build: Build,
     /// The pixel inspector's renders, for the build version they were made at.
-    quantities: Option<(u64, pixel::Quantities)>,
+    quantities: Option<(u64, Arc<pixel::Quantities>)>,
 }
 
 fn ms(t: Instant) -> f64 {
@@ -256,12 +542,13 @@ impl Session {
         }
         let controls = Controls::of(&base_scene, Split::Off, None);
         let mut s = Session {
-            path: path.to_path_buf(),
+            compiler: Compiler {
+                path: path.to_path_buf(),
+                profile: Arc::new(profile),
+            },
             base_scene,
-            profile,
             controls,
-            db: SourceDb::new(),
-            program: None,
+            current: None,
             files: Vec::new(),
             sites: Vec::new(),
             image: None,
@@ -300,6 +587,10 @@ impl Session {
     pub fn sites(&self) -> &[Site] {
         &self.sites
     }
+    /// What a rebuild reads, to rebuild without the session ([`Compiler::compile`]).
+    pub fn compiler(&self) -> Compiler {
+        self.compiler.clone()
+    }
     /// The scene with the controls applied: what is drawn.
     pub fn scene(&self) -> Scene {
         let mut s = self.base_scene.clone();
@@ -337,99 +628,77 @@ impl Session {
 
     /// Re-reads the program's files: check, static lint, render. Errors keep the last image.
     pub fn rebuild(&mut self) {
-        let t = Instant::now();
-        let mut db = SourceDb::new();
-        let (programs, mut diags) = source::load_programs(
-            &mut db,
-            std::slice::from_ref(&self.path),
-            &LoadOptions::default(),
-        );
-        let load_ms = ms(t);
-        let t = Instant::now();
-        let mut built = None;
-        if let Some(p) = programs.first() {
-            let (program, d) = front::build(&db, p);
-            diags.extend(d);
-            if let Some(program) = program {
-                diags.extend(check::link(&program));
-                diags.extend(crate::layout::binding_checks(
-                    &program,
-                    crate::layout::Provider::Profile(&self.profile),
-                ));
-                built = Some(program);
-            }
-        }
-        let check_ms = ms(t);
-        let t = Instant::now();
-        let errors = diags.iter().filter(|d| d.is_error()).count();
-        let findings = match (&built, errors) {
-            (Some(p), 0) => lint::lint(&db, p, &self.profile, &LintOptions { static_only: true }),
-            _ => Vec::new(),
-        };
-        let lint_ms = ms(t);
-        let mut all = diags.clone();
-        all.extend(findings.iter().map(lint::Finding::to_diagnostic));
-        let warnings = all
-            .iter()
-            .filter(|d| d.severity == diagnostics::Severity::Warning)
-            .count();
-        self.files = programs
-            .first()
-            .map(|p| {
-                let file_of = |stage: source::Stage| {
-                    built
-                        .as_ref()
-                        .and_then(|b| b.entry(stage).map(|e| b.units[e.unit].file))
-                };
-                let (vs_file, fs_file) = (
-                    file_of(source::Stage::Vertex),
-                    file_of(source::Stage::Fragment),
-                );
-                p.files
-                    .iter()
-                    .filter(|f| f.binary.is_none())
-                    .map(|f| FileView {
-                        path: db.path(f.id).display().to_string(),
-                        stage: f.stage.map(|s| s.name().to_string()),
-                        lines: db.text(f.id).lines().map(str::to_string).collect(),
-                        stages: [("vertex", vs_file), ("fragment", fs_file)]
-                            .into_iter()
-                            .filter(|(_, file)| *file == Some(f.id))
-                            .map(|(n, _)| n)
-                            .collect(),
-                    })
-                    .collect()
-            })
-            .unwrap_or_default();
-        let ok = errors == 0 && built.is_some();
-        self.build.ok = ok;
-        self.build.text = lint::sarif::to_human(&db, &diags, &findings, false);
-        self.build.diagnostics =
-            lint::sarif::to_json(&db, &diags, &findings)["diagnostics"].clone();
-        self.build.errors = errors;
-        self.build.warnings = warnings;
-        self.build.timings = Timings {
-            load_ms,
-            check_ms,
-            lint_ms,
-            render_ms: 0.0,
-        };
-        if ok {
-            self.sites = built
-                .as_ref()
-                .map(|p| inspect::sites(&db, p))
-                .unwrap_or_default();
-            self.program = built;
-            self.db = db;
-            self.render();
-        } else {
-            self.build.stale_image = self.image.is_some();
-            self.build.version += 1;
+        let c = self.compiler.compile();
+        let job = c.ok().then(|| self.render_job(Some(&c)));
+        self.install(c);
+        if let Some(job) = job {
+            let r = job.run();
+            self.apply(r);
         }
     }
 
-    /// Applies a control and re-renders. Unknown keys and kinds are a usage error.
-    pub fn control(&mut self, c: Control) -> Result<(), LiveError> {
+    /// What rendering now reads: `next`'s program when it built (it is about to be installed),
+    /// else the current one (a build with errors keeps the last good program).
+    pub fn render_job(&self, next: Option<&Compiled>) -> RenderJob {
+        let built = match next {
+            Some(c) if c.ok => c.built.clone(),
+            _ => self.current.clone(),
+        };
+        RenderJob {
+            built,
+            scene: self.scene(),
+            profile: Arc::clone(&self.compiler.profile),
+            split: self.controls.split,
+            inspect: self.controls.inspect,
+        }
+    }
+
+    /// Shows a rebuild's diagnostics and files; a good build becomes the current program (its
+    /// render follows through [`Session::apply`]), a failed one keeps the last good image.
+    pub fn install(&mut self, c: Compiled) {
+        if !c.internal {
+            self.files = c.files;
+        }
+        let b = &mut self.build;
+        b.ok = c.ok;
+        b.text = c.text;
+        b.diagnostics = c.diagnostics;
+        b.errors = c.errors;
+        b.warnings = c.warnings;
+        b.timings = c.timings;
+        if c.ok {
+            self.sites = c.sites;
+            self.current = c.built;
+        } else {
+            b.stale_image = self.image.is_some();
+            b.version += 1;
+        }
+    }
+
+    /// Shows what a render drew; a render that failed keeps the last image.
+    pub fn apply(&mut self, r: Rendered) {
+        let b = &mut self.build;
+        b.version += 1;
+        b.render_error = None;
+        b.inspect = r.inspect;
+        b.inspect_error = r.inspect_error;
+        let Some(main) = r.main else {
+            return;
+        };
+        match main {
+            Ok(png) => {
+                self.image = Some(png);
+                // After a failed build the image is still the last good program's.
+                b.stale_image = !b.ok;
+            }
+            Err(e) => b.render_error = Some(e),
+        }
+        self.split_image = r.split_image;
+        b.timings.render_ms = r.render_ms;
+    }
+
+    /// Applies a control without rendering. Unknown keys and kinds are a usage error.
+    pub fn set_control(&mut self, c: Control) -> Result<(), LiveError> {
         let k = &mut self.controls;
         match c {
             Control::Key(key) => {
@@ -458,98 +727,51 @@ impl Session {
             Control::Inspect(line) => k.inspect = line,
             Control::Reset => *k = Controls::of(&self.base_scene, k.split, k.inspect),
         }
-        self.render();
         Ok(())
     }
 
-    /// Renders the current program (or its inspected line) and the split view.
-    fn render(&mut self) {
-        let t = Instant::now();
-        self.build.version += 1;
-        self.build.render_error = None;
-        self.build.inspect = None;
-        self.build.inspect_error = None;
-        let Some(program) = &self.program else {
-            return;
-        };
-        let scene = self.scene();
-        let renderer = match Renderer::shared() {
-            Ok(r) => r,
-            Err(e) => {
-                self.build.render_error = Some(e.to_string());
-                return;
-            }
-        };
-        let draw = |p: &Program| -> Result<render::Frame, String> {
-            let bound =
-                render::bind(p, &scene, &self.profile).map_err(|d| render::bind::messages(&d))?;
-            renderer.render(&bound, &scene).map_err(|e| e.to_string())
-        };
-        let main = match self.controls.inspect {
-            Some(t) => match inspect::rewrite(&self.db, program, t.stage, t.line) {
-                Ok(ins) => draw(&ins.program).map(|f| {
-                    let v = pixel::visualize(&f, ins.site.components, pixel::BACKGROUND);
-                    self.build.inspect = Some(InspectView {
-                        site: ins.site,
-                        min: v.min,
-                        max: v.max,
-                        mapping: v.mapping,
-                    });
-                    v.image
-                }),
-                Err(e) => {
-                    self.build.inspect_error = Some(e.to_string());
-                    draw(program).map(|f| f.to_rgba8())
-                }
-            },
-            None => draw(program).map(|f| f.to_rgba8()),
-        };
-        match main {
-            Ok(img) => {
-                self.image = Some(png(&img));
-                self.build.stale_image = false;
-            }
-            Err(e) => self.build.render_error = Some(e),
+    /// Applies a control and re-renders. Unknown keys and kinds are a usage error.
+    pub fn control(&mut self, c: Control) -> Result<(), LiveError> {
+        self.set_control(c)?;
+        let r = self.render_job(None).run();
+        self.apply(r);
+        Ok(())
+    }
+
+    /// What the pixel inspector reads now (the renders it made for this version, if any).
+    pub fn pixel_job(&self) -> Result<PixelJob, pixel::PixelError> {
+        let built = self
+            .current
+            .clone()
+            .ok_or(pixel::PixelError::Inspect(InspectError::NoFragment))?;
+        let version = self.build.version;
+        Ok(PixelJob {
+            built,
+            scene: self.scene(),
+            profile: Arc::clone(&self.compiler.profile),
+            version,
+            cached: self
+                .quantities
+                .as_ref()
+                .filter(|(v, _)| *v == version)
+                .map(|(_, q)| Arc::clone(q)),
+        })
+    }
+
+    /// Keeps the pixel inspector's renders, if they are for the version shown now.
+    pub fn keep_quantities(&mut self, version: u64, q: Arc<pixel::Quantities>) {
+        if version == self.build.version {
+            self.quantities = Some((version, q));
         }
-        self.split_image = match self.controls.split {
-            Split::Off => None,
-            s => {
-                let model = sweep::model_of(&program.name);
-                let name = match (s, model) {
-                    (Split::Reference, Model::Phong) => "phong",
-                    (Split::Reference, Model::BlinnPhong) => "blinn_phong",
-                    (_, Model::Phong) => "gouraud_phong",
-                    (_, Model::BlinnPhong) => "gouraud_blinn_phong",
-                };
-                shipped(name)
-                    .and_then(|p| draw(&p).ok())
-                    .map(|f| png(&f.to_rgba8()))
-            }
-        };
-        self.build.timings.render_ms = ms(t);
     }
 
     /// A pixel's values from the shader beside the f64 reference's (see [`pixel::pixel_report`]);
     /// the renders are kept until the next change, so further clicks only read them.
     pub fn pixel(&mut self, x: u32, y: u32) -> Result<pixel::PixelReport, pixel::PixelError> {
-        let program = self
-            .program
-            .as_ref()
-            .ok_or(pixel::PixelError::Inspect(InspectError::NoFragment))?;
-        let scene = self.scene();
-        let version = self.build.version;
-        if self.quantities.as_ref().map(|(v, _)| *v) != Some(version) {
-            let q = pixel::render_quantities(&self.db, program, &scene, &self.profile)?;
-            self.quantities = Some((version, q));
-        }
-        let (_, q) = self.quantities.as_ref().expect("just made");
-        Ok(pixel::report_at(
-            q,
-            &scene,
-            sweep::model_of(&program.name),
-            x,
-            y,
-        ))
+        let job = self.pixel_job()?;
+        let q = job.quantities()?;
+        self.keep_quantities(job.version(), Arc::clone(&q));
+        Ok(job.report(&q, x, y))
     }
 }
 
