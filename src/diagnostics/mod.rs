@@ -331,9 +331,35 @@ pub fn to_json(db: &SourceDb, diagnostics: &[Diagnostic]) -> String {
     serde_json::to_string_pretty(&to_json_value(db, diagnostics)).unwrap_or_default()
 }
 
+/// A name as it may be printed to a terminal: control characters escaped (`\e`, `\r`, `\n`,
+/// `\t`, otherwise `\u{..}`), so a folder name cannot move the cursor or retitle the window.
+pub fn terminal_safe(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '\u{1b}' => out.push_str("\\e"),
+            '\r' => out.push_str("\\r"),
+            '\n' => out.push_str("\\n"),
+            '\t' => out.push_str("\\t"),
+            c if c.is_control() => out.push_str(&format!("\\u{{{:x}}}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn control_characters_are_escaped_for_terminals() {
+        assert_eq!(
+            terminal_safe("a\u{1b}]0;x\u{7}\r\n\tb"),
+            "a\\e]0;x\\u{7}\\r\\n\\tb"
+        );
+        assert_eq!(terminal_safe("élève"), "élève");
+    }
 
     #[test]
     fn line_col_is_one_based_and_counts_chars() {
@@ -361,21 +387,4 @@ mod tests {
         assert_eq!(d0["column"], 3);
         assert_eq!(d0["end_column"], 4);
     }
-}
-
-/// A name as it may be printed to a terminal: control characters escaped (`\e`, `\r`, `\n`,
-/// `\t`, otherwise `\u{..}`), so a folder name cannot move the cursor or retitle the window.
-pub fn terminal_safe(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '\u{1b}' => out.push_str("\\e"),
-            '\r' => out.push_str("\\r"),
-            '\n' => out.push_str("\\n"),
-            '\t' => out.push_str("\\t"),
-            c if c.is_control() => out.push_str(&format!("\\u{{{:x}}}", c as u32)),
-            c => out.push(c),
-        }
-    }
-    out
 }
