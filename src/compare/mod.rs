@@ -68,11 +68,12 @@ pub enum CompareError {
     EmptyMask,
     #[error("pixels per degree must be in (0, {MAX_PIXELS_PER_DEGREE}], got {0}")]
     InvalidPixelsPerDegree(f32),
-    /// The decoder's message is part of this one (not a `source`), so it is printed once.
-    #[error("cannot read image {}: {source}", .path.display())]
+    /// The decoder's message is part of this one (not a `source`: thiserror makes a field
+    /// named `source` one), so it is printed once.
+    #[error("cannot read image {}: {error}", .path.display())]
     Read {
         path: PathBuf,
-        source: image::ImageError,
+        error: image::ImageError,
     },
     #[error("image {} is {width}x{height}; images over {MAX_IMAGE_PIXELS} pixels are refused", .path.display())]
     TooLarge {
@@ -558,9 +559,9 @@ pub fn heatmap(map: &FlipMap) -> RgbImage {
 /// The size is read from the header first: an image over [`MAX_IMAGE_PIXELS`] is refused
 /// before any pixel is decoded (a small PNG can claim 13000 x 13000).
 pub fn load_rgb(path: &Path) -> Result<RgbImage, CompareError> {
-    let read = |source| CompareError::Read {
+    let read = |error| CompareError::Read {
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let reader = || {
         image::ImageReader::open(path)

@@ -76,8 +76,20 @@ struct Reader<'a> {
     aliases: HashMap<String, &'a syn::Type>,
     consts: HashMap<String, &'a syn::Expr>,
     memo: HashMap<String, Option<HostStruct>>,
+    /// How deep each resolved struct nests structs (1: none inside), so a chain of structs is
+    /// refused at the limit even when each link comes from the memo.
+    depths: HashMap<String, usize>,
     /// Structs and aliases being resolved, to stop on cycles.
     stack: Vec<String>,
+}
+
+/// How deep a field type nests structs, from the depths of the structs already resolved.
+fn nesting(ty: &HostTy, depths: &HashMap<String, usize>) -> usize {
+    match &ty.kind {
+        HostKind::Struct(s) => depths.get(&s.name).copied().unwrap_or(1),
+        HostKind::Array { elem, .. } => nesting(elem, depths),
+        _ => 0,
+    }
 }
 
 fn collect<'a>(items: &'a [syn::Item], r: &mut Reader<'a>, order: &mut Vec<String>) {
@@ -218,12 +230,16 @@ impl Reader<'_> {
                     if self.structs.contains_key(&name) {
                         return match self.resolve_struct(&name) {
                             Some(s) => HostTy::structure(s),
-                            None if self.stack.len() >= MAX_STRUCT_NESTING => unknown(
+                            None if self.stack.len() >= MAX_STRUCT_NESTING
+                                || self.depths.get(&name) > Some(&MAX_STRUCT_NESTING) =>
+                            {
+                                unknown(
                                 name.clone(),
-                                format!(
-                                    "`{name}` nests structs deeper than {MAX_STRUCT_NESTING} levels"
-                                ),
-                            ),
+                                    format!(
+                                        "`{name}` nests structs deeper than {MAX_STRUCT_NESTING} levels"
+                                    ),
+                                )
+                            }
                             None => unknown(
                                 name.clone(),
                                 format!("`{name}` is generic or contains itself"),
@@ -296,6 +312,18 @@ impl Reader<'_> {
         if let Some(fa) = force_align {
             align = align.max(fa);
         }
+        let depth = 1 + fields
+            .iter()
+            .map(|f| nesting(&f.ty, &self.depths))
+            .max()
+            .unwrap_or(0);
+        self.depths.insert(name.into(), depth);
+        if depth > MAX_STRUCT_NESTING {
+            // Each link of a chain comes from the memo, but holds a copy of the whole chain.
+            self.stack.pop();
+            self.memo.insert(name.into(), None);
+            return None;
+        }
         let out = HostStruct {
             name: name.into(),
             size: offset.div_ceil(align).saturating_mul(align),
@@ -357,6 +385,7 @@ pub fn read(db: &SourceDb, file: FileId) -> Result<Vec<HostStruct>, Diagnostic> 
         aliases: HashMap::new(),
         consts: HashMap::new(),
         memo: HashMap::new(),
+        depths: HashMap::new(),
         stack: Vec::new(),
     };
     let ast = match syn::parse_file(text) {
