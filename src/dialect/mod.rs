@@ -178,10 +178,61 @@ fn apply(db: &SourceDb, file: FileId, mut edits: Vec<Edit>) -> (String, SpanMap)
     (out, map)
 }
 
+/// GLSL ES 3.00 (`#version 300 es`, WebGL 2) is read as [`Flavor::Gl`] with this version (no
+/// desktop GLSL has it).
+pub const ES_300: u16 = 300;
+
+/// GLSL ES 3.00, 4.5.3: a fragment shader has no default precision for `float`, so one that
+/// declares a float-typed value without a precision qualifier and without a
+/// `precision ... float;` statement is an error (glslang: "No precision specified for (float)").
+fn es_float_precision(file: FileId, text: &str, v: &scan::Version) -> Option<Diagnostic> {
+    use scan::TokKind::Ident;
+    const QUALIFIERS: [&str; 3] = ["lowp", "mediump", "highp"];
+    let toks = scan::lex(text);
+    let word = |i: usize| {
+        toks.get(i)
+            .filter(|t| t.kind == Ident)
+            .map(|t| &text[t.range.clone()])
+    };
+    let has_default = (0..toks.len()).any(|i| {
+        word(i) == Some("precision")
+            && word(i + 1).is_some_and(|q| QUALIFIERS.contains(&q))
+            && word(i + 2) == Some("float")
+    });
+    if has_default {
+        return None;
+    }
+    let is_float_type = |w: &str| {
+        w == "float"
+            || ["vec", "mat"].iter().any(|p| {
+                w.strip_prefix(p)
+                    .is_some_and(|r| r.starts_with(['2', '3', '4']))
+            })
+    };
+    let first = (0..toks.len()).find(|&i| {
+        word(i).is_some_and(is_float_type)
+            && !(i > 0 && word(i - 1).is_some_and(|q| QUALIFIERS.contains(&q)))
+            // A constructor (`vec4(...)`) declares nothing.
+            && toks.get(i + 1).map(|t| t.kind) != Some(scan::TokKind::Punct(b'('))
+    })?;
+    Some(
+        Diagnostic::error(
+            "precision",
+            format!(
+                "`{}` has no precision: a GLSL ES fragment shader has no default precision for `float`",
+                &text[toks[first].range.clone()]
+            ),
+        )
+        .with_span(Span::new(file, toks[first].range.clone()), "no precision for this float type")
+        .with_label(Span::new(file, v.line.clone()), "GLSL ES 3.00")
+        .with_help("add `precision mediump float;` (or `highp`) after the `#version` line"),
+    )
+}
+
 /// How a file's GLSL was read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Flavor {
-    /// `#version 330`..`430`: the GL dialect rules above.
+    /// `#version 330`..`430`, and `300 es` ([`ES_300`]): the GL dialect rules above.
     Gl { version: u16 },
     /// `#version 440`..`460`: naga's own rules.
     Vulkan { version: u16 },
@@ -317,6 +368,8 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
             Some(v) => {
                 let es = v.profile.as_deref() == Some("es");
                 match v.number {
+                    // GLSL ES 3.00 (WebGL 2): the GL dialect, with ES's rules on top.
+                    ES_300 if es => Some(Flavor::Gl { version: ES_300 }),
                     _ if es => None,
                     330..=430 => Some(Flavor::Gl { version: v.number }),
                     440..=460 => Some(Flavor::Vulkan { version: v.number }),
@@ -339,7 +392,7 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
                     )
                     .with_span(Span::new(file, v.line.clone()), "this version")
                     .with_note(
-                        "shadecheck reads desktop GLSL 330 to 430 (the OpenGL 3.3 dialect) and Vulkan-style 440 to 460",
+                        "shadecheck reads desktop GLSL 330 to 430 (the OpenGL 3.3 dialect), GLSL ES 3.00 (`#version 300 es`, WebGL 2) and Vulkan-style 440 to 460",
                     ),
                 );
                 continue;
@@ -400,11 +453,21 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
         if let Flavor::Gl { version } = u.flavor {
             legacy_storage(u, version, &mut rw.diagnostics);
             let v = u.scan.version.as_ref().expect("flavor implies a version");
+            // `300 es` becomes `450 core` (naga reads no ES profile); desktop keeps its profile.
+            let range = if version == ES_300 {
+                v.number_range.start..v.line.end
+            } else {
+                v.number_range.clone()
+            };
+            let to = if version == ES_300 { "450 core" } else { "450" };
             u.edits.push(Edit {
-                range: v.number_range.clone(),
-                anchor: v.number_range.start,
-                pieces: vec![Piece::Synth("450".into())],
+                range: range.clone(),
+                anchor: range.start,
+                pieces: vec![Piece::Synth(to.into())],
             });
+            if version == ES_300 && u.stage == Stage::Fragment {
+                rw.diagnostics.extend(es_float_precision(u.file, u.text, v));
+            }
         } else {
             for d in &u.scan.decls {
                 let (s, layout_idents, name, name_range) = match d {
@@ -489,13 +552,17 @@ fn legacy_storage(u: &mut Unit, version: u16, diags: &mut Vec<Diagnostic>) {
         let now = if *storage == Storage::In { "in" } else { "out" };
         let name = &declarators[0].name;
         let wrong_stage = written == "attribute" && u.stage != Stage::Vertex;
-        let d = if version >= 420 || wrong_stage {
+        let d = if version >= 420 || version == ES_300 || wrong_stage {
             Diagnostic::error(
                 "deprecated",
                 if wrong_stage {
                     format!("`attribute` declares vertex shader inputs only (`{name}`)")
                 } else {
-                    format!("`{written}` is not part of GLSL {version} core; write `{now}`")
+                    if version == ES_300 {
+                        format!("`{written}` is not part of GLSL ES 3.00; write `{now}`")
+                    } else {
+                        format!("`{written}` is not part of GLSL {version} core; write `{now}`")
+                    }
                 },
             )
         } else {
