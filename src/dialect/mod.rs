@@ -515,6 +515,7 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
         .filter(|&i| matches!(units[i].flavor, Flavor::Gl { .. }))
         .collect();
     rewrite_uniforms(&mut units, &gl, &mut rw);
+    rewrite_samplers(&mut units, &gl);
     rewrite_varyings(&mut units, &gl, &mut rw);
 
     for u in units {
@@ -863,6 +864,159 @@ fn rewrite_uniforms<'a>(units: &mut [Unit<'a>], gl: &[usize], rw: &mut Rewrite) 
     }
 }
 
+/// The bind group of the textures and samplers split from GL's combined samplers (group 0 holds
+/// the uniform blocks).
+pub const SAMPLER_GROUP: u32 = 1;
+
+/// A combined sampler type of GL, as naga's separate texture and sampler types: `(texture type,
+/// sampler type)`; the combined name is the constructor that joins them at each use
+/// (`sampler2D(tex, smp)`). `None` for the types naga cannot split (buffers, rectangles).
+pub fn split_sampler(ty_name: &str) -> Option<(String, &'static str)> {
+    let (prefix, rest) = match ty_name.strip_prefix(['i', 'u']) {
+        Some(r) if r.starts_with("sampler") => (&ty_name[..1], r),
+        _ => ("", ty_name),
+    };
+    let dim = rest.strip_prefix("sampler")?;
+    let (dim, shadow) = match dim.strip_suffix("Shadow") {
+        Some(d) => (d, true),
+        None => (dim, false),
+    };
+    let known = [
+        "1D",
+        "2D",
+        "3D",
+        "Cube",
+        "1DArray",
+        "2DArray",
+        "CubeArray",
+        "2DMS",
+        "2DMSArray",
+    ];
+    if !known.contains(&dim) || (shadow && !prefix.is_empty()) {
+        return None;
+    }
+    Some((
+        format!("{prefix}texture{dim}"),
+        if shadow { "samplerShadow" } else { "sampler" },
+    ))
+}
+
+/// GL's combined samplers (`uniform sampler2D mapKd;`), which naga's GLSL reader does not have,
+/// become a texture and a sampler (`uniform texture2D mapKd; uniform sampler mapKd_sampler;`)
+/// in [`SAMPLER_GROUP`], joined again at each use (`texture(sampler2D(mapKd, mapKd_sampler),
+/// uv)`), so every sampling function GL has works unchanged. Bindings: the texture of GL texture
+/// unit `u` at `2u`, its sampler at `2u + 1`; the unit is the `layout(binding = N)` written on
+/// the declaration, otherwise the next unit not taken, in declaration order over the program
+/// (vertex stage first; the same name in two stages is one unit), which is what a host calling
+/// `glUniform1i(location, unit)` for each sampler in order gives it. Arrays of samplers, samplers
+/// in structs and sampler parameters are left as written (naga reports them).
+fn rewrite_samplers(units: &mut [Unit], gl: &[usize]) {
+    let mut explicit: Vec<u32> = Vec::new();
+    for &i in gl {
+        for d in &units[i].scan.decls {
+            if let Decl::Var {
+                storage: Storage::Uniform,
+                ty_name,
+                layout_idents,
+                ..
+            } = d
+            {
+                if split_sampler(ty_name).is_some() && has(layout_idents, "binding") {
+                    explicit.extend(binding_value(units[i].text, d));
+                }
+            }
+        }
+    }
+    let mut units_of: HashMap<String, u32> = HashMap::new();
+    let mut next = 0u32;
+    for &i in gl {
+        let u = &mut units[i];
+        let mut edits = Vec::new();
+        let mut renamed: Vec<(String, String, String)> = Vec::new(); // (name, combined, sampler)
+        for d in &u.scan.decls {
+            let Decl::Var {
+                storage: Storage::Uniform,
+                stmt,
+                ty,
+                ty_name,
+                layout_idents,
+                declarators,
+                ..
+            } = d
+            else {
+                continue;
+            };
+            let Some((tex_ty, smp_ty)) = split_sampler(ty_name) else {
+                continue;
+            };
+            if declarators.iter().any(|dd| !dd.array.is_empty()) || u.text[ty.clone()].contains('[')
+            {
+                continue;
+            }
+            let written = has(layout_idents, "binding")
+                .then(|| binding_value(u.text, d))
+                .flatten();
+            let mut pieces = Vec::new();
+            for dd in declarators {
+                let unit = match written {
+                    Some(w) => w,
+                    None => *units_of.entry(dd.name.clone()).or_insert_with(|| {
+                        while explicit.contains(&next) {
+                            next += 1;
+                        }
+                        next += 1;
+                        next - 1
+                    }),
+                };
+                let smp = format!("{}_sampler", dd.name);
+                pieces.push(Piece::Synth(format!(
+                    "layout(set = {SAMPLER_GROUP}, binding = {}) uniform ",
+                    2 * unit
+                )));
+                pieces.push(Piece::SynthAt(tex_ty.clone(), u.file, ty.start));
+                pieces.push(Piece::Synth(" ".into()));
+                pieces.push(Piece::Copy(u.file, dd.name_range.clone()));
+                pieces.push(Piece::Synth(format!(
+                    ";\nlayout(set = {SAMPLER_GROUP}, binding = {}) uniform {smp_ty} {smp};\n",
+                    2 * unit + 1
+                )));
+                renamed.push((dd.name.clone(), ty_name.clone(), smp));
+            }
+            edits.push(Edit {
+                range: stmt.clone(),
+                anchor: stmt.start,
+                pieces,
+            });
+        }
+        if renamed.is_empty() {
+            continue;
+        }
+        // Edits already made (the declarations above, the block of loose uniforms) and struct
+        // and block bodies hold no reads.
+        let skipped: Vec<Range<usize>> = edits
+            .iter()
+            .chain(&u.edits)
+            .filter(|e| !e.range.is_empty())
+            .map(|e| e.range.clone())
+            .chain(u.scan.decls.iter().filter_map(|d| match d {
+                Decl::Struct { stmt, .. } | Decl::Block { stmt, .. } => Some(stmt.clone()),
+                _ => None,
+            }))
+            .collect();
+        for (name, combined, smp) in &renamed {
+            edits.extend(wrap_reads(
+                u.file,
+                u.text,
+                name,
+                &format!("{combined}("),
+                &format!(", {smp})"),
+                &skipped,
+            ));
+        }
+        u.edits.extend(edits);
+    }
+}
+
 /// Edits wrapping each read of the bool uniform `name` in `read(...)`. A parameter or local
 /// declared with the same name shadows the uniform in its scope (the function body, the rest of
 /// its `{ ... }` block, or a `for` statement), where its reads stay as written; a second global
@@ -873,6 +1027,19 @@ fn bool_reads(
     text: &str,
     name: &str,
     read: &str,
+    skipped: &[Range<usize>],
+) -> Vec<Edit> {
+    wrap_reads(file, text, name, &format!("{read}("), ")", skipped)
+}
+
+/// Edits writing `before` and `after` around each read of the global `name` (the rules of
+/// [`bool_reads`]).
+fn wrap_reads(
+    file: FileId,
+    text: &str,
+    name: &str,
+    before: &str,
+    after: &str,
     skipped: &[Range<usize>],
 ) -> Vec<Edit> {
     const BEFORE_EXPR: &[&str] = &["return", "case", "else", "do"];
@@ -917,9 +1084,9 @@ fn bool_reads(
                 range: range.clone(),
                 anchor: range.start,
                 pieces: vec![
-                    Piece::Synth(format!("{read}(")),
+                    Piece::Synth(before.to_string()),
                     Piece::Copy(file, range),
-                    Piece::Synth(")".into()),
+                    Piece::Synth(after.to_string()),
                 ],
             }
         })

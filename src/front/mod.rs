@@ -309,6 +309,18 @@ fn explain_glsl(
             };
         }
     }
+    if let K::InvalidToken(TokenValue::Identifier(t), _) = kind {
+        if dialect::split_sampler(t).is_some() {
+            // Loose sampler uniforms are split by the dialect; a parameter cannot be.
+            return Diagnostic::error(
+                "unsupported",
+                format!("a combined sampler (`{t}`) as a function parameter is not supported"),
+            )
+            .with_span(sp, "naga's GLSL reader has no combined sampler types")
+            .with_note("shadecheck splits loose sampler uniforms into a texture and a sampler for naga; a parameter would need both passed")
+            .with_help("sample in the caller and pass the colour, or read the sampler uniform directly inside the function");
+        }
+    }
     let sampler = |t: &str| {
         t.strip_prefix(['i', 'u'])
             .unwrap_or(t)

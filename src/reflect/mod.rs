@@ -52,10 +52,25 @@ pub struct Varying {
     pub interpolation: Option<String>,
 }
 
+/// A combined sampler of GL (`uniform sampler2D mapKd;`) as the GL program sees it: its GL type
+/// and texture unit. The dialect splits it into a texture at `group 1, binding 2 * unit` and a
+/// sampler at `2 * unit + 1` (see `dialect::rewrite_samplers` for how units are chosen).
+#[derive(Debug, Clone, Serialize)]
+pub struct Sampler {
+    pub name: String,
+    #[serde(rename = "type")]
+    pub ty: String,
+    pub unit: u32,
+    pub stages: Vec<Stage>,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Reflection {
     pub program: String,
     pub uniforms: Vec<Uniform>,
+    /// GL programs' combined samplers, by texture unit.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub samplers: Vec<Sampler>,
     pub vertex_inputs: Vec<Varying>,
     pub varyings: Vec<Varying>,
     pub fragment_outputs: Vec<Varying>,
@@ -148,7 +163,80 @@ pub fn type_name(module: &naga::Module, ty: naga::Handle<naga::Type>, glsl: bool
                 format!("array<{}, {n}>", type_name(module, *base, glsl))
             }
         }
-        _ => t.name.clone().unwrap_or_else(|| format!("{:?}", t.inner)),
+        T::Image {
+            dim,
+            arrayed,
+            class,
+        } => image_name(*dim, *arrayed, class, glsl),
+        T::Sampler { comparison } => match (glsl, comparison) {
+            (true, false) => "sampler".into(),
+            (true, true) => "samplerShadow".into(),
+            (false, false) => "sampler".into(),
+            (false, true) => "sampler_comparison".into(),
+        },
+        T::Struct { .. } => t.name.clone().unwrap_or_else(|| "struct".into()),
+        T::Atomic(s) if glsl => format!("atomic {}", scalar_name(*s, glsl)),
+        T::Atomic(s) => format!("atomic<{}>", scalar_name(*s, glsl)),
+        _ => t
+            .name
+            .clone()
+            .unwrap_or_else(|| "(a type with no GLSL or WGSL name)".into()),
+    }
+}
+
+/// A texture type as GLSL (`texture2D`, `itextureCube`) or WGSL (`texture_2d<f32>`,
+/// `texture_depth_2d`) writes it.
+fn image_name(
+    dim: naga::ImageDimension,
+    arrayed: bool,
+    class: &naga::ImageClass,
+    glsl: bool,
+) -> String {
+    use naga::{ImageClass as C, ImageDimension as D};
+    let (gl_dim, wgsl_dim) = match dim {
+        D::D1 => ("1D", "1d"),
+        D::D2 => ("2D", "2d"),
+        D::D3 => ("3D", "3d"),
+        D::Cube => ("Cube", "cube"),
+    };
+    let arr = if arrayed { "Array" } else { "" };
+    let warr = if arrayed { "_array" } else { "" };
+    match class {
+        C::Sampled { kind, multi } => {
+            let (p, w) = match kind {
+                naga::ScalarKind::Sint => ("i", "i32"),
+                naga::ScalarKind::Uint => ("u", "u32"),
+                _ => ("", "f32"),
+            };
+            let ms = if *multi { "MS" } else { "" };
+            let wms = if *multi { "multisampled_" } else { "" };
+            if glsl {
+                format!("{p}texture{gl_dim}{ms}{arr}")
+            } else {
+                format!("texture_{wms}{wgsl_dim}{warr}<{w}>")
+            }
+        }
+        C::Depth { multi } => {
+            let ms = if *multi { "MS" } else { "" };
+            if glsl {
+                format!("texture{gl_dim}{ms}{arr} (depth)")
+            } else if *multi {
+                format!("texture_depth_multisampled_{wgsl_dim}")
+            } else {
+                format!("texture_depth_{wgsl_dim}{warr}")
+            }
+        }
+        C::Storage { format, .. } => {
+            if glsl {
+                format!("image{gl_dim}{arr}")
+            } else {
+                format!(
+                    "texture_storage_{wgsl_dim}{warr}<{}>",
+                    format!("{format:?}").to_lowercase()
+                )
+            }
+        }
+        C::External => "texture_external".into(),
     }
 }
 
@@ -383,13 +471,74 @@ pub fn reflect(program: &Program) -> Reflection {
     for v in [&mut vertex_inputs, &mut varyings, &mut fragment_outputs] {
         v.sort_by_key(|v| v.location);
     }
+    let samplers = gl_samplers(program);
     Reflection {
         program: program.name.clone(),
         uniforms,
+        samplers,
         vertex_inputs,
         varyings,
         fragment_outputs,
     }
+}
+
+/// The combined samplers the GL dialect split: each texture of [`crate::dialect::SAMPLER_GROUP`]
+/// in a GL unit, with the GL type it was declared as.
+fn gl_samplers(program: &Program) -> Vec<Sampler> {
+    let mut out: Vec<Sampler> = Vec::new();
+    for unit in &program.units {
+        if !matches!(unit.flavor, Some(crate::dialect::Flavor::Gl { .. })) {
+            continue;
+        }
+        let stages: Vec<Stage> = unit
+            .module
+            .entry_points
+            .iter()
+            .filter_map(|e| Stage::from_naga(e.stage))
+            .collect();
+        for (_, g) in unit.module.global_variables.iter() {
+            let (Some(b), Some(name)) = (&g.binding, &g.name) else {
+                continue;
+            };
+            let naga::TypeInner::Image {
+                dim,
+                arrayed,
+                class,
+            } = &unit.module.types[g.ty].inner
+            else {
+                continue;
+            };
+            if b.group != crate::dialect::SAMPLER_GROUP || b.binding % 2 != 0 {
+                continue;
+            }
+            let texture = image_name(*dim, *arrayed, class, true);
+            let ty = match texture.strip_suffix(" (depth)") {
+                Some(t) => format!("{}Shadow", t.replacen("texture", "sampler", 1)),
+                None => texture.replacen("texture", "sampler", 1),
+            };
+            let unit_no = b.binding / 2;
+            match out
+                .iter_mut()
+                .find(|s| s.name == *name && s.unit == unit_no)
+            {
+                Some(s) => {
+                    for st in &stages {
+                        if !s.stages.contains(st) {
+                            s.stages.push(*st);
+                        }
+                    }
+                }
+                None => out.push(Sampler {
+                    name: name.clone(),
+                    ty,
+                    unit: unit_no,
+                    stages: stages.clone(),
+                }),
+            }
+        }
+    }
+    out.sort_by_key(|s| s.unit);
+    out
 }
 
 /// A plain-text table of a reflection.
@@ -421,6 +570,23 @@ pub fn render_human(r: &Reflection) -> String {
             u.rule,
             stages.join(", ")
         );
+    }
+    if !r.samplers.is_empty() {
+        let _ = writeln!(
+            s,
+            "samplers (GL texture units; each a texture at group 1 binding 2*unit and its sampler at 2*unit+1):"
+        );
+        for smp in &r.samplers {
+            let stages: Vec<&str> = smp.stages.iter().map(|s| s.name()).collect();
+            let _ = writeln!(
+                s,
+                "  {:<22} {:<14} unit {} [{}]",
+                smp.name,
+                smp.ty,
+                smp.unit,
+                stages.join(", ")
+            );
+        }
     }
     for (title, list) in [
         ("vertex inputs", &r.vertex_inputs),
