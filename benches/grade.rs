@@ -135,8 +135,20 @@ fn parts_of(dir: &Path, reference_dir: &Path) -> Parts {
     p
 }
 
-fn grade(class: &Path, out: &Path, jobs: usize) -> Duration {
+/// CPU time (user + system) of this process's waited-for children and theirs, so far.
+fn children_cpu() -> Duration {
+    // SAFETY: all-zero is a valid `rusage`, and getrusage only writes into it.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut u) };
+    let tv = |t: libc::timeval| Duration::new(t.tv_sec as u64, t.tv_usec as u32 * 1000);
+    tv(u.ru_utime) + tv(u.ru_stime)
+}
+
+/// One `grade` of the class: its wall time, and the CPU time of the whole process tree (the
+/// batch, its children and their threads).
+fn grade(class: &Path, out: &Path, jobs: usize) -> (Duration, Duration) {
     let _ = std::fs::remove_dir_all(out);
+    let cpu0 = children_cpu();
     let t = Instant::now();
     let o = Command::new(env!("CARGO_BIN_EXE_shadecheck"))
         .arg("grade")
@@ -152,12 +164,13 @@ fn grade(class: &Path, out: &Path, jobs: usize) -> Duration {
         .output()
         .expect("run shadecheck grade");
     let took = t.elapsed();
+    let cpu = children_cpu() - cpu0;
     assert!(
         o.status.code() == Some(1) || o.status.success(),
         "grade failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
-    took
+    (took, cpu)
 }
 
 fn main() {
@@ -199,10 +212,15 @@ fn main() {
         .unwrap_or(3);
     let mut r1 = Vec::new();
     let mut r2 = Vec::new();
+    let mut cpu1 = Vec::new();
     for _ in 0..runs {
-        r1.push(grade(&class, &tmp.join("out-1"), 1));
-        r2.push(grade(&class, &tmp.join("out-2"), 2));
+        let (wall, cpu) = grade(&class, &tmp.join("out-1"), 1);
+        r1.push(wall);
+        cpu1.push(cpu);
+        r2.push(grade(&class, &tmp.join("out-2"), 2).0);
     }
+    cpu1.sort();
+    let cpu_per = cpu1[runs / 2].as_secs_f64() / n as f64;
     r1.sort();
     r2.sort();
     let (t1, t2) = (r1[runs / 2], r2[runs / 2]);
@@ -268,6 +286,10 @@ fn main() {
         t1.as_secs_f64(),
         batch,
         batch / per(total.sum())
+    );
+    println!(
+        "grade --jobs 1: {:.3} s of CPU per submission (user + system of the whole process tree, median; target <= 0.25 s, the reference renders included)",
+        cpu_per
     );
     println!(
         "grade --jobs 2: {:.2} s: {:.2}x faster than --jobs 1 (medians of {runs}; target >= 1.7x); minima {:.2} s against {:.2} s: {:.2}x",

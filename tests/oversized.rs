@@ -23,6 +23,8 @@ struct Outcome {
 }
 
 /// Runs the binary in `dir`; its exit code, output and peak resident set size.
+// The child is reaped by `wait4` (which also gives its rusage), not by `Child::wait`.
+#[allow(clippy::zombie_processes)]
 fn run_measured(dir: &Path, args: &[&str]) -> Outcome {
     let mut child = Command::new(common::bin())
         .args(args)
@@ -56,6 +58,7 @@ fn run_measured(dir: &Path, args: &[&str]) -> Outcome {
         assert!(r == 0, "wait4 failed");
         if start.elapsed() > WATCHDOG {
             let _ = child.kill();
+            let _ = child.wait();
             panic!("{args:?} ran past {WATCHDOG:?}");
         }
         std::thread::sleep(Duration::from_millis(10));
