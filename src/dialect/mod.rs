@@ -181,11 +181,13 @@ fn apply(db: &SourceDb, file: FileId, mut edits: Vec<Edit>) -> (String, SpanMap)
 /// GLSL ES 3.00 (`#version 300 es`, WebGL 2) is read as [`Flavor::Gl`] with this version (no
 /// desktop GLSL has it).
 pub const ES_300: u16 = 300;
+/// GLSL ES 1.00 (`#version 100`, WebGL 1, and a file without `#version`), read likewise.
+pub const ES_100: u16 = 100;
 
 /// GLSL ES 3.00, 4.5.3: a fragment shader has no default precision for `float`, so one that
 /// declares a float-typed value without a precision qualifier and without a
 /// `precision ... float;` statement is an error (glslang: "No precision specified for (float)").
-fn es_float_precision(file: FileId, text: &str, v: &scan::Version) -> Option<Diagnostic> {
+fn es_float_precision(file: FileId, text: &str, v: Option<&scan::Version>) -> Option<Diagnostic> {
     use scan::TokKind::Ident;
     const QUALIFIERS: [&str; 3] = ["lowp", "mediump", "highp"];
     let toks = scan::lex(text);
@@ -215,18 +217,152 @@ fn es_float_precision(file: FileId, text: &str, v: &scan::Version) -> Option<Dia
             // A constructor (`vec4(...)`) declares nothing.
             && toks.get(i + 1).map(|t| t.kind) != Some(scan::TokKind::Punct(b'('))
     })?;
-    Some(
-        Diagnostic::error(
-            "precision",
-            format!(
-                "`{}` has no precision: a GLSL ES fragment shader has no default precision for `float`",
-                &text[toks[first].range.clone()]
-            ),
-        )
-        .with_span(Span::new(file, toks[first].range.clone()), "no precision for this float type")
-        .with_label(Span::new(file, v.line.clone()), "GLSL ES 3.00")
-        .with_help("add `precision mediump float;` (or `highp`) after the `#version` line"),
+    let mut d = Diagnostic::error(
+        "precision",
+        format!(
+            "`{}` has no precision: a GLSL ES fragment shader has no default precision for `float`",
+            &text[toks[first].range.clone()]
+        ),
     )
+    .with_span(
+        Span::new(file, toks[first].range.clone()),
+        "no precision for this float type",
+    )
+    .with_help("add `precision mediump float;` (or `highp`) after the `#version` line");
+    if let Some(v) = v {
+        d = d.with_label(Span::new(file, v.line.clone()), "GLSL ES");
+    }
+    Some(d)
+}
+
+fn is_es(version: u16) -> bool {
+    version == ES_100 || version == ES_300
+}
+
+/// Before GLSL 1.30 a global is `attribute`, `varying` or `uniform`: `in` and `out` are
+/// parameter qualifiers only.
+fn pre_130_storage(u: &Unit) -> Vec<Diagnostic> {
+    let v = u.version_number();
+    let shown = if v == ES_100 {
+        "GLSL ES 1.00".to_string()
+    } else {
+        format!("GLSL {}.{:02}", v / 100, v % 100)
+    };
+    u.scan
+        .decls
+        .iter()
+        .filter_map(|d| match d {
+            Decl::Var {
+                storage: s @ (Storage::In | Storage::Out),
+                legacy: None,
+                head,
+                declarators,
+                ..
+            } => Some((s, head, &declarators[0].name)),
+            _ => None,
+        })
+        .map(|(s, head, name)| {
+            let (word, now) = match (s, u.stage) {
+                (Storage::In, Stage::Vertex) => ("in", "attribute"),
+                (Storage::Out, Stage::Fragment) => ("out", "gl_FragColor"),
+                (Storage::In, _) => ("in", "varying"),
+                _ => ("out", "varying"),
+            };
+            let at = u.text[head.clone()]
+                .find(word)
+                .map_or(head.start..head.start, |i| {
+                    head.start + i..head.start + i + word.len()
+                });
+            Diagnostic::error(
+                "version",
+                format!(
+                    "`{word}` on a global (`{name}`) needs GLSL 1.30; {shown} has no such storage"
+                ),
+            )
+            .with_span(Span::new(u.file, at), format!("not in {shown}"))
+            .with_help(if now == "gl_FragColor" {
+                "write the colour to `gl_FragColor`, or declare `#version 330 core`".to_string()
+            } else {
+                format!("write `{now}`, or declare `#version 330 core`")
+            })
+        })
+        .collect()
+}
+
+/// GLSL before 4.20 (and its compatibility profile) has `gl_FragColor` and the texture
+/// functions named by sampler type (`texture2D`, `textureCube`, `texture2DLod`...); glslang
+/// accepts them up to 4.10 (not in GLSL ES 3.00). naga has neither: a fragment stage that writes
+/// `gl_FragColor` without declaring it gets `layout(location = 0) out vec4 gl_FragColor;`
+/// declared before its first global, and each call of an old texture function is renamed to
+/// `texture`/`textureLod`/`textureProj` (the span stays on the student's name).
+fn legacy_builtins(u: &mut Unit, version: u16) {
+    let toks = scan::lex(u.text);
+    let word = |t: &scan::Token| (t.kind == scan::TokKind::Ident).then(|| &u.text[t.range.clone()]);
+    let legacy = version < 420 && version != ES_300;
+    if legacy && u.stage == Stage::Fragment {
+        let declared = toks.windows(2).any(|w| {
+            word(&w[1]) == Some("gl_FragColor") && word(&w[0]).is_some_and(|p| p != "return")
+        });
+        let used = toks.iter().any(|t| word(t) == Some("gl_FragColor"));
+        if used && !declared {
+            if let Some(first) = toks.iter().find(|t| t.kind != scan::TokKind::Directive) {
+                u.edits.push(insert(
+                    first.range.start,
+                    "layout(location = 0) out vec4 gl_FragColor;\n".into(),
+                ));
+            }
+        }
+    }
+    const RENAMES: &[(&str, &str)] = &[
+        ("texture1D", "texture"),
+        ("texture2D", "texture"),
+        ("texture3D", "texture"),
+        ("textureCube", "texture"),
+        ("texture2DLod", "textureLod"),
+        ("texture3DLod", "textureLod"),
+        ("textureCubeLod", "textureLod"),
+        ("texture2DProj", "textureProj"),
+        ("texture2DProjLod", "textureProjLod"),
+    ];
+    let defined: Vec<&str> = toks
+        .windows(2)
+        .filter_map(|w| match (word(&w[0]), word(&w[1])) {
+            // `vec4 texture2D(` would be the student's own function.
+            (Some(ty), Some(name)) if ty != "return" => Some(name),
+            _ => None,
+        })
+        .collect();
+    let tree = Brackets::of(&toks);
+    for (k, t) in toks.iter().enumerate() {
+        let Some(w) = word(t) else { continue };
+        let to = match RENAMES.iter().find(|(from, _)| *from == w) {
+            Some((_, to)) if legacy => *to,
+            _ if w == "texture" => "texture",
+            _ => continue,
+        };
+        let call = toks.get(k + 1).map(|n| n.kind) == Some(scan::TokKind::Punct(b'('));
+        if !call || defined.contains(&w) {
+            continue;
+        }
+        if u.stage == Stage::Vertex && to == "texture" {
+            // Outside the fragment stage GL samples level 0 (there are no derivatives); naga
+            // refuses implicit-level sampling there, so the level is written out.
+            let close = tree.close_of(k + 1, &toks);
+            let Some(c) = toks.get(close) else { continue };
+            u.edits.push(Edit {
+                range: t.range.clone(),
+                anchor: t.range.start,
+                pieces: vec![Piece::SynthAt("textureLod".into(), u.file, t.range.start)],
+            });
+            u.edits.push(insert(c.range.start, ", 0.0".into()));
+        } else if to != w {
+            u.edits.push(Edit {
+                range: t.range.clone(),
+                anchor: t.range.start,
+                pieces: vec![Piece::SynthAt(to.into(), u.file, t.range.start)],
+            });
+        }
+    }
 }
 
 /// How a file's GLSL was read.
@@ -287,6 +423,9 @@ pub struct Rewrite {
     pub default_block: Option<DefaultBlock>,
     pub varyings: Vec<VaryingDecl>,
     pub diagnostics: Vec<Diagnostic>,
+    /// Globals the dialect made from sampler members of uniform structs, with the GL name they
+    /// stand for (`material_diffuse` for `material.diffuse`).
+    pub sampler_names: Vec<(String, String)>,
 }
 
 fn is_builtin_type(name: &str) -> bool {
@@ -348,6 +487,14 @@ struct Unit<'a> {
     edits: Vec<Edit>,
 }
 
+impl Unit<'_> {
+    fn version_number(&self) -> u16 {
+        match self.flavor {
+            Flavor::Gl { version } | Flavor::Vulkan { version } => version,
+        }
+    }
+}
+
 /// Rewrites the GLSL files of one program. Files whose version cannot be read are reported and
 /// left out of `units`.
 pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
@@ -358,19 +505,24 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
         let scan = scan::scan(text);
         let flavor = match &scan.version {
             None => {
+                // GLSL ES 1.00 is what WebGL 1 and glslang read a file without `#version` as.
+                let at = if text.starts_with('\u{FEFF}') { 3 } else { 0 };
                 rw.diagnostics.push(
-                    Diagnostic::error("version", "missing `#version` directive")
-                        .with_span(Span::new(file, 0..0), "expected `#version 330 core` first")
+                    Diagnostic::warning("version", "no `#version` directive: read as GLSL ES 1.00")
+                        .with_span(Span::new(file, at..at), "no `#version` here")
+                        .with_note("a file without `#version` is GLSL 1.00 ES to WebGL 1 and glslang (1.10 to a desktop GL driver)")
                         .with_help("the course's shaders start with `#version 330 core`"),
                 );
-                continue;
+                Ok(Flavor::Gl { version: ES_100 })
             }
             Some(v) => {
                 let es = v.profile.as_deref() == Some("es");
                 match v.number {
-                    // GLSL ES 3.00 (WebGL 2): the GL dialect, with ES's rules on top.
+                    // GLSL ES 3.00 (WebGL 2) and 1.00 (WebGL 1): the GL dialect, with ES's rules.
                     ES_300 if es => Some(Flavor::Gl { version: ES_300 }),
+                    ES_100 => Some(Flavor::Gl { version: ES_100 }),
                     _ if es => None,
+                    110 | 120 | 130 | 140 | 150 => Some(Flavor::Gl { version: v.number }),
                     330..=430 => Some(Flavor::Gl { version: v.number }),
                     440..=460 => Some(Flavor::Vulkan { version: v.number }),
                     _ => None,
@@ -392,7 +544,7 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
                     )
                     .with_span(Span::new(file, v.line.clone()), "this version")
                     .with_note(
-                        "shadecheck reads desktop GLSL 330 to 430 (the OpenGL 3.3 dialect), GLSL ES 3.00 (`#version 300 es`, WebGL 2) and Vulkan-style 440 to 460",
+                        "shadecheck reads desktop GLSL 1.10 to 4.30 (the OpenGL 3.3 dialect), GLSL ES 1.00 and 3.00 (WebGL 1 and 2) and Vulkan-style 440 to 460",
                     ),
                 );
                 continue;
@@ -452,22 +604,33 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
         }
         if let Flavor::Gl { version } = u.flavor {
             legacy_storage(u, version, &mut rw.diagnostics);
-            let v = u.scan.version.as_ref().expect("flavor implies a version");
-            // `300 es` becomes `450 core` (naga reads no ES profile); desktop keeps its profile.
-            let range = if version == ES_300 {
-                v.number_range.start..v.line.end
-            } else {
-                v.number_range.clone()
-            };
-            let to = if version == ES_300 { "450 core" } else { "450" };
-            u.edits.push(Edit {
-                range: range.clone(),
-                anchor: range.start,
-                pieces: vec![Piece::Synth(to.into())],
-            });
-            if version == ES_300 && u.stage == Stage::Fragment {
-                rw.diagnostics.extend(es_float_precision(u.file, u.text, v));
+            let bom = if u.text.starts_with('\u{FEFF}') { 3 } else { 0 };
+            match u.scan.version.as_ref() {
+                // `300 es`, `120`, `150 compatibility` become `450 core` (naga reads no other
+                // profile); the core versions keep theirs.
+                Some(v) => {
+                    let range = if version < 330 {
+                        v.number_range.start..v.line.end
+                    } else {
+                        v.number_range.clone()
+                    };
+                    let to = if version < 330 { "450 core" } else { "450" };
+                    u.edits.push(Edit {
+                        range: range.clone(),
+                        anchor: range.start,
+                        pieces: vec![Piece::Synth(to.into())],
+                    });
+                }
+                None => u.edits.push(insert(bom, "#version 450 core\n".into())),
             }
+            if is_es(version) && u.stage == Stage::Fragment {
+                rw.diagnostics
+                    .extend(es_float_precision(u.file, u.text, u.scan.version.as_ref()));
+            }
+            if version < 130 {
+                rw.diagnostics.extend(pre_130_storage(u));
+            }
+            legacy_builtins(u, version);
         } else {
             for d in &u.scan.decls {
                 let (s, layout_idents, name, name_range) = match d {
@@ -514,8 +677,10 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
     let gl: Vec<usize> = (0..units.len())
         .filter(|&i| matches!(units[i].flavor, Flavor::Gl { .. }))
         .collect();
-    rewrite_uniforms(&mut units, &gl, &mut rw);
-    rewrite_samplers(&mut units, &gl);
+    let struct_samplers = plan_struct_samplers(&mut units, &gl);
+    rewrite_uniforms(&mut units, &gl, &struct_samplers.skips, &mut rw);
+    rewrite_samplers(&mut units, &gl, &struct_samplers.pending);
+    rw.sampler_names = struct_samplers.names;
     rewrite_varyings(&mut units, &gl, &mut rw);
 
     for u in units {
@@ -553,6 +718,9 @@ fn legacy_storage(u: &mut Unit, version: u16, diags: &mut Vec<Diagnostic>) {
         let now = if *storage == Storage::In { "in" } else { "out" };
         let name = &declarators[0].name;
         let wrong_stage = written == "attribute" && u.stage != Stage::Vertex;
+        if version < 130 && !wrong_stage {
+            continue; // `attribute` and `varying` are the storage words of GLSL 1.x
+        }
         let d = if version >= 420 || version == ES_300 || wrong_stage {
             Diagnostic::error(
                 "deprecated",
@@ -597,7 +765,12 @@ fn head_pieces(
     }
 }
 
-fn rewrite_uniforms<'a>(units: &mut [Unit<'a>], gl: &[usize], rw: &mut Rewrite) {
+fn rewrite_uniforms<'a>(
+    units: &mut [Unit<'a>],
+    gl: &[usize],
+    struct_skips: &HashMap<String, Vec<Range<usize>>>,
+    rw: &mut Rewrite,
+) {
     // Program-wide: explicit bindings in use, so synthesized ones avoid them.
     let mut used: Vec<u32> = Vec::new();
     for &i in gl {
@@ -812,7 +985,14 @@ fn rewrite_uniforms<'a>(units: &mut [Unit<'a>], gl: &[usize], rw: &mut Rewrite) 
                 } else if let Some((f, r)) = struct_src.get(&base) {
                     if !copied_structs.contains(&base) {
                         copied_structs.push(base.clone());
-                        pieces.extend(resolved_text(*f, texts[f], &consts[f], r.clone()).0);
+                        // Without the sampler members the dialect moved out of it.
+                        let skips = struct_skips.get(&base).map_or(&[][..], Vec::as_slice);
+                        let mut from = r.start;
+                        for k in skips.iter().chain(std::iter::once(&(r.end..r.end))) {
+                            let part = from..k.start.max(from);
+                            pieces.extend(resolved_text(*f, texts[f], &consts[f], part).0);
+                            from = k.end;
+                        }
                         pieces.push(Piece::Synth("\n".into()));
                     }
                 }
@@ -910,7 +1090,7 @@ pub fn split_sampler(ty_name: &str) -> Option<(String, &'static str)> {
 /// (vertex stage first; the same name in two stages is one unit), which is what a host calling
 /// `glUniform1i(location, unit)` for each sampler in order gives it. Arrays of samplers, samplers
 /// in structs and sampler parameters are left as written (naga reports them).
-fn rewrite_samplers(units: &mut [Unit], gl: &[usize]) {
+fn rewrite_samplers(units: &mut [Unit], gl: &[usize], pending: &[StructSampler]) {
     let mut explicit: Vec<u32> = Vec::new();
     for &i in gl {
         for d in &units[i].scan.decls {
@@ -929,7 +1109,32 @@ fn rewrite_samplers(units: &mut [Unit], gl: &[usize]) {
     }
     let mut units_of: HashMap<String, u32> = HashMap::new();
     let mut next = 0u32;
+    let mut next_unit = || {
+        while explicit.contains(&next) {
+            next += 1;
+        }
+        next += 1;
+        next - 1
+    };
     for &i in gl {
+        // Samplers moved out of uniform structs take their units in the order of the uniform
+        // declarations, before the file's loose samplers.
+        for p in pending.iter().filter(|p| p.unit == i) {
+            let unit = *units_of
+                .entry(p.global.clone())
+                .or_insert_with(&mut next_unit);
+            let (tex_ty, smp_ty) = split_sampler(&p.ty_name).expect("planned as a sampler");
+            units[i].edits.push(insert(
+                p.at,
+                format!(
+                    "layout(set = {SAMPLER_GROUP}, binding = {}) uniform {tex_ty} {};\nlayout(set = {SAMPLER_GROUP}, binding = {}) uniform {smp_ty} {}_sampler;\n",
+                    2 * unit,
+                    p.global,
+                    2 * unit + 1,
+                    p.global
+                ),
+            ));
+        }
         let u = &mut units[i];
         let mut edits = Vec::new();
         let mut renamed: Vec<(String, String, String)> = Vec::new(); // (name, combined, sampler)
@@ -960,13 +1165,9 @@ fn rewrite_samplers(units: &mut [Unit], gl: &[usize]) {
             for dd in declarators {
                 let unit = match written {
                     Some(w) => w,
-                    None => *units_of.entry(dd.name.clone()).or_insert_with(|| {
-                        while explicit.contains(&next) {
-                            next += 1;
-                        }
-                        next += 1;
-                        next - 1
-                    }),
+                    None => *units_of
+                        .entry(dd.name.clone())
+                        .or_insert_with(&mut next_unit),
                 };
                 let smp = format!("{}_sampler", dd.name);
                 pieces.push(Piece::Synth(format!(
@@ -1015,6 +1216,200 @@ fn rewrite_samplers(units: &mut [Unit], gl: &[usize]) {
         }
         u.edits.extend(edits);
     }
+}
+
+/// A sampler member of a uniform struct, moved out to globals of its own.
+struct StructSampler {
+    /// Index of the unit (file) it is declared in.
+    unit: usize,
+    /// Where its texture and sampler are declared: before the uniform's declaration.
+    at: usize,
+    /// The global's name (`material_diffuse`).
+    global: String,
+    ty_name: String,
+}
+
+#[derive(Default)]
+struct StructSamplers {
+    /// Per struct, the member statements taken out of its declaration (in the file declaring it).
+    skips: HashMap<String, Vec<Range<usize>>>,
+    pending: Vec<StructSampler>,
+    names: Vec<(String, String)>,
+}
+
+/// GL allows combined samplers as members of a uniform struct (LearnOpenGL's `struct Material {
+/// sampler2D diffuse; sampler2D specular; float shininess; }; uniform Material material;`);
+/// naga has neither combined samplers nor opaque struct members. Where a struct with sampler
+/// members is used only as the type of non-array uniforms, its sampler members are taken out of
+/// it (a struct left empty is removed with its uniforms) and each `material.diffuse` becomes a
+/// texture and sampler pair of globals (`material_diffuse`, declared by [`rewrite_samplers`]),
+/// every read `material.diffuse` written `sampler2D(material_diffuse, material_diffuse_sampler)`.
+/// Reflection shows the GL name (`material.diffuse`).
+fn plan_struct_samplers(units: &mut [Unit], gl: &[usize]) -> StructSamplers {
+    use scan::TokKind::{Ident, Punct};
+    let mut out = StructSamplers::default();
+    for &i in gl {
+        let u = &mut units[i];
+        let toks = scan::lex(u.text);
+        let text = u.text;
+        let word = |k: usize| {
+            toks.get(k)
+                .filter(|t| t.kind == Ident)
+                .map(|t| &text[t.range.clone()])
+        };
+        let structs: Vec<(String, Range<usize>, Vec<scan::Member>)> = u
+            .scan
+            .decls
+            .iter()
+            .filter_map(|d| match d {
+                Decl::Struct {
+                    name,
+                    stmt,
+                    members,
+                } if members
+                    .iter()
+                    .any(|m| m.array.is_empty() && split_sampler(&m.ty_name).is_some()) =>
+                {
+                    Some((name.clone(), stmt.clone(), members.clone()))
+                }
+                _ => None,
+            })
+            .collect();
+        for (sname, stmt, members) in structs {
+            // Every use of the struct's name must be a non-array uniform's type.
+            let uniforms: Vec<(Range<usize>, Vec<scan::Declarator>)> = u
+                .scan
+                .decls
+                .iter()
+                .filter_map(|d| match d {
+                    Decl::Var {
+                        storage: Storage::Uniform,
+                        stmt,
+                        ty_name,
+                        declarators,
+                        ty,
+                        ..
+                    } if *ty_name == sname && !text[ty.clone()].contains('[') => {
+                        Some((stmt.clone(), declarators.clone()))
+                    }
+                    _ => None,
+                })
+                .collect();
+            let other_use = toks.iter().any(|t| {
+                t.kind == Ident
+                    && text[t.range.clone()] == sname
+                    && !(stmt.start <= t.range.start && t.range.end <= stmt.end)
+                    && !uniforms
+                        .iter()
+                        .any(|(r, _)| r.start <= t.range.start && t.range.end <= r.end)
+            });
+            let arrays = uniforms
+                .iter()
+                .any(|(_, dds)| dds.iter().any(|dd| !dd.array.is_empty()));
+            if other_use || arrays || uniforms.is_empty() {
+                continue; // naga reports the sampler member
+            }
+            let samplers: Vec<&scan::Member> = members
+                .iter()
+                .filter(|m| m.array.is_empty() && split_sampler(&m.ty_name).is_some())
+                .collect();
+            // Each sampler member's statement: from after the previous `;` or `{` to its `;`.
+            let mut cut: Vec<Range<usize>> = Vec::new();
+            for m in &samplers {
+                let Some(k) = toks
+                    .iter()
+                    .position(|t| t.range.start == m.name_range.start)
+                else {
+                    continue;
+                };
+                let start = (0..k)
+                    .rev()
+                    .find(|&j| matches!(toks[j].kind, Punct(b';' | b'{')))
+                    .map_or(toks[k].range.start, |j| toks[j + 1].range.start);
+                let end = (k..toks.len())
+                    .find(|&j| toks[j].kind == Punct(b';'))
+                    .map_or(toks[k].range.end, |j| toks[j].range.end);
+                if !cut.contains(&(start..end)) {
+                    cut.push(start..end);
+                }
+            }
+            let emptied = samplers.len() == members.len();
+            if emptied {
+                u.edits.push(Edit {
+                    range: stmt.clone(),
+                    anchor: stmt.start,
+                    pieces: vec![],
+                });
+                for (r, _) in &uniforms {
+                    u.edits.push(Edit {
+                        range: r.clone(),
+                        anchor: r.start,
+                        pieces: vec![],
+                    });
+                }
+                u.scan.decls.retain(|d| {
+                    !matches!(d, Decl::Var { storage: Storage::Uniform, ty_name, .. } if *ty_name == sname)
+                        && !matches!(d, Decl::Struct { name, .. } if *name == sname)
+                });
+            } else {
+                for r in &cut {
+                    u.edits.push(Edit {
+                        range: r.clone(),
+                        anchor: r.start,
+                        pieces: vec![],
+                    });
+                }
+                for d in &mut u.scan.decls {
+                    if let Decl::Struct { name, members, .. } = d {
+                        if *name == sname {
+                            members.retain(|m| {
+                                !(m.array.is_empty() && split_sampler(&m.ty_name).is_some())
+                            });
+                        }
+                    }
+                }
+                out.skips.insert(sname.clone(), cut);
+            }
+            for (r, dds) in &uniforms {
+                for dd in dds {
+                    for m in &samplers {
+                        let global = format!("{}_{}", dd.name, m.name);
+                        out.pending.push(StructSampler {
+                            unit: i,
+                            at: r.start,
+                            global: global.clone(),
+                            ty_name: m.ty_name.clone(),
+                        });
+                        out.names
+                            .push((global.clone(), format!("{}.{}", dd.name, m.name)));
+                        // Reads: `x.m` (not `y.x.m`).
+                        for k in 0..toks.len().saturating_sub(2) {
+                            let hit = word(k) == Some(dd.name.as_str())
+                                && toks[k + 1].kind == Punct(b'.')
+                                && word(k + 2) == Some(m.name.as_str())
+                                && !(k > 0 && toks[k - 1].kind == Punct(b'.'));
+                            let inside = uniforms.iter().any(|(r, _)| {
+                                r.start <= toks[k].range.start && toks[k].range.end <= r.end
+                            });
+                            if hit && !inside {
+                                let at = toks[k].range.start..toks[k + 2].range.end;
+                                u.edits.push(Edit {
+                                    range: at.clone(),
+                                    anchor: at.start,
+                                    pieces: vec![
+                                        Piece::Synth(format!("{}(", m.ty_name)),
+                                        Piece::SynthAt(global.clone(), u.file, at.start),
+                                        Piece::Synth(format!(", {global}_sampler)")),
+                                    ],
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Edits wrapping each read of the bool uniform `name` in `read(...)`. A parameter or local

@@ -45,6 +45,9 @@ pub struct Program {
     pub default_block: Option<DefaultBlock>,
     /// GLSL `in`/`out` declarations with the locations the dialect gave them.
     pub varyings: Vec<VaryingDecl>,
+    /// Globals the dialect made from sampler members of uniform structs, with their GL names
+    /// (`material_diffuse`, `material.diffuse`).
+    pub sampler_names: Vec<(String, String)>,
 }
 
 /// An entry point of a program: which unit, which entry point in it.
@@ -697,6 +700,7 @@ pub fn build(db: &SourceDb, src: &source::Program) -> (Option<Program>, Vec<Diag
         units,
         default_block: rewrite.default_block,
         varyings: rewrite.varyings,
+        sampler_names: rewrite.sampler_names,
     };
     (Some(program), diags)
 }

@@ -517,6 +517,11 @@ fn gl_samplers(program: &Program) -> Vec<Sampler> {
                 None => texture.replacen("texture", "sampler", 1),
             };
             let unit_no = b.binding / 2;
+            let name = program
+                .sampler_names
+                .iter()
+                .find(|(g, _)| g == name)
+                .map_or(name, |(_, gl)| gl);
             match out
                 .iter_mut()
                 .find(|s| s.name == *name && s.unit == unit_no)
