@@ -379,11 +379,13 @@ impl<'a> Ctx<'a> {
                 }
             }
         }
-        // Scaled by a factor constant over the surface (`kq * d * d` with a uniform `kq`).
+        // Scaled by a factor constant over the surface (`kq * d * d` with a uniform `kq`), or by
+        // any non-negative factor (a spot cone, a shadow term): the product still carries the
+        // distance factor, which is what attenuation asks for.
         v.dist = match (a.dist, b.dist) {
-            (Some((li, m)), None) if invariant(b) && b.lax.lo >= 0.0 => Some((li, m)),
+            (Some((li, m)), None) if b.lax.lo >= 0.0 => Some((li, m)),
             (Some((li, m)), None) if invariant(b) && b.lax.hi <= 0.0 => Some((li, m.flip())),
-            (None, Some((li, m))) if invariant(a) && a.lax.lo >= 0.0 => Some((li, m)),
+            (None, Some((li, m))) if a.lax.lo >= 0.0 => Some((li, m)),
             (None, Some((li, m))) if invariant(a) && a.lax.hi <= 0.0 => Some((li, m.flip())),
             (Some(x), Some(y)) if x == y && a.lax.lo >= 0.0 && b.lax.lo >= 0.0 => Some(x),
             _ => None,
@@ -425,11 +427,10 @@ impl<'a> Ctx<'a> {
                 u.bits = (u.bits & !UNATT) | ATT;
             }
         }
+        // As for products: a non-negative numerator (`cone / (d * d)`) keeps the falloff.
         v.dist = match (a.dist, b.dist) {
-            (Some(x), None) if invariant(b) && b.lax.lo > 0.0 => Some(x),
-            (None, Some((li, m))) if invariant(a) && a.lax.lo > 0.0 && b.lax.lo >= 0.0 => {
-                Some((li, m.flip()))
-            }
+            (Some(x), None) if b.lax.lo > 0.0 => Some(x),
+            (None, Some((li, m))) if a.lax.lo >= 0.0 && b.lax.lo >= 0.0 => Some((li, m.flip())),
             _ => None,
         };
         v
