@@ -682,7 +682,10 @@ impl<'a> Ctx<'a> {
                 base: self.site(f, args[0]),
                 base_range: x.lax,
             })
-        } else if x.lax.has_zero() && y.lax.lo <= 0.0 {
+        } else if x.lax.has_zero() && y.lax.lo <= 0.0 && y.lax.lo.is_finite() {
+            // An exponent of unknown range (a texture sample, an unknown input) is no evidence
+            // either way: only a range the program, its material or a role bounds says it can
+            // reach 0.
             Some(EventKind::PowZeroExponent {
                 base: self.site(f, args[0]),
                 exponent: self.site(f, args[1]),
