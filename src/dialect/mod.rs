@@ -1018,15 +1018,7 @@ fn rewrite_uniforms<'a>(
             });
         }
         // Reads of a bool uniform become `bool(b)`, as its member is stored as `uint`.
-        let skipped: Vec<Range<usize>> = edits
-            .iter()
-            .filter(|e| !e.range.is_empty())
-            .map(|e| e.range.clone())
-            .chain(u.scan.decls.iter().filter_map(|d| match d {
-                Decl::Struct { stmt, .. } | Decl::Block { stmt, .. } => Some(stmt.clone()),
-                _ => None,
-            }))
-            .collect();
+        let skipped = no_reads(&edits, &u.scan);
         // Every stage's copy of the block stores the member as `uint`.
         for m in &members {
             if let Some((_, read)) = bool_storage(&m.ty) {
@@ -1194,16 +1186,8 @@ fn rewrite_samplers(units: &mut [Unit], gl: &[usize], pending: &[StructSampler])
         }
         // Edits already made (the declarations above, the block of loose uniforms) and struct
         // and block bodies hold no reads.
-        let skipped: Vec<Range<usize>> = edits
-            .iter()
-            .chain(&u.edits)
-            .filter(|e| !e.range.is_empty())
-            .map(|e| e.range.clone())
-            .chain(u.scan.decls.iter().filter_map(|d| match d {
-                Decl::Struct { stmt, .. } | Decl::Block { stmt, .. } => Some(stmt.clone()),
-                _ => None,
-            }))
-            .collect();
+        let made: Vec<Edit> = edits.iter().chain(&u.edits).cloned().collect();
+        let skipped = no_reads(&made, &u.scan);
         for (name, combined, smp) in &renamed {
             edits.extend(wrap_reads(
                 u.file,
@@ -1216,6 +1200,20 @@ fn rewrite_samplers(units: &mut [Unit], gl: &[usize], pending: &[StructSampler])
         }
         u.edits.extend(edits);
     }
+}
+
+/// Where a file holds no reads of a global: text the edits replace (declarations), and struct
+/// and block bodies (member names).
+fn no_reads(edits: &[Edit], scan: &scan::Scan) -> Vec<Range<usize>> {
+    edits
+        .iter()
+        .filter(|e| !e.range.is_empty())
+        .map(|e| e.range.clone())
+        .chain(scan.decls.iter().filter_map(|d| match d {
+            Decl::Struct { stmt, .. } | Decl::Block { stmt, .. } => Some(stmt.clone()),
+            _ => None,
+        }))
+        .collect()
 }
 
 /// A sampler member of a uniform struct, moved out to globals of its own.

@@ -297,17 +297,21 @@ fn interp(i: Option<naga::Interpolation>, s: Option<naga::Sampling>) -> String {
     }
 }
 
+/// The stages a unit's entry points are.
+fn unit_stages(unit: &crate::front::Unit) -> Vec<Stage> {
+    unit.module
+        .entry_points
+        .iter()
+        .filter_map(|e| Stage::from_naga(e.stage))
+        .collect()
+}
+
 /// Reflects a validated program.
 pub fn reflect(program: &Program) -> Reflection {
     let mut uniforms: Vec<Uniform> = Vec::new();
     for unit in &program.units {
         let glsl = unit.language == Language::Glsl;
-        let stages: Vec<Stage> = unit
-            .module
-            .entry_points
-            .iter()
-            .filter_map(|e| Stage::from_naga(e.stage))
-            .collect();
+        let stages = unit_stages(unit);
         let mut layouter = naga::proc::Layouter::default();
         let _ = layouter.update(unit.module.to_ctx());
         for (_, g) in unit.module.global_variables.iter() {
@@ -490,12 +494,7 @@ fn gl_samplers(program: &Program) -> Vec<Sampler> {
         if !matches!(unit.flavor, Some(crate::dialect::Flavor::Gl { .. })) {
             continue;
         }
-        let stages: Vec<Stage> = unit
-            .module
-            .entry_points
-            .iter()
-            .filter_map(|e| Stage::from_naga(e.stage))
-            .collect();
+        let stages = unit_stages(unit);
         for (_, g) in unit.module.global_variables.iter() {
             let (Some(b), Some(name)) = (&g.binding, &g.name) else {
                 continue;
