@@ -1181,13 +1181,18 @@ fn rewrite_samplers(units: &mut [Unit], gl: &[usize], pending: &[StructSampler])
                 pieces,
             });
         }
+        let globals: Vec<&str> = renamed.iter().map(|(n, _, _)| n.as_str()).collect();
+        let (param_edits, passed) = sampler_params(u, &globals);
+        edits.extend(param_edits);
         if renamed.is_empty() {
+            u.edits.extend(edits);
             continue;
         }
-        // Edits already made (the declarations above, the block of loose uniforms) and struct
-        // and block bodies hold no reads.
+        // Edits already made (the declarations above, the block of loose uniforms), struct and
+        // block bodies, and samplers passed whole to a function hold no reads to wrap.
         let made: Vec<Edit> = edits.iter().chain(&u.edits).cloned().collect();
-        let skipped = no_reads(&made, &u.scan);
+        let mut skipped = no_reads(&made, &u.scan);
+        skipped.extend(passed);
         for (name, combined, smp) in &renamed {
             edits.extend(wrap_reads(
                 u.file,
@@ -1200,6 +1205,162 @@ fn rewrite_samplers(units: &mut [Unit], gl: &[usize], pending: &[StructSampler])
         }
         u.edits.extend(edits);
     }
+}
+
+/// Function parameters of a combined sampler type (`vec3 shade(sampler2D tex, vec2 uv)`) become
+/// a texture and a sampler parameter (`texture2D tex, sampler tex_sampler`), reads of them in the
+/// body `sampler2D(tex, tex_sampler)`, and each call passes both halves of its argument (`shade(
+/// mapKd, mapKd_sampler, uv)`) where the argument is a split sampler global (`globals`) or such a
+/// parameter. Returns the edits, and the arguments' ranges, which the global's own read rewrite
+/// must leave alone.
+fn sampler_params(u: &Unit, globals: &[&str]) -> (Vec<Edit>, Vec<Range<usize>>) {
+    use scan::TokKind::{Ident, Punct};
+    let text = u.text;
+    let toks = scan::lex(text);
+    let tree = Brackets::of(&toks);
+    let word = |k: usize| {
+        toks.get(k)
+            .filter(|t| t.kind == Ident)
+            .map(|t| &text[t.range.clone()])
+    };
+    // Argument or parameter segments of the bracket group opened at `open`: token index ranges.
+    let segments = |open: usize| -> Vec<Range<usize>> {
+        let close = tree.close_of(open, &toks);
+        let mut out = Vec::new();
+        let mut start = open + 1;
+        for k in open + 1..close {
+            if toks[k].kind == Punct(b',') && tree.parent[k] == Some(open) {
+                out.push(start..k);
+                start = k + 1;
+            }
+        }
+        if start < close {
+            out.push(start..close);
+        }
+        out
+    };
+    struct Param {
+        index: usize,
+        name: String,
+        combined: String,
+    }
+    // Function headers at global scope: `type name (`.
+    let mut funcs: HashMap<String, Vec<Param>> = HashMap::new();
+    let mut edits = Vec::new();
+    let mut bodies: Vec<(Range<usize>, Vec<(String, String)>)> = Vec::new(); // body tokens, params
+    for k in 2..toks.len() {
+        if toks[k].kind != Punct(b'(') || tree.parent[k].is_some() {
+            continue;
+        }
+        let (Some(_), Some(fname)) = (word(k - 2), word(k - 1)) else {
+            continue;
+        };
+        let mut params = Vec::new();
+        for (index, seg) in segments(k).into_iter().enumerate() {
+            let idents: Vec<usize> = seg.clone().filter(|&j| toks[j].kind == Ident).collect();
+            let has_array = seg.clone().any(|j| toks[j].kind == Punct(b'['));
+            let [.., ty, name] = idents.as_slice() else {
+                continue;
+            };
+            let (Some(ty_name), Some(pname)) = (word(*ty), word(*name)) else {
+                continue;
+            };
+            let Some((tex_ty, smp_ty)) = split_sampler(ty_name) else {
+                continue;
+            };
+            if has_array {
+                continue;
+            }
+            edits.push(Edit {
+                range: toks[*ty].range.clone(),
+                anchor: toks[*ty].range.start,
+                pieces: vec![Piece::SynthAt(
+                    tex_ty.clone(),
+                    u.file,
+                    toks[*ty].range.start,
+                )],
+            });
+            edits.push(insert(
+                toks[*name].range.end,
+                format!(", {smp_ty} {pname}_sampler"),
+            ));
+            params.push(Param {
+                index,
+                name: pname.to_string(),
+                combined: ty_name.to_string(),
+            });
+        }
+        if params.is_empty() {
+            continue;
+        }
+        let close = tree.close_of(k, &toks);
+        if toks.get(close + 1).map(|t| t.kind) == Some(Punct(b'{')) {
+            let end = tree.close_of(close + 1, &toks);
+            bodies.push((
+                close + 2..end,
+                params
+                    .iter()
+                    .map(|p| (p.name.clone(), p.combined.clone()))
+                    .collect(),
+            ));
+        }
+        funcs.entry(fname.to_string()).or_insert(params);
+    }
+    if funcs.is_empty() {
+        return (Vec::new(), Vec::new());
+    }
+    // Calls: a sampler argument passes its texture and its sampler.
+    let mut passed: Vec<Range<usize>> = Vec::new(); // byte ranges
+    let mut passed_toks: Vec<usize> = Vec::new();
+    for k in 1..toks.len() {
+        if toks[k].kind != Punct(b'(') || tree.parent[k].is_none() {
+            continue; // a header, not a call
+        }
+        let Some(params) = word(k - 1).and_then(|f| funcs.get(f)) else {
+            continue;
+        };
+        let segs = segments(k);
+        for p in params {
+            let Some(seg) = segs.get(p.index) else {
+                continue;
+            };
+            let [j] = seg.clone().collect::<Vec<_>>()[..] else {
+                continue;
+            };
+            let Some(arg) = word(j) else { continue };
+            let in_param_scope = bodies
+                .iter()
+                .any(|(b, ps)| b.contains(&j) && ps.iter().any(|(n, _)| n == arg));
+            if globals.contains(&arg) || in_param_scope {
+                edits.push(insert(toks[j].range.end, format!(", {arg}_sampler")));
+                passed.push(toks[j].range.clone());
+                passed_toks.push(j);
+            }
+        }
+    }
+    // Reads of a sampler parameter in its function's body.
+    for (body, ps) in &bodies {
+        for j in body.clone() {
+            let Some(w) = word(j) else { continue };
+            let Some((_, combined)) = ps.iter().find(|(n, _)| n == w) else {
+                continue;
+            };
+            let after_dot = j > 0 && toks[j - 1].kind == Punct(b'.');
+            if after_dot || passed_toks.contains(&j) {
+                continue;
+            }
+            edits.push(Edit {
+                range: toks[j].range.clone(),
+                anchor: toks[j].range.start,
+                pieces: vec![
+                    Piece::Synth(format!("{combined}(")),
+                    Piece::Copy(u.file, toks[j].range.clone()),
+                    Piece::Synth(format!(", {w}_sampler)")),
+                ],
+            });
+        }
+    }
+    (edits, passed)
 }
 
 /// Where a file holds no reads of a global: text the edits replace (declarations), and struct
