@@ -143,6 +143,12 @@ fn oversized_inputs_are_refused_clearly_within_a_gigabyte() {
     }
     std::fs::write(dir.join("chain.rs"), chain).unwrap();
     std::fs::write(dir.join("huge.rs"), "// a comment\n".repeat(90_000)).unwrap();
+    let mut samplers = String::from("#version 330 core\nin vec2 uv;\nout vec4 o;\n");
+    for i in 0..3000 {
+        samplers.push_str(&format!("uniform sampler2D t{i};\n"));
+    }
+    samplers.push_str("void main() { o = texture(t0, uv); }\n");
+    std::fs::write(dir.join("samplers.frag"), samplers).unwrap();
     let out = run_measured(&dir, &["reference", "-o", "ref.png"]);
     assert_eq!(out.code, Some(0), "{}", out.stderr);
 
@@ -192,6 +198,12 @@ fn oversized_inputs_are_refused_clearly_within_a_gigabyte() {
             &["layout", "--rust", "huge.rs", phong],
             2,
             &["huge.rs", "refused"],
+        ),
+        (
+            // naga's reader is quadratic in texture globals: 3,000 took 14 s.
+            &["check", "samplers.frag"],
+            1,
+            &["3000 samplers declared", "at most 256"],
         ),
         (
             // S65 holds S64, whose chain is past the nesting limit.

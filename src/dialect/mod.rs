@@ -550,6 +550,34 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
                 continue;
             }
         };
+        let samplers: usize = scan
+            .decls
+            .iter()
+            .map(|d| match d {
+                Decl::Var {
+                    ty_name,
+                    declarators,
+                    ..
+                } if split_sampler(ty_name).is_some() => declarators.len(),
+                Decl::Struct { members, .. } => members
+                    .iter()
+                    .filter(|m| split_sampler(&m.ty_name).is_some())
+                    .count(),
+                _ => 0,
+            })
+            .sum();
+        if samplers > MAX_SAMPLERS {
+            // naga's reader takes time quadratic in the number of texture globals.
+            rw.diagnostics.push(
+                Diagnostic::error(
+                    "too-large",
+                    format!("{samplers} samplers declared; shadecheck reads at most {MAX_SAMPLERS} per file"),
+                )
+                .with_span(Span::new(file, 0..0), "")
+                .with_note("GL guarantees 16 texture units per stage and 80 in all (GL 4.x); real drivers give at most a few hundred"),
+            );
+            continue;
+        }
         let mut edits = Vec::new();
         if text.starts_with('\u{FEFF}') {
             // Editors on Windows write one; GL drivers differ, naga's preprocessor rejects it.
@@ -1020,11 +1048,14 @@ fn rewrite_uniforms<'a>(
         // Reads of a bool uniform become `bool(b)`, as its member is stored as `uint`.
         let skipped = no_reads(&edits, &u.scan);
         // Every stage's copy of the block stores the member as `uint`.
-        for m in &members {
-            if let Some((_, read)) = bool_storage(&m.ty) {
-                edits.extend(bool_reads(u.file, u.text, &m.name, read, &skipped));
-            }
-        }
+        let bools: HashMap<&str, (String, String)> = members
+            .iter()
+            .filter_map(|m| {
+                bool_storage(&m.ty)
+                    .map(|(_, read)| (m.name.as_str(), (format!("{read}("), ")".into())))
+            })
+            .collect();
+        edits.extend(wrap_reads(u.file, u.text, &bools, &skipped));
         u.edits.extend(edits);
     }
     if let Some(binding) = default_binding {
@@ -1035,6 +1066,9 @@ fn rewrite_uniforms<'a>(
         });
     }
 }
+
+/// Combined samplers per file, at most (declared, struct members included).
+pub const MAX_SAMPLERS: usize = 256;
 
 /// The bind group of the textures and samplers split from GL's combined samplers (group 0 holds
 /// the uniform blocks).
@@ -1193,16 +1227,13 @@ fn rewrite_samplers(units: &mut [Unit], gl: &[usize], pending: &[StructSampler])
         let made: Vec<Edit> = edits.iter().chain(&u.edits).cloned().collect();
         let mut skipped = no_reads(&made, &u.scan);
         skipped.extend(passed);
-        for (name, combined, smp) in &renamed {
-            edits.extend(wrap_reads(
-                u.file,
-                u.text,
-                name,
-                &format!("{combined}("),
-                &format!(", {smp})"),
-                &skipped,
-            ));
-        }
+        let targets: HashMap<&str, (String, String)> = renamed
+            .iter()
+            .map(|(name, combined, smp)| {
+                (name.as_str(), (format!("{combined}("), format!(", {smp})")))
+            })
+            .collect();
+        edits.extend(wrap_reads(u.file, u.text, &targets, &skipped));
         u.edits.extend(edits);
     }
 }
@@ -1571,46 +1602,61 @@ fn plan_struct_samplers(units: &mut [Unit], gl: &[usize]) -> StructSamplers {
     out
 }
 
-/// Edits wrapping each read of the bool uniform `name` in `read(...)`. A parameter or local
-/// declared with the same name shadows the uniform in its scope (the function body, the rest of
-/// its `{ ... }` block, or a `for` statement), where its reads stay as written; a second global
-/// declaration of the name (an error in GL) turns the rewrite off for the file. Struct and block
-/// bodies (member names) and `.name` fields are skipped.
-fn bool_reads(
-    file: FileId,
-    text: &str,
-    name: &str,
-    read: &str,
-    skipped: &[Range<usize>],
-) -> Vec<Edit> {
-    wrap_reads(file, text, name, &format!("{read}("), ")", skipped)
-}
-
-/// Edits writing `before` and `after` around each read of the global `name` (the rules of
-/// [`bool_reads`]).
+/// Edits writing `before` and `after` around each read of the globals named in `targets`
+/// (`name -> (before, after)`), in one pass over the file's tokens. A parameter or local declared
+/// with the same name shadows the global in its scope (the function body, the rest of its `{ ...
+/// }` block, or a `for` statement), where its reads stay as written; a second global
+/// declaration of the name (an error in GL) turns the rewrite off for that name. Struct and
+/// block bodies (member names), `.name` fields and the `skipped` ranges (declarations the
+/// caller rewrites) are left alone. Used for bool uniforms (`bool(b)`, their member is stored
+/// as `uint`) and split samplers (`sampler2D(t, t_sampler)`).
 fn wrap_reads(
     file: FileId,
     text: &str,
-    name: &str,
-    before: &str,
-    after: &str,
+    targets: &HashMap<&str, (String, String)>,
     skipped: &[Range<usize>],
 ) -> Vec<Edit> {
     const BEFORE_EXPR: &[&str] = &["return", "case", "else", "do"];
+    if targets.is_empty() {
+        return Vec::new();
+    }
     let toks = scan::lex(text);
     let tree = Brackets::of(&toks);
-    let mut shadowed: Vec<Range<usize>> = Vec::new(); // token index ranges
-    let mut reads = Vec::new();
+    let mut skipped = skipped.to_vec();
+    skipped.sort_by_key(|r| r.start);
+    // Ranges may nest (an edit inside a struct), so the longest reach so far decides.
+    let mut reach = Vec::with_capacity(skipped.len());
+    let mut far = 0;
+    for r in &skipped {
+        far = far.max(r.end);
+        reach.push(far);
+    }
+    let in_skipped = |r: &Range<usize>| {
+        let i = skipped.partition_point(|s| s.start <= r.start);
+        i > 0 && reach[i - 1] >= r.end
+    };
+    struct Name {
+        shadowed: Vec<Range<usize>>, // token index ranges
+        reads: Vec<usize>,
+        off: bool,
+    }
+    let mut names: HashMap<&str, Name> = HashMap::new();
     for (k, t) in toks.iter().enumerate() {
-        if t.kind != scan::TokKind::Ident || &text[t.range.clone()] != name {
+        if t.kind != scan::TokKind::Ident {
             continue;
         }
-        if skipped
-            .iter()
-            .any(|r| r.start <= t.range.start && t.range.end <= r.end)
-        {
-            continue; // the uniform's own declaration, or a member of a struct or block
+        let w = &text[t.range.clone()];
+        if !targets.contains_key(w) {
+            continue;
         }
+        if in_skipped(&t.range) {
+            continue; // the global's own declaration, or a member of a struct or block
+        }
+        let n = names.entry(w).or_insert(Name {
+            shadowed: Vec::new(),
+            reads: Vec::new(),
+            off: false,
+        });
         let prev = k.checked_sub(1).map(|p| &toks[p]);
         match prev {
             Some(p) if p.kind == scan::TokKind::Punct(b'.') => continue, // a field `s.name`
@@ -1620,31 +1666,38 @@ fn wrap_reads(
             {
                 // `float name`: declared again here.
                 match tree.scope_of_declaration(text, &toks, k) {
-                    Some(r) => shadowed.push(r),
-                    None => return Vec::new(),
+                    Some(r) => n.shadowed.push(r),
+                    None => n.off = true,
                 }
                 continue;
             }
             _ => {}
         }
-        reads.push(k);
+        n.reads.push(k);
     }
-    reads
-        .into_iter()
-        .filter(|k| !shadowed.iter().any(|r| r.contains(k)))
-        .map(|k| {
+    let mut edits = Vec::new();
+    for (w, n) in names {
+        if n.off {
+            continue;
+        }
+        let (before, after) = &targets[w];
+        for k in n.reads {
+            if n.shadowed.iter().any(|r| r.contains(&k)) {
+                continue;
+            }
             let range = toks[k].range.clone();
-            Edit {
+            edits.push(Edit {
                 range: range.clone(),
                 anchor: range.start,
                 pieces: vec![
-                    Piece::Synth(before.to_string()),
+                    Piece::Synth(before.clone()),
                     Piece::Copy(file, range),
-                    Piece::Synth(after.to_string()),
+                    Piece::Synth(after.clone()),
                 ],
-            }
-        })
-        .collect()
+            });
+        }
+    }
+    edits
 }
 
 /// The bracket structure of a token list: for each token its innermost enclosing open bracket,
