@@ -1259,8 +1259,8 @@ fn sampler_params(u: &Unit, globals: &[&str]) -> (Vec<Edit>, Vec<Range<usize>>) 
         let close = tree.close_of(open, &toks);
         let mut out = Vec::new();
         let mut start = open + 1;
-        for k in open + 1..close {
-            if toks[k].kind == Punct(b',') && tree.parent[k] == Some(open) {
+        for (k, t) in toks.iter().enumerate().take(close).skip(open + 1) {
+            if t.kind == Punct(b',') && tree.parent[k] == Some(open) {
                 out.push(start..k);
                 start = k + 1;
             }
@@ -1278,7 +1278,9 @@ fn sampler_params(u: &Unit, globals: &[&str]) -> (Vec<Edit>, Vec<Range<usize>>) 
     // Function headers at global scope: `type name (`.
     let mut funcs: HashMap<String, Vec<Param>> = HashMap::new();
     let mut edits = Vec::new();
-    let mut bodies: Vec<(Range<usize>, Vec<(String, String)>)> = Vec::new(); // body tokens, params
+    // Per function body: its token range, and its sampler parameters `(name, combined type)`.
+    type Body = (Range<usize>, Vec<(String, String)>);
+    let mut bodies: Vec<Body> = Vec::new();
     for k in 2..toks.len() {
         if toks[k].kind != Punct(b'(') || tree.parent[k].is_some() {
             continue;

@@ -376,7 +376,8 @@ fn qualifiers(text: &str, toks: &[Token]) -> Quals {
                 .is_some_and(|t| t.kind == TokKind::Punct(b'('))
         {
             let close = matching(text, toks, i + 1);
-            for t in &toks[i + 2..close] {
+            // An unclosed `layout(` (the file ends inside it) matches its own last token.
+            for t in toks.get(i + 2..close).unwrap_or(&[]) {
                 if t.kind == TokKind::Ident {
                     q.layout_idents.push(text_of(text, t).to_string());
                 }
