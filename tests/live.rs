@@ -942,7 +942,8 @@ fn preview_page_in_headless_chromium() {
     let distinct: std::collections::HashSet<[u8; 3]> =
         img.pixels().step_by(97).map(|p| p.0).collect();
     assert!(distinct.len() > 50, "the screenshot looks blank");
-    let target = root().join("target/preview-screenshot.png");
+    // Cargo's scratch folder for tests, wherever the target directory is (CARGO_TARGET_DIR).
+    let target = Path::new(env!("CARGO_TARGET_TMPDIR")).join("preview-screenshot.png");
     std::fs::write(&target, &shot).unwrap();
     if std::env::var_os("SHADECHECK_UPDATE_SCREENSHOT").is_some() {
         std::fs::write(root().join("docs/preview.png"), &shot).unwrap();
