@@ -354,11 +354,7 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
         Err(p) => {
-            let msg = p
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| p.downcast_ref::<String>().cloned())
-                .unwrap_or_default();
+            let msg = diagnostics::panic_message(&*p).unwrap_or_default();
             eprintln!("internal error: {msg} (set SHADECHECK_BACKTRACE=1 for details)");
             ExitCode::from(2)
         }

@@ -331,6 +331,14 @@ pub fn to_json(db: &SourceDb, diagnostics: &[Diagnostic]) -> String {
     serde_json::to_string_pretty(&to_json_value(db, diagnostics)).unwrap_or_default()
 }
 
+/// The message a panic carried (`panic!("...")` gives a `&str` or a `String`), if any.
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> Option<String> {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+}
+
 /// A name as it may be printed to a terminal: control characters escaped (`\e`, `\r`, `\n`,
 /// `\t`, otherwise `\u{..}`), so a folder name cannot move the cursor or retitle the window.
 pub fn terminal_safe(s: &str) -> String {

@@ -91,10 +91,7 @@ fn validator() -> naga::valid::Validator {
 }
 
 fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
-    p.downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| p.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "unknown panic".into())
+    crate::diagnostics::panic_message(p).unwrap_or_else(|| "unknown panic".into())
 }
 
 fn internal(file: FileId, what: &str, msg: String) -> Diagnostic {

@@ -87,10 +87,7 @@ impl Shared {
 
 /// The text of a panic's payload.
 fn panic_text(p: &(dyn Any + Send)) -> String {
-    p.downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| p.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "a panic without a message".to_string())
+    crate::diagnostics::panic_message(p).unwrap_or_else(|| "a panic without a message".to_string())
 }
 
 /// Says on stderr that something inside the server went wrong. The one place the library
