@@ -398,17 +398,7 @@ pub fn bind<'p>(
             ));
         }
     }
-    let extra = scene.lights.len()
-        - [0, 1, 2]
-            .iter()
-            .filter(|&&k| {
-                scene.lights.iter().any(|l| match k {
-                    0 => matches!(l, Light::Directional(_)),
-                    1 => matches!(l, Light::Point(_)),
-                    _ => matches!(l, Light::Spot(_)),
-                })
-            })
-            .count();
+    let extra = scene.lights.len() - scene.bound_lights().len();
     if extra > 0 {
         notes.push(Diagnostic::note(
             "unseen-light",

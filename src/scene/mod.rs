@@ -143,7 +143,8 @@ pub mod defaults {
     pub const MAX_MAGNITUDE: f32 = 1.0e6;
     /// Largest accepted framebuffer width or height.
     pub const MAX_SIZE: u32 = 8192;
-    /// `[[light]]` tables a scene may have: the f64 reference evaluates every one per pixel.
+    /// `[[light]]` tables a scene may have (a program is given the first of each kind, see
+    /// [`super::Scene::bound_lights`]; the cap bounds what a scene file can make the loader hold).
     pub const MAX_LIGHTS: usize = 64;
 }
 
