@@ -388,7 +388,7 @@ fn unfinished(
     // The phase the child last reported; a child that reported nothing was still checking.
     let phase = match r.phase.as_str() {
         "" if r.timings.check_ms == 0.0 => "checking the program".to_string(),
-        "" => job
+        "" | super::PHASE_RENDERING => job
             .scenes
             .get(r.scenes.len())
             .map_or(String::new(), |s| format!("rendering scene `{}`", s.name)),

@@ -388,11 +388,15 @@ pub struct SubmissionResult {
     /// Equal hashes mean identical sources: the summary lists them.
     #[serde(default)]
     pub sources: String,
-    /// What the child was doing when this was written ("linting", "rendering scene `x`"): in
+    /// What the child was doing when this was written ("linting", [`PHASE_RENDERING`]): in
     /// `partial.json`, so a time limit or crash names the phase it hit. Empty when finished.
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub phase: String,
 }
+
+/// [`SubmissionResult::phase`] while scenes are drawn: the scene is the one after those the
+/// result has.
+pub const PHASE_RENDERING: &str = "rendering";
 
 impl SubmissionResult {
     /// A result with nothing graded yet.

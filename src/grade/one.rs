@@ -245,11 +245,13 @@ fn grade_phases(
         let t = Instant::now();
         let renderer = Renderer::shared()?;
         result.timings.device_ms = ms(t);
+        // The scene being drawn is the one after those in `scenes`: the reports after each
+        // scene carry this phase, so no report is needed before each scene.
+        result.phase = super::PHASE_RENDERING.into();
+        on_progress(&finish(result.clone(), &db, &diags));
         // One pipeline, targets and readback buffer for every scene they fit (see `retarget`).
         let mut ready: Option<render::gpu::Prepared> = None;
         for (spec, scene) in job.scenes.iter().zip(prepared) {
-            result.phase = format!("rendering scene `{}`", spec.name);
-            on_progress(&finish(result.clone(), &db, &diags));
             let t = Instant::now();
             let bound = match render::bind(&program, &scene, &profile) {
                 Ok(b) => b,
