@@ -425,22 +425,29 @@ impl SubmissionResult {
 /// A hash of a program's shader texts, independent of file names and order, of line endings and
 /// of trailing blanks: two submissions with the same hash hand in the same code.
 pub fn sources_hash(db: &SourceDb, program: &crate::source::Program) -> String {
-    let mut texts: Vec<String> = program
+    // Per file: its text with line endings and trailing blanks normalized, then its binary
+    // contents (SPIR-V) as they are.
+    let mut files: Vec<(String, &[u8])> = program
         .files
         .iter()
         .map(|f| {
-            let t = db.text(f.id);
-            let mut norm: String = t.lines().map(|l| l.trim_end().to_string() + "\n").collect();
-            if let Some(b) = &f.binary {
-                norm.push_str(&format!("{b:?}"));
-            }
-            norm.trim_end().to_string()
+            let norm: String = db
+                .text(f.id)
+                .lines()
+                .map(|l| l.trim_end().to_string() + "\n")
+                .collect();
+            (
+                norm.trim_end().to_string(),
+                f.binary.as_deref().unwrap_or_default(),
+            )
         })
         .collect();
-    texts.sort();
+    files.sort();
     let mut h = Fnv::default();
-    for t in &texts {
-        h.write(t.as_bytes());
+    for (text, binary) in &files {
+        h.write(text.as_bytes());
+        h.write(&[0]);
+        h.write(binary);
         h.write(&[0]);
     }
     h.hex()
