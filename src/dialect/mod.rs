@@ -187,10 +187,10 @@ pub const ES_100: u16 = 100;
 /// GLSL ES 3.00, 4.5.3: a fragment shader has no default precision for `float`, so one that
 /// declares a float-typed value without a precision qualifier and without a
 /// `precision ... float;` statement is an error (glslang: "No precision specified for (float)").
-fn es_float_precision(file: FileId, text: &str, v: Option<&scan::Version>) -> Option<Diagnostic> {
+fn es_float_precision(u: &Unit) -> Option<Diagnostic> {
     use scan::TokKind::Ident;
     const QUALIFIERS: [&str; 3] = ["lowp", "mediump", "highp"];
-    let toks = scan::lex(text);
+    let (file, text, toks, v) = (u.file, u.text, &u.toks, u.scan.version.as_ref());
     let word = |i: usize| {
         toks.get(i)
             .filter(|t| t.kind == Ident)
@@ -296,8 +296,8 @@ fn pre_130_storage(u: &Unit) -> Vec<Diagnostic> {
 /// declared before its first global, and each call of an old texture function is renamed to
 /// `texture`/`textureLod`/`textureProj` (the span stays on the student's name).
 fn legacy_builtins(u: &mut Unit, version: u16) {
-    let toks = scan::lex(u.text);
-    let word = |t: &scan::Token| (t.kind == scan::TokKind::Ident).then(|| &u.text[t.range.clone()]);
+    let (toks, tree, text) = (&u.toks, &u.tree, u.text);
+    let word = |t: &scan::Token| (t.kind == scan::TokKind::Ident).then(|| &text[t.range.clone()]);
     let legacy = version < 420 && version != ES_300;
     if legacy && u.stage == Stage::Fragment {
         let declared = toks.windows(2).any(|w| {
@@ -332,7 +332,6 @@ fn legacy_builtins(u: &mut Unit, version: u16) {
             _ => None,
         })
         .collect();
-    let tree = Brackets::of(&toks);
     for (k, t) in toks.iter().enumerate() {
         let Some(w) = word(t) else { continue };
         let to = match RENAMES.iter().find(|(from, _)| *from == w) {
@@ -347,7 +346,7 @@ fn legacy_builtins(u: &mut Unit, version: u16) {
         if u.stage == Stage::Vertex && to == "texture" {
             // Outside the fragment stage GL samples level 0 (there are no derivatives); naga
             // refuses implicit-level sampling there, so the level is written out.
-            let close = tree.close_of(k + 1, &toks);
+            let close = tree.close_of(k + 1, toks);
             let Some(c) = toks.get(close) else { continue };
             u.edits.push(Edit {
                 range: t.range.clone(),
@@ -482,6 +481,9 @@ struct Unit<'a> {
     file: FileId,
     stage: Stage,
     text: &'a str,
+    /// The file's tokens and their bracket structure, lexed once for every pass.
+    toks: Vec<scan::Token>,
+    tree: Brackets,
     scan: scan::Scan,
     flavor: Flavor,
     edits: Vec<Edit>,
@@ -502,7 +504,9 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
     let mut units: Vec<Unit> = Vec::new();
     for &(file, stage) in files {
         let text = db.text(file);
-        let scan = scan::scan(text);
+        let toks = scan::lex(text);
+        let tree = Brackets::of(&toks);
+        let scan = scan::scan_tokens(text, &toks);
         let flavor = match &scan.version {
             None => {
                 // GLSL ES 1.00 is what WebGL 1 and glslang read a file without `#version` as.
@@ -598,6 +602,8 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
             file,
             stage,
             text,
+            toks,
+            tree,
             scan,
             flavor,
             edits,
@@ -652,8 +658,7 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
                 None => u.edits.push(insert(bom, "#version 450 core\n".into())),
             }
             if is_es(version) && u.stage == Stage::Fragment {
-                rw.diagnostics
-                    .extend(es_float_precision(u.file, u.text, u.scan.version.as_ref()));
+                rw.diagnostics.extend(es_float_precision(u));
             }
             if version < 130 {
                 rw.diagnostics.extend(pre_130_storage(u));
@@ -1055,7 +1060,7 @@ fn rewrite_uniforms<'a>(
                     .map(|(_, read)| (m.name.as_str(), (format!("{read}("), ")".into())))
             })
             .collect();
-        edits.extend(wrap_reads(u.file, u.text, &bools, &skipped));
+        edits.extend(wrap_reads(u, &bools, &skipped));
         u.edits.extend(edits);
     }
     if let Some(binding) = default_binding {
@@ -1233,7 +1238,7 @@ fn rewrite_samplers(units: &mut [Unit], gl: &[usize], pending: &[StructSampler])
                 (name.as_str(), (format!("{combined}("), format!(", {smp})")))
             })
             .collect();
-        edits.extend(wrap_reads(u.file, u.text, &targets, &skipped));
+        edits.extend(wrap_reads(u, &targets, &skipped));
         u.edits.extend(edits);
     }
 }
@@ -1246,9 +1251,7 @@ fn rewrite_samplers(units: &mut [Unit], gl: &[usize], pending: &[StructSampler])
 /// must leave alone.
 fn sampler_params(u: &Unit, globals: &[&str]) -> (Vec<Edit>, Vec<Range<usize>>) {
     use scan::TokKind::{Ident, Punct};
-    let text = u.text;
-    let toks = scan::lex(text);
-    let tree = Brackets::of(&toks);
+    let (text, toks, tree) = (u.text, &u.toks, &u.tree);
     let word = |k: usize| {
         toks.get(k)
             .filter(|t| t.kind == Ident)
@@ -1256,7 +1259,7 @@ fn sampler_params(u: &Unit, globals: &[&str]) -> (Vec<Edit>, Vec<Range<usize>>) 
     };
     // Argument or parameter segments of the bracket group opened at `open`: token index ranges.
     let segments = |open: usize| -> Vec<Range<usize>> {
-        let close = tree.close_of(open, &toks);
+        let close = tree.close_of(open, toks);
         let mut out = Vec::new();
         let mut start = open + 1;
         for (k, t) in toks.iter().enumerate().take(close).skip(open + 1) {
@@ -1326,9 +1329,9 @@ fn sampler_params(u: &Unit, globals: &[&str]) -> (Vec<Edit>, Vec<Range<usize>>) 
         if params.is_empty() {
             continue;
         }
-        let close = tree.close_of(k, &toks);
+        let close = tree.close_of(k, toks);
         if toks.get(close + 1).map(|t| t.kind) == Some(Punct(b'{')) {
-            let end = tree.close_of(close + 1, &toks);
+            let end = tree.close_of(close + 1, toks);
             bodies.push((
                 close + 2..end,
                 params
@@ -1442,7 +1445,7 @@ fn plan_struct_samplers(units: &mut [Unit], gl: &[usize]) -> StructSamplers {
     let mut out = StructSamplers::default();
     for &i in gl {
         let u = &mut units[i];
-        let toks = scan::lex(u.text);
+        let toks = &u.toks;
         let text = u.text;
         let word = |k: usize| {
             toks.get(k)
@@ -1613,8 +1616,7 @@ fn plan_struct_samplers(units: &mut [Unit], gl: &[usize]) -> StructSamplers {
 /// caller rewrites) are left alone. Used for bool uniforms (`bool(b)`, their member is stored
 /// as `uint`) and split samplers (`sampler2D(t, t_sampler)`).
 fn wrap_reads(
-    file: FileId,
-    text: &str,
+    u: &Unit,
     targets: &HashMap<&str, (String, String)>,
     skipped: &[Range<usize>],
 ) -> Vec<Edit> {
@@ -1622,8 +1624,7 @@ fn wrap_reads(
     if targets.is_empty() {
         return Vec::new();
     }
-    let toks = scan::lex(text);
-    let tree = Brackets::of(&toks);
+    let (file, text, toks, tree) = (u.file, u.text, &u.toks, &u.tree);
     let mut skipped = skipped.to_vec();
     skipped.sort_by_key(|r| r.start);
     // Ranges may nest (an edit inside a struct), so the longest reach so far decides.
@@ -1667,7 +1668,7 @@ fn wrap_reads(
                     && !BEFORE_EXPR.contains(&&text[p.range.clone()]) =>
             {
                 // `float name`: declared again here.
-                match tree.scope_of_declaration(text, &toks, k) {
+                match tree.scope_of_declaration(text, toks, k) {
                     Some(r) => n.shadowed.push(r),
                     None => n.off = true,
                 }

@@ -249,8 +249,14 @@ fn matching(text: &str, toks: &[Token], open: usize) -> usize {
     toks.len().saturating_sub(1)
 }
 
-pub fn scan(text: &str) -> Scan {
-    let toks = lex(text);
+#[cfg(test)]
+fn scan(text: &str) -> Scan {
+    scan_tokens(text, &lex(text))
+}
+
+/// The declarations the dialect cares about, from `text` already lexed (`toks` is [`lex`] of
+/// `text`, which the dialect's passes share).
+pub fn scan_tokens(text: &str, toks: &[Token]) -> Scan {
     let mut out = Scan::default();
     let mut i = 0;
     while i < toks.len() {
@@ -268,7 +274,7 @@ pub fn scan(text: &str) -> Scan {
         let mut end_kind = None;
         while j < toks.len() {
             match toks[j].kind {
-                TokKind::Punct(b'(') | TokKind::Punct(b'[') => j = matching(text, &toks, j),
+                TokKind::Punct(b'(') | TokKind::Punct(b'[') => j = matching(text, toks, j),
                 TokKind::Punct(b';') => {
                     end_kind = Some(b';');
                     break;
@@ -290,7 +296,7 @@ pub fn scan(text: &str) -> Scan {
                 i = j + 1;
             }
             Some(_) => {
-                let close = matching(text, &toks, j);
+                let close = matching(text, toks, j);
                 let is_function = j > start && matches!(toks[j - 1].kind, TokKind::Punct(b')'));
                 if is_function {
                     i = close + 1;
