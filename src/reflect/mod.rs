@@ -193,49 +193,66 @@ fn image_name(
     glsl: bool,
 ) -> String {
     use naga::{ImageClass as C, ImageDimension as D};
-    let (gl_dim, wgsl_dim) = match dim {
-        D::D1 => ("1D", "1d"),
-        D::D2 => ("2D", "2d"),
-        D::D3 => ("3D", "3d"),
-        D::Cube => ("Cube", "cube"),
+    if glsl {
+        return gl_image_name("texture", dim, arrayed, class);
+    }
+    let dim = match dim {
+        D::D1 => "1d",
+        D::D2 => "2d",
+        D::D3 => "3d",
+        D::Cube => "cube",
     };
-    let arr = if arrayed { "Array" } else { "" };
-    let warr = if arrayed { "_array" } else { "" };
+    let arr = if arrayed { "_array" } else { "" };
     match class {
         C::Sampled { kind, multi } => {
-            let (p, w) = match kind {
-                naga::ScalarKind::Sint => ("i", "i32"),
-                naga::ScalarKind::Uint => ("u", "u32"),
-                _ => ("", "f32"),
+            let w = match kind {
+                naga::ScalarKind::Sint => "i32",
+                naga::ScalarKind::Uint => "u32",
+                _ => "f32",
             };
-            let ms = if *multi { "MS" } else { "" };
-            let wms = if *multi { "multisampled_" } else { "" };
-            if glsl {
-                format!("{p}texture{gl_dim}{ms}{arr}")
-            } else {
-                format!("texture_{wms}{wgsl_dim}{warr}<{w}>")
-            }
+            let ms = if *multi { "multisampled_" } else { "" };
+            format!("texture_{ms}{dim}{arr}<{w}>")
         }
-        C::Depth { multi } => {
-            let ms = if *multi { "MS" } else { "" };
-            if glsl {
-                format!("texture{gl_dim}{ms}{arr} (depth)")
-            } else if *multi {
-                format!("texture_depth_multisampled_{wgsl_dim}")
-            } else {
-                format!("texture_depth_{wgsl_dim}{warr}")
-            }
+        C::Depth { multi: true } => format!("texture_depth_multisampled_{dim}"),
+        C::Depth { multi: false } => format!("texture_depth_{dim}{arr}"),
+        C::Storage { format, .. } => format!(
+            "texture_storage_{dim}{arr}<{}>",
+            format!("{format:?}").to_lowercase()
+        ),
+        C::External => "texture_external".into(),
+    }
+}
+
+/// A GLSL opaque type of an image: `word` is `texture` (naga's separate texture: `texture2D`,
+/// a depth one `texture2D (depth)`) or `sampler` (GL's combined sampler: `sampler2D`,
+/// `sampler2DShadow`, `isamplerCube`).
+fn gl_image_name(
+    word: &str,
+    dim: naga::ImageDimension,
+    arrayed: bool,
+    class: &naga::ImageClass,
+) -> String {
+    use naga::{ImageClass as C, ImageDimension as D};
+    let dim = match dim {
+        D::D1 => "1D",
+        D::D2 => "2D",
+        D::D3 => "3D",
+        D::Cube => "Cube",
+    };
+    let arr = if arrayed { "Array" } else { "" };
+    let ms = |multi: bool| if multi { "MS" } else { "" };
+    match class {
+        C::Sampled { kind, multi } => {
+            let p = match kind {
+                naga::ScalarKind::Sint => "i",
+                naga::ScalarKind::Uint => "u",
+                _ => "",
+            };
+            format!("{p}{word}{dim}{}{arr}", ms(*multi))
         }
-        C::Storage { format, .. } => {
-            if glsl {
-                format!("image{gl_dim}{arr}")
-            } else {
-                format!(
-                    "texture_storage_{wgsl_dim}{warr}<{}>",
-                    format!("{format:?}").to_lowercase()
-                )
-            }
-        }
+        C::Depth { multi } if word == "sampler" => format!("sampler{dim}{}{arr}Shadow", ms(*multi)),
+        C::Depth { multi } => format!("{word}{dim}{}{arr} (depth)", ms(*multi)),
+        C::Storage { .. } => format!("image{dim}{arr}"),
         C::External => "texture_external".into(),
     }
 }
@@ -510,11 +527,7 @@ fn gl_samplers(program: &Program) -> Vec<Sampler> {
             if b.group != crate::dialect::SAMPLER_GROUP || b.binding % 2 != 0 {
                 continue;
             }
-            let texture = image_name(*dim, *arrayed, class, true);
-            let ty = match texture.strip_suffix(" (depth)") {
-                Some(t) => format!("{}Shadow", t.replacen("texture", "sampler", 1)),
-                None => texture.replacen("texture", "sampler", 1),
-            };
+            let ty = gl_image_name("sampler", *dim, *arrayed, class);
             let unit_no = b.binding / 2;
             let name = program
                 .sampler_names
