@@ -469,23 +469,14 @@ fn run(cli: Cli) -> Result<u8> {
                     return Ok(2);
                 }
             };
-            let size = std::fs::metadata(&rust)
-                .with_context(|| format!("cannot read {}", rust.display()))?
-                .len();
-            if size > layout::rust::MAX_RUST_BYTES {
-                anyhow::bail!(
-                    "{} is {size} bytes; Rust files over {} bytes are refused",
-                    rust.display(),
-                    layout::rust::MAX_RUST_BYTES
-                );
-            }
-            let text = std::fs::read_to_string(&rust)
-                .with_context(|| format!("cannot read {}", rust.display()))?;
-            let rust_file = db.add(&rust, text);
-            if let Err(d) = source::guard::check_rust(rust_file, db.text(rust_file)) {
-                print_diags(&db, &[d], format, use_color(color));
-                return Ok(2);
-            }
+            let rust_file = match layout::rust::add_file(&mut db, &rust) {
+                Ok(id) => id,
+                Err(layout::rust::RustFileError::TooDeep(d)) => {
+                    print_diags(&db, &[d], format, use_color(color));
+                    return Ok(2);
+                }
+                Err(e) => return Err(e.into()),
+            };
             let structs = match layout::rust::read(&db, rust_file) {
                 Ok(s) => s,
                 Err(d) => {

@@ -372,6 +372,42 @@ pub const MAX_RUST_BYTES: u64 = 1 << 20;
 /// Structs nested inside structs, at most.
 pub const MAX_STRUCT_NESTING: usize = 64;
 
+/// Why a Rust file was not added (see [`add_file`]).
+#[derive(Debug, thiserror::Error)]
+pub enum RustFileError {
+    /// The I/O error's message is part of this one (a field named `source` would repeat it).
+    #[error("cannot read {}: {error}", .path.display())]
+    Read {
+        path: std::path::PathBuf,
+        error: std::io::Error,
+    },
+    #[error("{} is {size} bytes; Rust files over {MAX_RUST_BYTES} bytes are refused", .path.display())]
+    TooLarge { path: std::path::PathBuf, size: u64 },
+    /// Nested past the depth guard: a diagnostic in the added file.
+    #[error("{}", .0.message)]
+    TooDeep(Diagnostic),
+}
+
+/// Adds a Rust file to `db` for [`read`]: refused over [`MAX_RUST_BYTES`] before it is read,
+/// and when nested deeper than syn can parse on the pipeline's stack (the depth guard).
+pub fn add_file(db: &mut SourceDb, path: &std::path::Path) -> Result<FileId, RustFileError> {
+    let read = |error| RustFileError::Read {
+        path: path.to_path_buf(),
+        error,
+    };
+    let size = std::fs::metadata(path).map_err(read)?.len();
+    if size > MAX_RUST_BYTES {
+        return Err(RustFileError::TooLarge {
+            path: path.to_path_buf(),
+            size,
+        });
+    }
+    let text = std::fs::read_to_string(path).map_err(read)?;
+    let id = db.add(path, text);
+    crate::source::guard::check_rust(id, db.text(id)).map_err(RustFileError::TooDeep)?;
+    Ok(id)
+}
+
 /// Reads every struct of a Rust file, in file order.
 pub fn read(db: &SourceDb, file: FileId) -> Result<Vec<HostStruct>, Diagnostic> {
     let text = db.text(file);
