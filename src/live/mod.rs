@@ -323,6 +323,7 @@ pub struct RenderJob {
 }
 
 /// What a [`RenderJob`] drew, for [`Session::apply`].
+#[derive(Default)]
 pub struct Rendered {
     /// `None`: there was no good program to draw.
     main: Option<Result<Vec<u8>, String>>,
@@ -337,10 +338,7 @@ impl Rendered {
     pub fn internal_error(message: &str) -> Rendered {
         Rendered {
             main: Some(Err(format!("internal error while rendering: {message}"))),
-            split_image: None,
-            inspect: None,
-            inspect_error: None,
-            render_ms: 0.0,
+            ..Rendered::default()
         }
     }
 }
@@ -349,13 +347,7 @@ impl RenderJob {
     /// Renders the program (or its inspected line) and the split view.
     pub fn run(&self) -> Rendered {
         let t = Instant::now();
-        let mut out = Rendered {
-            main: None,
-            split_image: None,
-            inspect: None,
-            inspect_error: None,
-            render_ms: 0.0,
-        };
+        let mut out = Rendered::default();
         let Some(built) = &self.built else {
             return out;
         };
