@@ -22,6 +22,7 @@ pub mod live;
 pub mod reference;
 pub mod reflect;
 pub mod render;
+pub mod roles;
 pub mod scene;
 pub mod source;
 pub mod sweep;

@@ -14,6 +14,7 @@ use shadecheck::diagnostics::{self, Diagnostic, SourceDb};
 use shadecheck::layout::{self, Manifest, MapEntry, Provider};
 use shadecheck::reference::{self, Model};
 use shadecheck::render::{self, Profile, Renderer};
+use shadecheck::roles;
 use shadecheck::scene::Scene;
 use shadecheck::source::{self, LoadOptions, Stage};
 use shadecheck::{check, compare, front, reflect, transpile};
@@ -160,6 +161,19 @@ enum Command {
         #[arg(long, value_enum, default_value = "human")]
         format: Format,
     },
+    /// What each uniform means: role, where it came from and the evidence (name, dataflow).
+    Roles {
+        #[command(flatten)]
+        inputs: Inputs,
+        /// Binding profile (TOML); its lines always win over inference.
+        #[arg(long)]
+        profile: Option<PathBuf>,
+        /// Write what was inferred as a profile file, to edit and pass back with --profile.
+        #[arg(long)]
+        emit_profile: Option<PathBuf>,
+        #[arg(long, value_enum, default_value = "human")]
+        format: Format,
+    },
     /// Translate programs to WGSL, GLSL or SPIR-V.
     Transpile {
         #[command(flatten)]
@@ -202,6 +216,10 @@ enum Command {
         /// Also compare with the exact f64 reference of this model (sphere scenes).
         #[arg(long, value_enum)]
         against: Option<ModelArg>,
+        /// Bind by names only, as a fixed host does: a uniform the profile does not name is an
+        /// error (without it, roles are inferred and what nothing explains is neutral).
+        #[arg(long)]
+        strict: bool,
         #[arg(long, value_enum, default_value = "human")]
         format: Format,
     },
@@ -568,6 +586,53 @@ fn run(cli: Cli) -> Result<u8> {
             }
             Ok(exit_code(&diags))
         }
+        Command::Roles {
+            inputs,
+            profile,
+            emit_profile,
+            format,
+        } => {
+            let mut db = SourceDb::new();
+            let (programs, mut diags) = build_all(&mut db, &inputs, None);
+            let profile = match &profile {
+                Some(p) => Profile::load(p)?,
+                None => Profile::default(),
+            };
+            let mut tables = Vec::new();
+            let mut emitted = String::new();
+            for p in &programs {
+                let r = roles::infer(p, &profile, roles::Options::ROLES);
+                diags.extend(r.diagnostics.iter().cloned());
+                emitted.push_str(&r.to_profile_toml());
+                tables.push((p.name.clone(), r));
+            }
+            if let Some(path) = &emit_profile {
+                std::fs::write(path, &emitted)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            match format {
+                Format::Json => println!(
+                    "{}",
+                    serde_json::to_string_pretty(&serde_json::json!({
+                        "programs": tables.iter().map(|(name, r)| serde_json::json!({
+                            "program": name,
+                            "uniforms": r.assigned,
+                        })).collect::<Vec<_>>(),
+                        "diagnostics": diagnostics::to_json_value(&db, &diags)["diagnostics"],
+                    }))?
+                ),
+                Format::Human => {
+                    for (name, r) in &tables {
+                        print!("{}", roles::render_table(name, r));
+                    }
+                    eprint!(
+                        "{}",
+                        diagnostics::render_human(&db, &diags, use_color(ColorChoice::Auto))
+                    );
+                }
+            }
+            Ok(exit_code(&diags))
+        }
         Command::Transpile {
             inputs,
             to,
@@ -612,6 +677,7 @@ fn run(cli: Cli) -> Result<u8> {
             sphere,
             error_budget,
             against,
+            strict,
             format,
         } => {
             let mut db = SourceDb::new();
@@ -634,8 +700,14 @@ fn run(cli: Cli) -> Result<u8> {
             };
             let mut reports = Vec::new();
             if let (Some(scene), false) = (&scene, diags.iter().any(Diagnostic::is_error)) {
+                let options = if strict {
+                    roles::Options::ROLES_STRICT
+                } else {
+                    roles::Options::ROLES
+                };
                 for program in &programs {
-                    let bound = match render::bind(program, scene, &profile) {
+                    let inferred = roles::infer(program, &profile, options);
+                    let bound = match render::bind_roles(program, scene, &inferred, &profile) {
                         Ok(b) => b,
                         Err(d) => {
                             diags.extend(d);

@@ -36,7 +36,7 @@ use std::collections::BTreeSet;
 
 use crate::diagnostics::{Diagnostic, Severity, SourceDb, Span};
 use crate::front::Program;
-use crate::render::profile::Profile;
+use crate::roles::profile::Profile;
 use analysis::domain::Site;
 use analysis::Analysis;
 

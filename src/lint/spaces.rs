@@ -2,7 +2,7 @@
 //!
 //! In: the analysis. Out: one warning per pair of spaces and operation kind (the first site is the
 //! primary, later sites are labels). Spaces come from the binding profile
-//! ([`Quantity::space`](crate::render::profile::Quantity::space)): light positions and directions
+//! ([`Quantity::space`](crate::roles::profile::Quantity::space)): light positions and directions
 //! and `cameraPos` are world space; `worldMatrix` maps object to world, `viewMatrix` world to
 //! view, `projMatrix` view to clip, `MVP` object to clip, `normalMatrix` object normals to view.
 //! They flow through matrix products, so `viewMatrix * vec4(pointLightPos, 1.0)` is view space and
@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 use super::analysis::events::{EventKind, MixOp};
 use super::{Finding, RuleCx};
 use crate::diagnostics::Diagnostic;
-use crate::render::profile::Space;
+use crate::roles::profile::Space;
 
 fn fix_op(op: MixOp, a: Space, b: Space) -> String {
     match op {

@@ -9,7 +9,7 @@
 use super::analysis::domain::dep;
 use super::{Finding, RuleCx, FORMULA};
 use crate::diagnostics::Diagnostic;
-use crate::render::profile::Quantity;
+use crate::roles::profile::Quantity;
 
 pub(crate) fn check(cx: &RuleCx<'_>) -> Vec<Finding> {
     let a = cx.analysis;

@@ -11,10 +11,10 @@
 
 use glam::{Mat4, Vec3};
 
-use super::profile::{Attribute, Profile, Quantity};
-use crate::diagnostics::{Diagnostic, Span};
+use crate::roles::profile::{Attribute, Profile, Quantity};
+use crate::diagnostics::Diagnostic;
 use crate::front::Program;
-use crate::reflect::did_you_mean;
+use crate::roles::{self, Roles};
 use crate::scene::{Light, Scene};
 use crate::source::{Language, Stage};
 
@@ -61,57 +61,82 @@ enum Value {
     Mat4(Mat4),
     Vec3(Vec3, f32),
     F32(f32),
+    I32(i32),
 }
 
-fn first_light<'a, T>(
-    scene: &'a Scene,
-    pick: impl Fn(&'a Light) -> Option<&'a T>,
-) -> Option<&'a T> {
-    scene.lights.iter().find_map(pick)
+fn kind_of(l: &Light) -> &'static str {
+    match l {
+        Light::Directional(_) => "directional",
+        Light::Point(_) => "point",
+        Light::Spot(_) => "spot",
+    }
 }
 
-/// The value of a quantity for this scene; `None` when the scene has no such light.
-fn value(q: Quantity, scene: &Scene) -> Option<Value> {
+/// The `index`-th light of a kind, counting in scene order.
+fn nth_light<'s>(scene: &'s Scene, kind: &str, index: u32) -> Option<(usize, &'s Light)> {
+    scene
+        .lights
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| kind_of(l) == kind)
+        .nth(index as usize)
+}
+
+/// The value of a quantity for this scene (of the `light`-th light of its kind); `None` when
+/// the scene has no such light.
+fn value(q: Quantity, light: u32, cap: Option<u32>, scene: &Scene) -> Option<Value> {
     use Quantity::*;
     let proj = gl_to_wgpu_depth() * scene.proj_matrix();
-    let dir = first_light(scene, |l| {
-        if let Light::Directional(d) = l {
-            Some(d)
-        } else {
-            None
+    let picked = q.light_kind().map(|k| nth_light(scene, k, light));
+    let lit = match picked {
+        Some(None) if !matches!(q, FillColor | DirLightCount | PointLightCount | SpotLightCount) => {
+            return None
         }
-    });
-    let point = first_light(scene, |l| {
-        if let Light::Point(p) = l {
-            Some(p)
-        } else {
-            None
-        }
-    });
-    let spot = first_light(scene, |l| {
-        if let Light::Spot(s) = l {
-            Some(s)
-        } else {
-            None
-        }
-    });
+        Some(Some((_, l))) => Some(l),
+        _ => None,
+    };
+    let dir = match lit {
+        Some(Light::Directional(d)) => Some(d),
+        _ => None,
+    };
+    let point = match lit {
+        Some(Light::Point(p)) => Some(p),
+        _ => None,
+    };
+    let spot = match lit {
+        Some(Light::Spot(s)) => Some(s),
+        _ => None,
+    };
+    let centre = scene.world_matrix().transform_point3(Vec3::ZERO);
+    let at_object = |pos: Vec3, i: Vec3| i / (pos - centre).length_squared().max(1e-12);
+    let count = |n: usize| Value::I32(cap.map_or(n, |c| n.min(c as usize)) as i32);
     let m = &scene.material;
     Some(match q {
         World => Value::Mat4(scene.world_matrix()),
         View => Value::Mat4(scene.view_matrix()),
         Proj => Value::Mat4(proj),
         Mvp => Value::Mat4(proj * scene.view_matrix() * scene.world_matrix()),
+        ModelView => Value::Mat4(scene.view_matrix() * scene.world_matrix()),
+        ViewProj => Value::Mat4(proj * scene.view_matrix()),
         NormalMatrix => Value::Mat4(scene.normal_matrix()),
         WorldNormalMatrix => Value::Mat4(scene.world_normal_matrix()),
         Ka => Value::Vec3(m.ka, 0.0),
         Kd => Value::Vec3(m.kd, 0.0),
         Ks => Value::Vec3(m.ks, 0.0),
         Ns => Value::F32(m.ns),
-        Ambient => Value::Vec3(scene.ambient, 0.0),
+        Ambient | LightAmbient => Value::Vec3(scene.ambient, 0.0),
         DirLightDir => Value::Vec3(dir?.direction, 0.0),
         DirLightRadiance => Value::Vec3(dir?.radiance, 0.0),
         PointLightPos => Value::Vec3(point?.position, 1.0),
+        PointLightPosView => Value::Vec3(
+            scene.view_matrix().transform_point3(point?.position),
+            1.0,
+        ),
         PointLightIntensity => Value::Vec3(point?.intensity, 0.0),
+        PointLightColour => {
+            let p = point?;
+            Value::Vec3(at_object(p.position, p.intensity), 0.0)
+        }
         FillColor => Value::Vec3(
             point.map_or(Vec3::ONE, |p| p.intensity.normalize_or(Vec3::ONE)),
             0.0,
@@ -119,19 +144,57 @@ fn value(q: Quantity, scene: &Scene) -> Option<Value> {
         SpotLightPos => Value::Vec3(spot?.position, 1.0),
         SpotLightDir => Value::Vec3(spot?.direction, 0.0),
         SpotLightIntensity => Value::Vec3(spot?.intensity, 0.0),
+        SpotLightColour => {
+            let s = spot?;
+            Value::Vec3(at_object(s.position, s.intensity), 0.0)
+        }
         SpotLightTotalWidth => Value::F32(spot?.total_width_deg),
         SpotLightFalloffStart => Value::F32(spot?.falloff_start_deg),
+        SpotLightCosTotalWidth => Value::F32(spot?.total_width_deg.to_radians().cos()),
+        SpotLightCosFalloffStart => Value::F32(spot?.falloff_start_deg.to_radians().cos()),
+        SpotLightRadTotalWidth => Value::F32(spot?.total_width_deg.to_radians()),
+        SpotLightRadFalloffStart => Value::F32(spot?.falloff_start_deg.to_radians()),
+        AttenuationConstant | AttenuationLinear => Value::F32(0.0),
+        AttenuationQuadratic => Value::F32(1.0),
         CameraPos => Value::Vec3(scene.camera.position, 1.0),
+        DirLightCount | PointLightCount | SpotLightCount => count(
+            scene
+                .lights
+                .iter()
+                .filter(|l| Some(kind_of(l)) == q.light_kind())
+                .count(),
+        ),
+        LightCount => count(scene.lights.len()),
     })
 }
 
 fn zero_of(q: Quantity) -> Value {
     use Quantity::*;
     match q {
-        Ns | SpotLightTotalWidth | SpotLightFalloffStart => Value::F32(0.0),
-        World | View | Proj | Mvp | NormalMatrix | WorldNormalMatrix => Value::Mat4(Mat4::ZERO),
+        World | View | Proj | Mvp | NormalMatrix | WorldNormalMatrix | ModelView | ViewProj => {
+            Value::Mat4(Mat4::ZERO)
+        }
+        Ns | SpotLightTotalWidth | SpotLightFalloffStart | SpotLightCosTotalWidth
+        | SpotLightCosFalloffStart | SpotLightRadTotalWidth | SpotLightRadFalloffStart
+        | AttenuationConstant | AttenuationLinear | AttenuationQuadratic => Value::F32(0.0),
+        DirLightCount | PointLightCount | SpotLightCount | LightCount => Value::I32(0),
         _ => Value::Vec3(Vec3::ZERO, 0.0),
     }
+}
+
+/// A neutral value of a type nothing explains: identity for a matrix, zero otherwise.
+fn neutral(ty: &naga::TypeInner) -> Option<Value> {
+    match ty {
+        naga::TypeInner::Matrix { .. } => Some(Value::Mat4(Mat4::IDENTITY)),
+        _ => None,
+    }
+}
+
+fn put_bytes(data: &mut Vec<u8>, offset: usize, bytes: &[u8]) {
+    if data.len() < offset + bytes.len() {
+        data.resize(offset + bytes.len(), 0);
+    }
+    data[offset..offset + bytes.len()].copy_from_slice(bytes);
 }
 
 fn put_f32s(data: &mut Vec<u8>, offset: usize, values: &[f32]) {
@@ -155,6 +218,20 @@ fn write(
     match (ty, v) {
         (T::Scalar(s), Value::F32(x)) if s.kind == Float && s.width == 4 => {
             put_f32s(data, offset, &[x])
+        }
+        // A colour bound to a float (`uniform float u_Kd;`): its mean.
+        (T::Scalar(s), Value::Vec3(x, _)) if s.kind == Float && s.width == 4 => {
+            put_f32s(data, offset, &[x.element_sum() / 3.0])
+        }
+        (T::Scalar(s), Value::I32(x)) if matches!(s.kind, naga::ScalarKind::Sint | naga::ScalarKind::Uint) => {
+            put_bytes(data, offset, &x.to_le_bytes())
+        }
+        (T::Scalar(s), Value::F32(x)) if matches!(s.kind, naga::ScalarKind::Sint | naga::ScalarKind::Uint) => {
+            put_bytes(data, offset, &(x.round() as i32).to_le_bytes())
+        }
+        (T::Scalar(s), Value::I32(x)) if s.kind == Float => put_f32s(data, offset, &[x as f32]),
+        (T::Vector { size, scalar }, Value::F32(x)) if scalar.kind == Float => {
+            put_f32s(data, offset, &vec![x; *size as usize])
         }
         (
             T::Vector {
@@ -192,46 +269,11 @@ fn write(
             }
         }
         (_, Value::F32(_)) => return Err("float"),
+        (_, Value::I32(_)) => return Err("int"),
         (_, Value::Vec3(..)) => return Err("vec3"),
         (_, Value::Mat4(_)) => return Err("mat4 (or mat3)"),
     }
     Ok(())
-}
-
-/// Where a struct member's name is written, inside the struct's declaration.
-fn member_span(
-    program: &Program,
-    unit: usize,
-    ty: naga::Handle<naga::Type>,
-    name: &str,
-) -> Option<Span> {
-    let u = &program.units[unit];
-    let r = u.module.types.get_span(ty).to_range()?;
-    let text = u.text.get(r.clone())?;
-    let at = text
-        .match_indices(name)
-        .find(|(i, _)| {
-            let before = text[..*i].chars().next_back();
-            let after = text[i + name.len()..].chars().next();
-            !before.is_some_and(|c| c.is_alphanumeric() || c == '_')
-                && !after.is_some_and(|c| c.is_alphanumeric() || c == '_')
-        })?
-        .0;
-    u.map.map(r.start + at..r.start + at + name.len())
-}
-
-fn decl_span(
-    program: &Program,
-    unit: usize,
-    name: &str,
-    ty: naga::Handle<naga::Type>,
-) -> Option<Span> {
-    if let Some(block) = &program.default_block {
-        if let Some(m) = block.members.iter().find(|m| m.name == name) {
-            return Some(m.decl.clone());
-        }
-    }
-    member_span(program, unit, ty, name)
 }
 
 /// A failed [`bind`]'s diagnostics as one line, for errors that carry text.
@@ -246,21 +288,44 @@ pub fn messages(diagnostics: &[Diagnostic]) -> String {
         .join("; ")
 }
 
-/// Resolves every uniform and vertex input of `program` against `scene`.
+/// Resolves every uniform and vertex input of `program` against `scene`, by name only (GL's
+/// rule, as a fixed host program sets uniforms).
 pub fn bind<'p>(
     program: &'p Program,
     scene: &Scene,
     profile: &Profile,
 ) -> Result<Bound<'p>, Vec<Diagnostic>> {
-    let mut errors = Vec::new();
-    let mut notes = Vec::new();
+    let roles = roles::infer(program, profile, roles::Options::NAMES);
+    bind_roles(program, scene, &roles, profile)
+}
+
+/// Resolves every uniform of `program` by the roles inferred for it, and its vertex inputs by
+/// the profile's attribute names, their words, then locations 0 and 1.
+pub fn bind_roles<'p>(
+    program: &'p Program,
+    scene: &Scene,
+    roles: &Roles,
+    profile: &Profile,
+) -> Result<Bound<'p>, Vec<Diagnostic>> {
+    let mut errors: Vec<Diagnostic> = roles
+        .diagnostics
+        .iter()
+        .filter(|d| d.is_error())
+        .cloned()
+        .collect();
+    let mut notes: Vec<Diagnostic> = roles
+        .diagnostics
+        .iter()
+        .filter(|d| !d.is_error())
+        .cloned()
+        .collect();
     let mut buffers: Vec<UniformBuffer> = Vec::new();
     let mut bound: Vec<(String, Quantity)> = Vec::new();
     let mut missing_lights: Vec<&'static str> = Vec::new();
-    let known: Vec<&str> = profile.uniforms.keys().map(String::as_str).collect();
+    let mut lit: Vec<usize> = Vec::new();
     let mut reported: Vec<String> = Vec::new();
 
-    for (ui, unit) in program.units.iter().enumerate() {
+    for unit in program.units.iter() {
         for (_, g) in unit.module.global_variables.iter() {
             let Some(rb) = &g.binding else { continue };
             match g.space {
@@ -282,112 +347,84 @@ pub fn bind<'p>(
                 _ => continue,
             }
             let size = unit.module.types[g.ty].inner.size(unit.module.to_ctx()) as usize;
-            let idx = match buffers
+            if !buffers
                 .iter()
-                .position(|b| b.group == rb.group && b.binding == rb.binding)
+                .any(|b| b.group == rb.group && b.binding == rb.binding)
             {
-                Some(i) => i,
-                None => {
-                    buffers.push(UniformBuffer {
-                        group: rb.group,
-                        binding: rb.binding,
-                        data: vec![0; size.div_ceil(16) * 16],
-                    });
-                    buffers.len() - 1
-                }
-            };
-            let members: Vec<(String, naga::Handle<naga::Type>, u32)> =
-                match &unit.module.types[g.ty].inner {
-                    naga::TypeInner::Struct { members, .. } => members
-                        .iter()
-                        .map(|m| (m.name.clone().unwrap_or_default(), m.ty, m.offset))
-                        .collect(),
-                    _ => vec![(g.name.clone().unwrap_or_default(), g.ty, 0)],
-                };
-            for (name, ty, offset) in members {
-                let span = || decl_span(program, ui, &name, g.ty);
-                let Some(q) = profile.uniform(&name) else {
-                    if reported.contains(&name) {
-                        continue;
-                    }
-                    reported.push(name.clone());
-                    let mut d = Diagnostic::error(
-                        "unbound-uniform",
-                        format!("uniform `{name}` is declared but nothing provides it"),
-                    );
-                    d = match span() {
-                        Some(s) => d.with_span(s, "not in the binding profile"),
-                        None => d.in_file(unit.file),
-                    };
-                    if let Some(best) = did_you_mean(&name, known.iter().copied()) {
-                        d = d.with_help(format!(
-                            "did you mean `{best}`? (uniform names are case-sensitive, as in GL)"
-                        ));
-                    } else {
-                        d = d.with_help("name it as the course does (see `shadecheck render --help`), or map it in a profile file (--profile)");
-                    }
-                    errors.push(d);
-                    continue;
-                };
-                let v = match value(q, scene) {
-                    Some(v) => v,
-                    None => {
-                        let kind = q.light_kind().unwrap_or("light");
-                        if !missing_lights.contains(&kind) {
-                            missing_lights.push(kind);
-                            notes.push(Diagnostic::note(
-                                "missing-light",
-                                format!("the shader reads a {kind} light (`{name}`) but the scene has none: its uniforms are zero"),
-                            ));
-                        }
-                        zero_of(q)
-                    }
-                };
-                let inner = &unit.module.types[ty].inner;
-                if let Err(expected) = write(&mut buffers[idx].data, offset as usize, inner, v) {
-                    if !reported.contains(&name) {
-                        reported.push(name.clone());
-                        let declared = crate::reflect::type_name(
-                            &unit.module,
-                            ty,
-                            unit.language == Language::Glsl,
-                        );
-                        let d = Diagnostic::error(
-                            "uniform-type",
-                            format!("uniform `{name}` is `{declared}`, but it is bound to the scene's `{}`, a {expected}", q.name()),
-                        );
-                        errors.push(match span() {
-                            Some(s) => d.with_span(s, format!("declared `{declared}`")),
-                            None => d.in_file(unit.file),
-                        });
-                    }
-                    continue;
-                }
-                if !bound.iter().any(|(n, _)| *n == name) {
-                    bound.push((name.clone(), q));
-                }
+                buffers.push(UniformBuffer {
+                    group: rb.group,
+                    binding: rb.binding,
+                    data: vec![0; size.div_ceil(16) * 16],
+                });
             }
+        }
+    }
+    for leaf in &roles.leaves {
+        let Some(a) = roles.get(&leaf.path) else {
+            continue;
+        };
+        let unit = &program.units[leaf.unit];
+        let Some(idx) = buffers
+            .iter()
+            .position(|b| b.group == leaf.group && b.binding == leaf.binding)
+        else {
+            continue;
+        };
+        let inner = &unit.module.types[leaf.ty].inner;
+        let Some(q) = a.quantity else {
+            if let Some(v) = neutral(inner) {
+                let _ = write(&mut buffers[idx].data, leaf.offset as usize, inner, v);
+            }
+            continue;
+        };
+        let v = match value(q, a.light, a.cap, scene) {
+            Some(v) => {
+                if let Some((i, _)) = q.light_kind().and_then(|k| nth_light(scene, k, a.light)) {
+                    if !lit.contains(&i) && q != Quantity::FillColor {
+                        lit.push(i);
+                    }
+                }
+                v
+            }
+            None => {
+                let kind = q.light_kind().unwrap_or("light");
+                if !missing_lights.contains(&kind) {
+                    missing_lights.push(kind);
+                    notes.push(Diagnostic::note(
+                        "missing-light",
+                        format!("the shader reads a {kind} light (`{}`) but the scene has no such light: its uniforms are zero", a.path),
+                    ));
+                }
+                zero_of(q)
+            }
+        };
+        if let Err(expected) = write(&mut buffers[idx].data, leaf.offset as usize, inner, v) {
+            if !reported.contains(&a.path) {
+                reported.push(a.path.clone());
+                let declared = crate::reflect::type_name(
+                    &unit.module,
+                    leaf.ty,
+                    unit.language == Language::Glsl,
+                );
+                let d = Diagnostic::error(
+                    "uniform-type",
+                    format!("uniform `{}` is `{declared}`, but it is bound to the scene's `{}`, a {expected}", a.path, q.name()),
+                );
+                errors.push(match &a.decl {
+                    Some(s) => d.with_span(s.clone(), format!("declared `{declared}`")),
+                    None => d.in_file(unit.file),
+                });
+            }
+            continue;
+        }
+        if !bound.iter().any(|(n, _)| *n == a.path) {
+            bound.push((a.path.clone(), q));
         }
     }
 
     // Scene lights the shader cannot see.
-    for (kind, present) in [
-        (
-            "directional",
-            scene
-                .lights
-                .iter()
-                .any(|l| matches!(l, Light::Directional(_))),
-        ),
-        (
-            "point",
-            scene.lights.iter().any(|l| matches!(l, Light::Point(_))),
-        ),
-        (
-            "spot",
-            scene.lights.iter().any(|l| matches!(l, Light::Spot(_))),
-        ),
-    ] {
+    for kind in ["directional", "point", "spot"] {
+        let present = scene.lights.iter().any(|l| kind_of(l) == kind);
         let read = bound
             .iter()
             .any(|(_, q)| q.light_kind() == Some(kind) && *q != Quantity::FillColor);
@@ -398,11 +435,17 @@ pub fn bind<'p>(
             ));
         }
     }
-    let extra = scene.lights.len() - scene.bound_lights().len();
+    let read_kinds: Vec<&str> = bound.iter().filter_map(|(_, q)| q.light_kind()).collect();
+    let extra = scene
+        .lights
+        .iter()
+        .enumerate()
+        .filter(|(i, l)| !lit.contains(i) && read_kinds.contains(&kind_of(l)))
+        .count();
     if extra > 0 {
         notes.push(Diagnostic::note(
             "unseen-light",
-            format!("{extra} scene light(s) beyond the first of each kind are not bound (the course's uniforms hold one light per kind)"),
+            format!("{extra} scene light(s) beyond the ones the program's uniforms hold are not bound"),
         ));
     }
 
@@ -420,7 +463,7 @@ pub fn bind<'p>(
                 })
                 .map(|v| v.name.clone())
                 .unwrap_or(io.name.clone());
-            let attribute = profile.attribute(&name).or(match io.location {
+            let attribute = profile.attribute(&name).or_else(|| roles::attribute(&name)).or(match io.location {
                 0 => Some(Attribute::Position),
                 1 => Some(Attribute::Normal),
                 _ => None,

@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use super::bind::Bound;
-use super::profile::Attribute;
+use crate::roles::profile::Attribute;
 use crate::scene::Scene;
 use crate::source::Stage;
 

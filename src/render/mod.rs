@@ -9,8 +9,7 @@
 pub mod bind;
 pub mod gpu;
 pub mod nan;
-pub mod profile;
 
-pub use bind::{bind, Bound};
+pub use bind::{bind, bind_roles, Bound};
 pub use gpu::{AdapterInfo, Frame, RenderError, Renderer};
-pub use profile::{Profile, Quantity};
+pub use crate::roles::profile::{self, Profile, Quantity};

@@ -18,7 +18,7 @@
 
 use std::hash::{Hash, Hasher};
 
-use crate::render::profile::{Quantity, Space};
+use crate::roles::profile::{Quantity, Space};
 
 /// A closed interval over all components of a value; bounds may be infinite.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -494,7 +494,7 @@ pub struct Effect {
 
 impl Mat {
     pub fn of_role(q: Quantity) -> Option<Mat> {
-        use crate::render::profile::SpaceRole;
+        use crate::roles::profile::SpaceRole;
         let Some(SpaceRole::Maps { from, to, normals }) = q.space() else {
             return None;
         };
@@ -654,7 +654,7 @@ pub struct Site {
 
 /// Dependency and flag bits.
 pub mod dep {
-    use crate::render::profile::Quantity;
+    use crate::roles::profile::Quantity;
 
     pub const ATTR_POSITION: u64 = 1 << 40;
     pub const ATTR_NORMAL: u64 = 1 << 41;

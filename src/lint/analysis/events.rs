@@ -9,7 +9,7 @@
 use std::collections::HashMap;
 
 use super::domain::{Iv, Light, Site};
-use crate::render::profile::Space;
+use crate::roles::profile::Space;
 use crate::source::Stage;
 
 /// Where a normalize's argument can be zero, by the geometry of the lecture's vectors.
@@ -174,7 +174,7 @@ pub struct Log {
     pub first_cosine: Vec<(Stage, Site)>,
     /// Uniform roles the program declares, with the declaration.
     pub declared: Vec<(
-        crate::render::profile::Quantity,
+        crate::roles::profile::Quantity,
         String,
         Option<crate::diagnostics::Span>,
     )>,

@@ -21,7 +21,7 @@ use super::domain::*;
 use super::events::*;
 use crate::diagnostics::{SourceDb, Span};
 use crate::front::{Program, Unit};
-use crate::render::profile::{Attribute, Profile, Quantity, Space, SpaceRole};
+use crate::roles::profile::{Attribute, Profile, Quantity, Space, SpaceRole};
 use crate::source::Stage;
 
 pub type Env = BTreeMap<Slot, Av>;

@@ -19,7 +19,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use crate::diagnostics::{SourceDb, Span};
 use crate::dialect::scan::Storage;
 use crate::front::{EntryRef, Program};
-use crate::render::profile::{Profile, Quantity, Space};
+use crate::roles::profile::{Profile, Quantity, Space};
 use crate::source::Stage;
 use domain::{hash_of, Av, Site, Sp, Unitness, Val};
 use events::{Event, Log};

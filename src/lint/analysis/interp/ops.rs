@@ -10,7 +10,7 @@ use naga::{BinaryOperator as B, MathFunction as M};
 use super::super::domain::*;
 use super::super::events::*;
 use super::{Ctx, Env, Frame};
-use crate::render::profile::{Quantity, Space};
+use crate::roles::profile::{Quantity, Space};
 use crate::source::Stage;
 
 type H = naga::Handle<naga::Expression>;
@@ -77,8 +77,8 @@ impl<'a> Ctx<'a> {
         &mut self,
         f: &Frame<'a>,
         h: H,
-        l: (crate::render::profile::Space, H),
-        r: (crate::render::profile::Space, H),
+        l: (crate::roles::profile::Space, H),
+        r: (crate::roles::profile::Space, H),
         op: MixOp,
     ) -> Tag {
         let left = (l.0, self.site(f, l.1));

@@ -1,4 +1,5 @@
-//! Binding profiles: which uniform name means which scene quantity.
+//! Binding profiles: which uniform name (or leaf path, `material.shininess`,
+//! `pointLights[1].position`) means which scene quantity.
 //!
 //! The default profile is the course's names (`worldMatrix`/`modelMatrix`, `viewMatrix`,
 //! `projMatrix`, `MVP`, `normalMatrix`, `Ka Kd Ks Ns`, `ambientLight`, the `dirLight*`,
@@ -51,6 +52,35 @@ pub enum Quantity {
     CameraPos,
     /// The lecture's light-marker colour: normalize(point light intensity).
     FillColor,
+    /// view * world, for programs that light in view space with one matrix.
+    ModelView,
+    /// proj * view (with the depth remap), for programs that move vertices to world space first.
+    ViewProj,
+    /// A light's own ambient colour (LearnOpenGL's `light.ambient`): the scene's ambient light.
+    LightAmbient,
+    /// A point light's colour with no falloff (LearnOpenGL basic lighting's `lightColor`): the
+    /// intensity the lecture's 1/d² delivers at the object's centre, `I / d²`.
+    PointLightColour,
+    /// A spot light's colour with no falloff: `I / d²` at the object's centre.
+    SpotLightColour,
+    /// A point light's position in view space (`view * position`).
+    PointLightPosView,
+    /// LearnOpenGL's attenuation `1 / (c + l d + q d²)`: c = 0, l = 0, q = 1 is the lecture's 1/d².
+    AttenuationConstant,
+    AttenuationLinear,
+    AttenuationQuadratic,
+    /// cos(total width), as LearnOpenGL's `outerCutOff` (or a lone `cutOff`) holds it.
+    SpotLightCosTotalWidth,
+    /// cos(falloff start), as LearnOpenGL's `cutOff` holds it beside an `outerCutOff`.
+    SpotLightCosFalloffStart,
+    /// The spot angles in radians.
+    SpotLightRadTotalWidth,
+    SpotLightRadFalloffStart,
+    /// How many lights of a kind (or of all kinds) the scene binds: a loop's count uniform.
+    DirLightCount,
+    PointLightCount,
+    SpotLightCount,
+    LightCount,
 }
 
 impl Quantity {
@@ -78,6 +108,23 @@ impl Quantity {
         (Quantity::SpotLightFalloffStart, "spot_light_falloff_start"),
         (Quantity::CameraPos, "camera_position"),
         (Quantity::FillColor, "fill_color"),
+        (Quantity::ModelView, "model_view"),
+        (Quantity::ViewProj, "view_proj"),
+        (Quantity::LightAmbient, "light_ambient"),
+        (Quantity::PointLightColour, "point_light_colour"),
+        (Quantity::SpotLightColour, "spot_light_colour"),
+        (Quantity::PointLightPosView, "point_light_position_view"),
+        (Quantity::AttenuationConstant, "attenuation_constant"),
+        (Quantity::AttenuationLinear, "attenuation_linear"),
+        (Quantity::AttenuationQuadratic, "attenuation_quadratic"),
+        (Quantity::SpotLightCosTotalWidth, "spot_light_cos_total_width"),
+        (Quantity::SpotLightCosFalloffStart, "spot_light_cos_falloff_start"),
+        (Quantity::SpotLightRadTotalWidth, "spot_light_rad_total_width"),
+        (Quantity::SpotLightRadFalloffStart, "spot_light_rad_falloff_start"),
+        (Quantity::DirLightCount, "dir_light_count"),
+        (Quantity::PointLightCount, "point_light_count"),
+        (Quantity::SpotLightCount, "spot_light_count"),
+        (Quantity::LightCount, "light_count"),
     ];
 
     pub fn name(self) -> &'static str {
@@ -113,6 +160,9 @@ impl Quantity {
             Q::View => Some(maps(Space::World, Space::View)),
             Q::Proj => Some(maps(Space::View, Space::Clip)),
             Q::Mvp => Some(maps(Space::Object, Space::Clip)),
+            Q::ModelView => Some(maps(Space::Object, Space::View)),
+            Q::ViewProj => Some(maps(Space::World, Space::Clip)),
+            Q::PointLightPosView => Some(SpaceRole::In(Space::View)),
             Q::NormalMatrix => Some(normals(Space::Object, Space::View)),
             Q::WorldNormalMatrix => Some(normals(Space::Object, Space::World)),
             Q::DirLightDir
@@ -128,13 +178,20 @@ impl Quantity {
     pub fn light_kind(self) -> Option<&'static str> {
         use Quantity::*;
         match self {
-            DirLightDir | DirLightRadiance => Some("directional"),
-            PointLightPos | PointLightIntensity | FillColor => Some("point"),
+            DirLightDir | DirLightRadiance | DirLightCount => Some("directional"),
+            PointLightPos | PointLightIntensity | FillColor | PointLightColour
+            | PointLightPosView | PointLightCount => Some("point"),
             SpotLightPos
             | SpotLightDir
             | SpotLightIntensity
             | SpotLightTotalWidth
-            | SpotLightFalloffStart => Some("spot"),
+            | SpotLightFalloffStart
+            | SpotLightColour
+            | SpotLightCosTotalWidth
+            | SpotLightCosFalloffStart
+            | SpotLightRadTotalWidth
+            | SpotLightRadFalloffStart
+            | SpotLightCount => Some("spot"),
             _ => None,
         }
     }
