@@ -420,6 +420,13 @@ fn print_diags(db: &SourceDb, diags: &[Diagnostic], format: Format, color: bool)
 type Extra<'a> = Option<&'a mut dyn FnMut(&front::Program) -> Vec<Diagnostic>>;
 
 /// Loads and builds every program; returns the valid ones and all diagnostics.
+/// Whether a program's roles read a spot light.
+fn reads_spot(r: &roles::Roles) -> bool {
+    r.assigned
+        .iter()
+        .any(|a| a.quantity.and_then(|q| q.light_kind()) == Some("spot"))
+}
+
 fn build_all(
     db: &mut SourceDb,
     inputs: &Inputs,
@@ -682,6 +689,7 @@ fn run(cli: Cli) -> Result<u8> {
         } => {
             let mut db = SourceDb::new();
             let (programs, mut diags) = build_all(&mut db, &inputs, None);
+            let scene_path = scene.clone();
             let scene = match load_scene(&mut db, scene.as_deref(), size) {
                 Ok(mut s) => {
                     if let Some(Tessellation(slices, stacks)) = sphere {
@@ -707,7 +715,15 @@ fn run(cli: Cli) -> Result<u8> {
                 };
                 for program in &programs {
                     let inferred = roles::infer(program, &profile, options);
-                    let bound = match render::bind_roles(program, scene, &inferred, &profile) {
+                    let mut scene = scene.clone();
+                    if scene_path.is_none() && reads_spot(&inferred) {
+                        scene.lights.push(shadecheck::scene::default_spot());
+                        diags.push(Diagnostic::note(
+                            "default-spot",
+                            "the program reads a spot light and no scene was given: the HW2 skeleton's spot light (at (0, 1, 0), aimed down) is added to the lecture's scene",
+                        ));
+                    }
+                    let bound = match render::bind_roles(program, &scene, &inferred, &profile) {
                         Ok(b) => b,
                         Err(d) => {
                             diags.extend(d);
@@ -716,7 +732,6 @@ fn run(cli: Cli) -> Result<u8> {
                     };
                     diags.extend(bound.notes.iter().cloned());
                     let renderer = Renderer::shared()?;
-                    let mut scene = scene.clone();
                     if let Some(budget) = error_budget {
                         let (chosen, tried) = shadecheck::sweep::choose_tessellation(
                             &program.name,

@@ -11,9 +11,9 @@
 
 use glam::{Mat4, Vec3};
 
-use crate::roles::profile::{Attribute, Profile, Quantity};
 use crate::diagnostics::Diagnostic;
 use crate::front::Program;
+use crate::roles::profile::{Attribute, Profile, Quantity};
 use crate::roles::{self, Roles};
 use crate::scene::{Light, Scene};
 use crate::source::{Language, Stage};
@@ -89,7 +89,12 @@ fn value(q: Quantity, light: u32, cap: Option<u32>, scene: &Scene) -> Option<Val
     let proj = gl_to_wgpu_depth() * scene.proj_matrix();
     let picked = q.light_kind().map(|k| nth_light(scene, k, light));
     let lit = match picked {
-        Some(None) if !matches!(q, FillColor | DirLightCount | PointLightCount | SpotLightCount) => {
+        Some(None)
+            if !matches!(
+                q,
+                FillColor | DirLightCount | PointLightCount | SpotLightCount
+            ) =>
+        {
             return None
         }
         Some(Some((_, l))) => Some(l),
@@ -128,10 +133,9 @@ fn value(q: Quantity, light: u32, cap: Option<u32>, scene: &Scene) -> Option<Val
         DirLightDir => Value::Vec3(dir?.direction, 0.0),
         DirLightRadiance => Value::Vec3(dir?.radiance, 0.0),
         PointLightPos => Value::Vec3(point?.position, 1.0),
-        PointLightPosView => Value::Vec3(
-            scene.view_matrix().transform_point3(point?.position),
-            1.0,
-        ),
+        PointLightPosView => {
+            Value::Vec3(scene.view_matrix().transform_point3(point?.position), 1.0)
+        }
         PointLightIntensity => Value::Vec3(point?.intensity, 0.0),
         PointLightColour => {
             let p = point?;
@@ -174,9 +178,16 @@ fn zero_of(q: Quantity) -> Value {
         World | View | Proj | Mvp | NormalMatrix | WorldNormalMatrix | ModelView | ViewProj => {
             Value::Mat4(Mat4::ZERO)
         }
-        Ns | SpotLightTotalWidth | SpotLightFalloffStart | SpotLightCosTotalWidth
-        | SpotLightCosFalloffStart | SpotLightRadTotalWidth | SpotLightRadFalloffStart
-        | AttenuationConstant | AttenuationLinear | AttenuationQuadratic => Value::F32(0.0),
+        Ns
+        | SpotLightTotalWidth
+        | SpotLightFalloffStart
+        | SpotLightCosTotalWidth
+        | SpotLightCosFalloffStart
+        | SpotLightRadTotalWidth
+        | SpotLightRadFalloffStart
+        | AttenuationConstant
+        | AttenuationLinear
+        | AttenuationQuadratic => Value::F32(0.0),
         DirLightCount | PointLightCount | SpotLightCount | LightCount => Value::I32(0),
         _ => Value::Vec3(Vec3::ZERO, 0.0),
     }
@@ -223,10 +234,14 @@ fn write(
         (T::Scalar(s), Value::Vec3(x, _)) if s.kind == Float && s.width == 4 => {
             put_f32s(data, offset, &[x.element_sum() / 3.0])
         }
-        (T::Scalar(s), Value::I32(x)) if matches!(s.kind, naga::ScalarKind::Sint | naga::ScalarKind::Uint) => {
+        (T::Scalar(s), Value::I32(x))
+            if matches!(s.kind, naga::ScalarKind::Sint | naga::ScalarKind::Uint) =>
+        {
             put_bytes(data, offset, &x.to_le_bytes())
         }
-        (T::Scalar(s), Value::F32(x)) if matches!(s.kind, naga::ScalarKind::Sint | naga::ScalarKind::Uint) => {
+        (T::Scalar(s), Value::F32(x))
+            if matches!(s.kind, naga::ScalarKind::Sint | naga::ScalarKind::Uint) =>
+        {
             put_bytes(data, offset, &(x.round() as i32).to_le_bytes())
         }
         (T::Scalar(s), Value::I32(x)) if s.kind == Float => put_f32s(data, offset, &[x as f32]),
@@ -378,6 +393,7 @@ pub fn bind_roles<'p>(
             continue;
         };
         let v = match value(q, a.light, a.cap, scene) {
+            Some(Value::Mat4(m)) if a.transposed => Value::Mat4(m.transpose()),
             Some(v) => {
                 if let Some((i, _)) = q.light_kind().and_then(|k| nth_light(scene, k, a.light)) {
                     if !lit.contains(&i) && q != Quantity::FillColor {
@@ -445,7 +461,9 @@ pub fn bind_roles<'p>(
     if extra > 0 {
         notes.push(Diagnostic::note(
             "unseen-light",
-            format!("{extra} scene light(s) beyond the ones the program's uniforms hold are not bound"),
+            format!(
+                "{extra} scene light(s) beyond the ones the program's uniforms hold are not bound"
+            ),
         ));
     }
 
@@ -463,11 +481,14 @@ pub fn bind_roles<'p>(
                 })
                 .map(|v| v.name.clone())
                 .unwrap_or(io.name.clone());
-            let attribute = profile.attribute(&name).or_else(|| roles::attribute(&name)).or(match io.location {
-                0 => Some(Attribute::Position),
-                1 => Some(Attribute::Normal),
-                _ => None,
-            });
+            let attribute = profile
+                .attribute(&name)
+                .or_else(|| roles::attribute(&name))
+                .or(match io.location {
+                    0 => Some(Attribute::Position),
+                    1 => Some(Attribute::Normal),
+                    _ => None,
+                });
             let components = match &unit.module.types[io.ty].inner {
                 naga::TypeInner::Vector { size, scalar }
                     if scalar.kind == naga::ScalarKind::Float =>

@@ -10,6 +10,6 @@ pub mod bind;
 pub mod gpu;
 pub mod nan;
 
+pub use crate::roles::profile::{self, Profile, Quantity};
 pub use bind::{bind, bind_roles, Bound};
 pub use gpu::{AdapterInfo, Frame, RenderError, Renderer};
-pub use crate::roles::profile::{self, Profile, Quantity};

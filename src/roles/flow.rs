@@ -41,17 +41,21 @@ impl Read {
 struct Walker<'f> {
     f: &'f Function,
     stores: HashMap<Handle<LocalVariable>, Vec<Handle<Expression>>>,
+    /// Values stored in private globals (GLSL outputs such as `FragPos`).
+    global_stores: HashMap<Handle<naga::GlobalVariable>, Vec<Handle<Expression>>>,
 }
 
 impl Walker<'_> {
     fn collect(&mut self, block: &naga::Block) {
         for s in block.iter() {
             match s {
-                Statement::Store { pointer, value } => {
-                    if let Expression::LocalVariable(l) = self.f.expressions[*pointer] {
-                        self.stores.entry(l).or_default().push(*value);
+                Statement::Store { pointer, value } => match self.f.expressions[*pointer] {
+                    Expression::LocalVariable(l) => self.stores.entry(l).or_default().push(*value),
+                    Expression::GlobalVariable(g) => {
+                        self.global_stores.entry(g).or_default().push(*value)
                     }
-                }
+                    _ => {}
+                },
                 Statement::Block(b) => self.collect(b),
                 Statement::If { accept, reject, .. } => {
                     self.collect(accept);
@@ -141,6 +145,7 @@ fn uses_in(f: &Function, out: &mut Vec<(Read, Use)>) {
     let mut w = Walker {
         f,
         stores: HashMap::new(),
+        global_stores: HashMap::new(),
     };
     w.collect(&f.body);
     for (_, e) in f.expressions.iter() {
@@ -181,6 +186,192 @@ pub fn uses(module: &naga::Module) -> Vec<(Read, Use)> {
     }
     for ep in &module.entry_points {
         uses_in(&ep.function, &mut out);
+    }
+    out
+}
+
+/// A factor of the product that makes the clip-space position.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Factor {
+    /// A uniform read (the stage keeps the matrices).
+    Uniform(Read),
+    /// A value made from a vertex input (the position attribute).
+    Vertex,
+}
+
+impl Walker<'_> {
+    /// The factors of a product, left to right, through locals a value is stored in.
+    fn factors(&self, e: Handle<Expression>, depth: u32, out: &mut Vec<Factor>) {
+        if depth > 8 || out.len() > 16 {
+            return;
+        }
+        match self.f.expressions[e] {
+            Expression::Binary {
+                op: naga::BinaryOperator::Multiply,
+                left,
+                right,
+            } => {
+                self.factors(left, depth + 1, out);
+                self.factors(right, depth + 1, out);
+            }
+            Expression::Load { pointer } => match self.f.expressions[pointer] {
+                Expression::LocalVariable(l) => {
+                    let stored: Vec<Handle<Expression>> = self.f.local_variables[l]
+                        .init
+                        .into_iter()
+                        .chain(self.stores.get(&l).into_iter().flatten().copied())
+                        .collect();
+                    if let [one] = stored.as_slice() {
+                        self.factors(*one, depth + 1, out);
+                    }
+                }
+                Expression::GlobalVariable(g)
+                    if self.global_stores.get(&g).is_some_and(|v| v.len() == 1) =>
+                {
+                    self.factors(self.global_stores[&g][0], depth + 1, out)
+                }
+                _ => {
+                    let mut reads = Vec::new();
+                    self.pointer(pointer, depth, &mut reads);
+                    match reads.pop() {
+                        Some(r) => out.push(Factor::Uniform(r)),
+                        None => out.push(Factor::Vertex),
+                    }
+                }
+            },
+            // `vec4(p, 1.0)`: the product that made `p`, if any.
+            Expression::Compose { ref components, .. } => {
+                let mut inner = Vec::new();
+                if let Some(first) = components.first() {
+                    self.factors(*first, depth + 1, &mut inner);
+                }
+                if inner.iter().any(|f| matches!(f, Factor::Uniform(_))) {
+                    out.extend(inner);
+                } else {
+                    out.push(Factor::Vertex);
+                }
+            }
+            // A component or swizzle of a product (`vec3(M * p)`, `q.x`) is that product.
+            Expression::Swizzle { vector: base, .. } | Expression::AccessIndex { base, .. } => {
+                let mut inner = Vec::new();
+                self.factors(base, depth + 1, &mut inner);
+                if inner.iter().any(|f| matches!(f, Factor::Uniform(_))) {
+                    out.extend(inner);
+                } else {
+                    out.push(Factor::Vertex);
+                }
+            }
+            Expression::FunctionArgument(_) | Expression::Splat { .. } => out.push(Factor::Vertex),
+            Expression::As { expr, .. } => self.factors(expr, depth + 1, out),
+            _ => {}
+        }
+    }
+}
+
+fn is_position_store(f: &Function, module: &naga::Module, pointer: Handle<Expression>) -> bool {
+    match f.expressions[pointer] {
+        Expression::GlobalVariable(g) => {
+            module.global_variables[g].name.as_deref() == Some("gl_Position")
+        }
+        Expression::AccessIndex { base, index } => {
+            // WGSL: `out.position = ...` into a local of the output struct.
+            if let Expression::LocalVariable(l) = f.expressions[base] {
+                let ty = f.local_variables[l].ty;
+                if let naga::TypeInner::Struct { members, .. } = &module.types[ty].inner {
+                    return members.get(index as usize).is_some_and(|m| {
+                        matches!(
+                            m.binding,
+                            Some(naga::Binding::BuiltIn(naga::BuiltIn::Position { .. }))
+                        )
+                    });
+                }
+            }
+            false
+        }
+        _ => false,
+    }
+}
+
+/// The products stored as the clip-space position (`gl_Position`, a WGSL output's
+/// `@builtin(position)` member, or a vertex entry point's returned position), as factors.
+pub fn position_products(module: &naga::Module) -> Vec<Vec<Factor>> {
+    let mut out = Vec::new();
+    let fns = module.functions.iter().map(|(_, f)| (f, false)).chain(
+        module
+            .entry_points
+            .iter()
+            .filter(|e| e.stage == naga::ShaderStage::Vertex)
+            .map(|e| (&e.function, true)),
+    );
+    for (f, entry) in fns {
+        let mut w = Walker {
+            f,
+            stores: HashMap::new(),
+            global_stores: HashMap::new(),
+        };
+        w.collect(&f.body);
+        let mut values = Vec::new();
+        fn stores_in(
+            block: &naga::Block,
+            f: &Function,
+            module: &naga::Module,
+            values: &mut Vec<Handle<Expression>>,
+            returns: &mut Vec<Handle<Expression>>,
+        ) {
+            for s in block.iter() {
+                match s {
+                    Statement::Store { pointer, value }
+                        if is_position_store(f, module, *pointer) =>
+                    {
+                        values.push(*value)
+                    }
+                    Statement::Return { value: Some(v) } => returns.push(*v),
+                    Statement::Block(b) => stores_in(b, f, module, values, returns),
+                    Statement::If { accept, reject, .. } => {
+                        stores_in(accept, f, module, values, returns);
+                        stores_in(reject, f, module, values, returns);
+                    }
+                    _ => {}
+                }
+            }
+        }
+        let mut returns = Vec::new();
+        stores_in(&f.body, f, module, &mut values, &mut returns);
+        if entry {
+            if let Some(result) = &f.result {
+                for r in returns {
+                    match (&result.binding, &f.expressions[r]) {
+                        (Some(naga::Binding::BuiltIn(naga::BuiltIn::Position { .. })), _) => {
+                            values.push(r)
+                        }
+                        (None, Expression::Compose { components, .. }) => {
+                            if let naga::TypeInner::Struct { members, .. } =
+                                &module.types[result.ty].inner
+                            {
+                                for (m, c) in members.iter().zip(components) {
+                                    if matches!(
+                                        m.binding,
+                                        Some(naga::Binding::BuiltIn(
+                                            naga::BuiltIn::Position { .. }
+                                        ))
+                                    ) {
+                                        values.push(*c);
+                                    }
+                                }
+                            }
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+        for v in values {
+            let mut factors = Vec::new();
+            w.factors(v, 0, &mut factors);
+            if factors.iter().any(|f| matches!(f, Factor::Uniform(_))) {
+                out.push(factors);
+            }
+        }
     }
     out
 }

@@ -138,6 +138,9 @@ pub struct Assigned {
     pub cap: Option<u32>,
     pub source: Source,
     pub evidence: String,
+    /// A matrix the program multiplies as `v * M` (row vectors): the host uploads it transposed.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub transposed: bool,
     #[serde(skip)]
     pub decl: Option<Span>,
 }
@@ -175,7 +178,11 @@ impl Roles {
             "# Written by `shadecheck roles --emit-profile`: edit and pass back with --profile.\n[uniforms]\n",
         );
         for a in &self.assigned {
-            let key = if a.path.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            let key = if a
+                .path
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_')
+            {
                 a.path.clone()
             } else {
                 format!("\"{}\"", a.path)
@@ -403,7 +410,12 @@ struct Inferred {
     unit_by_use: Option<AngleUnit>,
 }
 
-fn kind_quantity(kind: Kind, field: Field, attenuated: bool, cone: (bool, AngleUnit)) -> Option<Quantity> {
+fn kind_quantity(
+    kind: Kind,
+    field: Field,
+    attenuated: bool,
+    cone: (bool, AngleUnit),
+) -> Option<Quantity> {
     use Quantity as Q;
     Some(match (kind, field) {
         (Kind::Directional, Field::Direction | Field::Position { .. }) => Q::DirLightDir,
@@ -463,7 +475,11 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
         ));
     }
     let uses: Vec<Vec<(flow::Read, flow::Use)>> = if options.by == Binding::Roles {
-        program.units.iter().map(|u| flow::uses(&u.module)).collect()
+        program
+            .units
+            .iter()
+            .map(|u| flow::uses(&u.module))
+            .collect()
     } else {
         Vec::new()
     };
@@ -496,12 +512,15 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             cap: None,
             source: Source::Neutral,
             evidence: String::new(),
+            transposed: false,
             decl: decl(program, l),
         };
         if let Some(q) = profile.uniform(&l.path) {
             a.quantity = Some(q);
             a.source = Source::Profile;
-            a.evidence = if defaults.uniform(&l.path) == Some(q) && profile.uniforms.len() == defaults.uniforms.len() {
+            a.evidence = if defaults.uniform(&l.path) == Some(q)
+                && profile.uniforms.len() == defaults.uniforms.len()
+            {
                 format!("name `{}` (the course's)", l.path)
             } else {
                 format!("profile: `{}`", l.path)
@@ -522,9 +541,7 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
                 match u {
                     flow::Use::PowExponent => pow_exponent = true,
                     flow::Use::Degrees => unit_by_use = Some(AngleUnit::Degrees),
-                    flow::Use::Radians => {
-                        unit_by_use = unit_by_use.or(Some(AngleUnit::Radians))
-                    }
+                    flow::Use::Radians => unit_by_use = unit_by_use.or(Some(AngleUnit::Radians)),
                 }
             }
         }
@@ -535,6 +552,23 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             unit_by_use,
         }));
         assigned.push(a);
+    }
+
+    // Pass 1b: the matrices that carry the position into clip space, in product order.
+    let overrides = if options.by == Binding::Roles {
+        position_order(
+            program, profile, &defaults, &leaves, &firsts, &assigned, &inferred,
+        )
+    } else {
+        Order::default()
+    };
+    if overrides.row_vectors {
+        for (l, a) in firsts.iter().zip(assigned.iter_mut()) {
+            let inner = &program.units[l.unit].module.types[l.ty].inner;
+            if matches!(inner, naga::TypeInner::Matrix { .. }) {
+                a.transposed = true;
+            }
+        }
     }
 
     // Pass 2: settle each light's kind from all its fields.
@@ -583,24 +617,31 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             let pos = g.fields.iter().any(|f| matches!(f, Field::Position { .. }));
             let dir = g.fields.contains(&Field::Direction);
             let cone = g.fields.iter().any(|f| matches!(f, Field::Cone { .. }));
+            // A light with colours only has its geometry written in the shader: a
+            // directional light's radiance is what such a colour means without a distance.
             g.kind = Some(if cone || pos && dir {
                 Kind::Spot
             } else if pos {
                 Kind::Point
-            } else if dir {
-                Kind::Directional
             } else {
-                Kind::Point
+                Kind::Directional
             });
         }
     }
     let has_view = |assigned: &[Assigned], inferred: &[Option<Inferred>]| {
-        assigned.iter().any(|a| matches!(a.quantity, Some(Quantity::View | Quantity::ModelView)))
-            || inferred.iter().flatten().any(|i| {
-                matches!(i.guess, Guess::Matrix(Matrix::View | Matrix::ModelView))
-            })
+        assigned
+            .iter()
+            .any(|a| matches!(a.quantity, Some(Quantity::View | Quantity::ModelView)))
+            || inferred
+                .iter()
+                .flatten()
+                .any(|i| matches!(i.guess, Guess::Matrix(Matrix::View | Matrix::ModelView)))
     };
-    let view = has_view(&assigned, &inferred);
+    let view = has_view(&assigned, &inferred)
+        || overrides
+            .roles
+            .values()
+            .any(|(q, _)| matches!(q, Quantity::View | Quantity::ModelView));
     let cap_of = |kind: Option<Kind>| -> Option<u32> {
         groups
             .iter()
@@ -632,7 +673,10 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
                     candidates.join(" or ")
                 ),
             )
-            .with_help(format!("say which in a profile file: `{} = \"{}\"`", l.path, candidates[0]));
+            .with_help(format!(
+                "say which in a profile file: `{} = \"{}\"`",
+                l.path, candidates[0]
+            ));
             if let Some(s) = &a.decl {
                 d = d.with_span(s.clone(), "its name fits more than one role");
             }
@@ -641,7 +685,11 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
         }
         if inf.pow_exponent && matches!(guess, Guess::Unknown | Guess::Ns) {
             a.quantity = Some(Quantity::Ns);
-            a.source = if guess == Guess::Ns { Source::Name } else { Source::Dataflow };
+            a.source = if guess == Guess::Ns {
+                Source::Name
+            } else {
+                Source::Dataflow
+            };
             a.evidence = if guess == Guess::Ns {
                 format!("name `{}`; the exponent of `pow`", l.name)
             } else {
@@ -697,7 +745,13 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
                         let outer = outer.unwrap_or_else(|| {
                             // A lone cut-off is the edge; beside an outer one, the inner.
                             !g.fields.iter().any(|f| {
-                                matches!(f, Field::Cone { outer: Some(true), .. })
+                                matches!(
+                                    f,
+                                    Field::Cone {
+                                        outer: Some(true),
+                                        ..
+                                    }
+                                )
                             })
                         });
                         let u = inf
@@ -730,7 +784,12 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
                     (Some(q), named("a light count"))
                 } else {
                     let q = kind_quantity(kind, *field, attenuated, cone);
-                    let mut ev = format!("name `{}`: {} of a {} light", l.path, describe(*field), kind.name());
+                    let mut ev = format!(
+                        "name `{}`: {} of a {} light",
+                        l.path,
+                        describe(*field),
+                        kind.name()
+                    );
                     if let (Field::Cone { .. }, Some(u)) = (field, inf.unit_by_use) {
                         ev.push_str(match u {
                             AngleUnit::Degrees => "; passed to `radians`, so in degrees",
@@ -750,10 +809,24 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
         }
     }
 
-    // What nothing explains, and names one edit from a profile name.
     for a in &mut assigned {
+        if let Some((q, ev)) = overrides.roles.get(&a.path) {
+            a.quantity = Some(*q);
+            a.source = Source::Dataflow;
+            a.evidence = ev.clone();
+        }
+        if a.transposed {
+            a.evidence
+                .push_str("; multiplied as a row vector (`v * M`), so bound transposed");
+        }
+    }
+
+    // What nothing explains, and names one edit from a profile name.
+    for (l, a) in firsts.iter().zip(assigned.iter_mut()) {
         if a.quantity.is_some() {
-            if options.by == Binding::Roles && a.source != Source::Profile {
+            // GL hosts set uniforms by name; a WGSL host fills a buffer, names aside.
+            let glsl = program.units[l.unit].language == crate::source::Language::Glsl;
+            if options.by == Binding::Roles && a.source != Source::Profile && glsl {
                 if let Some(best) = near_miss(&a.path, &known) {
                     let mut d = Diagnostic::warning(
                         "near-miss-name",
@@ -820,6 +893,130 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
     }
 }
 
+/// What the position products say about the matrices.
+#[derive(Default)]
+struct Order {
+    /// Roles the product order gives, where the names do not make a consistent chain.
+    roles: BTreeMap<String, (Quantity, String)>,
+    /// The program multiplies the position as a row vector (`v * M * V * P`).
+    row_vectors: bool,
+}
+
+/// Whether matrices applied right to left carry object space to clip space.
+fn consistent(chain: &[Option<Quantity>]) -> bool {
+    let mut at = profile::Space::Object;
+    for q in chain.iter().rev() {
+        match q.and_then(Quantity::space) {
+            Some(profile::SpaceRole::Maps {
+                from,
+                to,
+                normals: false,
+            }) if from == at => at = to,
+            _ => return false,
+        }
+    }
+    at == profile::Space::Clip
+}
+
+#[allow(clippy::too_many_arguments)]
+fn position_order(
+    program: &Program,
+    profile: &Profile,
+    defaults: &Profile,
+    leaves: &[Leaf],
+    firsts: &[&Leaf],
+    assigned: &[Assigned],
+    inferred: &[Option<Inferred>],
+) -> Order {
+    let mut order = Order::default();
+    let named = |i: usize| -> Option<Quantity> {
+        assigned[i]
+            .quantity
+            .or_else(|| match &inferred[i].as_ref()?.guess {
+                Guess::Matrix(m) => Some(match m {
+                    Matrix::World => Quantity::World,
+                    Matrix::View => Quantity::View,
+                    Matrix::Proj => Quantity::Proj,
+                    Matrix::Mvp => Quantity::Mvp,
+                    Matrix::ModelView => Quantity::ModelView,
+                    Matrix::ViewProj => Quantity::ViewProj,
+                    Matrix::Normal { .. } => Quantity::NormalMatrix,
+                }),
+                _ => None,
+            })
+    };
+    for (ui, unit) in program.units.iter().enumerate() {
+        for factors in flow::position_products(&unit.module) {
+            let mut mats: Vec<usize> = Vec::new();
+            let mut vertex_first = None;
+            for f in &factors {
+                let leaf = match f {
+                    flow::Factor::Uniform(r) => leaves.iter().find(|l| {
+                        l.unit == ui
+                            && r.reads(l.global, &l.access)
+                            && matches!(
+                                unit.module.types[l.ty].inner,
+                                naga::TypeInner::Matrix { .. }
+                            )
+                    }),
+                    flow::Factor::Vertex => None,
+                };
+                match leaf.and_then(|l| firsts.iter().position(|f| f.path == l.path)) {
+                    Some(i) => mats.push(i),
+                    None => {
+                        let uniform = matches!(f, flow::Factor::Uniform(r)
+                            if unit.module.global_variables[r.global].space == naga::AddressSpace::Uniform);
+                        if !uniform && vertex_first.is_none() {
+                            vertex_first = Some(mats.is_empty());
+                        }
+                    }
+                }
+            }
+            if mats.is_empty() {
+                continue;
+            }
+            if vertex_first == Some(true) {
+                order.row_vectors = true;
+                mats.reverse();
+            }
+            let names: Vec<Option<Quantity>> = mats.iter().map(|&i| named(i)).collect();
+            if consistent(&names) {
+                continue;
+            }
+            use Quantity::*;
+            let expected: &[Quantity] = match names.as_slice() {
+                [_] => &[Mvp],
+                [Some(Proj), _] | [_, Some(ModelView)] => &[Proj, ModelView],
+                [Some(ViewProj), _] | [_, Some(World)] => &[ViewProj, World],
+                [_, _] => &[Proj, ModelView],
+                [_, _, _] => &[Proj, View, World],
+                _ => continue,
+            };
+            let n = mats.len();
+            for (k, (&i, want)) in mats.iter().zip(expected).enumerate() {
+                let path = &firsts[i].path;
+                let from_file = profile.uniform(path).is_some()
+                    && profile.uniform(path) != defaults.uniform(path);
+                if from_file || names[k] == Some(*want) {
+                    continue;
+                }
+                let pos = ["first", "second", "third"][k.min(2)];
+                order.roles.insert(
+                    path.clone(),
+                    (
+                        *want,
+                        format!(
+                            "the {pos} of {n} matrices multiplying the position into clip space (projection * view * model order); its name says {}",
+                            names[k].map_or("nothing", Quantity::name)
+                        ),
+                    ),
+                );
+            }
+        }
+    }
+    order
+}
+
 /// A light kind named in a count's own words or context (`numPointLights`).
 fn vocabulary_kind(l: &Leaf) -> Option<Kind> {
     let w: Vec<String> = std::iter::once(&l.name)
@@ -841,8 +1038,7 @@ fn vocabulary_kind(l: &Leaf) -> Option<Kind> {
 fn near_miss<'a>(name: &str, known: &[&'a str]) -> Option<&'a str> {
     known.iter().copied().find(|k| {
         *k != name
-            && (k.eq_ignore_ascii_case(name)
-                || strsim::levenshtein(k, name) == 1 && name.len() > 2)
+            && (k.eq_ignore_ascii_case(name) || strsim::levenshtein(k, name) == 1 && name.len() > 2)
     })
 }
 
@@ -853,8 +1049,17 @@ pub fn attribute(name: &str) -> Option<Attribute> {
     let has = |any: &[&str]| w.iter().any(|x| any.contains(&x.as_str()));
     if has(&["normal", "normals", "norm", "nrm", "n"]) {
         Some(Attribute::Normal)
-    } else if has(&["pos", "position", "vertex", "vert", "p", "positions", "v", "xyz", "coord"])
-        && !has(&["tex", "uv", "texcoord", "color", "colour"])
+    } else if has(&[
+        "pos",
+        "position",
+        "vertex",
+        "vert",
+        "p",
+        "positions",
+        "v",
+        "xyz",
+        "coord",
+    ]) && !has(&["tex", "uv", "texcoord", "color", "colour"])
     {
         Some(Attribute::Position)
     } else {

@@ -117,10 +117,22 @@ impl Quantity {
         (Quantity::AttenuationConstant, "attenuation_constant"),
         (Quantity::AttenuationLinear, "attenuation_linear"),
         (Quantity::AttenuationQuadratic, "attenuation_quadratic"),
-        (Quantity::SpotLightCosTotalWidth, "spot_light_cos_total_width"),
-        (Quantity::SpotLightCosFalloffStart, "spot_light_cos_falloff_start"),
-        (Quantity::SpotLightRadTotalWidth, "spot_light_rad_total_width"),
-        (Quantity::SpotLightRadFalloffStart, "spot_light_rad_falloff_start"),
+        (
+            Quantity::SpotLightCosTotalWidth,
+            "spot_light_cos_total_width",
+        ),
+        (
+            Quantity::SpotLightCosFalloffStart,
+            "spot_light_cos_falloff_start",
+        ),
+        (
+            Quantity::SpotLightRadTotalWidth,
+            "spot_light_rad_total_width",
+        ),
+        (
+            Quantity::SpotLightRadFalloffStart,
+            "spot_light_rad_falloff_start",
+        ),
         (Quantity::DirLightCount, "dir_light_count"),
         (Quantity::PointLightCount, "point_light_count"),
         (Quantity::SpotLightCount, "spot_light_count"),

@@ -45,7 +45,9 @@ pub enum AngleUnit {
 /// A field of a light.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Field {
-    Position { view_space: bool },
+    Position {
+        view_space: bool,
+    },
     Direction,
     /// A colour or intensity that the shader scales itself (`intensity`, `radiance`).
     Intensity,
@@ -101,7 +103,9 @@ pub enum Matrix {
     ModelView,
     ViewProj,
     /// A normal matrix; `world`: its words say world/model space.
-    Normal { world: bool },
+    Normal {
+        world: bool,
+    },
 }
 
 fn has(w: &[String], any: &[&str]) -> bool {
@@ -117,15 +121,23 @@ fn matrix(w: &[String]) -> Guess {
     }
     let model = has(w, &["model", "world", "object", "obj"]);
     let view = has(w, &["view", "camera", "cam", "eye", "lookat"]);
-    let proj = has(w, &["proj", "projection", "project", "perspective", "persp", "clip"]);
+    let proj = has(
+        w,
+        &[
+            "proj",
+            "projection",
+            "project",
+            "perspective",
+            "persp",
+            "clip",
+        ],
+    );
     let m = match j.as_str() {
         "mvp" | "pvm" | "wvp" | "modelviewprojection" | "modelviewproj" | "worldviewprojection" => {
             Matrix::Mvp
         }
         "mv" | "modelview" | "worldview" => Matrix::ModelView,
-        "vp" | "pv" | "viewprojection" | "viewproj" | "viewproject" | "camera" => {
-            Matrix::ViewProj
-        }
+        "vp" | "pv" | "viewprojection" | "viewproj" | "viewproject" | "camera" => Matrix::ViewProj,
         "m" | "w" | "model" | "world" | "object" | "vertexmodel" | "modelworld" | "transform" => {
             Matrix::World
         }
@@ -151,7 +163,14 @@ fn kind_of(w: &[String]) -> Option<Kind> {
         Some(Kind::Point)
     } else if has(
         w,
-        &["dir", "directional", "dirlight", "sun", "distant", "directionallight"],
+        &[
+            "dir",
+            "directional",
+            "dirlight",
+            "sun",
+            "distant",
+            "directionallight",
+        ],
     ) {
         Some(Kind::Directional)
     } else {
@@ -174,22 +193,34 @@ fn unit_of(w: &[String]) -> Option<AngleUnit> {
 /// A light's field from its words (the words after `light`, or a struct member's name).
 fn field(w: &[String], shape: Shape) -> Field {
     let j: String = w.concat();
-    if shape == Shape::Int || has(w, &["num", "count", "number", "nr", "n"]) && shape != Shape::Vector
+    if shape == Shape::Int
+        || has(w, &["num", "count", "number", "nr", "n"]) && shape != Shape::Vector
     {
-        return if has(w, &["num", "count", "number", "nr", "n", "lights", "nlights"]) {
+        return if has(
+            w,
+            &["num", "count", "number", "nr", "n", "lights", "nlights"],
+        ) {
             Field::Count
         } else {
             Field::Unknown
         };
     }
     if shape == Shape::Bool
-        || has(w, &["shininess", "shiny", "shine", "gloss", "glossiness", "ns"])
+        || has(
+            w,
+            &["shininess", "shiny", "shine", "gloss", "glossiness", "ns"],
+        )
     {
         return Field::Unknown;
     }
     let unit = unit_of(w);
-    if has(w, &["cutoff", "cut", "inner", "outer", "width", "angle", "cone", "falloff", "spread", "umbra", "penumbra", "exponent"])
-        || j.contains("cutoff")
+    if has(
+        w,
+        &[
+            "cutoff", "cut", "inner", "outer", "width", "angle", "cone", "falloff", "spread",
+            "umbra", "penumbra", "exponent",
+        ],
+    ) || j.contains("cutoff")
     {
         let outer = if has(w, &["outer", "width", "total", "umbra"]) {
             Some(true)
@@ -222,18 +253,34 @@ fn field(w: &[String], shape: Shape) -> Field {
     if has(w, &["ambient", "amb"]) {
         return Field::Ambient;
     }
-    if has(w, &["pos", "position", "location", "loc", "p", "point", "at", "origin"]) {
+    if has(
+        w,
+        &[
+            "pos", "position", "location", "loc", "p", "point", "at", "origin",
+        ],
+    ) {
         return Field::Position {
             view_space: has(w, &["eye", "view", "camera", "es", "vs"]),
         };
     }
-    if has(w, &["dir", "direction", "vector", "vec", "to", "towards", "axis"]) {
+    if has(
+        w,
+        &["dir", "direction", "vector", "vec", "to", "towards", "axis"],
+    ) {
         return Field::Direction;
     }
-    if has(w, &["intensity", "radiance", "power", "strength", "irradiance"]) {
+    if has(
+        w,
+        &["intensity", "radiance", "power", "strength", "irradiance"],
+    ) {
         return Field::Intensity;
     }
-    if has(w, &["color", "colour", "col", "diffuse", "specular", "rgb", "emission", "emit"]) {
+    if has(
+        w,
+        &[
+            "color", "colour", "col", "diffuse", "specular", "rgb", "emission", "emit",
+        ],
+    ) {
         return Field::Colour;
     }
     if shape == Shape::Vector && (w.is_empty() || has(w, &["in", "eye", "space", "world"])) {
@@ -248,7 +295,18 @@ fn field(w: &[String], shape: Shape) -> Field {
 fn is_exponent(w: &[String]) -> bool {
     has(
         w,
-        &["ns", "shininess", "shiny", "shine", "gloss", "glossiness", "exponent", "power", "alpha", "phong"],
+        &[
+            "ns",
+            "shininess",
+            "shiny",
+            "shine",
+            "gloss",
+            "glossiness",
+            "exponent",
+            "power",
+            "alpha",
+            "phong",
+        ],
     )
 }
 
@@ -347,7 +405,11 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
         _ => {}
     }
     if has(&w, &["camera", "eye", "view", "viewer", "cam"])
-        && (w.len() == 1 || has(&w, &["pos", "position", "location", "loc", "point", "world", "ws"]))
+        && (w.len() == 1
+            || has(
+                &w,
+                &["pos", "position", "location", "loc", "point", "world", "ws"],
+            ))
         || j == "eyepos"
         || j == "campos"
     {
@@ -364,13 +426,25 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
         return Guess::Ambient;
     }
     if has(&w, &["kd"])
-        || has(&w, &["diffuse", "albedo", "basecolor", "base", "object", "obj", "surface"])
-            && !has(&w, &["intensity", "power"])
+        || has(
+            &w,
+            &[
+                "diffuse",
+                "albedo",
+                "basecolor",
+                "base",
+                "object",
+                "obj",
+                "surface",
+            ],
+        ) && !has(&w, &["intensity", "power"])
         || material_ctx && has(&w, &["color", "colour"])
     {
         return Guess::Kd;
     }
-    if has(&w, &["ks"]) || has(&w, &["specular", "spec"]) && !has(&w, &["power", "exponent", "shininess"]) {
+    if has(&w, &["ks"])
+        || has(&w, &["specular", "spec"]) && !has(&w, &["power", "exponent", "shininess"])
+    {
         return Guess::Ks;
     }
     if is_exponent(&w) && shape == Shape::Float {
@@ -438,35 +512,74 @@ mod tests {
         let p = Field::Position { view_space: false };
         assert!(matches!(
             g("dirLightDir", Shape::Vector),
-            Guess::Light { kind: Some(Kind::Directional), field: Field::Direction, .. }
+            Guess::Light {
+                kind: Some(Kind::Directional),
+                field: Field::Direction,
+                ..
+            }
         ));
         assert!(matches!(
             g("spotLightCutoffStartDeg", Shape::Float),
             Guess::Light {
                 kind: Some(Kind::Spot),
-                field: Field::Cone { outer: Some(false), unit: Some(AngleUnit::Degrees), .. },
+                field: Field::Cone {
+                    outer: Some(false),
+                    unit: Some(AngleUnit::Degrees),
+                    ..
+                },
                 ..
             }
         ));
         assert_eq!(g("lightPos", Shape::Vector), light(None, p));
         assert_eq!(
-            guess("cutOff", &["spotLight".into(), "SpotLight".into()], Shape::Float),
+            guess(
+                "cutOff",
+                &["spotLight".into(), "SpotLight".into()],
+                Shape::Float
+            ),
             Guess::Light {
                 kind: Some(Kind::Spot),
-                field: Field::Cone { outer: None, unit: None, convention: AngleUnit::Cosine },
+                field: Field::Cone {
+                    outer: None,
+                    unit: None,
+                    convention: AngleUnit::Cosine
+                },
                 family: "spotlightspotlight".into()
             }
         );
         assert!(matches!(
-            guess("quadratic", &["pointLights".into(), "PointLight".into()], Shape::Float),
-            Guess::Light { kind: Some(Kind::Point), field: Field::Quadratic, .. }
+            guess(
+                "quadratic",
+                &["pointLights".into(), "PointLight".into()],
+                Shape::Float
+            ),
+            Guess::Light {
+                kind: Some(Kind::Point),
+                field: Field::Quadratic,
+                ..
+            }
         ));
         assert!(matches!(
             g("light_in_eye_space", Shape::Vector),
-            Guess::Light { field: Field::Position { view_space: true }, .. }
+            Guess::Light {
+                field: Field::Position { view_space: true },
+                ..
+            }
         ));
-        assert!(matches!(g("u_n_lights", Shape::Int), Guess::Light { field: Field::Count, .. }));
-        assert!(matches!(g("numLights", Shape::Int), Guess::Light { field: Field::Count, .. }));
+        assert!(matches!(
+            g("u_n_lights", Shape::Int),
+            Guess::Light {
+                field: Field::Count,
+                ..
+            }
+        ));
+        assert!(matches!(
+            g("numLights", Shape::Int),
+            Guess::Light {
+                field: Field::Count,
+                ..
+            }
+        ));
     }
 
     #[test]
@@ -477,8 +590,14 @@ mod tests {
         assert_eq!(g("objectColor", Shape::Vector), Guess::Kd);
         assert_eq!(g("diffuse_albedo", Shape::Vector), Guess::Kd);
         assert_eq!(g("specular_power", Shape::Float), Guess::Ns);
-        assert_eq!(guess("shininess", &["material".into()], Shape::Float), Guess::Ns);
-        assert_eq!(guess("ambient", &["material".into()], Shape::Vector), Guess::Ka);
+        assert_eq!(
+            guess("shininess", &["material".into()], Shape::Float),
+            Guess::Ns
+        );
+        assert_eq!(
+            guess("ambient", &["material".into()], Shape::Vector),
+            Guess::Ka
+        );
         assert_eq!(g("ambientLight", Shape::Vector), Guess::Ambient);
         assert_eq!(g("viewPos", Shape::Vector), Guess::Camera);
         assert_eq!(g("eye", Shape::Vector), Guess::Camera);
@@ -489,10 +608,21 @@ mod tests {
         assert_eq!(g("ambientLight", Shape::Vector), Guess::Ambient);
         assert!(matches!(
             g("cutoffStart", Shape::Float),
-            Guess::Light { kind: Some(Kind::Spot), field: Field::Cone { outer: Some(false), .. }, .. }
+            Guess::Light {
+                kind: Some(Kind::Spot),
+                field: Field::Cone {
+                    outer: Some(false),
+                    ..
+                },
+                ..
+            }
         ));
         assert_eq!(
-            guess("specular_shininess", &["light_uniforms".into()], Shape::Float),
+            guess(
+                "specular_shininess",
+                &["light_uniforms".into()],
+                Shape::Float
+            ),
             Guess::Ns
         );
     }

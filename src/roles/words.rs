@@ -41,7 +41,12 @@ pub fn meaningful(name: &str) -> Vec<String> {
     while w.len() > 1 && matches!(w[0].as_str(), "u" | "a" | "in" | "m" | "g" | "uni" | "var") {
         w.remove(0);
     }
-    w.retain(|x| !matches!(x.as_str(), "matrix" | "mat" | "mtx" | "uniform" | "uniforms"));
+    w.retain(|x| {
+        !matches!(
+            x.as_str(),
+            "matrix" | "mat" | "mtx" | "uniform" | "uniforms"
+        )
+    });
     let mut out: Vec<String> = Vec::new();
     let mut run = String::new();
     for x in w {
@@ -79,6 +84,9 @@ mod tests {
         );
         assert_eq!(meaningful("MVP"), ["mvp"]);
         assert_eq!(meaningful("view_project_mat"), ["view", "project"]);
-        assert_eq!(meaningful("light_in_eye_space"), ["light", "in", "eye", "space"]);
+        assert_eq!(
+            meaningful("light_in_eye_space"),
+            ["light", "in", "eye", "space"]
+        );
     }
 }

@@ -405,6 +405,19 @@ pub fn default_lights() -> Vec<Light> {
     ]
 }
 
+/// The HW2 skeleton's spot light (what a bare `kind = "spot"` gives): the default scene lends it
+/// to a program that reads a spot light, as the skeleton's host does.
+pub fn default_spot() -> Light {
+    use defaults::*;
+    Light::Spot(SpotLight {
+        position: SPOT_LIGHT_POSITION.into(),
+        direction: SPOT_LIGHT_DIRECTION.into(),
+        intensity: SPOT_LIGHT_INTENSITY.into(),
+        total_width_deg: SPOT_TOTAL_WIDTH_DEG,
+        falloff_start_deg: SPOT_FALLOFF_START_DEG,
+    })
+}
+
 /// Scene files larger than this are refused unread (a scene is a few hundred bytes).
 pub const MAX_SCENE_BYTES: u64 = 1 << 20;
 
