@@ -35,11 +35,32 @@ pub struct VertexInput {
     pub components: u8,
 }
 
+/// What a texture or sampler binding is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ResourceKind {
+    /// A 1x1 2D texture of one texel (the renderer has no image for it).
+    Texture2d([u8; 4]),
+    /// A 1x1 cube texture of one texel.
+    TextureCube([u8; 4]),
+    /// A linear, repeating sampler.
+    Sampler,
+}
+
+/// A texture or sampler binding, bound to a neutral resource.
+#[derive(Debug, Clone, Copy)]
+pub struct Resource {
+    pub group: u32,
+    pub binding: u32,
+    pub kind: ResourceKind,
+}
+
 /// A program with everything it reads resolved against a scene.
 #[derive(Debug)]
 pub struct Bound<'p> {
     pub program: &'p Program,
     pub buffers: Vec<UniformBuffer>,
+    /// Textures and samplers (neutral: white, linear), where roles allow neutral values.
+    pub resources: Vec<Resource>,
     pub vertex_inputs: Vec<VertexInput>,
     /// Which quantities were bound, by uniform name (for lint probes and reports).
     pub bound: Vec<(String, Quantity)>,
@@ -193,6 +214,35 @@ fn zero_of(q: Quantity) -> Value {
     }
 }
 
+/// The one texel that stands in for a texture, from what its name says it holds: a diffuse
+/// (or ambient, specular) map holds the scene material's colour, a normal map the flat normal
+/// (0.5, 0.5, 1), anything else white.
+fn stand_in(gl_name: &str, scene: &Scene) -> ([u8; 4], &'static str) {
+    use crate::roles::vocabulary::{guess, Guess, Shape};
+    let (leaf, ctx) = match gl_name.rsplit_once('.') {
+        Some((c, l)) => (l, vec![c.to_string()]),
+        None => (gl_name, Vec::new()),
+    };
+    let byte = |v: Vec3| {
+        let c = v.clamp(Vec3::ZERO, Vec3::ONE) * 255.0;
+        [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8, 255]
+    };
+    let w = crate::roles::words::meaningful(leaf);
+    if w.iter()
+        .any(|x| matches!(x.as_str(), "norm" | "normal" | "normals" | "bump" | "nrm"))
+    {
+        return ([128, 128, 255, 255], "the flat normal (0.5, 0.5, 1)");
+    }
+    let m = &scene.material;
+    match guess(leaf, &ctx, Shape::Vector) {
+        Guess::Kd => (byte(m.kd), "the scene's Kd"),
+        Guess::Ka => (byte(m.ka), "the scene's Ka"),
+        Guess::Ks => (byte(m.ks), "the scene's Ks"),
+        Guess::Ambiguous(_, first) if *first == Guess::Kd => (byte(m.kd), "the scene's Kd"),
+        _ => ([255, 255, 255, 255], "white"),
+    }
+}
+
 /// A neutral value of a type nothing explains: identity for a matrix, zero otherwise.
 fn neutral(ty: &naga::TypeInner) -> Option<Value> {
     match ty {
@@ -335,6 +385,7 @@ pub fn bind_roles<'p>(
         .cloned()
         .collect();
     let mut buffers: Vec<UniformBuffer> = Vec::new();
+    let mut resources: Vec<Resource> = Vec::new();
     let mut bound: Vec<(String, Quantity)> = Vec::new();
     let mut missing_lights: Vec<&'static str> = Vec::new();
     let mut lit: Vec<usize> = Vec::new();
@@ -345,6 +396,69 @@ pub fn bind_roles<'p>(
             let Some(rb) = &g.binding else { continue };
             match g.space {
                 naga::AddressSpace::Uniform => {}
+                naga::AddressSpace::Handle if roles.unexplained == roles::Unexplained::Neutral => {
+                    let name = g.name.clone().unwrap_or_default();
+                    use naga::{ImageClass, ImageDimension as D, TypeInner as T};
+                    let gl = program
+                        .sampler_names
+                        .iter()
+                        .find(|(n, _)| *n == name)
+                        .map_or(name.clone(), |(_, gl)| gl.clone());
+                    let (texel, means) = stand_in(&gl, scene);
+                    let kind = match &unit.module.types[g.ty].inner {
+                        T::Image {
+                            dim: D::D2,
+                            arrayed: false,
+                            class:
+                                ImageClass::Sampled {
+                                    kind: naga::ScalarKind::Float,
+                                    multi: false,
+                                },
+                        } => Some(ResourceKind::Texture2d(texel)),
+                        T::Image {
+                            dim: D::Cube,
+                            arrayed: false,
+                            class:
+                                ImageClass::Sampled {
+                                    kind: naga::ScalarKind::Float,
+                                    multi: false,
+                                },
+                        } => Some(ResourceKind::TextureCube(texel)),
+                        T::Sampler { comparison: false } => Some(ResourceKind::Sampler),
+                        _ => None,
+                    };
+                    let Some(kind) = kind else {
+                        if !reported.contains(&name) {
+                            reported.push(name.clone());
+                            errors.push(Diagnostic::error(
+                                "unsupported-resource",
+                                format!("`{name}` is a texture or sampler of a kind the renderer cannot stand in for (2D and cube float textures and filtering samplers only)"),
+                            ).in_file(unit.file));
+                        }
+                        continue;
+                    };
+                    if !resources
+                        .iter()
+                        .any(|r: &Resource| r.group == rb.group && r.binding == rb.binding)
+                    {
+                        resources.push(Resource {
+                            group: rb.group,
+                            binding: rb.binding,
+                            kind,
+                        });
+                        if kind != ResourceKind::Sampler {
+                            notes.push(
+                                Diagnostic::warning(
+                                    "neutral-texture",
+                                    format!("`{gl}` samples a 1x1 texture of {means}: the renderer has no image for it"),
+                                )
+                                .in_file(unit.file)
+                                .with_note("--strict refuses textures"),
+                            );
+                        }
+                    }
+                    continue;
+                }
                 naga::AddressSpace::Handle | naga::AddressSpace::Storage { .. } => {
                     let name = g.name.clone().unwrap_or_default();
                     if !reported.contains(&name) {
@@ -392,7 +506,12 @@ pub fn bind_roles<'p>(
             }
             continue;
         };
+        // A light's own ambient colour is the scene's only where the scene has that light.
+        let absent = q == Quantity::LightAmbient
+            && a.kind
+                .is_some_and(|k| nth_light(scene, k, a.light).is_none());
         let v = match value(q, a.light, a.cap, scene) {
+            _ if absent => zero_of(q),
             Some(Value::Mat4(m)) if a.transposed => Value::Mat4(m.transpose()),
             Some(v) => {
                 if let Some((i, _)) = q.light_kind().and_then(|k| nth_light(scene, k, a.light)) {
@@ -503,6 +622,21 @@ pub fn bind_roles<'p>(
                     attribute,
                     components,
                 }),
+                None if components >= 2 && roles.unexplained == roles::Unexplained::Neutral => {
+                    notes.push(
+                        Diagnostic::warning(
+                            "neutral-attribute",
+                            format!("vertex input `{name}` (location {}) is neither a position nor a normal: every vertex reads zeros", io.location),
+                        )
+                        .in_file(unit.file)
+                        .with_note("the mesh provides positions and normals only; --strict refuses other inputs"),
+                    );
+                    vertex_inputs.push(VertexInput {
+                        location: io.location,
+                        attribute: Attribute::Neutral,
+                        components,
+                    });
+                }
                 _ => errors.push(
                     Diagnostic::error(
                         "unbound-attribute",
@@ -519,6 +653,7 @@ pub fn bind_roles<'p>(
         Ok(Bound {
             program,
             buffers,
+            resources,
             vertex_inputs,
             bound,
             notes,

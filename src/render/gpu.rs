@@ -10,6 +10,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use super::bind::Bound;
+use super::bind::ResourceKind;
 use crate::roles::profile::Attribute;
 use crate::scene::Scene;
 use crate::source::Stage;
@@ -205,14 +206,44 @@ impl Renderer {
             module_of(fs.unit)
         };
 
-        // Bind groups: one per group index, uniform buffers visible to both stages.
-        let max_group = bound.buffers.iter().map(|b| b.group).max();
+        // Bind groups: one per group index, uniform buffers (and neutral textures and
+        // samplers) visible to both stages.
+        let max_group = bound
+            .buffers
+            .iter()
+            .map(|b| b.group)
+            .chain(bound.resources.iter().map(|r| r.group))
+            .max();
         let mut layouts = Vec::new();
         let mut groups = Vec::new();
         let mut uniforms = Vec::new();
+        let views: Vec<(u32, u32, Option<wgpu::TextureView>, Option<wgpu::Sampler>)> = bound
+            .resources
+            .iter()
+            .map(|r| match r.kind {
+                ResourceKind::Sampler => (
+                    r.group,
+                    r.binding,
+                    None,
+                    Some(device.create_sampler(&wgpu::SamplerDescriptor {
+                        address_mode_u: wgpu::AddressMode::Repeat,
+                        address_mode_v: wgpu::AddressMode::Repeat,
+                        mag_filter: wgpu::FilterMode::Linear,
+                        min_filter: wgpu::FilterMode::Linear,
+                        ..Default::default()
+                    })),
+                ),
+                ResourceKind::Texture2d(texel) => {
+                    (r.group, r.binding, Some(self.stand_in(false, texel)), None)
+                }
+                ResourceKind::TextureCube(texel) => {
+                    (r.group, r.binding, Some(self.stand_in(true, texel)), None)
+                }
+            })
+            .collect();
         if let Some(max_group) = max_group {
             for g in 0..=max_group {
-                let entries: Vec<_> = bound
+                let mut entries: Vec<_> = bound
                     .buffers
                     .iter()
                     .filter(|b| b.group == g)
@@ -227,6 +258,27 @@ impl Renderer {
                         count: None,
                     })
                     .collect();
+                entries.extend(bound.resources.iter().filter(|r| r.group == g).map(|r| {
+                    wgpu::BindGroupLayoutEntry {
+                        binding: r.binding,
+                        visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+                        ty: match r.kind {
+                            ResourceKind::Sampler => {
+                                wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering)
+                            }
+                            kind => wgpu::BindingType::Texture {
+                                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                                view_dimension: if matches!(kind, ResourceKind::TextureCube(_)) {
+                                    wgpu::TextureViewDimension::Cube
+                                } else {
+                                    wgpu::TextureViewDimension::D2
+                                },
+                                multisampled: false,
+                            },
+                        },
+                        count: None,
+                    }
+                }));
                 let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                     label: None,
                     entries: &entries,
@@ -246,13 +298,27 @@ impl Renderer {
                         (b.binding, buf)
                     })
                     .collect();
-                let group_entries: Vec<_> = buffers
+                let mut group_entries: Vec<_> = buffers
                     .iter()
                     .map(|(binding, buf)| wgpu::BindGroupEntry {
                         binding: *binding,
                         resource: buf.as_entire_binding(),
                     })
                     .collect();
+                for (rg, binding, view, sampler) in &views {
+                    if *rg != g {
+                        continue;
+                    }
+                    let resource = match (view, sampler) {
+                        (Some(v), _) => wgpu::BindingResource::TextureView(v),
+                        (_, Some(s)) => wgpu::BindingResource::Sampler(s),
+                        _ => continue,
+                    };
+                    group_entries.push(wgpu::BindGroupEntry {
+                        binding: *binding,
+                        resource,
+                    });
+                }
                 uniforms.extend(buffers.iter().map(|(b, buf)| (g, *b, buf.clone())));
                 groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
                     label: None,
@@ -273,15 +339,39 @@ impl Renderer {
         let attributes: Vec<wgpu::VertexAttribute> = bound
             .vertex_inputs
             .iter()
+            .filter(|vi| vi.attribute != Attribute::Neutral)
             .map(|vi| wgpu::VertexAttribute {
                 format: wgpu::VertexFormat::Float32x3,
                 offset: match vi.attribute {
-                    Attribute::Position => 0,
                     Attribute::Normal => 12,
+                    _ => 0,
                 },
                 shader_location: vi.location,
             })
             .collect();
+        // Inputs the mesh has no data for read one zero vertex (stride 0).
+        let neutral_attributes: Vec<wgpu::VertexAttribute> = bound
+            .vertex_inputs
+            .iter()
+            .filter(|vi| vi.attribute == Attribute::Neutral)
+            .map(|vi| wgpu::VertexAttribute {
+                format: match vi.components {
+                    2 => wgpu::VertexFormat::Float32x2,
+                    3 => wgpu::VertexFormat::Float32x3,
+                    _ => wgpu::VertexFormat::Float32x4,
+                },
+                offset: 0,
+                shader_location: vi.location,
+            })
+            .collect();
+        let neutral_buffer = (!neutral_attributes.is_empty()).then(|| {
+            create_init(
+                &self.device,
+                &self.queue,
+                &[0u8; 16],
+                wgpu::BufferUsages::VERTEX,
+            )
+        });
         let (vertex_buffer, index_buffer) = self.mesh_buffers(mesh);
 
         let vs_ep = program.entry_point(vs).name.clone();
@@ -302,11 +392,18 @@ impl Renderer {
                 "the fragment stage writes no colour output".into(),
             ));
         }
-        let buffers = [Some(wgpu::VertexBufferLayout {
+        let mut buffers = vec![Some(wgpu::VertexBufferLayout {
             array_stride: 24,
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &attributes,
         })];
+        if neutral_buffer.is_some() {
+            buffers.push(Some(wgpu::VertexBufferLayout {
+                array_stride: 0,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &neutral_attributes,
+            }));
+        }
         let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("program"),
             layout: Some(&pipeline_layout),
@@ -398,6 +495,7 @@ impl Renderer {
             mesh_source: scene.object.mesh.clone(),
             depth_test: scene.render.depth_test,
             vertex_buffer,
+            neutral_buffer,
             index_buffer,
             index_count: mesh.indices.len() as u32,
             colors,
@@ -407,6 +505,59 @@ impl Renderer {
             depth_row,
             width: w,
             height: h,
+        })
+    }
+
+    /// A 1x1 texture of one texel (six layers for a cube) to stand in for an image the
+    /// renderer lacks.
+    fn stand_in(&self, cube: bool, texel: [u8; 4]) -> wgpu::TextureView {
+        let layers = if cube { 6 } else { 1 };
+        let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("neutral"),
+            size: wgpu::Extent3d {
+                width: 1,
+                height: 1,
+                depth_or_array_layers: layers,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8Unorm,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        for layer in 0..layers {
+            self.queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d {
+                        x: 0,
+                        y: 0,
+                        z: layer,
+                    },
+                    aspect: wgpu::TextureAspect::All,
+                },
+                &texel,
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(4),
+                    rows_per_image: Some(1),
+                },
+                wgpu::Extent3d {
+                    width: 1,
+                    height: 1,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        texture.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(if cube {
+                wgpu::TextureViewDimension::Cube
+            } else {
+                wgpu::TextureViewDimension::D2
+            }),
+            ..Default::default()
         })
     }
 
@@ -516,6 +667,9 @@ impl Renderer {
                 pass.set_bind_group(i as u32, g, &[]);
             }
             pass.set_vertex_buffer(0, p.vertex_buffer.slice(..));
+            if let Some(b) = &p.neutral_buffer {
+                pass.set_vertex_buffer(1, b.slice(..));
+            }
             pass.set_index_buffer(p.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
             pass.draw_indexed(0..p.index_count, 0, 0..1);
         }
@@ -612,6 +766,8 @@ pub struct Prepared {
     mesh_source: crate::scene::MeshSource,
     depth_test: bool,
     vertex_buffer: wgpu::Buffer,
+    /// Zeros for inputs the mesh has no data for.
+    neutral_buffer: Option<wgpu::Buffer>,
     index_buffer: wgpu::Buffer,
     index_count: u32,
     colors: Vec<wgpu::Texture>,

@@ -136,6 +136,10 @@ pub struct Assigned {
     /// For a count: the most elements the program's arrays of that kind hold.
     #[serde(skip)]
     pub cap: Option<u32>,
+    /// The kind of light a light's field belongs to (also for kind-free fields: ambient,
+    /// attenuation terms), so a light the scene lacks reads zeros.
+    #[serde(skip)]
+    pub kind: Option<&'static str>,
     pub source: Source,
     pub evidence: String,
     /// A matrix the program multiplies as `v * M` (row vectors): the host uploads it transposed.
@@ -156,6 +160,7 @@ fn quantity_name<S: serde::Serializer>(q: &Option<Quantity>, s: S) -> Result<S::
 #[derive(Debug, Clone)]
 pub struct Roles {
     pub by: Binding,
+    pub unexplained: Unexplained,
     pub leaves: Vec<Leaf>,
     pub assigned: Vec<Assigned>,
     /// Warnings (ambiguous, neutral, near-miss names) and, where unexplained leaves are errors,
@@ -510,6 +515,7 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             quantity: None,
             light: l.index.unwrap_or(0),
             cap: None,
+            kind: None,
             source: Source::Neutral,
             evidence: String::new(),
             transposed: false,
@@ -732,6 +738,7 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
                 let key = group_key(l, &guess);
                 let g = &groups[&key];
                 let kind = g.kind.unwrap_or(Kind::Point);
+                a.kind = Some(kind.name());
                 let attenuated = g
                     .fields
                     .iter()
@@ -887,6 +894,7 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
     }
     Roles {
         by: options.by,
+        unexplained: options.unexplained,
         leaves,
         assigned,
         diagnostics,

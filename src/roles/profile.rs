@@ -246,6 +246,9 @@ pub enum SpaceRole {
 pub enum Attribute {
     Position,
     Normal,
+    /// An input the mesh has no data for (texture coordinates, colours, barycentrics): every
+    /// vertex reads zeros, with a warning.
+    Neutral,
 }
 
 #[derive(Debug, Clone)]

@@ -1286,11 +1286,15 @@ impl<'a> Ctx<'a> {
 
     /// The value of a vertex input from its binding profile attribute.
     pub fn attribute_val(&self, name: &str, location: u32, components: usize) -> Val {
-        let attr = self.profile.attribute(name).or(match location {
-            0 => Some(Attribute::Position),
-            1 => Some(Attribute::Normal),
-            _ => None,
-        });
+        let attr = self
+            .profile
+            .attribute(name)
+            .or_else(|| crate::roles::attribute(name))
+            .or(match location {
+                0 => Some(Attribute::Position),
+                1 => Some(Attribute::Normal),
+                _ => None,
+            });
         let key = hash_of(("attr", self.unit, location));
         match attr {
             Some(Attribute::Position) => Val {
@@ -1311,7 +1315,7 @@ impl<'a> Ctx<'a> {
                 key,
                 ..Val::top()
             },
-            None => Val { key, ..Val::top() },
+            Some(Attribute::Neutral) | None => Val { key, ..Val::top() },
         }
     }
 
