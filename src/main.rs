@@ -709,13 +709,14 @@ fn run(cli: Cli) -> Result<u8> {
             let mut reports = Vec::new();
             if let (Some(scene), false) = (&scene, diags.iter().any(Diagnostic::is_error)) {
                 let options = if strict {
-                    roles::Options::ROLES_STRICT
+                    roles::Options::NAMES
                 } else {
                     roles::Options::ROLES
                 };
                 for program in &programs {
                     let inferred = roles::infer(program, &profile, options);
                     let mut scene = scene.clone();
+                    scene.lights_per_kind = inferred.lights_per_kind();
                     if scene_path.is_none() && reads_spot(&inferred) {
                         scene.lights.push(shadecheck::scene::default_spot());
                         diags.push(Diagnostic::note(

@@ -336,9 +336,11 @@ fn glsl_and_wgsl_versions_agree() {
 #[test]
 fn binding_diagnostics() {
     settings().bind(|| {
+        // `--strict` binds by names, as a fixed host does: `ks` is not `Ks`. (Without it the
+        // role binds the image, with a `near-miss-name` warning: see tests/roles.rs.)
         for case in ["unbound_lowercase_ks", "uniform_wrong_type"] {
             let dir = format!("fixtures/render/{case}");
-            let text = common::transcript(&["render", &dir]);
+            let text = common::transcript(&["render", "--strict", &dir]);
             insta::assert_snapshot!(case, text);
         }
     });

@@ -269,11 +269,15 @@ fn put_f32s(data: &mut Vec<u8>, offset: usize, values: &[f32]) {
 }
 
 /// Writes `v` as the IR type `ty` at `offset`; `Err` names the type the shader declared instead.
+/// `lenient` (binding by roles): a colour fills a float with its mean, a float fills a vector,
+/// as another course's `uniform float u_Kd;` means; by names a host's `glUniform3fv` on a float
+/// fails, so the types must agree.
 fn write(
     data: &mut Vec<u8>,
     offset: usize,
     ty: &naga::TypeInner,
     v: Value,
+    lenient: bool,
 ) -> Result<(), &'static str> {
     use naga::{ScalarKind::Float, TypeInner as T, VectorSize as S};
     match (ty, v) {
@@ -281,7 +285,7 @@ fn write(
             put_f32s(data, offset, &[x])
         }
         // A colour bound to a float (`uniform float u_Kd;`): its mean.
-        (T::Scalar(s), Value::Vec3(x, _)) if s.kind == Float && s.width == 4 => {
+        (T::Scalar(s), Value::Vec3(x, _)) if lenient && s.kind == Float && s.width == 4 => {
             put_f32s(data, offset, &[x.element_sum() / 3.0])
         }
         (T::Scalar(s), Value::I32(x))
@@ -295,7 +299,7 @@ fn write(
             put_bytes(data, offset, &(x.round() as i32).to_le_bytes())
         }
         (T::Scalar(s), Value::I32(x)) if s.kind == Float => put_f32s(data, offset, &[x as f32]),
-        (T::Vector { size, scalar }, Value::F32(x)) if scalar.kind == Float => {
+        (T::Vector { size, scalar }, Value::F32(x)) if lenient && scalar.kind == Float => {
             put_f32s(data, offset, &vec![x; *size as usize])
         }
         (
@@ -386,6 +390,7 @@ pub fn bind_roles<'p>(
         .collect();
     let mut buffers: Vec<UniformBuffer> = Vec::new();
     let mut resources: Vec<Resource> = Vec::new();
+    let lenient = roles.by == roles::Binding::Roles;
     let mut bound: Vec<(String, Quantity)> = Vec::new();
     let mut missing_lights: Vec<&'static str> = Vec::new();
     let mut lit: Vec<usize> = Vec::new();
@@ -502,7 +507,13 @@ pub fn bind_roles<'p>(
         let inner = &unit.module.types[leaf.ty].inner;
         let Some(q) = a.quantity else {
             if let Some(v) = neutral(inner) {
-                let _ = write(&mut buffers[idx].data, leaf.offset as usize, inner, v);
+                let _ = write(
+                    &mut buffers[idx].data,
+                    leaf.offset as usize,
+                    inner,
+                    v,
+                    lenient,
+                );
             }
             continue;
         };
@@ -533,7 +544,13 @@ pub fn bind_roles<'p>(
                 zero_of(q)
             }
         };
-        if let Err(expected) = write(&mut buffers[idx].data, leaf.offset as usize, inner, v) {
+        if let Err(expected) = write(
+            &mut buffers[idx].data,
+            leaf.offset as usize,
+            inner,
+            v,
+            lenient,
+        ) {
             if !reported.contains(&a.path) {
                 reported.push(a.path.clone());
                 let declared = crate::reflect::type_name(

@@ -173,6 +173,17 @@ impl Roles {
         self.assigned.iter().find(|a| a.path == path)
     }
 
+    /// The most lights of one kind the program reads (1 for the course's uniforms), for the
+    /// reference to evaluate what the program was given.
+    pub fn lights_per_kind(&self) -> u32 {
+        self.assigned
+            .iter()
+            .filter(|a| a.quantity.is_some_and(|q| q.light_kind().is_some()))
+            .map(|a| a.light + 1)
+            .max()
+            .unwrap_or(1)
+    }
+
     pub fn has_errors(&self) -> bool {
         self.diagnostics.iter().any(Diagnostic::is_error)
     }
@@ -648,6 +659,22 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             .roles
             .values()
             .any(|(q, _)| matches!(q, Quantity::View | Quantity::ModelView));
+    // The course's `normalMatrix` is view-space in the lecture's program and world-space in the
+    // next homework's: the use decides (no view matrix read, no view-space lighting).
+    if options.by == Binding::Roles && !view {
+        for a in assigned.iter_mut() {
+            let course = defaults.uniform(&a.path) == Some(Quantity::NormalMatrix)
+                && profile.uniform(&a.path) == Some(Quantity::NormalMatrix);
+            if course && a.source == Source::Profile {
+                a.quantity = Some(Quantity::WorldNormalMatrix);
+                a.source = Source::Dataflow;
+                a.evidence = format!(
+                    "name `{}` (the course's normal matrix); the program reads no view matrix, so it lights in world space",
+                    a.path
+                );
+            }
+        }
+    }
     let cap_of = |kind: Option<Kind>| -> Option<u32> {
         groups
             .iter()
@@ -872,14 +899,26 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             };
             diagnostics.push(d);
         } else {
-            a.evidence = "nothing explains it; identity for a matrix, zero otherwise".into();
+            let matrix = a.ty.starts_with("mat");
+            a.evidence = if matrix {
+                "nothing explains it; bound to the identity".into()
+            } else {
+                "nothing explains it; bound to zero".into()
+            };
             let mut d = Diagnostic::warning(
                 "neutral-uniform",
                 format!("nothing says what uniform `{name}` ({}) is; it is bound to a neutral value", a.ty),
             )
             .with_help(format!("if it matters, add a profile line: `{name} = \"...\"` (see `shadecheck roles --emit-profile`)"));
             if let Some(s) = &a.decl {
-                d = d.with_span(s.clone(), "identity for a matrix, zero otherwise");
+                d = d.with_span(
+                    s.clone(),
+                    if matrix {
+                        "bound to the identity"
+                    } else {
+                        "bound to zero"
+                    },
+                );
             }
             diagnostics.push(d);
         }

@@ -419,11 +419,31 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
         return Guess::FillColor;
     }
     let ambient = has(&w, &["ambient", "amb"]);
-    if has(&w, &["ka"]) || material_ctx && ambient {
+    if has(&w, &["ka"])
+        || material_ctx && ambient
+        || ambient
+            && has(
+                &w,
+                &[
+                    "albedo",
+                    "reflectance",
+                    "coefficient",
+                    "material",
+                    "color",
+                    "colour",
+                ],
+            )
+            && !has(&w, &["light"])
+    {
         return Guess::Ka;
     }
     if ambient && has(&w, &["light", "intensity", "color", "colour"]) {
         return Guess::Ambient;
+    }
+    if has(&w, &["ks"])
+        || has(&w, &["specular", "spec"]) && !has(&w, &["power", "exponent", "shininess"])
+    {
+        return Guess::Ks;
     }
     if has(&w, &["kd"])
         || has(
@@ -441,11 +461,6 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
         || material_ctx && has(&w, &["color", "colour"])
     {
         return Guess::Kd;
-    }
-    if has(&w, &["ks"])
-        || has(&w, &["specular", "spec"]) && !has(&w, &["power", "exponent", "shininess"])
-    {
-        return Guess::Ks;
     }
     if is_exponent(&w) && shape == Shape::Float {
         return Guess::Ns;

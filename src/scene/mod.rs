@@ -162,6 +162,9 @@ pub struct Scene {
     /// The object's mesh in object space, built from `object.mesh` when the scene was loaded.
     /// Rebuild it (e.g. [`Mesh::sphere`]) if you change `object.mesh` afterwards.
     pub mesh: Mesh,
+    /// How many lights of each kind a program binds (1 for the course's uniforms; a program
+    /// with light arrays binds more, see `roles::Roles::lights_per_kind`).
+    pub lights_per_kind: u32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -385,6 +388,7 @@ impl Default for Scene {
                 depth_test: DEPTH_TEST,
             },
             mesh: Mesh::sphere(SPHERE_SLICES, SPHERE_STACKS, SPHERE_RADIUS),
+            lights_per_kind: 1,
         }
     }
 }
@@ -431,11 +435,12 @@ impl Scene {
         self.lights
             .iter()
             .filter(|l| {
-                let first = !seen.contains(&l.kind());
-                if first {
+                let n = seen.iter().filter(|k| **k == l.kind()).count() as u32;
+                let bound = n < self.lights_per_kind.max(1);
+                if bound {
                     seen.push(l.kind());
                 }
-                first
+                bound
             })
             .collect()
     }

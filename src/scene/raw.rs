@@ -204,6 +204,7 @@ fn resolve(raw: RawScene, base_dir: Option<&Path>) -> Result<Scene, SceneError> 
         lights,
         render,
         mesh,
+        lights_per_kind: 1,
     })
 }
 

@@ -153,7 +153,21 @@ pub fn classify(path: &Path, opts: &LoadOptions) -> Option<(Language, Option<Sta
         "vert" | "vs" => (Language::Glsl, Some(Stage::Vertex)),
         "frag" | "fs" => (Language::Glsl, Some(Stage::Fragment)),
         "comp" => (Language::Glsl, Some(Stage::Compute)),
-        "glsl" => (Language::Glsl, opts.stage),
+        // `name.vs.glsl`, `name.frag.glsl` (the SuperBible's naming): the inner extension.
+        "glsl" => {
+            let inner = path
+                .file_stem()
+                .and_then(|s| Path::new(s).extension())
+                .and_then(|e| e.to_str())
+                .map(str::to_ascii_lowercase);
+            let stage = match inner.as_deref() {
+                Some("vert" | "vs" | "vertex") => Some(Stage::Vertex),
+                Some("frag" | "fs" | "fragment") => Some(Stage::Fragment),
+                Some("comp" | "cs") => Some(Stage::Compute),
+                _ => None,
+            };
+            (Language::Glsl, opts.stage.or(stage))
+        }
         "wgsl" => (Language::Wgsl, None),
         "spv" => (Language::SpirV, None),
         _ => return None,
