@@ -64,6 +64,17 @@ pub struct GradeArgs {
     /// on the finest sphere needs (default: the lecture's 32x32 sphere).
     #[arg(long, value_name = "E")]
     error_budget: Option<f64>,
+    /// How to bind each submission: `names`, by the reference's uniform names, as a fixed host
+    /// program sets them (GL's rule: `ks` is not `Ks`); `roles`, by the submission's own
+    /// inferred roles, for courses where students write their own host.
+    #[arg(long, value_enum, default_value = "names")]
+    bind: BindArg,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum BindArg {
+    Names,
+    Roles,
 }
 
 #[derive(clap::Args)]
@@ -274,6 +285,13 @@ fn outputs(
                 summary.crash,
                 summary.mean_score
             );
+            eprintln!(
+                "note: submissions bound {}",
+                match job.bind {
+                    shadecheck::roles::Binding::Names => "by the reference's uniform names (--bind roles: by each one's inferred roles)",
+                    shadecheck::roles::Binding::Roles => "by each one's own inferred roles (--bind roles)",
+                }
+            );
             for s in &summary.skipped_scenes {
                 eprintln!("note: scene {} skipped: {}", s.scene, s.reason);
             }
@@ -322,6 +340,10 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
         config,
         timeout_s: args.timeout,
         error_budget: args.error_budget,
+        bind: match args.bind {
+            BindArg::Names => shadecheck::roles::Binding::Names,
+            BindArg::Roles => shadecheck::roles::Binding::Roles,
+        },
     };
     let (job, job_json) = match batch::setup(&args.reference, &opts, &out) {
         Ok(j) => j,

@@ -902,3 +902,60 @@ fn hostile_submissions_never_leak_the_graders_files() {
         "{notes}"
     );
 }
+
+/// A class renamed in other courses' styles (`fixtures/class-renamed`): by default (names, as
+/// the course's host binds) every submission is an `unbound-uniform` error; `--bind roles`
+/// binds each by its own roles and gives the verdicts and terms the course-named originals get.
+#[test]
+fn renamed_class_with_bind_roles_gets_the_originals_verdicts() {
+    let (original, _, _) = full_run();
+    let _t = turn();
+    let renamed = "fixtures/class-renamed/submissions";
+    let out = common::scratch_dir("grade-renamed-names");
+    let by_names = json_of(&run(grade_cmd(renamed, &out, &["--format", "json"])));
+    for s in by_names["submissions"].as_array().unwrap() {
+        assert_eq!(s["status"], "error", "{}: by names", s["name"]);
+        assert_eq!(s["bound_by"], "names");
+        assert!(
+            s["diagnostics"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|d| d["code"] == "unbound-uniform"),
+            "{}",
+            s["name"]
+        );
+    }
+    let out = common::scratch_dir("grade-renamed-roles");
+    let by_roles = json_of(&run(grade_cmd(
+        renamed,
+        &out,
+        &["--format", "json", "--bind", "roles"],
+    )));
+    let subs = by_roles["submissions"].as_array().unwrap();
+    assert_eq!(subs.len(), 5);
+    for s in subs {
+        let name = s["name"].as_str().unwrap();
+        let o = submission(original, name);
+        assert_eq!(s["bound_by"], "roles");
+        assert_eq!(s["status"], o["status"], "{name}: {}", s["message"]);
+        let verdicts = |x: &Value| -> Vec<(String, String)> {
+            x["terms"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|t| (t["term"].to_string(), t["verdict"].to_string()))
+                .collect()
+        };
+        assert_eq!(verdicts(s), verdicts(o), "{name}: terms");
+        let passed = |x: &Value| -> Vec<bool> {
+            x["scenes"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|sc| sc["passed"].as_bool().unwrap())
+                .collect()
+        };
+        assert_eq!(passed(s), passed(o), "{name}: scenes");
+    }
+}

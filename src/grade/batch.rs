@@ -139,6 +139,8 @@ pub struct SetupOptions {
     pub timeout_s: f64,
     /// Model each scene's sphere only as finely as this mean FLIP needs (a reference program only).
     pub error_budget: Option<f64>,
+    /// How submissions are bound (see [`Job::bind`]).
+    pub bind: crate::roles::Binding,
 }
 
 /// The light kinds a program reads, from what binding it resolves.
@@ -326,6 +328,7 @@ pub fn setup(
         timeout_s: opts.timeout_s,
         reference_hash: h.hex(),
         reference_sources,
+        bind: opts.bind,
     };
     let json = serde_json::to_vec_pretty(&job).expect("a job serializes");
     write_atomic(&out.job(), &json)?;

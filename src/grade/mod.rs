@@ -292,6 +292,14 @@ pub struct Job {
     /// [`sources_hash`] of the reference program (empty for an image reference).
     #[serde(default)]
     pub reference_sources: String,
+    /// How submissions are bound: by the reference's uniform names (a fixed host, GL's rule)
+    /// or by each submission's own inferred roles (`grade --bind roles`).
+    #[serde(default = "names")]
+    pub bind: crate::roles::Binding,
+}
+
+fn names() -> crate::roles::Binding {
+    crate::roles::Binding::Names
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -380,6 +388,9 @@ pub struct SubmissionResult {
     pub lint_text: String,
     /// Wall time of the child, seconds.
     pub elapsed_s: f64,
+    /// How the submission was bound (`names` or `roles`).
+    #[serde(default = "names")]
+    pub bound_by: crate::roles::Binding,
     /// Where the child's time went.
     #[serde(default)]
     pub timings: Timings,
@@ -414,6 +425,7 @@ impl SubmissionResult {
             diagnostics_text: String::new(),
             lint_text: String::new(),
             elapsed_s: 0.0,
+            bound_by: crate::roles::Binding::Names,
             timings: Timings::default(),
             fingerprint: fingerprint.to_string(),
             sources: String::new(),

@@ -113,6 +113,7 @@ fn grade_phases(
     let mut db = SourceDb::new();
     let mut diags: Vec<Diagnostic> = Vec::new();
     let mut result = SubmissionResult::new(name, Status::Error, &fingerprint(job_json, dir));
+    result.bound_by = job.bind;
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
     let finish = |mut r: SubmissionResult, db: &SourceDb, diags: &[Diagnostic]| {
         r.diagnostics = json_diags(db, diags);
@@ -253,7 +254,18 @@ fn grade_phases(
         let mut ready: Option<render::gpu::Prepared> = None;
         for (spec, scene) in job.scenes.iter().zip(prepared) {
             let t = Instant::now();
-            let bound = match render::bind(&program, &scene, &profile) {
+            let bound = match job.bind {
+                crate::roles::Binding::Names => render::bind(&program, &scene, &profile),
+                crate::roles::Binding::Roles => {
+                    let inferred = crate::roles::infer(
+                        &program,
+                        &profile,
+                        crate::roles::Options::ROLES_STRICT,
+                    );
+                    render::bind_roles(&program, &scene, &inferred, &profile)
+                }
+            };
+            let bound = match bound {
                 Ok(b) => b,
                 Err(d) => {
                     diags.extend(d);

@@ -414,6 +414,7 @@ fn job() -> Job {
         timeout_s: 10.0,
         reference_hash: "0".into(),
         reference_sources: String::new(),
+        bind: crate::roles::Binding::Names,
     }
 }
 

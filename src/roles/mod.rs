@@ -33,10 +33,11 @@ pub use profile::{Attribute, Profile, Quantity};
 use vocabulary::{AngleUnit, Field, Guess, Kind, Matrix, Shape};
 
 /// What binds a uniform.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Binding {
     /// Exact names only, as a fixed host program binds them (`glGetUniformLocation`).
+    #[default]
     Names,
     /// Names, then the vocabulary and dataflow.
     Roles,
@@ -171,6 +172,18 @@ pub struct Roles {
 impl Roles {
     pub fn get(&self, path: &str) -> Option<&Assigned> {
         self.assigned.iter().find(|a| a.path == path)
+    }
+
+    /// `profile` extended by every inferred role (leaf path = quantity), for the stages that
+    /// look roles up by name (lint's analysis and probes).
+    pub fn as_profile(&self, profile: &Profile) -> Profile {
+        let mut p = profile.clone();
+        for a in &self.assigned {
+            if let Some(q) = a.quantity {
+                p.uniforms.entry(a.path.clone()).or_insert(q);
+            }
+        }
+        p
     }
 
     /// The most lights of one kind the program reads (1 for the course's uniforms), for the

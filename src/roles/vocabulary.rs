@@ -321,14 +321,26 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
     let j: String = w.concat();
     let light_ctx = has(&ctx, LIGHT) || kind_of(&ctx).is_some();
     let material_ctx = has(&ctx, &["material", "mtl", "materials", "surface", "mat"]);
-    // The light word's place in a loose name: `dirLightDir` = `dir` + light + `dir`.
-    let at = w.iter().position(|x| LIGHT.contains(&x.as_str()));
+    // The light word's place in a loose name: `dirLightDir` = `dir` + light + `dir`; without
+    // one, a kind word stands for it (`sunDirection`, `lampColor`).
+    let at = w
+        .iter()
+        .position(|x| LIGHT.contains(&x.as_str()))
+        .or_else(|| {
+            w.iter().position(|x| {
+                matches!(
+                    x.as_str(),
+                    "sun" | "bulb" | "omni" | "spotlight" | "pointlight"
+                )
+            })
+        });
     if let Some(i) = at.filter(|_| !material_ctx) {
+        let named_kind = kind_of(&w[i..=i]);
         let (before, after) = (&w[..i], &w[i + 1..]);
         if has(before, &["ambient", "amb"]) {
             return Guess::Ambient;
         }
-        let mut kind = kind_of(before).or_else(|| kind_of(&ctx));
+        let mut kind = kind_of(before).or(named_kind).or_else(|| kind_of(&ctx));
         let mut f = field(after, shape);
         if f == Field::Unknown && after.is_empty() && before.is_empty() {
             f = field(&[], shape);

@@ -656,6 +656,9 @@ pub struct Site {
 pub mod dep {
     use crate::roles::profile::Quantity;
 
+    // One bit per quantity below bit 39 (39 is "none"), the flags from bit 40.
+    const _: () = assert!(Quantity::NAME.len() <= 39);
+
     pub const ATTR_POSITION: u64 = 1 << 40;
     pub const ATTR_NORMAL: u64 = 1 << 41;
     /// Depends on the direction to the viewer.
