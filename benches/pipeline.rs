@@ -1,7 +1,7 @@
 //! Criterion benchmarks of each stage on the course's programs: `cargo bench --bench pipeline`.
 //!
 //! check (load + dialect + naga parse/validate + link) of the lecture's Gouraud demo, the depth
-//! guard alone on the same two files, transpile
+//! guard alone on the same two files, role inference on two fixtures of other courses, transpile
 //! to SPIR-V and WGSL, a warm render + readback at 512x512, the f64 reference at 512x512, and
 //! FLIP on a 512x512 pair. Side-by-side ratios against other tools are in `scripts/bench-all.sh`.
 
@@ -54,6 +54,23 @@ fn benches(c: &mut Criterion) {
             }
         })
     });
+    // Role inference (issue target: at most 1 ms per program), beside the check it follows.
+    for case in [
+        "fixtures/roles/learnopengl_multiple",
+        "fixtures/roles/wgsl_uniform_struct",
+    ] {
+        let (_, p) = build(case);
+        let name = case.rsplit('/').next().unwrap_or(case);
+        c.bench_function(&format!("roles of {name} (vocabulary + dataflow)"), |b| {
+            b.iter(|| {
+                std::hint::black_box(shadecheck::roles::infer(
+                    &p,
+                    &Profile::default(),
+                    shadecheck::roles::Options::ROLES,
+                ))
+            })
+        });
+    }
     let (db, program) = build("shaders/glsl/phong");
     c.bench_function("transpile phong to SPIR-V", |b| {
         b.iter(|| transpile::transpile(&db, &program, Target::SpirV { flip_y: false }).unwrap())

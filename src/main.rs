@@ -1297,7 +1297,7 @@ fn run_inspect(
             return Ok(1);
         }
     };
-    let bound = match render::bind(&ins.program, &scene, &profile) {
+    let bound = match render::bind::bind_inferred(&ins.program, &scene, &profile) {
         Ok(b) => b,
         Err(d) => {
             eprint!(

@@ -274,7 +274,7 @@ pub fn render_quantities(
     let mut frames = Vec::new();
     for (class, site) in chosen {
         let inspected = rewrite(db, program, site.stage(), site.line)?;
-        let bound = render::bind(&inspected.program, scene, profile)
+        let bound = render::bind::bind_inferred(&inspected.program, scene, profile)
             .map_err(|d| PixelError::Render(render::bind::messages(&d)))?;
         let frame = renderer
             .render(&bound, scene)

@@ -196,6 +196,9 @@ pub(crate) struct RuleCx<'a> {
     pub program: &'a Program,
     pub analysis: &'a Analysis,
     pub live: BTreeSet<u32>,
+    /// The program reads no model matrix (an MVP alone): its host's model matrix is the
+    /// identity, so object space is world space.
+    pub object_is_world: bool,
 }
 
 impl RuleCx<'_> {
@@ -263,15 +266,28 @@ pub fn lint_with_probes(
     profile: &Profile,
     opts: &LintOptions,
 ) -> (Vec<Finding>, Option<probe::ProbeRun>) {
+    // Every rule reads the roles table render binds by, so other courses' names are linted
+    // as the course's are.
+    let roles = crate::roles::infer(program, profile, crate::roles::Options::ROLES);
+    let role_profile = roles.as_profile(profile);
+    let profile = &role_profile;
     let started = std::time::Instant::now();
     let analysis = analysis::analyze(db, program, profile);
     let analysis_ms = started.elapsed().as_secs_f64() * 1e3;
     let live = analysis.live();
+    let object_is_world = !roles.assigned.iter().any(|a| {
+        use crate::roles::Quantity as Q;
+        matches!(
+            a.quantity,
+            Some(Q::World | Q::ModelView | Q::NormalMatrix | Q::WorldNormalMatrix)
+        )
+    });
     let cx = RuleCx {
         db,
         program,
         analysis: &analysis,
         live,
+        object_is_world,
     };
     let mut out = Vec::new();
     out.extend(specular::check(&cx));

@@ -54,6 +54,9 @@ pub(crate) fn check(cx: &RuleCx<'_>) -> Vec<Finding> {
         } else {
             (right.0, left.0)
         };
+        if cx.object_is_world && (a, b) == (Space::Object, Space::World) {
+            continue;
+        }
         groups.entry((*op as u8, a, b)).or_default().push(e);
     }
     let mut out = Vec::new();

@@ -361,8 +361,8 @@ impl RenderJob {
             }
         };
         let draw = |p: &Program| -> Result<render::Frame, String> {
-            let bound =
-                render::bind(p, scene, &self.profile).map_err(|d| render::bind::messages(&d))?;
+            let bound = render::bind::bind_inferred(p, scene, &self.profile)
+                .map_err(|d| render::bind::messages(&d))?;
             renderer.render(&bound, scene).map_err(|e| e.to_string())
         };
         let main = match self.inspect {

@@ -167,6 +167,12 @@ fn value(q: Quantity, light: u32, cap: Option<u32>, scene: &Scene) -> Option<Val
             0.0,
         ),
         SpotLightPos => Value::Vec3(spot?.position, 1.0),
+        SpotLightPosView => Value::Vec3(scene.view_matrix().transform_point3(spot?.position), 1.0),
+        SpotLightDirView => {
+            Value::Vec3(scene.view_matrix().transform_vector3(spot?.direction), 0.0)
+        }
+        DirLightDirView => Value::Vec3(scene.view_matrix().transform_vector3(dir?.direction), 0.0),
+        CameraPosView => Value::Vec3(Vec3::ZERO, 1.0),
         SpotLightDir => Value::Vec3(spot?.direction, 0.0),
         SpotLightIntensity => Value::Vec3(spot?.intensity, 0.0),
         SpotLightColour => {
@@ -365,6 +371,17 @@ pub fn bind<'p>(
     profile: &Profile,
 ) -> Result<Bound<'p>, Vec<Diagnostic>> {
     let roles = roles::infer(program, profile, roles::Options::NAMES);
+    bind_roles(program, scene, &roles, profile)
+}
+
+/// [`bind_roles`] with the roles inferred for `program` (what nothing explains is neutral): how
+/// render, preview and inspect bind.
+pub fn bind_inferred<'p>(
+    program: &'p Program,
+    scene: &Scene,
+    profile: &Profile,
+) -> Result<Bound<'p>, Vec<Diagnostic>> {
+    let roles = roles::infer(program, profile, roles::Options::ROLES);
     bind_roles(program, scene, &roles, profile)
 }
 

@@ -837,6 +837,13 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
                         describe(*field),
                         kind.name()
                     );
+                    if *field == Field::Colour && kind != Kind::Directional {
+                        ev.push_str(if attenuated {
+                            "; its light has attenuation terms, so the intensity"
+                        } else {
+                            "; no attenuation terms beside it, so the colour at the object (I / d²)"
+                        });
+                    }
                     if let (Field::Cone { .. }, Some(u)) = (field, inf.unit_by_use) {
                         ev.push_str(match u {
                             AngleUnit::Degrees => "; passed to `radians`, so in degrees",
@@ -853,6 +860,32 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             a.quantity = Some(q);
             a.source = Source::Name;
             a.evidence = evidence;
+        }
+    }
+
+    // A program with a model-view matrix and no view, world or view-projection matrix lights in
+    // view space: its host can only have passed its light and camera uniforms in view space.
+    let reads = |qs: &[Quantity]| {
+        assigned
+            .iter()
+            .any(|a| a.quantity.is_some_and(|q| qs.contains(&q)))
+            || overrides.roles.values().any(|(q, _)| qs.contains(q))
+    };
+    let view_only = options.by == Binding::Roles
+        && reads(&[Quantity::ModelView])
+        && !reads(&[Quantity::View, Quantity::World, Quantity::ViewProj]);
+    if view_only {
+        for a in assigned.iter_mut().filter(|a| a.source != Source::Profile) {
+            let to = match a.quantity {
+                Some(Quantity::PointLightPos) => Quantity::PointLightPosView,
+                Some(Quantity::SpotLightPos) => Quantity::SpotLightPosView,
+                Some(Quantity::SpotLightDir) => Quantity::SpotLightDirView,
+                Some(Quantity::DirLightDir) => Quantity::DirLightDirView,
+                Some(Quantity::CameraPos) => Quantity::CameraPosView,
+                _ => continue,
+            };
+            a.quantity = Some(to);
+            a.evidence.push_str("; the program lights in view space (a model-view matrix, no view or world matrix), so in view space");
         }
     }
 

@@ -65,6 +65,13 @@ pub enum Quantity {
     SpotLightColour,
     /// A point light's position in view space (`view * position`).
     PointLightPosView,
+    /// The spot light's position, its axis and the directional light's direction in view space,
+    /// for programs that light in view space with a model-view matrix alone.
+    SpotLightPosView,
+    SpotLightDirView,
+    DirLightDirView,
+    /// The camera in view space: the origin.
+    CameraPosView,
     /// LearnOpenGL's attenuation `1 / (c + l d + q d²)`: c = 0, l = 0, q = 1 is the lecture's 1/d².
     AttenuationConstant,
     AttenuationLinear,
@@ -114,6 +121,10 @@ impl Quantity {
         (Quantity::PointLightColour, "point_light_colour"),
         (Quantity::SpotLightColour, "spot_light_colour"),
         (Quantity::PointLightPosView, "point_light_position_view"),
+        (Quantity::SpotLightPosView, "spot_light_position_view"),
+        (Quantity::SpotLightDirView, "spot_light_direction_view"),
+        (Quantity::DirLightDirView, "dir_light_direction_view"),
+        (Quantity::CameraPosView, "camera_position_view"),
         (Quantity::AttenuationConstant, "attenuation_constant"),
         (Quantity::AttenuationLinear, "attenuation_linear"),
         (Quantity::AttenuationQuadratic, "attenuation_quadratic"),
@@ -174,7 +185,11 @@ impl Quantity {
             Q::Mvp => Some(maps(Space::Object, Space::Clip)),
             Q::ModelView => Some(maps(Space::Object, Space::View)),
             Q::ViewProj => Some(maps(Space::World, Space::Clip)),
-            Q::PointLightPosView => Some(SpaceRole::In(Space::View)),
+            Q::PointLightPosView
+            | Q::SpotLightPosView
+            | Q::SpotLightDirView
+            | Q::DirLightDirView
+            | Q::CameraPosView => Some(SpaceRole::In(Space::View)),
             Q::NormalMatrix => Some(normals(Space::Object, Space::View)),
             Q::WorldNormalMatrix => Some(normals(Space::Object, Space::World)),
             Q::DirLightDir
@@ -190,7 +205,7 @@ impl Quantity {
     pub fn light_kind(self) -> Option<&'static str> {
         use Quantity::*;
         match self {
-            DirLightDir | DirLightRadiance | DirLightCount => Some("directional"),
+            DirLightDir | DirLightRadiance | DirLightCount | DirLightDirView => Some("directional"),
             PointLightPos | PointLightIntensity | FillColor | PointLightColour
             | PointLightPosView | PointLightCount => Some("point"),
             SpotLightPos
@@ -203,7 +218,9 @@ impl Quantity {
             | SpotLightCosFalloffStart
             | SpotLightRadTotalWidth
             | SpotLightRadFalloffStart
-            | SpotLightCount => Some("spot"),
+            | SpotLightCount
+            | SpotLightPosView
+            | SpotLightDirView => Some("spot"),
             _ => None,
         }
     }

@@ -656,26 +656,26 @@ pub struct Site {
 pub mod dep {
     use crate::roles::profile::Quantity;
 
-    // One bit per quantity below bit 39 (39 is "none"), the flags from bit 40.
-    const _: () = assert!(Quantity::NAME.len() <= 39);
+    // One bit per quantity below bit 49 (49 is "none"), the flags from bit 50.
+    const _: () = assert!(Quantity::NAME.len() <= 49);
 
-    pub const ATTR_POSITION: u64 = 1 << 40;
-    pub const ATTR_NORMAL: u64 = 1 << 41;
+    pub const ATTR_POSITION: u64 = 1 << 50;
+    pub const ATTR_NORMAL: u64 = 1 << 51;
     /// Depends on the direction to the viewer.
-    pub const VIEW: u64 = 1 << 42;
+    pub const VIEW: u64 = 1 << 52;
     /// A specular contribution: `Ks`, or a `pow` of a view-dependent cosine or with `Ns`.
-    pub const SPEC: u64 = 1 << 43;
+    pub const SPEC: u64 = 1 << 53;
     /// Lighting (a cosine of a normal and a light direction) computed in the vertex stage.
-    pub const LIT_VERTEX: u64 = 1 << 44;
+    pub const LIT_VERTEX: u64 = 1 << 54;
     /// ... in the fragment stage.
-    pub const LIT_FRAGMENT: u64 = 1 << 45;
-    pub const UNKNOWN_UNIFORM: u64 = 1 << 46;
+    pub const LIT_FRAGMENT: u64 = 1 << 55;
+    pub const UNKNOWN_UNIFORM: u64 = 1 << 56;
 
     pub fn q(q: Quantity) -> u64 {
         let i = Quantity::NAME
             .iter()
             .position(|(x, _)| *x == q)
-            .unwrap_or(39);
+            .unwrap_or(49);
         1 << i
     }
     pub fn has(deps: u64, quantity: Quantity) -> bool {

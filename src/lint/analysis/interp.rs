@@ -1134,8 +1134,9 @@ impl<'a> Ctx<'a> {
             .unwrap_or(Av::V(Val::top()))
     }
 
-    /// A uniform's value tree: a block's members by name (as the renderer binds them), arrays of a
-    /// role's type keep the role, members of nested structs have none.
+    /// A uniform's value tree: each leaf's role by its GL path (`Ka`, `material.shininess`,
+    /// `lights[0].position`, as the roles stage names them); an array is one abstract element,
+    /// read with the roles of its first.
     fn uniform_tree(
         &self,
         name: Option<&str>,
@@ -1149,17 +1150,29 @@ impl<'a> Ctx<'a> {
                 members
                     .iter()
                     .map(|m| {
-                        let n = if top { m.name.as_deref() } else { None };
-                        self.uniform_tree(n, m.ty, site, false)
+                        let path = match (top, name, m.name.as_deref()) {
+                            (true, _, n) => n.map(str::to_string),
+                            (false, Some(p), Some(n)) => Some(format!("{p}.{n}")),
+                            _ => None,
+                        };
+                        self.uniform_tree(path.as_deref(), m.ty, site, false)
                     })
                     .collect(),
             ),
             TypeInner::Array { base, .. } => {
-                Av::A(Box::new(self.uniform_tree(name, *base, site, false)))
+                let first = name.map(|n| format!("{n}[0]"));
+                Av::A(Box::new(self.uniform_tree(
+                    first.as_deref(),
+                    *base,
+                    site,
+                    false,
+                )))
             }
             _ => {
                 let q = name.and_then(|n| self.profile.uniform(n));
-                Av::V(self.role_val(q, name, site.clone()))
+                // The word the rules look at is the leaf's own name.
+                let leaf = name.map(|n| n.rsplit('.').next().unwrap_or(n));
+                Av::V(self.role_val(q, leaf, site.clone()))
             }
         }
     }

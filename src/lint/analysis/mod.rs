@@ -111,24 +111,55 @@ pub fn uniform_decl(
     member_span(program, unit, block_ty, name)
 }
 
-/// Every uniform with a role, with its declaration.
+/// Every uniform leaf with a role (by its GL path, as the roles stage names it; an array by its
+/// first element), with its declaration.
 fn declared(program: &Program, profile: &Profile) -> Vec<(Quantity, String, Option<Span>)> {
+    fn leaves(
+        module: &naga::Module,
+        ty: naga::Handle<naga::Type>,
+        path: String,
+        out: &mut Vec<String>,
+        depth: u32,
+    ) {
+        if depth > 16 {
+            return;
+        }
+        match &module.types[ty].inner {
+            naga::TypeInner::Struct { members, .. } => {
+                for m in members {
+                    if let Some(n) = &m.name {
+                        leaves(module, m.ty, format!("{path}.{n}"), out, depth + 1);
+                    }
+                }
+            }
+            naga::TypeInner::Array { base, .. } => {
+                leaves(module, *base, format!("{path}[0]"), out, depth + 1)
+            }
+            _ => out.push(path),
+        }
+    }
     let mut out: Vec<(Quantity, String, Option<Span>)> = Vec::new();
     for (ui, unit) in program.units.iter().enumerate() {
         for (_, g) in unit.module.global_variables.iter() {
             if g.space != naga::AddressSpace::Uniform {
                 continue;
             }
-            let names: Vec<String> = match &unit.module.types[g.ty].inner {
+            let mut names: Vec<String> = Vec::new();
+            match &unit.module.types[g.ty].inner {
                 naga::TypeInner::Struct { members, .. } => {
-                    members.iter().filter_map(|m| m.name.clone()).collect()
+                    for m in members {
+                        if let Some(n) = &m.name {
+                            leaves(&unit.module, m.ty, n.clone(), &mut names, 0);
+                        }
+                    }
                 }
-                _ => g.name.clone().into_iter().collect(),
-            };
+                _ => names.extend(g.name.clone()),
+            }
             for n in names {
                 if let Some(q) = profile.uniform(&n) {
                     if !out.iter().any(|(_, m, _)| *m == n) {
-                        let span = uniform_decl(program, ui, g.ty, &n);
+                        let root = n.split(['.', '[']).next().unwrap_or(&n);
+                        let span = uniform_decl(program, ui, g.ty, root);
                         out.push((q, n, span));
                     }
                 }
