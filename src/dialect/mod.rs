@@ -31,7 +31,7 @@
 pub mod consts;
 pub mod scan;
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::ops::Range;
 
 use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
@@ -40,6 +40,14 @@ use scan::{Decl, Storage};
 
 /// Name of the synthesized block for loose uniforms (an identifier no course shader uses).
 pub const DEFAULT_BLOCK: &str = "_DefaultUniforms";
+
+/// Names of the padding members the default block gets around small structs (std140).
+pub const PAD_PREFIX: &str = "_shadecheck_pad";
+
+/// Whether a block member is padding the dialect added.
+pub fn is_padding(name: &str) -> bool {
+    name.starts_with(PAD_PREFIX)
+}
 
 /// One piece of rewritten text and where it came from.
 #[derive(Debug, Clone)]
@@ -847,14 +855,41 @@ fn rewrite_uniforms<'a>(
         .collect();
     let mut by_name: HashMap<String, usize> = HashMap::new();
     let mut struct_src: HashMap<String, (FileId, Range<usize>)> = HashMap::new();
+    // Structs of scalars and vec2s only (samplers moved out): naga lays them out 4- or 8-aligned
+    // even in a std140 block, where GL rounds a struct's alignment and size up to 16 (and naga's
+    // validator then refuses the block); the block pads around members of these types.
+    let mut small_structs: HashSet<String> = HashSet::new();
     for &i in gl {
         let u = &units[i];
         for d in &u.scan.decls {
             match d {
-                Decl::Struct { name, stmt, .. } => {
+                Decl::Struct {
+                    name,
+                    stmt,
+                    members: fields,
+                } => {
                     struct_src
                         .entry(name.clone())
                         .or_insert((u.file, stmt.clone()));
+                    let small = fields
+                        .iter()
+                        .filter(|f| !is_opaque_type(&f.ty_name))
+                        .all(|f| {
+                            matches!(
+                                f.ty_name.as_str(),
+                                "float"
+                                    | "int"
+                                    | "uint"
+                                    | "bool"
+                                    | "vec2"
+                                    | "ivec2"
+                                    | "uvec2"
+                                    | "bvec2"
+                            )
+                        });
+                    if small {
+                        small_structs.insert(name.clone());
+                    }
                 }
                 Decl::Var {
                     storage: Storage::Uniform,
@@ -1033,8 +1068,15 @@ fn rewrite_uniforms<'a>(
             pieces.push(Piece::Synth(format!(
                 "layout(std140, binding = {binding}) uniform {DEFAULT_BLOCK} {{\n"
             )));
+            let mut pads = 0;
             for ((file, ty, decl), m) in member_src.iter().zip(&members) {
                 let (text, c) = (texts[file], &consts[file]);
+                let base = m.ty.split('[').next().unwrap_or("").trim();
+                let small = small_structs.contains(base);
+                if small {
+                    pieces.push(Piece::Synth(format!("vec4 {PAD_PREFIX}{pads};\n")));
+                    pads += 1;
+                }
                 match bool_storage(&m.ty) {
                     Some((stored, _)) => pieces.push(Piece::Synth(stored.into())),
                     None => pieces.extend(resolved_text(*file, text, c, ty.clone()).0),
@@ -1042,6 +1084,10 @@ fn rewrite_uniforms<'a>(
                 pieces.push(Piece::Synth(" ".into()));
                 pieces.extend(resolved_text(*file, text, c, decl.clone()).0);
                 pieces.push(Piece::Synth(";\n".into()));
+                if small {
+                    pieces.push(Piece::Synth(format!("vec4 {PAD_PREFIX}{pads};\n")));
+                    pads += 1;
+                }
             }
             pieces.push(Piece::Synth("};\n".into()));
             edits.push(Edit {

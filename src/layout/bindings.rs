@@ -472,6 +472,9 @@ fn named_uniforms(
                 let decls = program.default_block.as_ref();
                 for mem in members {
                     let name = mem.name.clone().unwrap_or_default();
+                    if crate::dialect::is_padding(&name) {
+                        continue;
+                    }
                     let decl = decls.and_then(|d| d.members.iter().find(|x| x.name == name));
                     let mut n = named(name, mem.ty, decl.map(|d| d.decl.clone()));
                     if let Some(d) = decl {

@@ -388,7 +388,10 @@ pub fn reflect(program: &Program) -> Reflection {
                     } else {
                         g.name.clone().or(block_name)
                     };
-                    for m in members {
+                    for m in members
+                        .iter()
+                        .filter(|m| !m.name.as_deref().is_some_and(crate::dialect::is_padding))
+                    {
                         add(
                             m.name.clone().unwrap_or_default(),
                             block_name.clone(),

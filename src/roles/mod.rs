@@ -368,6 +368,9 @@ fn leaves(program: &Program) -> (Vec<Leaf>, bool) {
                     }
                     for (i, m) in members.iter().enumerate() {
                         let mn = m.name.clone().unwrap_or_default();
+                        if crate::dialect::is_padding(&mn) {
+                            continue;
+                        }
                         let mut access = vec![i as u32];
                         w.walk(
                             &mn,
