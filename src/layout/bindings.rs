@@ -526,18 +526,47 @@ fn unbound(
     let names = provider_names(provider);
     let declared = named_uniforms(program, res, provider, skip);
     let mut suggested: Vec<String> = Vec::new();
+    // The renderer binds by roles: a uniform whose every leaf has one is provided, unless its
+    // name is one edit from a profile name (a host setting that name by name leaves it zero).
+    let inferred = match provider {
+        Provider::Profile(p) => Some(crate::roles::infer(
+            program,
+            p,
+            crate::roles::Options::ROLES,
+        )),
+        Provider::Manifest(_) => None,
+    };
+    let by_role = |name: &str| -> bool {
+        let Some(r) = &inferred else { return false };
+        let mut leaves = r.assigned.iter().filter(|a| {
+            a.path == name
+                || a.path
+                    .strip_prefix(name)
+                    .is_some_and(|rest| rest.starts_with(['.', '[']))
+        });
+        let near = r
+            .diagnostics
+            .iter()
+            .any(|d| d.code == "near-miss-name" && d.message.contains(&format!("`{name}`")));
+        let mut any = false;
+        let all = leaves.all(|a| {
+            any = true;
+            a.quantity.is_some()
+        });
+        any && all && !near
+    };
     // A uniform nothing reads needs no provider (`unused-uniform` says so).
     for n in declared.iter().filter(|n| !unread.contains(&n.name)) {
         match provider {
             Provider::Profile(p) => {
-                if p.uniform(&n.name).is_some() {
+                if p.uniform(&n.name).is_some() || by_role(&n.name) {
                     continue;
                 }
                 let d = Diagnostic::warning(
                     "unbound-uniform",
                     format!("uniform `{}` is not one the renderer's binding profile provides", n.name),
                 )
-                .with_note("`shadecheck render` binds uniforms by the course's names; a host with other names can list what it sets in a manifest (--host FILE)");
+                .with_note("`shadecheck render` binds uniforms by the course's names, then by the roles other names and their uses give (`shadecheck roles`); a host with other names can list what it sets in a manifest (--host FILE)");
                 let mut d = attach(d, n.span.clone(), "not in the binding profile", n.file);
                 if let Some(best) = suggest(&n.name, &names, &declared) {
                     d = d.with_help(format!(

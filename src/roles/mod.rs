@@ -182,6 +182,9 @@ impl Roles {
             if let Some(q) = a.quantity {
                 p.uniforms.entry(a.path.clone()).or_insert(q);
             }
+            if a.transposed {
+                p.transposed.insert(a.path.clone());
+            }
         }
         p
     }

@@ -272,6 +272,9 @@ pub enum Attribute {
 pub struct Profile {
     pub uniforms: BTreeMap<String, Quantity>,
     pub attributes: BTreeMap<String, Attribute>,
+    /// Matrices the host uploads transposed (a program that multiplies row vectors, `v * M`);
+    /// filled by the roles stage, not by profile files.
+    pub transposed: std::collections::BTreeSet<String>,
 }
 
 impl Default for Profile {
@@ -318,6 +321,7 @@ impl Default for Profile {
         Profile {
             uniforms,
             attributes,
+            transposed: Default::default(),
         }
     }
 }

@@ -1172,7 +1172,14 @@ impl<'a> Ctx<'a> {
                 let q = name.and_then(|n| self.profile.uniform(n));
                 // The word the rules look at is the leaf's own name.
                 let leaf = name.map(|n| n.rsplit('.').next().unwrap_or(n));
-                Av::V(self.role_val(q, leaf, site.clone()))
+                let mut v = self.role_val(q, leaf, site.clone());
+                // A matrix the host uploads transposed (the program multiplies row vectors).
+                if name.is_some_and(|n| self.profile.transposed.contains(n)) {
+                    if let Some(m) = v.mat.as_mut() {
+                        m.form = crate::lint::analysis::domain::Form::Transpose;
+                    }
+                }
+                Av::V(v)
             }
         }
     }
@@ -1257,7 +1264,13 @@ impl<'a> Ctx<'a> {
         }
         match q {
             Ka | Kd | Ks | Ambient | DirLightRadiance | PointLightIntensity
-            | SpotLightIntensity | FillColor => v.set_range(Iv::NONNEG),
+            | SpotLightIntensity | FillColor | LightAmbient | PointLightColour
+            | SpotLightColour => v.set_range(Iv::NONNEG),
+            // LearnOpenGL's `1 / (c + l d + q d²)`: non-negative terms, so the sum grows with d.
+            AttenuationConstant | AttenuationLinear | AttenuationQuadratic => {
+                v.set_range(Iv::NONNEG)
+            }
+            SpotLightCosTotalWidth | SpotLightCosFalloffStart => v.set_range(Iv::new(-1.0, 1.0)),
             Ns => {
                 v.lax = Iv::NONNEG;
                 v.strict = Iv::above(0.0, true);
