@@ -64,6 +64,9 @@ enum To {
 enum ModelArg {
     Phong,
     BlinnPhong,
+    /// LearnOpenGL's convention: per-light ambient with the light's falloff, a linear spot edge.
+    #[value(name = "learnopengl")]
+    LearnOpenGl,
 }
 
 impl From<ModelArg> for Model {
@@ -71,6 +74,7 @@ impl From<ModelArg> for Model {
         match m {
             ModelArg::Phong => Model::Phong,
             ModelArg::BlinnPhong => Model::BlinnPhong,
+            ModelArg::LearnOpenGl => Model::LearnOpenGl,
         }
     }
 }

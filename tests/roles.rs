@@ -47,6 +47,7 @@ fn model_of(dir: &Path) -> Option<Model> {
     match case.get("model").and_then(|m| m.as_str()) {
         Some("phong") => Some(Model::Phong),
         Some("blinn-phong") => Some(Model::BlinnPhong),
+        Some("learnopengl") => Some(Model::LearnOpenGl),
         Some(other) => panic!("{}: unknown model {other}", dir.display()),
         None => None,
     }

@@ -390,9 +390,9 @@ impl RenderJob {
             s => {
                 let model = sweep::model_of(&program.name);
                 let name = match (s, model) {
-                    (Split::Reference, Model::Phong) => "phong",
+                    (Split::Reference, Model::Phong | Model::LearnOpenGl) => "phong",
                     (Split::Reference, Model::BlinnPhong) => "blinn_phong",
-                    (_, Model::Phong) => "gouraud_phong",
+                    (_, Model::Phong | Model::LearnOpenGl) => "gouraud_phong",
                     (_, Model::BlinnPhong) => "gouraud_blinn_phong",
                 };
                 shipped(name)

@@ -66,6 +66,13 @@ pub enum Model {
     Phong,
     /// `max(0, N·H)^n`, `H = normalize(L + V)`.
     BlinnPhong,
+    /// LearnOpenGL's convention ("Multiple lights"), from the scene's lecture quantities: each
+    /// light carries the ambient light and scales it with its own falloff,
+    /// `Σ f·(Ka·Ia + I·(Kd·max(0, N·L) + Ks·max(0, V·R)^n))` with `f = cone / d²` for a local
+    /// light (attenuation c, l, q = 0, 0, 1) and `f = 1` for a directional one, and a spot edge
+    /// linear in the cosine, `clamp((cos θ − cos total)/(cos start − cos total), 0, 1)`.
+    #[serde(rename = "learnopengl")]
+    LearnOpenGl,
 }
 
 impl Model {
@@ -399,12 +406,51 @@ impl Shader {
 
     fn shade(&self, p: DVec3, n: DVec3) -> DVec3 {
         let v = self.view_dir(p, n);
-        let mut color = self.ka * self.ambient;
+        let learnopengl = self.model == Model::LearnOpenGl;
+        let mut color = if learnopengl {
+            DVec3::ZERO
+        } else {
+            self.ka * self.ambient
+        };
         for light in &self.lights {
             let t = self.light_terms(light, p, n, v);
+            if learnopengl {
+                color += self.ka * self.ambient * self.falloff(light, p, n);
+            }
             color += t.diffuse + t.specular;
         }
         color
+    }
+
+    /// A light's attenuation and cone at `p` (1 for a directional light), as the spot edge of
+    /// this model has it.
+    fn falloff(&self, light: &ShaderLight, p: DVec3, n: DVec3) -> f64 {
+        match *light {
+            ShaderLight::Directional { .. } => 1.0,
+            ShaderLight::Local { position, cone, .. } => {
+                let to_light = position - p;
+                let d2 = to_light.length_squared();
+                let l = if d2 > 0.0 { to_light / d2.sqrt() } else { n };
+                let edge = cone.map_or(1.0, |(axis, cos_total, cos_start)| {
+                    self.edge(cos_total, cos_start, (-l).dot(axis))
+                });
+                edge / d2.max(MIN_DISTANCE_SQUARED)
+            }
+        }
+    }
+
+    /// The spot cone's edge: the lecture's smoothstep, or LearnOpenGL's linear clamp.
+    fn edge(&self, cos_total: f64, cos_start: f64, cos_theta: f64) -> f64 {
+        match self.model {
+            Model::LearnOpenGl => {
+                if cos_start == cos_total {
+                    f64::from(u8::from(cos_theta >= cos_total))
+                } else {
+                    ((cos_theta - cos_total) / (cos_start - cos_total)).clamp(0.0, 1.0)
+                }
+            }
+            _ => smoothstep(cos_total, cos_start, cos_theta),
+        }
     }
 
     fn view_dir(&self, p: DVec3, n: DVec3) -> DVec3 {
@@ -426,7 +472,7 @@ impl Shader {
                 let l = if d2 > 0.0 { to_light / d2.sqrt() } else { n };
                 let mut radiance = intensity / d2.max(MIN_DISTANCE_SQUARED);
                 if let Some((axis, cos_total, cos_start)) = cone {
-                    radiance *= smoothstep(cos_total, cos_start, (-l).dot(axis));
+                    radiance *= self.edge(cos_total, cos_start, (-l).dot(axis));
                 }
                 (l, radiance)
             }
@@ -437,7 +483,7 @@ impl Shader {
         let len = sum.length();
         let h = if len > 0.0 { sum / len } else { DVec3::ZERO };
         let s = match self.model {
-            Model::Phong => v.dot(r).max(0.0),
+            Model::Phong | Model::LearnOpenGl => v.dot(r).max(0.0),
             Model::BlinnPhong => n.dot(h).max(0.0),
         };
         LightTerms {
