@@ -18,6 +18,7 @@
 //! `Ns`, the light's distance, the camera, a non-uniform scale and compare images), added to the
 //! static finding of the same code or, when the analysis missed it, as a finding of their own.
 
+mod ambient;
 pub mod analysis;
 mod attenuation;
 mod diffuse;
@@ -125,6 +126,11 @@ pub const RULES: &[Rule] = &[
         code: "missing-specular",
         summary: "No specular term reaches the output (never read, constant zero, dropped or multiplied by zero).",
         help: "Add ks * I * max(0, V.R)^n (Blinn-Phong: max(0, N.H)^n) for every light to the output colour.",
+    },
+    Rule {
+        code: "missing-ambient",
+        summary: "An ambient quantity (Ka, the ambient light, a light's ambient colour) is declared, but no ambient term reaches the output.",
+        help: "Add the ambient term once: Ka * ambientLight (LearnOpenGL: light.ambient * material.ambient).",
     },
     Rule {
         code: "unclamped-pow",
@@ -291,6 +297,7 @@ pub fn lint_with_probes(
     };
     let mut out = Vec::new();
     out.extend(specular::check(&cx));
+    out.extend(ambient::check(&cx));
     out.extend(pow::check(&cx));
     out.extend(pow_zero::check(&cx));
     out.extend(diffuse::check(&cx));
