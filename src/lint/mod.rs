@@ -21,6 +21,7 @@
 mod ambient;
 pub mod analysis;
 mod attenuation;
+mod cone_units;
 mod diffuse;
 mod normal_matrix;
 mod pow;
@@ -131,6 +132,11 @@ pub const RULES: &[Rule] = &[
         code: "missing-ambient",
         summary: "An ambient quantity (Ka, the ambient light, a light's ambient colour) is declared, but no ambient term reaches the output.",
         help: "Add the ambient term once: Ka * ambientLight (LearnOpenGL: light.ambient * material.ambient).",
+    },
+    Rule {
+        code: "spot-cone-units",
+        summary: "A spot cone angle in the wrong unit: the cosine of a cosine, cos of degrees, a cosine compared with degrees, radians of radians.",
+        help: "Compare cosines: dot(-L, D) > cos(radians(angleInDegrees)).",
     },
     Rule {
         code: "unclamped-pow",
@@ -298,6 +304,7 @@ pub fn lint_with_probes(
     let mut out = Vec::new();
     out.extend(specular::check(&cx));
     out.extend(ambient::check(&cx));
+    out.extend(cone_units::check(&cx, &roles));
     out.extend(pow::check(&cx));
     out.extend(pow_zero::check(&cx));
     out.extend(diffuse::check(&cx));

@@ -162,7 +162,7 @@ fn is_ident(c: char) -> bool {
 }
 
 /// From a function name at `start`, the range up to its matching `)`.
-fn call_extent(text: &str, start: usize) -> Option<std::ops::Range<usize>> {
+pub(crate) fn call_extent(text: &str, start: usize) -> Option<std::ops::Range<usize>> {
     let rest = text.get(start..)?;
     let name_len = rest.find(|c: char| !is_ident(c))?;
     let after = &rest[name_len..];
@@ -187,7 +187,7 @@ fn call_extent(text: &str, start: usize) -> Option<std::ops::Range<usize>> {
 }
 
 /// The start of the function name whose first argument starts at `arg`.
-fn callee_before(text: &str, arg: usize) -> Option<usize> {
+pub(crate) fn callee_before(text: &str, arg: usize) -> Option<usize> {
     let before = text.get(..arg)?;
     let trimmed = before.trim_end_matches(|c: char| c.is_whitespace() || c == '(');
     if trimmed.len() == before.len() || !before[trimmed.len()..].contains('(') {
