@@ -23,6 +23,7 @@ pub mod analysis;
 mod attenuation;
 mod cone_units;
 mod diffuse;
+mod diffuse_cosine;
 mod normal_matrix;
 mod pow;
 mod pow_zero;
@@ -147,6 +148,11 @@ pub const RULES: &[Rule] = &[
         code: "pow-zero-exponent",
         summary: "pow(0, y) with y <= 0 is reachable: undefined (NaN on lavapipe); real MTL files contain Ns 0.",
         help: "Guard the exponent, pow(x, max(Ns, 1e-4)), or skip the term where the base is 0.",
+    },
+    Rule {
+        code: "diffuse-cosine",
+        summary: "The diffuse colour is scaled by a cosine of other vectors than the normal and the light direction (R.V, N.H, N.V).",
+        help: "Use max(dot(N, L), 0.0) for the diffuse term.",
     },
     Rule {
         code: "unclamped-diffuse",
@@ -308,6 +314,7 @@ pub fn lint_with_probes(
     out.extend(pow::check(&cx));
     out.extend(pow_zero::check(&cx));
     out.extend(diffuse::check(&cx));
+    out.extend(diffuse_cosine::check(&cx));
     out.extend(unnormalized::check(&cx));
     out.extend(normal_matrix::check(&cx));
     out.extend(attenuation::check(&cx));

@@ -670,6 +670,11 @@ pub mod dep {
     /// ... in the fragment stage.
     pub const LIT_FRAGMENT: u64 = 1 << 55;
     pub const UNKNOWN_UNIFORM: u64 = 1 << 56;
+    /// A lighting cosine that is not `N·L` (`R·V`, `N·H`, `N·V`), until a `pow` makes it a
+    /// highlight: where it scales `Kd`, the diffuse term uses the wrong vectors.
+    pub const COS_OTHER: u64 = 1 << 57;
+    /// Made by `reflect` (the Phong reflection vector `R`).
+    pub const REFLECTED: u64 = 1 << 58;
 
     pub fn q(q: Quantity) -> u64 {
         let i = Quantity::NAME

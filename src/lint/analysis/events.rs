@@ -63,6 +63,11 @@ pub enum EventKind {
     UnclampedDiffuse {
         light: Light,
     },
+    /// `Kd` scaled by a lighting cosine of other vectors than the normal and the light
+    /// direction (`R·V`, `N·V`, `N·H`), not raised to a power.
+    DiffuseCosine {
+        cosine: Site,
+    },
     /// A normal or direction of non-unit length used in a cosine.
     UnnormalizedNormal {
         operand: Site,
@@ -92,6 +97,7 @@ impl EventKind {
             EventKind::UnclampedPow { .. } => "unclamped-pow",
             EventKind::PowZeroExponent { .. } => "pow-zero-exponent",
             EventKind::UnclampedDiffuse { .. } => "unclamped-diffuse",
+            EventKind::DiffuseCosine { .. } => "diffuse-cosine",
             EventKind::UnnormalizedNormal { .. } => "unnormalized-normal",
             EventKind::NormalMatrix { .. } => "normal-matrix",
             EventKind::MixedSpaces { .. } => "mixed-spaces",

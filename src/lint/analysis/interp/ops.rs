@@ -297,6 +297,15 @@ impl<'a> Ctx<'a> {
 
     fn mul(&mut self, f: &Frame<'a>, h: H, a: &Val, b: &Val, l: H, r: H) -> Val {
         let mut v = merged(&[a, b], true, self);
+        // `Kd * max(dot(R, V), 0)`: the diffuse factor is a cosine of the wrong vectors.
+        for (x, y, yh) in [(a, b, r), (b, a, l)] {
+            let kd = dep::has(x.deps, Quantity::Kd) && !dep::has(x.deps, Quantity::Ks);
+            if kd && y.deps & dep::COS_OTHER != 0 && !dep::has(y.deps, Quantity::Kd) {
+                let cosine = self.site(f, yh);
+                let t = self.event(f, h, EventKind::DiffuseCosine { cosine });
+                v.tags = join_tags(&v.tags, &[t]);
+            }
+        }
         v.key = hash_of(("mul", a.key.min(b.key), a.key.max(b.key)));
         if a.is_zero() || b.is_zero() {
             if (a.deps | b.deps) & dep::SPEC != 0 {
@@ -515,6 +524,9 @@ impl<'a> Ctx<'a> {
                 self.combine_spaces(f, h, (&x, args[0]), (&vals[1], args[1]), &mut v);
                 let n = &vals[1];
                 self.check_units(f, h, &[(n, args[1])], &mut v);
+                if fun == M::Reflect {
+                    v.deps |= dep::REFLECTED;
+                }
                 if fun == M::Reflect && x.unit == Unitness::Unit && n.unit == Unitness::Unit {
                     v.unit = Unitness::Unit;
                     v.set_range(Iv::UNIT);
@@ -653,6 +665,8 @@ impl<'a> Ctx<'a> {
 
     fn pow(&mut self, f: &Frame<'a>, h: H, args: &[H], vals: &[Val], v: &mut Val) {
         let (x, y) = (&vals[0], &vals[1]);
+        // A highlight: its base's cosine is no longer a diffuse candidate.
+        v.deps &= !dep::COS_OTHER;
         let range = |b: Iv, e: Iv| {
             if b.lo >= 0.0 {
                 if b.hi <= 1.0 && e.lo >= 0.0 {
@@ -751,6 +765,16 @@ impl<'a> Ctx<'a> {
         let both = a.deps | b.deps;
         if both & dep::ATTR_NORMAL != 0 && both & dep::light_geometry() != 0 {
             v.deps |= lit_bit;
+        }
+        // The highlight cosines, `R·V` and `N·H`, are a highlight's base, not a diffuse factor
+        // (`N·V` alone is not: a headlight at the camera makes it the diffuse cosine).
+        let other = both & dep::VIEW != 0
+            && (both & dep::REFLECTED != 0
+                || both & dep::ATTR_NORMAL != 0 && both & dep::light_geometry() != 0);
+        if light.is_none() && other {
+            v.deps |= dep::COS_OTHER;
+        } else {
+            v.deps &= !dep::COS_OTHER;
         }
         if let Some(light) = light {
             v.deps |= lit_bit;
