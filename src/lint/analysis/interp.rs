@@ -1270,7 +1270,8 @@ impl<'a> Ctx<'a> {
             AttenuationConstant | AttenuationLinear | AttenuationQuadratic => {
                 v.set_range(Iv::NONNEG)
             }
-            SpotLightCosTotalWidth | SpotLightCosFalloffStart => v.set_range(Iv::new(-1.0, 1.0)),
+            // Cosines of cone angles under 90 degrees (as the angles in degrees above).
+            SpotLightCosTotalWidth | SpotLightCosFalloffStart => v.set_range(Iv::new(0.0, 1.0)),
             Ns => {
                 v.lax = Iv::NONNEG;
                 v.strict = Iv::above(0.0, true);
