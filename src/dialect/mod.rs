@@ -401,6 +401,9 @@ pub struct DefaultMember {
     pub decl: Span,
     /// Stages that declare it.
     pub stages: Vec<Stage>,
+    /// Declared with an initializer (`uniform vec3 light_pos = vec3(100.0);`): the shader's own
+    /// value where the host sets none.
+    pub initialized: bool,
 }
 
 /// The block GL 3.3's loose uniforms live in.
@@ -930,6 +933,7 @@ fn rewrite_uniforms<'a>(
                             if !m.stages.contains(&u.stage) {
                                 m.stages.push(u.stage);
                             }
+                            m.initialized |= dd.init.is_some();
                         } else {
                             by_name.insert(dd.name.clone(), members.len());
                             members.push(DefaultMember {
@@ -937,6 +941,7 @@ fn rewrite_uniforms<'a>(
                                 ty: full_ty,
                                 decl: span,
                                 stages: vec![u.stage],
+                                initialized: dd.init.is_some(),
                             });
                             member_src.push((u.file, ty.clone(), dd.range.clone()));
                             resolved_ty.push(resolved);

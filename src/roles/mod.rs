@@ -143,6 +143,10 @@ pub struct Assigned {
     pub kind: Option<&'static str>,
     pub source: Source,
     pub evidence: String,
+    /// Declared with an initializer in the shader (GLSL): the shader's own constant where the
+    /// host sets none, so its space is the shader's, not the course host's.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub shader_default: bool,
     /// A matrix the program multiplies as `v * M` (row vectors): the host uploads it transposed.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub transposed: bool,
@@ -175,10 +179,14 @@ impl Roles {
     }
 
     /// `profile` extended by every inferred role (leaf path = quantity), for the stages that
-    /// look roles up by name (lint's analysis and probes).
+    /// look roles up by name (lint's analysis and probes). A uniform with an initializer in the
+    /// shader keeps no inferred role there: it is the shader's constant, in the shader's space.
     pub fn as_profile(&self, profile: &Profile) -> Profile {
         let mut p = profile.clone();
         for a in &self.assigned {
+            if a.shader_default && a.source != Source::Profile {
+                continue;
+            }
             if let Some(q) = a.quantity {
                 p.uniforms.entry(a.path.clone()).or_insert(q);
             }
@@ -549,6 +557,10 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             source: Source::Neutral,
             evidence: String::new(),
             transposed: false,
+            shader_default: program.default_block.as_ref().is_some_and(|b| {
+                let root = l.path.split(['.', '[']).next().unwrap_or("");
+                b.members.iter().any(|m| m.name == root && m.initialized)
+            }),
             decl: decl(program, l),
         };
         if let Some(q) = profile.uniform(&l.path) {
