@@ -25,6 +25,7 @@ mod cone_units;
 mod diffuse;
 mod diffuse_cosine;
 mod normal_matrix;
+mod position_direction;
 mod pow;
 mod pow_zero;
 pub mod probe;
@@ -153,6 +154,11 @@ pub const RULES: &[Rule] = &[
         code: "diffuse-cosine",
         summary: "The diffuse colour is scaled by a cosine of other vectors than the normal and the light direction (R.V, N.H, N.V).",
         help: "Use max(dot(N, L), 0.0) for the diffuse term.",
+    },
+    Rule {
+        code: "light-position-as-direction",
+        summary: "A point or spot light's position used as the direction towards the light (the surface point never subtracted).",
+        help: "Use normalize(lightPos - P), with P in the same space.",
     },
     Rule {
         code: "unclamped-diffuse",
@@ -315,6 +321,7 @@ pub fn lint_with_probes(
     out.extend(pow_zero::check(&cx));
     out.extend(diffuse::check(&cx));
     out.extend(diffuse_cosine::check(&cx));
+    out.extend(position_direction::check(&cx));
     out.extend(unnormalized::check(&cx));
     out.extend(normal_matrix::check(&cx));
     out.extend(attenuation::check(&cx));

@@ -675,6 +675,8 @@ pub mod dep {
     pub const COS_OTHER: u64 = 1 << 57;
     /// Made by `reflect` (the Phong reflection vector `R`).
     pub const REFLECTED: u64 = 1 << 58;
+    /// A point or spot light's position itself, normalized or not, where a direction belongs.
+    pub const POSITION_AS_DIRECTION: u64 = 1 << 59;
 
     pub fn q(q: Quantity) -> u64 {
         let i = Quantity::NAME

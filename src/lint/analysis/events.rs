@@ -63,6 +63,11 @@ pub enum EventKind {
     UnclampedDiffuse {
         light: Light,
     },
+    /// A light's position used as the direction towards it (`dot(N, normalize(lightPos))`).
+    PositionAsDirection {
+        light: Light,
+        operand: Site,
+    },
     /// `Kd` scaled by a lighting cosine of other vectors than the normal and the light
     /// direction (`R·V`, `N·V`, `N·H`), not raised to a power.
     DiffuseCosine {
@@ -98,6 +103,7 @@ impl EventKind {
             EventKind::PowZeroExponent { .. } => "pow-zero-exponent",
             EventKind::UnclampedDiffuse { .. } => "unclamped-diffuse",
             EventKind::DiffuseCosine { .. } => "diffuse-cosine",
+            EventKind::PositionAsDirection { .. } => "light-position-as-direction",
             EventKind::UnnormalizedNormal { .. } => "unnormalized-normal",
             EventKind::NormalMatrix { .. } => "normal-matrix",
             EventKind::MixedSpaces { .. } => "mixed-spaces",

@@ -776,6 +776,23 @@ impl<'a> Ctx<'a> {
         } else {
             v.deps &= !dep::COS_OTHER;
         }
+        // `dot(N, lightPos)` or `dot(N, normalize(lightPos))`: the surface point was never
+        // subtracted, so every point of the object gets the same direction.
+        for (n, x, xh) in [(a, b, args[1]), (b, a, args[0])] {
+            if !normal(n) {
+                continue;
+            }
+            let light = position_alone(x).or_else(|| {
+                (x.deps & dep::POSITION_AS_DIRECTION != 0)
+                    .then(|| light_of_position(x.deps))
+                    .flatten()
+            });
+            if let Some(light) = light {
+                let operand = self.site(f, xh);
+                let t = self.event(f, h, EventKind::PositionAsDirection { light, operand });
+                v.tags = join_tags(&v.tags, &[t]);
+            }
+        }
         if let Some(light) = light {
             v.deps |= lit_bit;
             if !self.log.first_cosine.iter().any(|(s, _)| *s == self.stage) {
@@ -797,6 +814,10 @@ impl<'a> Ctx<'a> {
                 let t = self.mix_event(f, h, (s, arg), (Space::View, h), MixOp::EyeAtOrigin);
                 v.tags = join_tags(&v.tags, &[t]);
             }
+        }
+        // `normalize(lightPos)`: a position with nothing subtracted.
+        if position_alone(x).is_some() {
+            v.deps |= dep::POSITION_AS_DIRECTION;
         }
         v.space = x.space;
         v.unit = Unitness::Unit;
@@ -868,4 +889,12 @@ fn zero_class(x: &Val, terms: Option<&[Term]>) -> Option<(ZeroClass, String)> {
             ),
         )
     })
+}
+
+/// The point or spot light whose position `x` is, unchanged but for a positive scale.
+fn position_alone(x: &Val) -> Option<Light> {
+    match x.lin.as_ref()?.terms.as_slice() {
+        [(Atom::LightPos(l @ (Light::Point | Light::Spot)), c)] if *c > 0.0 => Some(*l),
+        _ => None,
+    }
 }
