@@ -636,6 +636,13 @@ pub fn bind_roles<'p>(
                 .unwrap_or(io.name.clone());
             let attribute = profile
                 .attribute(&name)
+                .or_else(|| {
+                    roles
+                        .attributes
+                        .iter()
+                        .find(|(l, _, _)| *l == io.location)
+                        .map(|(_, a, _)| *a)
+                })
                 .or_else(|| roles::attribute(&name))
                 .or(match io.location {
                     0 => Some(Attribute::Position),

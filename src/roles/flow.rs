@@ -197,6 +197,8 @@ pub enum Factor {
     Uniform(Read),
     /// A value made from a vertex input (the position attribute).
     Vertex,
+    /// A WGSL entry point's argument (or a member of one), by index.
+    Argument(u32, Option<u32>),
 }
 
 impl Walker<'_> {
@@ -245,23 +247,37 @@ impl Walker<'_> {
                 if let Some(first) = components.first() {
                     self.factors(*first, depth + 1, &mut inner);
                 }
-                if inner.iter().any(|f| matches!(f, Factor::Uniform(_))) {
+                if inner
+                    .iter()
+                    .any(|f| matches!(f, Factor::Uniform(_) | Factor::Argument(..)))
+                {
                     out.extend(inner);
                 } else {
                     out.push(Factor::Vertex);
+                }
+            }
+            Expression::AccessIndex { base, index }
+                if matches!(self.f.expressions[base], Expression::FunctionArgument(_)) =>
+            {
+                if let Expression::FunctionArgument(i) = self.f.expressions[base] {
+                    out.push(Factor::Argument(i, Some(index)));
                 }
             }
             // A component or swizzle of a product (`vec3(M * p)`, `q.x`) is that product.
             Expression::Swizzle { vector: base, .. } | Expression::AccessIndex { base, .. } => {
                 let mut inner = Vec::new();
                 self.factors(base, depth + 1, &mut inner);
-                if inner.iter().any(|f| matches!(f, Factor::Uniform(_))) {
+                if inner
+                    .iter()
+                    .any(|f| matches!(f, Factor::Uniform(_) | Factor::Argument(..)))
+                {
                     out.extend(inner);
                 } else {
                     out.push(Factor::Vertex);
                 }
             }
-            Expression::FunctionArgument(_) | Expression::Splat { .. } => out.push(Factor::Vertex),
+            Expression::FunctionArgument(i) => out.push(Factor::Argument(i, None)),
+            Expression::Splat { .. } => out.push(Factor::Vertex),
             Expression::As { expr, .. } => self.factors(expr, depth + 1, out),
             _ => {}
         }
@@ -374,4 +390,88 @@ pub fn position_products(module: &naga::Module) -> Vec<Vec<Factor>> {
         }
     }
     out
+}
+
+/// Every product in a module's vertex-stage code (functions and vertex entry points), as
+/// factors, for finding which input a normal matrix multiplies.
+pub fn vertex_products(module: &naga::Module) -> Vec<Vec<Factor>> {
+    let mut out = Vec::new();
+    let fns = module.functions.iter().map(|(_, f)| f).chain(
+        module
+            .entry_points
+            .iter()
+            .filter(|e| e.stage == naga::ShaderStage::Vertex)
+            .map(|e| &e.function),
+    );
+    for f in fns {
+        let mut w = Walker {
+            f,
+            stores: HashMap::new(),
+            global_stores: HashMap::new(),
+        };
+        w.collect(&f.body);
+        for (h, e) in f.expressions.iter() {
+            if let Expression::Binary {
+                op: naga::BinaryOperator::Multiply,
+                ..
+            } = e
+            {
+                let mut factors = Vec::new();
+                w.factors(h, 0, &mut factors);
+                if factors.len() >= 2 {
+                    out.push(factors);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The location of the vertex input a factor reads: a GLSL input's private copy (stored from
+/// the entry point's argument), or a WGSL argument (or member).
+pub fn input_location(module: &naga::Module, factor: &Factor) -> Option<u32> {
+    let ep = module
+        .entry_points
+        .iter()
+        .find(|e| e.stage == naga::ShaderStage::Vertex)?;
+    let f = &ep.function;
+    let location = |i: u32, member: Option<u32>| -> Option<u32> {
+        let arg = f.arguments.get(i as usize)?;
+        let binding = match member {
+            None => arg.binding.as_ref(),
+            Some(m) => match &module.types[arg.ty].inner {
+                naga::TypeInner::Struct { members, .. } => {
+                    members.get(m as usize)?.binding.as_ref()
+                }
+                _ => None,
+            },
+        };
+        match binding {
+            Some(naga::Binding::Location { location, .. }) => Some(*location),
+            _ => None,
+        }
+    };
+    match factor {
+        Factor::Argument(i, m) => location(*i, *m),
+        Factor::Uniform(r)
+            if module.global_variables[r.global].space == naga::AddressSpace::Private =>
+        {
+            // The entry point copies its argument into the private global.
+            f.body.iter().find_map(|s| match s {
+                Statement::Store { pointer, value } => {
+                    let into = matches!(f.expressions[*pointer], Expression::GlobalVariable(g) if g == r.global);
+                    match (into, &f.expressions[*value]) {
+                        (true, Expression::FunctionArgument(i)) => location(*i, None),
+                        (true, Expression::AccessIndex { base, index }) => match f.expressions[*base] {
+                            Expression::FunctionArgument(i) => location(i, Some(*index)),
+                            _ => None,
+                        },
+                        _ => None,
+                    }
+                }
+                _ => None,
+            })
+        }
+        _ => None,
+    }
 }

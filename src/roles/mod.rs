@@ -166,6 +166,9 @@ fn quantity_name<S: serde::Serializer>(q: &Option<Quantity>, s: S) -> Result<S::
 pub struct Roles {
     pub by: Binding,
     pub unexplained: Unexplained,
+    /// Vertex inputs by use (location, attribute, evidence): the one the position product
+    /// carries into clip space is the position; the one a normal matrix multiplies the normal.
+    pub attributes: Vec<(u32, Attribute, String)>,
     pub leaves: Vec<Leaf>,
     pub assigned: Vec<Assigned>,
     /// Warnings (ambiguous, neutral, near-miss names) and, where unexplained leaves are errors,
@@ -995,7 +998,13 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             }
         }
     }
+    let attributes = if options.by == Binding::Roles {
+        attributes_by_use(program, &leaves, &assigned)
+    } else {
+        Vec::new()
+    };
     Roles {
+        attributes,
         by: options.by,
         unexplained: options.unexplained,
         leaves,
@@ -1070,7 +1079,7 @@ fn position_order(
                                 naga::TypeInner::Matrix { .. }
                             )
                     }),
-                    flow::Factor::Vertex => None,
+                    flow::Factor::Vertex | flow::Factor::Argument(..) => None,
                 };
                 match leaf.and_then(|l| firsts.iter().position(|f| f.path == l.path)) {
                     Some(i) => mats.push(i),
@@ -1126,6 +1135,69 @@ fn position_order(
         }
     }
     order
+}
+
+/// The vertex inputs the IR shows the use of: the position (the input of the clip-space
+/// product) and the normal (the input a normal-matrix role multiplies).
+fn attributes_by_use(
+    program: &Program,
+    leaves: &[Leaf],
+    assigned: &[Assigned],
+) -> Vec<(u32, Attribute, String)> {
+    let Some(vs) = program.entry(crate::source::Stage::Vertex) else {
+        return Vec::new();
+    };
+    let unit = &program.units[vs.unit];
+    let m = &unit.module;
+    let mut out: Vec<(u32, Attribute, String)> = Vec::new();
+    let inputs = |factors: &[flow::Factor]| -> Vec<u32> {
+        factors
+            .iter()
+            .filter_map(|f| flow::input_location(m, f))
+            .collect()
+    };
+    for factors in flow::position_products(m) {
+        if let [loc] = inputs(&factors).as_slice() {
+            if !out.iter().any(|(l, _, _)| l == loc) {
+                out.push((
+                    *loc,
+                    Attribute::Position,
+                    "it is carried into gl_Position".into(),
+                ));
+            }
+        }
+    }
+    let normal_matrix = |f: &flow::Factor| -> bool {
+        let flow::Factor::Uniform(r) = f else {
+            return false;
+        };
+        leaves.iter().any(|l| {
+            l.unit == vs.unit
+                && r.reads(l.global, &l.access)
+                && assigned.iter().any(|a| {
+                    a.path == l.path
+                        && matches!(
+                            a.quantity,
+                            Some(Quantity::NormalMatrix | Quantity::WorldNormalMatrix)
+                        )
+                })
+        })
+    };
+    for factors in flow::vertex_products(m) {
+        if !factors.iter().any(normal_matrix) {
+            continue;
+        }
+        if let [loc] = inputs(&factors).as_slice() {
+            if !out.iter().any(|(l, _, _)| l == loc) {
+                out.push((
+                    *loc,
+                    Attribute::Normal,
+                    "a normal matrix multiplies it".into(),
+                ));
+            }
+        }
+    }
+    out
 }
 
 /// A light kind named in a count's own words or context (`numPointLights`).
@@ -1218,6 +1290,16 @@ pub fn render_table(program: &str, roles: &Roles) -> String {
         line.push_str(&r[4]);
         out.push_str(line.trim_end());
         out.push('\n');
+    }
+    for (loc, attr, why) in &roles.attributes {
+        let what = match attr {
+            Attribute::Position => "position",
+            Attribute::Normal => "normal",
+            Attribute::Neutral => "neutral",
+        };
+        out.push_str(&format!(
+            "  vertex input at location {loc}: the {what} ({why})\n"
+        ));
     }
     out
 }
