@@ -449,6 +449,17 @@ fn decl(program: &Program, leaf: &Leaf) -> Option<Span> {
     member_span(program, leaf.unit, g.ty, root)
 }
 
+/// The number written in a light's own name (`pointLight1Pos`, `light_2_color`): its element
+/// where no array index says, as numbered uniforms are bound element by element.
+fn numbered(name: &str) -> Option<u32> {
+    let digits: String = name
+        .chars()
+        .skip_while(|c| !c.is_ascii_digit())
+        .take_while(|c| c.is_ascii_digit())
+        .collect();
+    digits.parse().ok().filter(|n| *n < 64)
+}
+
 /// What the vocabulary and the uses say about one leaf.
 struct Inferred {
     guess: Guess,
@@ -661,7 +672,8 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
         if let Field::Cone { unit, .. } = field {
             g.units.extend(unit_by_use.or(*unit));
         }
-        g.elements = g.elements.max(l.index.map_or(1, |i| i + 1));
+        let element = l.index.or_else(|| numbered(&l.name));
+        g.elements = g.elements.max(element.map_or(1, |i| i + 1));
     }
     for g in groups.values_mut() {
         if g.kind.is_none() {
@@ -800,6 +812,11 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
                 let g = &groups[&key];
                 let kind = g.kind.unwrap_or(Kind::Point);
                 a.kind = Some(kind.name());
+                if l.index.is_none() {
+                    if let Some(n) = numbered(&l.name) {
+                        a.light = n;
+                    }
+                }
                 let attenuated = g
                     .fields
                     .iter()
