@@ -178,7 +178,11 @@ fn uses_in(f: &Function, out: &mut Vec<(Read, Use)>) {
     }
 }
 
-/// Every telling use of a uniform in a module.
+/// Uses kept per module: evidence, not proof, so a hostile program's millionth `cos` adds
+/// nothing but time.
+const MAX_USES: usize = 10_000;
+
+/// Every telling use of a uniform in a module (the first [`MAX_USES`]).
 pub fn uses(module: &naga::Module) -> Vec<(Read, Use)> {
     let mut out = Vec::new();
     for (_, f) in module.functions.iter() {
@@ -187,6 +191,7 @@ pub fn uses(module: &naga::Module) -> Vec<(Read, Use)> {
     for ep in &module.entry_points {
         uses_in(&ep.function, &mut out);
     }
+    out.truncate(MAX_USES);
     out
 }
 

@@ -531,11 +531,20 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             format!("the program declares more than {MAX_LEAVES} uniform values; those past it are not bound"),
         ));
     }
-    let uses: Vec<Vec<(flow::Read, flow::Use)>> = if options.by == Binding::Roles {
+    // The telling uses of each unit, by the global they read.
+    type ByGlobal =
+        std::collections::HashMap<naga::Handle<naga::GlobalVariable>, Vec<(flow::Read, flow::Use)>>;
+    let uses: Vec<ByGlobal> = if options.by == Binding::Roles {
         program
             .units
             .iter()
-            .map(|u| flow::uses(&u.module))
+            .map(|u| {
+                let mut m = ByGlobal::new();
+                for (r, use_) in flow::uses(&u.module) {
+                    m.entry(r.global).or_default().push((r, use_));
+                }
+                m
+            })
             .collect()
     } else {
         Vec::new()
@@ -545,8 +554,9 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
 
     // One entry per path (a loose uniform both stages declare is one leaf).
     let mut firsts: Vec<&Leaf> = Vec::new();
+    let mut seen_paths: std::collections::HashSet<&str> = std::collections::HashSet::new();
     for l in &leaves {
-        if !firsts.iter().any(|f| f.path == l.path) {
+        if seen_paths.insert(l.path.as_str()) {
             firsts.push(l);
         }
     }
@@ -598,7 +608,7 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
         }
         let mut pow_exponent = false;
         let mut unit_by_use = None;
-        for (r, u) in &uses[l.unit] {
+        for (r, u) in uses[l.unit].get(&l.global).into_iter().flatten() {
             if r.reads(l.global, &l.access) {
                 match u {
                     flow::Use::PowExponent => pow_exponent = true,
@@ -1184,21 +1194,27 @@ fn attributes_by_use(
             }
         }
     }
+    // The normal-matrix leaves of the vertex unit, found once (a program may have thousands of
+    // leaves and products).
+    let normal_paths: std::collections::HashSet<&str> = assigned
+        .iter()
+        .filter(|a| {
+            matches!(
+                a.quantity,
+                Some(Quantity::NormalMatrix | Quantity::WorldNormalMatrix)
+            )
+        })
+        .map(|a| a.path.as_str())
+        .collect();
+    let normal_leaves: Vec<&Leaf> = leaves
+        .iter()
+        .filter(|l| l.unit == vs.unit && normal_paths.contains(l.path.as_str()))
+        .collect();
     let normal_matrix = |f: &flow::Factor| -> bool {
         let flow::Factor::Uniform(r) = f else {
             return false;
         };
-        leaves.iter().any(|l| {
-            l.unit == vs.unit
-                && r.reads(l.global, &l.access)
-                && assigned.iter().any(|a| {
-                    a.path == l.path
-                        && matches!(
-                            a.quantity,
-                            Some(Quantity::NormalMatrix | Quantity::WorldNormalMatrix)
-                        )
-                })
-        })
+        normal_leaves.iter().any(|l| r.reads(l.global, &l.access))
     };
     for factors in flow::vertex_products(m) {
         if !factors.iter().any(normal_matrix) {
