@@ -85,21 +85,13 @@ enum Value {
     I32(i32),
 }
 
-fn kind_of(l: &Light) -> &'static str {
-    match l {
-        Light::Directional(_) => "directional",
-        Light::Point(_) => "point",
-        Light::Spot(_) => "spot",
-    }
-}
-
 /// The `index`-th light of a kind, counting in scene order.
 fn nth_light<'s>(scene: &'s Scene, kind: &str, index: u32) -> Option<(usize, &'s Light)> {
     scene
         .lights
         .iter()
         .enumerate()
-        .filter(|(_, l)| kind_of(l) == kind)
+        .filter(|(_, l)| l.kind() == kind)
         .nth(index as usize)
 }
 
@@ -192,7 +184,7 @@ fn value(q: Quantity, light: u32, cap: Option<u32>, scene: &Scene) -> Option<Val
             scene
                 .lights
                 .iter()
-                .filter(|l| Some(kind_of(l)) == q.light_kind())
+                .filter(|l| Some(l.kind()) == q.light_kind())
                 .count(),
         ),
         LightCount => count(scene.lights.len()),
@@ -593,7 +585,7 @@ pub fn bind_roles<'p>(
 
     // Scene lights the shader cannot see.
     for kind in ["directional", "point", "spot"] {
-        let present = scene.lights.iter().any(|l| kind_of(l) == kind);
+        let present = scene.lights.iter().any(|l| l.kind() == kind);
         let read = bound
             .iter()
             .any(|(_, q)| q.light_kind() == Some(kind) && *q != Quantity::FillColor);
@@ -609,7 +601,7 @@ pub fn bind_roles<'p>(
         .lights
         .iter()
         .enumerate()
-        .filter(|(i, l)| !lit.contains(i) && read_kinds.contains(&kind_of(l)))
+        .filter(|(i, l)| !lit.contains(i) && read_kinds.contains(&l.kind()))
         .count();
     if extra > 0 {
         notes.push(Diagnostic::note(
