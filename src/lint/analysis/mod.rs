@@ -74,27 +74,7 @@ impl Analysis {
     }
 }
 
-/// Where a struct member's name is written inside the struct's declaration.
-pub fn member_span(
-    program: &Program,
-    unit: usize,
-    ty: naga::Handle<naga::Type>,
-    name: &str,
-) -> Option<Span> {
-    let u = &program.units[unit];
-    let r = u.module.types.get_span(ty).to_range()?;
-    let text = u.text.get(r.clone())?;
-    let at = text
-        .match_indices(name)
-        .find(|(i, _)| {
-            let before = text[..*i].chars().next_back();
-            let after = text[i + name.len()..].chars().next();
-            !before.is_some_and(|c| c.is_alphanumeric() || c == '_')
-                && !after.is_some_and(|c| c.is_alphanumeric() || c == '_')
-        })?
-        .0;
-    u.map.map(r.start + at..r.start + at + name.len())
-}
+pub use crate::roles::member_span;
 
 /// Where a uniform is declared: the GL default block's record, or the member of its block.
 pub fn uniform_decl(
