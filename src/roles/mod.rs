@@ -790,15 +790,7 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
         let (q, evidence) = match &guess {
             Guess::Matrix(m) => {
                 let q = match m {
-                    Matrix::World => Quantity::World,
-                    Matrix::View => Quantity::View,
-                    Matrix::Proj => Quantity::Proj,
-                    Matrix::Mvp => Quantity::Mvp,
-                    Matrix::ModelView => Quantity::ModelView,
-                    Matrix::ViewProj => Quantity::ViewProj,
-                    Matrix::Normal { world: true } => Quantity::WorldNormalMatrix,
-                    Matrix::Normal { world: false } if view => Quantity::NormalMatrix,
-                    Matrix::Normal { world: false } => {
+                    Matrix::Normal { world: false } if !view => {
                         a.quantity = Some(Quantity::WorldNormalMatrix);
                         a.source = Source::Dataflow;
                         a.evidence = format!(
@@ -807,6 +799,7 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
                         );
                         continue;
                     }
+                    m => m.quantity(),
                 };
                 (Some(q), named("a matrix"))
             }
@@ -1080,15 +1073,7 @@ fn position_order(
         assigned[i]
             .quantity
             .or_else(|| match &inferred[i].as_ref()?.guess {
-                Guess::Matrix(m) => Some(match m {
-                    Matrix::World => Quantity::World,
-                    Matrix::View => Quantity::View,
-                    Matrix::Proj => Quantity::Proj,
-                    Matrix::Mvp => Quantity::Mvp,
-                    Matrix::ModelView => Quantity::ModelView,
-                    Matrix::ViewProj => Quantity::ViewProj,
-                    Matrix::Normal { .. } => Quantity::NormalMatrix,
-                }),
+                Guess::Matrix(m) => Some(m.quantity()),
                 _ => None,
             })
     };

@@ -108,6 +108,24 @@ pub enum Matrix {
     },
 }
 
+impl Matrix {
+    /// The quantity its name says: a normal matrix whose words do not say world space is the
+    /// lecture's view-space one (the stage may still move it to world space by its use).
+    pub fn quantity(self) -> crate::roles::Quantity {
+        use crate::roles::Quantity as Q;
+        match self {
+            Matrix::World => Q::World,
+            Matrix::View => Q::View,
+            Matrix::Proj => Q::Proj,
+            Matrix::Mvp => Q::Mvp,
+            Matrix::ModelView => Q::ModelView,
+            Matrix::ViewProj => Q::ViewProj,
+            Matrix::Normal { world: true } => Q::WorldNormalMatrix,
+            Matrix::Normal { world: false } => Q::NormalMatrix,
+        }
+    }
+}
+
 fn has(w: &[String], any: &[&str]) -> bool {
     w.iter().any(|x| any.contains(&x.as_str()))
 }
