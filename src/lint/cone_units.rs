@@ -12,7 +12,7 @@
 use naga::{BinaryOperator as B, Expression as E, Function, Handle, MathFunction as M};
 
 use super::{Finding, RuleCx};
-use crate::diagnostics::{Diagnostic, Span};
+use crate::diagnostics::Diagnostic;
 use crate::roles::{Quantity, Roles};
 
 /// One expression, through what does not change what it is (negation, conversion, a local
@@ -184,37 +184,6 @@ fn not_degrees(q: Quantity) -> bool {
     )
 }
 
-/// Where an expression is in the student's file; a built-in call (no span of its own in naga's
-/// GLSL reader) is the call around its first argument, as the analysis finds it.
-fn span_of(
-    cx: &RuleCx<'_>,
-    unit: &crate::front::Unit,
-    f: &Function,
-    h: Handle<E>,
-    depth: u8,
-) -> Option<Span> {
-    use crate::lint::analysis::interp::{call_extent, callee_before};
-    let own = unit
-        .span(f.expressions.get_span(h))
-        .filter(|s| s.range.end > s.range.start);
-    if let E::Math { arg, .. } = f.expressions[h] {
-        if let Some(s) = &own {
-            let text = cx.db.text(s.file);
-            return call_extent(text, s.range.start)
-                .map(|r| Span::new(s.file, r))
-                .or(own);
-        }
-        if depth > 8 {
-            return None;
-        }
-        let a = span_of(cx, unit, f, arg, depth + 1)?;
-        let text = cx.db.text(a.file);
-        let start = callee_before(text, a.range.start)?;
-        return call_extent(text, start).map(|r| Span::new(a.file, r));
-    }
-    own
-}
-
 pub(crate) fn check(cx: &RuleCx<'_>, roles: &Roles) -> Vec<Finding> {
     let mut out = Vec::new();
     for (ui, unit) in cx.program.units.iter().enumerate() {
@@ -226,7 +195,7 @@ pub(crate) fn check(cx: &RuleCx<'_>, roles: &Roles) -> Vec<Finding> {
             .chain(m.entry_points.iter().map(|e| &e.function));
         for f in fns {
             for (h, e) in f.expressions.iter() {
-                let span = || span_of(cx, unit, f, h, 0);
+                let span = || crate::lint::analysis::interp::expression_span(cx.db, unit, f, h, 0);
                 let found: Option<(String, &str, String)> = match *e {
                     E::Math { fun: M::Cos | M::Sin | M::Tan, arg, .. } if is_dot(f, arg) => Some((
                         "the cosine of a cosine: this `dot` of unit vectors is already cos θ".into(),

@@ -162,7 +162,7 @@ fn is_ident(c: char) -> bool {
 }
 
 /// From a function name at `start`, the range up to its matching `)`.
-pub(crate) fn call_extent(text: &str, start: usize) -> Option<std::ops::Range<usize>> {
+fn call_extent(text: &str, start: usize) -> Option<std::ops::Range<usize>> {
     let rest = text.get(start..)?;
     let name_len = rest.find(|c: char| !is_ident(c))?;
     let after = &rest[name_len..];
@@ -187,7 +187,7 @@ pub(crate) fn call_extent(text: &str, start: usize) -> Option<std::ops::Range<us
 }
 
 /// The start of the function name whose first argument starts at `arg`.
-pub(crate) fn callee_before(text: &str, arg: usize) -> Option<usize> {
+fn callee_before(text: &str, arg: usize) -> Option<usize> {
     let before = text.get(..arg)?;
     let trimmed = before.trim_end_matches(|c: char| c.is_whitespace() || c == '(');
     if trimmed.len() == before.len() || !before[trimmed.len()..].contains('(') {
@@ -200,6 +200,38 @@ pub(crate) fn callee_before(text: &str, arg: usize) -> Option<usize> {
         .last()
         .map(|(i, _)| i)?;
     Some(name_start)
+}
+
+/// Where an expression is in the student's file. naga's GLSL reader gives built-in calls no
+/// span and the WGSL reader gives them the name only: both become the whole call, found from
+/// the call's first argument.
+pub(crate) fn expression_span(
+    db: &SourceDb,
+    unit: &Unit,
+    func: &naga::Function,
+    h: naga::Handle<naga::Expression>,
+    depth: u8,
+) -> Option<Span> {
+    let own = unit
+        .span(func.expressions.get_span(h))
+        .filter(|s| s.range.end > s.range.start);
+    if let E::Math { arg, .. } = &func.expressions[h] {
+        let text = |s: &Span| db.text(s.file);
+        if let Some(s) = &own {
+            if let Some(r) = call_extent(text(s), s.range.start) {
+                return Some(Span::new(s.file, r));
+            }
+            return own;
+        }
+        if depth > 8 {
+            return None;
+        }
+        let a = expression_span(db, unit, func, *arg, depth + 1)?;
+        let start = callee_before(text(&a), a.range.start)?;
+        let r = call_extent(text(&a), start)?;
+        return Some(Span::new(a.file, r));
+    }
+    own
 }
 
 impl<'a> Ctx<'a> {
@@ -233,33 +265,14 @@ impl<'a> Ctx<'a> {
         (s.range.end > s.range.start).then_some(s)
     }
 
-    /// Where an expression is in the student's file. naga's GLSL reader gives built-in calls no
-    /// span and the WGSL reader gives them the name only: both become the whole call.
+    /// Where an expression is in the student's file (see [`expression_span`]).
     fn expr_span(
         &self,
         f: &Frame<'a>,
         h: naga::Handle<naga::Expression>,
         depth: u8,
     ) -> Option<Span> {
-        let e = &f.func.expressions[h];
-        let own = self.user_span(f.func.expressions.get_span(h));
-        if let E::Math { arg, .. } = e {
-            let text = |s: &Span| self.db.text(s.file);
-            if let Some(s) = &own {
-                if let Some(r) = call_extent(text(s), s.range.start) {
-                    return Some(Span::new(s.file, r));
-                }
-                return own;
-            }
-            if depth > 8 {
-                return None;
-            }
-            let a = self.expr_span(f, *arg, depth + 1)?;
-            let start = callee_before(text(&a), a.range.start)?;
-            let r = call_extent(text(&a), start)?;
-            return Some(Span::new(a.file, r));
-        }
-        own
+        expression_span(self.db, self.u(), f.func, h, depth)
     }
 
     fn site(&self, f: &Frame<'a>, h: naga::Handle<naga::Expression>) -> Site {
