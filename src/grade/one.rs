@@ -252,19 +252,15 @@ fn grade_phases(
         on_progress(&finish(result.clone(), &db, &diags));
         // One pipeline, targets and readback buffer for every scene they fit (see `retarget`).
         let mut ready: Option<render::gpu::Prepared> = None;
+        // The roles do not depend on the scene: inferred once for every scene.
+        let options = match job.bind {
+            crate::roles::Binding::Names => crate::roles::Options::NAMES,
+            crate::roles::Binding::Roles => crate::roles::Options::ROLES_STRICT,
+        };
+        let inferred = crate::roles::infer(&program, &profile, options);
         for (spec, scene) in job.scenes.iter().zip(prepared) {
             let t = Instant::now();
-            let bound = match job.bind {
-                crate::roles::Binding::Names => render::bind(&program, &scene, &profile),
-                crate::roles::Binding::Roles => {
-                    let inferred = crate::roles::infer(
-                        &program,
-                        &profile,
-                        crate::roles::Options::ROLES_STRICT,
-                    );
-                    render::bind_roles(&program, &scene, &inferred, &profile)
-                }
-            };
+            let bound = render::bind_roles(&program, &scene, &inferred, &profile);
             let bound = match bound {
                 Ok(b) => b,
                 Err(d) => {
