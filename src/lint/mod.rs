@@ -24,6 +24,7 @@ mod attenuation;
 mod cone_units;
 mod diffuse;
 mod diffuse_cosine;
+mod light_direction_sign;
 mod normal_matrix;
 mod position_direction;
 mod pow;
@@ -32,6 +33,7 @@ pub mod probe;
 pub mod sarif;
 mod spaces;
 mod specular;
+mod specular_vectors;
 mod stage;
 mod unnormalized;
 mod zero_normalize;
@@ -161,6 +163,16 @@ pub const RULES: &[Rule] = &[
         help: "Use normalize(lightPos - P), with P in the same space.",
     },
     Rule {
+        code: "light-direction-sign",
+        summary: "A directional light's direction (the way its light travels) used as the direction towards the light.",
+        help: "Negate it: L = normalize(-lightDirection).",
+    },
+    Rule {
+        code: "specular-vectors",
+        summary: "The specular highlight is raised from a cosine of the wrong vectors (N.L, L.V, a reflection pointing the wrong way, a position).",
+        help: "Use pow(max(dot(R, V), 0.0), Ns) with R = reflect(-L, N), or pow(max(dot(N, H), 0.0), Ns) with H = normalize(L + V).",
+    },
+    Rule {
         code: "unclamped-diffuse",
         summary: "N.L used without max(0, ...): light is subtracted on the side facing away from the light.",
         help: "Use max(dot(N, L), 0.0).",
@@ -241,7 +253,23 @@ impl RuleCx<'_> {
             .map_or(String::new(), |s| self.snippet(s))
     }
     fn snippet(&self, s: &Span) -> String {
-        let t = self.db.text(s.file).get(s.range.clone()).unwrap_or("");
+        let file = self.db.text(s.file);
+        let mut start = s.range.start;
+        // naga's span of a member access can start at the `.`: quote the whole access
+        // (`material.shininess`, not `.shininess`).
+        if file.get(start..).is_some_and(|t| t.starts_with('.')) {
+            let before = file.get(..start).unwrap_or("");
+            let ident = before
+                .char_indices()
+                .rev()
+                .take_while(|(_, c)| {
+                    c.is_ascii_alphanumeric() || matches!(c, '_' | '[' | ']' | '.')
+                })
+                .last()
+                .map_or(start, |(i, _)| i);
+            start = ident;
+        }
+        let t = file.get(start..s.range.end).unwrap_or("");
         let one: String = t.split_whitespace().collect::<Vec<_>>().join(" ");
         if one.chars().count() > 60 {
             format!("{}...", one.chars().take(57).collect::<String>())
@@ -322,6 +350,8 @@ pub fn lint_with_probes(
     out.extend(diffuse::check(&cx));
     out.extend(diffuse_cosine::check(&cx));
     out.extend(position_direction::check(&cx));
+    out.extend(light_direction_sign::check(&cx));
+    out.extend(specular_vectors::check(&cx));
     out.extend(unnormalized::check(&cx));
     out.extend(normal_matrix::check(&cx));
     out.extend(attenuation::check(&cx));

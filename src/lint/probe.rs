@@ -20,6 +20,8 @@
 //! - `normal-matrix`: the same test with a 2.2 : 0.9 : 1.2 non-uniform scale instead of the orbit.
 //! - `unclamped-diffuse`: in a diffuse-only probe (no ambient, no specular), a covered pixel below
 //!   -1e-3 in the float target: light was subtracted where the surface faces away from it.
+//! - `light-direction-sign`: diffuse only, the directional light alone: the program is off the
+//!   f64 reference (over 0.03) but matches the reference with the light reversed (within 0.03).
 //! - NaN/Inf pixels in the baseline (or with `Ns = 0` for `pow-zero-exponent`) confirm the lint
 //!   the NaN tracer names (`render::nan::likely_lint`).
 //!
@@ -317,7 +319,10 @@ fn probe_all(
         }
     };
     let mut kinds = Vec::new();
-    if reads(Quantity::DirLightDir) || reads(Quantity::DirLightRadiance) {
+    if reads(Quantity::DirLightDir)
+        || reads(Quantity::DirLightToLight)
+        || reads(Quantity::DirLightRadiance)
+    {
         kinds.push(Kind::Directional);
     }
     if reads(Quantity::PointLightPos) || reads(Quantity::PointLightIntensity) {
@@ -545,6 +550,54 @@ fn probe_all(
                 out.contradict("missing-attenuation", e);
             }
         }
+        // A directional light used with the wrong sign lights the object as the reference does
+        // with the light reversed.
+        // The light comes from the side, so the lit half and the reversed lit half are both in
+        // view; a program that ignores the light renders neither.
+        if kind == Kind::Directional {
+            let side = |dir: Vec3| {
+                let mut s = near.clone();
+                for l in &mut s.lights {
+                    if let Light::Directional(d) = l {
+                        d.direction = dir.normalize();
+                    }
+                }
+                s
+            };
+            let dir = Vec3::new(-1.0, -0.3, -0.2);
+            let lit = side(dir);
+            let (t_lit, tc_lit) = truth(&lit)?;
+            let (t_rev, tc_rev) = truth(&side(-dir))?;
+            let f_lit = p.draw(&lit)?;
+            let (lit_err, _) = diff(&f_lit, &t_lit, &tc_lit);
+            let (rev_err, _) = diff(&f_lit, &t_rev, &tc_rev);
+            let (rgb, cov) = frame_rgb(&f_lit);
+            let shown = brightness(&rgb, &cov) > 0.02;
+            let e = ProbeEvidence {
+                perturbation: "the directional light reversed in the reference".into(),
+                change: rev_err,
+                summary: format!(
+                    "probe: diffuse only, lit from the side, the image is off the exact reference by {lit_err:.3} on average, and by {rev_err:.3} from the reference lit from the opposite side"
+                ),
+            };
+            if !finite(&f_lit) || !shown {
+                // The light does not reach the image: nothing to compare.
+            } else if lit_err > MATCH && rev_err <= MATCH {
+                out.confirm("light-direction-sign", e, {
+                    at(
+                        Diagnostic::warning(
+                            "light-direction-sign",
+                            "the directional light lights the side of the object that faces away from it",
+                        ),
+                        &[Quantity::DirLightDir],
+                        "the direction the light travels, used as the direction towards it",
+                    )
+                    .with_help("negate it: `vec3 L = normalize(-lightDirection);`")
+                });
+            } else {
+                out.contradict("light-direction-sign", e);
+            }
+        }
         // The space probes need a baseline that agrees with the reference (other conventions
         // or other bugs leave nothing to compare against); the distance probe compares the
         // program with itself, so it runs before this.
@@ -557,7 +610,7 @@ fn probe_all(
                 orbit(near.clone()),
                 "the camera orbited the object",
                 match kind {
-                    Kind::Directional => vec![Quantity::DirLightDir],
+                    Kind::Directional => vec![Quantity::DirLightDir, Quantity::DirLightToLight],
                     Kind::Point => vec![Quantity::PointLightPos],
                     Kind::Spot => vec![Quantity::SpotLightPos, Quantity::SpotLightDir],
                 },

@@ -18,11 +18,21 @@ use super::{Finding, RuleCx};
 use crate::diagnostics::Diagnostic;
 
 pub(crate) fn check(cx: &RuleCx<'_>) -> Vec<Finding> {
+    let sign_reported = !cx.live_events("light-direction-sign").is_empty();
+
     let mut out = Vec::new();
     for e in cx.live_events("zero-normalize") {
-        let EventKind::ZeroNormalize { class, what } = &e.kind else {
+        let EventKind::ZeroNormalize {
+            class,
+            what,
+            travel_dir,
+        } = &e.kind
+        else {
             continue;
         };
+        if *travel_dir && sign_reported {
+            continue;
+        }
         let call = cx.quoted(&e.site, "`normalize(...)`");
         let d = Diagnostic::warning(
             "zero-normalize",

@@ -164,6 +164,10 @@ fn value(q: Quantity, light: u32, cap: Option<u32>, scene: &Scene) -> Option<Val
             Value::Vec3(scene.view_matrix().transform_vector3(spot?.direction), 0.0)
         }
         DirLightDirView => Value::Vec3(scene.view_matrix().transform_vector3(dir?.direction), 0.0),
+        DirLightToLight => Value::Vec3(-dir?.direction, 0.0),
+        DirLightToLightView => {
+            Value::Vec3(-scene.view_matrix().transform_vector3(dir?.direction), 0.0)
+        }
         CameraPosView => Value::Vec3(Vec3::ZERO, 1.0),
         SpotLightDir => Value::Vec3(spot?.direction, 0.0),
         SpotLightIntensity => Value::Vec3(spot?.intensity, 0.0),

@@ -475,7 +475,8 @@ fn kind_quantity(
 ) -> Option<Quantity> {
     use Quantity as Q;
     Some(match (kind, field) {
-        (Kind::Directional, Field::Direction | Field::Position { .. }) => Q::DirLightDir,
+        (Kind::Directional, Field::Direction { towards: true }) => Q::DirLightToLight,
+        (Kind::Directional, Field::Direction { .. } | Field::Position { .. }) => Q::DirLightDir,
         (Kind::Directional, Field::Intensity | Field::Colour) => Q::DirLightRadiance,
         (Kind::Point, Field::Position { view_space: true }) => Q::PointLightPosView,
         (Kind::Point, Field::Position { .. }) => Q::PointLightPos,
@@ -483,7 +484,7 @@ fn kind_quantity(
         (Kind::Point, Field::Colour) if attenuated => Q::PointLightIntensity,
         (Kind::Point, Field::Colour) => Q::PointLightColour,
         (Kind::Spot, Field::Position { .. }) => Q::SpotLightPos,
-        (Kind::Spot, Field::Direction) => Q::SpotLightDir,
+        (Kind::Spot, Field::Direction { .. }) => Q::SpotLightDir,
         (Kind::Spot, Field::Intensity) => Q::SpotLightIntensity,
         (Kind::Spot, Field::Colour) if attenuated => Q::SpotLightIntensity,
         (Kind::Spot, Field::Colour) => Q::SpotLightColour,
@@ -510,7 +511,8 @@ fn describe(field: Field) -> &'static str {
     match field {
         Field::Position { view_space: true } => "a view-space position",
         Field::Position { .. } => "a position",
-        Field::Direction => "a direction",
+        Field::Direction { towards: true } => "the direction towards the light",
+        Field::Direction { .. } => "a direction",
         Field::Intensity => "an intensity",
         Field::Colour => "a colour",
         Field::Ambient => "an ambient colour",
@@ -688,7 +690,10 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
     for g in groups.values_mut() {
         if g.kind.is_none() {
             let pos = g.fields.iter().any(|f| matches!(f, Field::Position { .. }));
-            let dir = g.fields.contains(&Field::Direction);
+            let dir = g
+                .fields
+                .iter()
+                .any(|f| matches!(f, Field::Direction { .. }));
             let cone = g.fields.iter().any(|f| matches!(f, Field::Cone { .. }));
             // A light with colours only has its geometry written in the shader: a
             // directional light's radiance is what such a colour means without a distance.
@@ -922,6 +927,7 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
                 Some(Quantity::SpotLightPos) => Quantity::SpotLightPosView,
                 Some(Quantity::SpotLightDir) => Quantity::SpotLightDirView,
                 Some(Quantity::DirLightDir) => Quantity::DirLightDirView,
+                Some(Quantity::DirLightToLight) => Quantity::DirLightToLightView,
                 Some(Quantity::CameraPos) => Quantity::CameraPosView,
                 _ => continue,
             };

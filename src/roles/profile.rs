@@ -70,6 +70,10 @@ pub enum Quantity {
     SpotLightPosView,
     SpotLightDirView,
     DirLightDirView,
+    /// The direction towards the directional light (`-direction`), for programs whose names say
+    /// so (`u_reverseLightDirection`, `dirToLight`), in world and in view space.
+    DirLightToLight,
+    DirLightToLightView,
     /// The camera in view space: the origin.
     CameraPosView,
     /// LearnOpenGL's attenuation `1 / (c + l d + q d²)`: c = 0, l = 0, q = 1 is the lecture's 1/d².
@@ -124,6 +128,8 @@ impl Quantity {
         (Quantity::SpotLightPosView, "spot_light_position_view"),
         (Quantity::SpotLightDirView, "spot_light_direction_view"),
         (Quantity::DirLightDirView, "dir_light_direction_view"),
+        (Quantity::DirLightToLight, "dir_light_to_light"),
+        (Quantity::DirLightToLightView, "dir_light_to_light_view"),
         (Quantity::CameraPosView, "camera_position_view"),
         (Quantity::AttenuationConstant, "attenuation_constant"),
         (Quantity::AttenuationLinear, "attenuation_linear"),
@@ -189,10 +195,12 @@ impl Quantity {
             | Q::SpotLightPosView
             | Q::SpotLightDirView
             | Q::DirLightDirView
+            | Q::DirLightToLightView
             | Q::CameraPosView => Some(SpaceRole::In(Space::View)),
             Q::NormalMatrix => Some(normals(Space::Object, Space::View)),
             Q::WorldNormalMatrix => Some(normals(Space::Object, Space::World)),
             Q::DirLightDir
+            | Q::DirLightToLight
             | Q::PointLightPos
             | Q::SpotLightPos
             | Q::SpotLightDir
@@ -205,7 +213,8 @@ impl Quantity {
     pub fn light_kind(self) -> Option<&'static str> {
         use Quantity::*;
         match self {
-            DirLightDir | DirLightRadiance | DirLightCount | DirLightDirView => Some("directional"),
+            DirLightDir | DirLightRadiance | DirLightCount | DirLightDirView | DirLightToLight
+            | DirLightToLightView => Some("directional"),
             PointLightPos | PointLightIntensity | FillColor | PointLightColour
             | PointLightPosView | PointLightCount => Some("point"),
             SpotLightPos

@@ -48,7 +48,11 @@ pub enum Field {
     Position {
         view_space: bool,
     },
-    Direction,
+    /// `towards`: the words say it points at the light (`toLight`, `u_reverseLightDirection`),
+    /// not the way the light travels (the scene's `direction`, LearnOpenGL's `light.direction`).
+    Direction {
+        towards: bool,
+    },
     /// A colour or intensity that the shader scales itself (`intensity`, `radiance`).
     Intensity,
     /// A colour named as a colour (`color`, `diffuse`, `Ld`): the intensity where the light's
@@ -132,6 +136,15 @@ fn has(w: &[String], any: &[&str]) -> bool {
 
 fn matrix(w: &[String]) -> Guess {
     let j: String = w.concat();
+    // `u_worldInverseTranspose`: the normal matrix by what it is.
+    let inverse_transpose = has(w, &["inverse", "inv"])
+        && has(w, &["transpose", "transposed", "trans", "t"])
+        || j.ends_with("invtrans")
+        || j.ends_with("inversetranspose");
+    if inverse_transpose {
+        let view = has(w, &["view", "modelview", "camera", "eye"]);
+        return Guess::Matrix(Matrix::Normal { world: !view });
+    }
     if has(w, &["normal", "normals", "norm", "nrm"]) || j == "n" || j == "nmat" {
         return Guess::Matrix(Matrix::Normal {
             world: has(w, &["world", "model"]),
@@ -171,6 +184,11 @@ fn matrix(w: &[String]) -> Guess {
     };
     Guess::Matrix(m)
 }
+
+/// Words that say a direction points at the light, not the way its light travels.
+const TOWARDS: &[&str] = &[
+    "to", "towards", "toward", "reverse", "reversed", "inverse", "inv", "negated",
+];
 
 const LIGHT: &[&str] = &["light", "lights", "lamp", "lamps", "lgt", "lightsource"];
 
@@ -285,7 +303,9 @@ fn field(w: &[String], shape: Shape) -> Field {
         w,
         &["dir", "direction", "vector", "vec", "to", "towards", "axis"],
     ) {
-        return Field::Direction;
+        return Field::Direction {
+            towards: has(w, TOWARDS),
+        };
     }
     if has(
         w,
@@ -360,6 +380,9 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
         }
         let mut kind = kind_of(before).or(named_kind).or_else(|| kind_of(&ctx));
         let mut f = field(after, shape);
+        if matches!(f, Field::Direction { .. }) && has(before, TOWARDS) {
+            f = Field::Direction { towards: true };
+        }
         if f == Field::Unknown && after.is_empty() && before.is_empty() {
             f = field(&[], shape);
         }
@@ -545,6 +568,14 @@ mod tests {
             g("u_normals", Shape::Matrix),
             Guess::Matrix(Normal { world: false })
         );
+        assert_eq!(
+            g("u_worldInverseTranspose", Shape::Matrix),
+            Guess::Matrix(Normal { world: true })
+        );
+        assert_eq!(
+            g("modelViewInverseTranspose", Shape::Matrix),
+            Guess::Matrix(Normal { world: false })
+        );
     }
 
     #[test]
@@ -559,10 +590,23 @@ mod tests {
             g("dirLightDir", Shape::Vector),
             Guess::Light {
                 kind: Some(Kind::Directional),
-                field: Field::Direction,
+                field: Field::Direction { towards: false },
                 ..
             }
         ));
+        for towards in ["u_reverseLightDirection", "dirToLight", "toLightDir"] {
+            assert!(
+                matches!(
+                    g(towards, Shape::Vector),
+                    Guess::Light {
+                        field: Field::Direction { towards: true },
+                        ..
+                    }
+                ),
+                "{towards}: {:?}",
+                g(towards, Shape::Vector)
+            );
+        }
         assert!(matches!(
             g("spotLightCutoffStartDeg", Shape::Float),
             Guess::Light {

@@ -285,6 +285,11 @@ pub enum Sense {
     Normal,
     /// A spot light's axis (from the light outwards).
     Axis(Light),
+    /// The light's mirror direction about the normal, `reflect(-vL, N)` (the lecture's `vR`).
+    Mirror(Light),
+    /// The viewer's mirror direction about the normal, `reflect(-vE, N)`: `vR·vE` may as well be
+    /// written `reflect(-vE, N)·vL`.
+    MirrorEye,
 }
 
 /// A geometric entity a vector is a linear combination of.
@@ -677,6 +682,12 @@ pub mod dep {
     pub const REFLECTED: u64 = 1 << 58;
     /// A point or spot light's position itself, normalized or not, where a direction belongs.
     pub const POSITION_AS_DIRECTION: u64 = 1 << 59;
+    /// Three bits: a cosine of vectors that is no highlight's base ([`SpecPair`]), until a
+    /// `pow` raises it (`specular-vectors`) or another `dot` replaces it.
+    ///
+    /// [`SpecPair`]: crate::lint::analysis::events::SpecPair
+    pub const SPEC_PAIR_SHIFT: u32 = 60;
+    pub const SPEC_PAIR: u64 = 0b111 << SPEC_PAIR_SHIFT;
 
     pub fn q(q: Quantity) -> u64 {
         let i = Quantity::NAME

@@ -46,10 +46,7 @@ pub enum MixOp {
 #[derive(Debug, Clone, PartialEq)]
 pub enum EventKind {
     /// `pow(x, n)` with `x` possibly negative.
-    UnclampedPow {
-        base: Site,
-        base_range: Iv,
-    },
+    UnclampedPow { base: Site, base_range: Iv },
     /// `pow(x, n)` with `x` possibly 0 and `n` possibly <= 0. `shader_fault`: still so with valid
     /// material data (`Ns > 0`), i.e. the shader makes the exponent <= 0; otherwise only an
     /// `Ns 0` material reaches it.
@@ -60,18 +57,21 @@ pub enum EventKind {
         shader_fault: bool,
     },
     /// `dot(N, L)` that can be negative and is not clamped before it is added to other light.
-    UnclampedDiffuse {
-        light: Light,
-    },
+    UnclampedDiffuse { light: Light },
     /// A light's position used as the direction towards it (`dot(N, normalize(lightPos))`).
-    PositionAsDirection {
-        light: Light,
-        operand: Site,
-    },
+    PositionAsDirection { light: Light, operand: Site },
     /// `Kd` scaled by a lighting cosine of other vectors than the normal and the light
     /// direction (`R·V`, `N·V`, `N·H`), not raised to a power.
-    DiffuseCosine {
-        cosine: Site,
+    DiffuseCosine { cosine: Site },
+    /// A directional light's travel direction used as the direction towards it (`dot(N,
+    /// dirLightDir)`): the lit side faces away from the light.
+    LightDirectionSign { operand: Site },
+    /// A highlight (`pow(x, Ns)`) whose base is a cosine of other vectors than `vR·vE` or
+    /// `N·vH`. `dir_light`: the base reads the directional light's direction.
+    SpecularVectors {
+        base: Site,
+        pair: SpecPair,
+        dir_light: bool,
     },
     /// A normal or direction of non-unit length used in a cosine.
     UnnormalizedNormal {
@@ -81,10 +81,7 @@ pub enum EventKind {
         interpolated: bool,
     },
     /// A normal multiplied by a matrix that is not a normal matrix.
-    NormalMatrix {
-        matrix: Site,
-        world: bool,
-    },
+    NormalMatrix { matrix: Site, world: bool },
     MixedSpaces {
         left: (Space, Site),
         right: (Space, Site),
@@ -93,6 +90,9 @@ pub enum EventKind {
     ZeroNormalize {
         class: ZeroClass,
         what: String,
+        /// The vector adds the directional light's travel direction (`-vL`): where
+        /// `light-direction-sign` reports that, this is the same mistake.
+        travel_dir: bool,
     },
 }
 
@@ -104,6 +104,8 @@ impl EventKind {
             EventKind::UnclampedDiffuse { .. } => "unclamped-diffuse",
             EventKind::DiffuseCosine { .. } => "diffuse-cosine",
             EventKind::PositionAsDirection { .. } => "light-position-as-direction",
+            EventKind::LightDirectionSign { .. } => "light-direction-sign",
+            EventKind::SpecularVectors { .. } => "specular-vectors",
             EventKind::UnnormalizedNormal { .. } => "unnormalized-normal",
             EventKind::NormalMatrix { .. } => "normal-matrix",
             EventKind::MixedSpaces { .. } => "mixed-spaces",
@@ -119,6 +121,50 @@ impl EventKind {
             } => TagClass::MaskableNan,
             EventKind::UnclampedDiffuse { .. } => TagClass::Magnitude,
             _ => TagClass::Error,
+        }
+    }
+}
+
+/// The vectors of a cosine that cannot be a highlight's base.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SpecPair {
+    /// `N·vL`: the diffuse cosine, which does not move with the viewer.
+    NormalLight = 1,
+    /// `vL·vE`.
+    LightEye,
+    /// `vR·vE` with `vR` pointing the wrong way: `reflect(vL, N)` for `reflect(-vL, N)`.
+    MirrorSign,
+    /// The mirror direction with the light or the normal (`vR·vL`, `vR·N`).
+    MirrorOther,
+    /// A position (not a direction from the surface point) in world or object space.
+    Point,
+}
+
+impl SpecPair {
+    const ALL: [SpecPair; 5] = [
+        SpecPair::NormalLight,
+        SpecPair::LightEye,
+        SpecPair::MirrorSign,
+        SpecPair::MirrorOther,
+        SpecPair::Point,
+    ];
+    pub fn bits(self) -> u64 {
+        (self as u64) << super::domain::dep::SPEC_PAIR_SHIFT
+    }
+    /// The pair a value's dependency bits carry, if one (two joined cosines of different
+    /// pairs carry none that can be named).
+    pub fn of(deps: u64) -> Option<SpecPair> {
+        let code = (deps & super::domain::dep::SPEC_PAIR) >> super::domain::dep::SPEC_PAIR_SHIFT;
+        Self::ALL.into_iter().find(|p| *p as u64 == code)
+    }
+    /// What the cosine is, in the lecture's words.
+    pub fn words(self) -> &'static str {
+        match self {
+            SpecPair::NormalLight => "the cosine of the normal and the light direction (N·vL, the diffuse cosine)",
+            SpecPair::LightEye => "the cosine of the light direction and the direction to the viewer (vL·vE)",
+            SpecPair::MirrorSign => "the cosine of the viewer and a reflection vector that points the wrong way (reflect(vL, N) for reflect(-vL, N))",
+            SpecPair::MirrorOther => "the cosine of the reflection vector and the light or the normal (vR·vL or vR·N)",
+            SpecPair::Point => "a cosine with a position in world or object space, not a direction from the surface point",
         }
     }
 }

@@ -1297,7 +1297,15 @@ impl<'a> Ctx<'a> {
                 v.lin = Some(Lin::atom(Atom::Camera, 1.0));
                 v.deps |= dep::VIEW;
             }
-            DirLightDir => {
+            DirLightToLight | DirLightToLightView => {
+                v.lin = Some(Lin::atom(
+                    Atom::Unit(Sense::ToLight(Light::Directional)),
+                    1.0,
+                ));
+                v.unit = Unitness::Unit;
+                v.set_range(Iv::UNIT);
+            }
+            DirLightDir | DirLightDirView => {
                 // The direction the light travels (the lecture's default (0, -1, 0) comes from
                 // above): the negated direction to the light.
                 v.lin = Some(Lin::atom(

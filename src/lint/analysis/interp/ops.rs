@@ -426,7 +426,9 @@ impl<'a> Ctx<'a> {
             } else {
                 Unitness::Unknown
             };
-        } else if b.lax.positive() {
+        } else if b.lax.lo >= 0.0 {
+            // Where it is defined (a divisor of 0 makes no direction at all), `v / sqrt(d2)`
+            // points where `v` does.
             v.lin = a.lin.as_ref().map(Lin::scaled);
         }
         for u in v.lights.iter_mut() {
@@ -473,6 +475,10 @@ impl<'a> Ctx<'a> {
                 v.lax = x.lax.abs();
                 v.strict = x.strict.abs();
                 v.space = x.space;
+                // `|reflect(L, N)·V|` is `|vR·vE|`: the sign no longer matters.
+                if SpecPair::of(x.deps) == Some(SpecPair::MirrorSign) {
+                    v.deps &= !dep::SPEC_PAIR;
+                }
             }
             M::Max | M::Min => {
                 let y = &vals[1];
@@ -526,6 +532,7 @@ impl<'a> Ctx<'a> {
                 self.check_units(f, h, &[(n, args[1])], &mut v);
                 if fun == M::Reflect {
                     v.deps |= dep::REFLECTED;
+                    v.lin = mirror_of(&x, n);
                 }
                 if fun == M::Reflect && x.unit == Unitness::Unit && n.unit == Unitness::Unit {
                     v.unit = Unitness::Unit;
@@ -665,6 +672,25 @@ impl<'a> Ctx<'a> {
 
     fn pow(&mut self, f: &Frame<'a>, h: H, args: &[H], vals: &[Val], v: &mut Val) {
         let (x, y) = (&vals[0], &vals[1]);
+        // A highlight (the shininess, or a constant exponent no gamma curve has) of a cosine
+        // that is neither `vR·vE` nor `N·vH`.
+        v.deps &= !dep::SPEC_PAIR;
+        let highlight = dep::has(y.deps, Quantity::Ns) || y.lax.is_const() && y.lax.lo >= 4.0;
+        if let (Some(pair), true) = (SpecPair::of(x.deps), highlight) {
+            let base = self.site(f, args[0]);
+            let dir_light = dep::has(x.deps, Quantity::DirLightDir)
+                || dep::has(x.deps, Quantity::DirLightDirView);
+            let t = self.event(
+                f,
+                h,
+                EventKind::SpecularVectors {
+                    base,
+                    pair,
+                    dir_light,
+                },
+            );
+            v.tags = join_tags(&v.tags, &[t]);
+        }
         // A highlight: its base's cosine is no longer a diffuse candidate.
         v.deps &= !dep::COS_OTHER;
         let range = |b: Iv, e: Iv| {
@@ -776,6 +802,25 @@ impl<'a> Ctx<'a> {
         } else {
             v.deps &= !dep::COS_OTHER;
         }
+        // Which vectors, for `specular-vectors` where a `pow` raises this cosine; a cosine read
+        // into another cosine (`2.0 * dot(N, L) * N - L`) is not that cosine.
+        v.deps &= !dep::SPEC_PAIR;
+        if let Some(p) = spec_pair(a, b) {
+            v.deps |= p.bits();
+        }
+        // `dot(N, dirLightDir)`: the direction the light travels, used as the direction
+        // towards it.
+        for (n, x, xh) in [(a, b, args[1]), (b, a, args[0])] {
+            if let (Some((Sense::Normal, sn)), Some((Sense::ToLight(Light::Directional), sl))) =
+                (signed_sense(n), signed_sense(x))
+            {
+                if sn * sl < 0.0 {
+                    let operand = self.site(f, xh);
+                    let t = self.event(f, h, EventKind::LightDirectionSign { operand });
+                    v.tags = join_tags(&v.tags, &[t]);
+                }
+            }
+        }
         // `dot(N, lightPos)` or `dot(N, normalize(lightPos))`: the surface point was never
         // subtracted, so every point of the object gets the same direction.
         for (n, x, xh) in [(a, b, args[1]), (b, a, args[0])] {
@@ -832,10 +877,29 @@ impl<'a> Ctx<'a> {
         }
         v.lin = match terms.as_deref() {
             Some([one]) => Some(Lin::atom(Atom::Unit(one.sense), one.coeff.signum())),
+            // A half vector keeps its senses and signs (not its weights), for
+            // `specular-vectors`.
+            Some([p, q]) if half_pair(p.sense, q.sense) => Some(
+                Lin::atom(Atom::Along(p.sense), p.coeff.signum())
+                    .add(&Lin::atom(Atom::Along(q.sense), q.coeff.signum()))
+                    .scaled(),
+            ),
             _ => None,
         };
         if let Some((class, what)) = zero_class(x, terms.as_deref()) {
-            let t = self.event(f, h, EventKind::ZeroNormalize { class, what });
+            let travel_dir = terms.as_deref().is_some_and(|t| {
+                t.iter()
+                    .any(|t| t.sense == Sense::ToLight(Light::Directional) && t.coeff < 0.0)
+            });
+            let t = self.event(
+                f,
+                h,
+                EventKind::ZeroNormalize {
+                    class,
+                    what,
+                    travel_dir,
+                },
+            );
             v.tags = join_tags(&v.tags, &[t]);
         }
     }
@@ -847,6 +911,8 @@ fn sense_words(s: Sense) -> &'static str {
         Sense::ToEye => "the direction to the viewer",
         Sense::Normal => "the normal",
         Sense::Axis(_) => "the spot light's axis",
+        Sense::Mirror(_) => "the light's reflection vector",
+        Sense::MirrorEye => "the viewer's reflection vector",
     }
 }
 
@@ -889,6 +955,91 @@ fn zero_class(x: &Val, terms: Option<&[Term]>) -> Option<(ZeroClass, String)> {
             ),
         )
     })
+}
+
+fn half_pair(a: Sense, b: Sense) -> bool {
+    matches!(
+        (a, b),
+        (Sense::ToLight(_), Sense::ToEye) | (Sense::ToEye, Sense::ToLight(_))
+    )
+}
+
+/// The single sense a vector points in, with its sign.
+fn signed_sense(x: &Val) -> Option<(Sense, f64)> {
+    let (s, sign, _) = x.lin.as_ref()?.sense(x.space)?;
+    Some((s, sign))
+}
+
+/// `reflect(I, N)` of a light or view direction: the mirror direction, with the sign
+/// `reflect(-vL, N) = vR` gives (`reflect` is linear in `I`).
+fn mirror_of(i: &Val, n: &Val) -> Option<Lin> {
+    if !matches!(signed_sense(n), Some((Sense::Normal, _))) {
+        return None;
+    }
+    let (s, sign, unit) = i.lin.as_ref()?.sense(i.space)?;
+    let m = match s {
+        Sense::ToLight(l) => Sense::Mirror(l),
+        Sense::ToEye => Sense::MirrorEye,
+        _ => return None,
+    };
+    let unit = unit && n.unit == Unitness::Unit;
+    let atom = if unit { Atom::Unit(m) } else { Atom::Along(m) };
+    Some(Lin::atom(atom, -sign))
+}
+
+/// The half vector's two signs, `(light, eye)`, when `x` is a combination of the direction to a
+/// light and the direction to the viewer.
+fn half_signs(x: &Val) -> Option<(f64, f64)> {
+    let t = x.lin.as_ref()?.terms(x.space)?;
+    match t.as_slice() {
+        [p, q] => match (p.sense, q.sense) {
+            (Sense::ToLight(_), Sense::ToEye) => Some((p.coeff.signum(), q.coeff.signum())),
+            (Sense::ToEye, Sense::ToLight(_)) => Some((q.coeff.signum(), p.coeff.signum())),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+/// A position in world or object space (relative to an origin that means nothing).
+fn is_world_point(x: &Val) -> bool {
+    x.lin.as_ref().is_some_and(|l| l.is_point())
+        && matches!(x.space, Sp::In(Space::World | Space::Object))
+}
+
+/// The vectors of `dot(a, b)` when they cannot make a highlight: `None` for the right ones
+/// (`vR·vE`, `reflect(-vE, N)·vL`, `N·vH`) and for whatever the analysis cannot name.
+fn spec_pair(a: &Val, b: &Val) -> Option<SpecPair> {
+    let known = |x: &Val| signed_sense(x).is_some() || half_signs(x).is_some();
+    if is_world_point(a) && known(b) || is_world_point(b) && known(a) {
+        return Some(SpecPair::Point);
+    }
+    // `N·vH` with a half vector of the wrong signs is `zero-normalize`'s finding (its
+    // `normalize(vL - vE)` is undefined at the highlight's centre), not reported twice.
+    if [(a, b), (b, a)].iter().any(|(x, y)| {
+        matches!(signed_sense(x), Some((Sense::Normal, _))) && half_signs(y).is_some()
+    }) {
+        return None;
+    }
+    let (Some((s1, k1)), Some((s2, k2))) = (signed_sense(a), signed_sense(b)) else {
+        return None;
+    };
+    let (s1, s2, k) = if s1 <= s2 {
+        (s1, s2, k1 * k2)
+    } else {
+        (s2, s1, k1 * k2)
+    };
+    // `Sense` orders ToLight < ToEye < Normal < Axis < Mirror < MirrorEye.
+    match (s1, s2) {
+        (Sense::ToLight(_), Sense::Normal) => Some(SpecPair::NormalLight),
+        (Sense::ToLight(_), Sense::ToEye) => Some(SpecPair::LightEye),
+        (Sense::ToEye, Sense::Mirror(_)) | (Sense::ToLight(_), Sense::MirrorEye) => {
+            (k < 0.0).then_some(SpecPair::MirrorSign)
+        }
+        (Sense::ToLight(_) | Sense::Normal, Sense::Mirror(_))
+        | (Sense::ToEye | Sense::Normal, Sense::MirrorEye) => Some(SpecPair::MirrorOther),
+        _ => None,
+    }
 }
 
 /// The point or spot light whose position `x` is, unchanged but for a positive scale.
