@@ -188,6 +188,21 @@ fn ambient(shot: &Shot) -> TermResult {
     }
 }
 
+/// The centre of the pixels a mask covers (row-major, `width` pixels a row).
+fn mask_centre(mask: &[bool], width: u32) -> (f64, f64) {
+    let w = width.max(1) as usize;
+    let (mut x, mut y, mut n) = (0.0, 0.0, 0usize);
+    for (i, _) in mask.iter().enumerate().filter(|(_, m)| **m) {
+        x += (i % w) as f64;
+        y += (i / w) as f64;
+        n += 1;
+    }
+    if n == 0 {
+        return (0.0, 0.0);
+    }
+    (x / n as f64, y / n as f64)
+}
+
 fn diffuse(shot: &Shot) -> TermResult {
     let t = Term::Diffuse;
     if shot.passed {
@@ -209,6 +224,32 @@ fn diffuse(shot: &Shot) -> TermResult {
     let radius = (r.pixels as f64 / std::f64::consts::PI).sqrt().max(1.0);
     let moved =
         ((s.centroid.0 - r.centroid.0).powi(2) + (s.centroid.1 - r.centroid.1).powi(2)).sqrt();
+    // The light's centre on the other side of the object's: L with the wrong sign.
+    let centre = mask_centre(shot.reference_mask, shot.reference.width());
+    let (ro, so) = (
+        (r.centroid.0 - centre.0, r.centroid.1 - centre.1),
+        (s.centroid.0 - centre.0, s.centroid.1 - centre.1),
+    );
+    let (rl, sl) = (ro.0.hypot(ro.1), so.0.hypot(so.1));
+    if rl > 0.1 * radius && sl > 0.1 * radius && ro.0 * so.0 + ro.1 * so.1 < -0.5 * rl * sl {
+        return wrong(
+            t,
+            "diffuse light comes from the opposite side: the direction towards the light has the wrong sign (a directional light's L is -direction, a point light's lightPos - P)?",
+            &names,
+        );
+    }
+    // N·L falls off over the lit hemisphere; R·V (or N·H) turns twice as fast with the
+    // normal, so its light is a lobe about half as wide.
+    if s.spread < 0.8 * r.spread && s.lit < r.lit {
+        return wrong(
+            t,
+            format!(
+                "diffuse light is concentrated like a highlight ({:.2}x the reference's spread): a cosine of other vectors (R·V or N·H) used for N·L?",
+                s.spread / r.spread.max(1e-9)
+            ),
+            &names,
+        );
+    }
     // 4 % of the radius: an 11 degree rotation of the light (world vs view space under the
     // lecture's camera) moves it 6 %, a too-bright or saturated image under 1 %.
     if moved > (0.04 * radius).max(2.0) {

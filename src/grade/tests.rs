@@ -334,6 +334,26 @@ fn diagnosis_names_the_classic_mistakes() {
         msg(&wide)
     );
 
+    // Diffuse: a light from the other side is L with the wrong sign; a narrow lobe is R·V.
+    let lambert = |lx: f64, ly: f64| {
+        move |dx: f64, dy: f64| {
+            let (nx, ny) = (dx / 24.0, dy / 24.0);
+            let nz = (1.0 - nx * nx - ny * ny).max(0.0).sqrt();
+            let (lz, k) = (0.6f64, (lx * lx + ly * ly + 0.36f64).sqrt());
+            ((nx * lx + ny * ly + nz * lz) / k).max(0.0)
+        }
+    };
+    let (lit, _) = disc(64, (32.0, 32.0), 24.0, lambert(0.6, -0.5));
+    let (opposite, _) = disc(64, (32.0, 32.0), 24.0, lambert(-0.6, 0.5));
+    let (lobe, _) = disc(64, (32.0, 32.0), 24.0, highlight(8.0, -7.0, 5.0));
+    let dif = |sub: &RgbImage| diagnose_one(Role::Diffuse, &scene, &lit, sub, &mask).message;
+    assert!(
+        dif(&opposite).contains("opposite side"),
+        "{}",
+        dif(&opposite)
+    );
+    assert!(dif(&lobe).contains("R·V"), "{}", dif(&lobe));
+
     // Ambient only: the flat colour says which constant was used.
     let mut s = Scene {
         ambient: glam::Vec3::splat(0.5),

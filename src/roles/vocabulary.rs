@@ -380,6 +380,12 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
         }
         let mut kind = kind_of(before).or(named_kind).or_else(|| kind_of(&ctx));
         let mut f = field(after, shape);
+        // `dirToLight`: the field's words come before `light`.
+        if after.is_empty() && has(before, &["dir", "direction"]) {
+            f = Field::Direction {
+                towards: has(before, TOWARDS),
+            };
+        }
         if matches!(f, Field::Direction { .. }) && has(before, TOWARDS) {
             f = Field::Direction { towards: true };
         }
