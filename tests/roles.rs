@@ -118,7 +118,9 @@ fn every_convention_renders_its_own_model_by_inferred_roles() {
         let bound = render::bind_roles(&program, &scene, &inferred, &profile)
             .unwrap_or_else(|d| panic!("{}: {d:?}", dir.display()));
         let frame = renderer.render(&bound, &scene).expect("render");
-        let stats = reference::error_stats(&frame, &scene, model).expect("reference");
+        // The reference samples the textures the binding gave (the scene's, or the checker).
+        let truth = bound.reference_scene(&scene);
+        let stats = reference::error_stats(&frame, &truth, model).expect("reference");
         assert!(
             stats.pixels > 10_000,
             "{}: the sphere is in view",

@@ -173,6 +173,7 @@ pub fn interior_mask(mask: &[bool], width: u32, height: u32, k: u32) -> Vec<bool
 pub fn render_reference(scene: &Scene, model: Model) -> Result<ReferenceImage, ReferenceError> {
     let tracer = Tracer::new(scene)?;
     let shader = Shader::new(scene, model);
+    let maps = Maps::of(scene);
     let (w, h) = (scene.render.width, scene.render.height);
     let background = scene.render.background.as_dvec3().to_array();
     let mut rgb = vec![background; w as usize * h as usize];
@@ -185,7 +186,8 @@ pub fn render_reference(scene: &Scene, model: Model) -> Result<ReferenceImage, R
         .for_each(|(y, (rgb_row, mask_row))| {
             for x in xs.clone() {
                 if let Some(hit) = tracer.trace(x, y as u32) {
-                    rgb_row[x as usize] = shader.shade(hit.position, hit.normal).to_array();
+                    let k = maps.at(&shader, hit.uv);
+                    rgb_row[x as usize] = shader.shade_k(hit.position, hit.normal, &k).to_array();
                     mask_row[x as usize] = true;
                 }
             }
@@ -211,6 +213,52 @@ pub struct Hit {
     pub position: DVec3,
     /// Unit, outward.
     pub normal: DVec3,
+    /// The sphere's texture coordinate there (`scene::Mesh::sphere`'s convention, exact:
+    /// `u = θ / 2π` from +Z towards +X, `v = φ / π` from the +Y pole).
+    pub uv: [f64; 2],
+}
+
+/// The material coefficients at one point.
+#[derive(Debug, Clone, Copy)]
+struct Coeffs {
+    ka: DVec3,
+    kd: DVec3,
+    ks: DVec3,
+}
+
+/// The scene's texture maps of Ka, Kd and Ks: at a point, each replaces its coefficient by
+/// the texel level 0 gives at the point's texture coordinate (the course's
+/// `Kd = texture(mapKd, uv).rgb`).
+struct Maps<'a> {
+    ka: Option<&'a crate::scene::texture::SceneTexture>,
+    kd: Option<&'a crate::scene::texture::SceneTexture>,
+    ks: Option<&'a crate::scene::texture::SceneTexture>,
+}
+
+impl<'a> Maps<'a> {
+    fn of(scene: &'a Scene) -> Maps<'a> {
+        use crate::scene::texture::MapKind;
+        let find = |k: MapKind| scene.textures.iter().find(|t| t.map == k);
+        Maps {
+            ka: find(MapKind::Ka),
+            kd: find(MapKind::Kd),
+            ks: find(MapKind::Ks),
+        }
+    }
+    fn at(&self, shader: &Shader, uv: [f64; 2]) -> Coeffs {
+        let texel = |t: Option<&crate::scene::texture::SceneTexture>, k: DVec3| match t {
+            Some(t) => {
+                let c = crate::scene::texture::sample(&t.image, uv, t.sampling);
+                DVec3::new(c[0], c[1], c[2])
+            }
+            None => k,
+        };
+        Coeffs {
+            ka: texel(self.ka, shader.ka),
+            kd: texel(self.kd, shader.kd),
+            ks: texel(self.ks, shader.ks),
+        }
+    }
 }
 
 /// The hit of the ray through pixel `(x, y)`'s centre (top-left origin), if any.
@@ -312,10 +360,14 @@ impl Tracer {
         let d = self.inv_world.transform_vector3(far - near);
         let t = intersect_sphere(o, d, self.radius)?;
         let p_obj = o + t * d;
-        let normal = (self.normal_matrix * (p_obj / self.radius)).normalize();
+        let unit = p_obj / self.radius;
+        let normal = (self.normal_matrix * unit).normalize();
+        let theta = unit.x.atan2(unit.z).rem_euclid(std::f64::consts::TAU);
+        let phi = unit.y.clamp(-1.0, 1.0).acos();
         Some(Hit {
             position: self.world.transform_point3(p_obj),
             normal,
+            uv: [theta / std::f64::consts::TAU, phi / std::f64::consts::PI],
         })
     }
 }
@@ -405,17 +457,26 @@ impl Shader {
     }
 
     fn shade(&self, p: DVec3, n: DVec3) -> DVec3 {
+        let k = Coeffs {
+            ka: self.ka,
+            kd: self.kd,
+            ks: self.ks,
+        };
+        self.shade_k(p, n, &k)
+    }
+
+    fn shade_k(&self, p: DVec3, n: DVec3, k: &Coeffs) -> DVec3 {
         let v = self.view_dir(p, n);
         let learnopengl = self.model == Model::LearnOpenGl;
         let mut color = if learnopengl {
             DVec3::ZERO
         } else {
-            self.ka * self.ambient
+            k.ka * self.ambient
         };
         for light in &self.lights {
-            let t = self.light_terms(light, p, n, v);
+            let t = self.light_terms(light, p, n, v, k);
             if learnopengl {
-                color += self.ka * self.ambient * self.falloff(light, p, n);
+                color += k.ka * self.ambient * self.falloff(light, p, n);
             }
             color += t.diffuse + t.specular;
         }
@@ -459,7 +520,14 @@ impl Shader {
     }
 
     /// One light's share at `p` (the lecture's formula, term by term).
-    fn light_terms(&self, light: &ShaderLight, p: DVec3, n: DVec3, v: DVec3) -> LightTerms {
+    fn light_terms(
+        &self,
+        light: &ShaderLight,
+        p: DVec3,
+        n: DVec3,
+        v: DVec3,
+        k: &Coeffs,
+    ) -> LightTerms {
         let (l, radiance) = match *light {
             ShaderLight::Directional { l, radiance } => (l, radiance),
             ShaderLight::Local {
@@ -492,8 +560,8 @@ impl Shader {
             r,
             n_dot_l,
             radiance,
-            diffuse: radiance * self.kd * n_dot_l.max(0.0),
-            specular: radiance * self.ks * s.powf(self.ns),
+            diffuse: radiance * k.kd * n_dot_l.max(0.0),
+            specular: radiance * k.ks * s.powf(self.ns),
         }
     }
 }
@@ -534,7 +602,12 @@ pub fn terms(scene: &Scene, model: Model, position: DVec3, normal: DVec3) -> Ter
     let mut color = ambient;
     let mut lights = Vec::new();
     for (light, src) in shader.lights.iter().zip(scene.bound_lights()) {
-        let t = shader.light_terms(light, position, normal, v);
+        let k = Coeffs {
+            ka: shader.ka,
+            kd: shader.kd,
+            ks: shader.ks,
+        };
+        let t = shader.light_terms(light, position, normal, v, &k);
         color += t.diffuse + t.specular;
         lights.push((src.kind(), t));
     }

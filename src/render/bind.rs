@@ -15,6 +15,7 @@ use crate::diagnostics::Diagnostic;
 use crate::front::Program;
 use crate::roles::profile::{Attribute, Profile, Quantity};
 use crate::roles::{self, Roles};
+use crate::scene::texture::{MapKind, Sampling, SceneTexture, TextureImage};
 use crate::scene::{Light, Scene};
 use crate::source::{Language, Stage};
 
@@ -36,18 +37,23 @@ pub struct VertexInput {
 }
 
 /// What a texture or sampler binding is given.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum ResourceKind {
-    /// A 1x1 2D texture of one texel (the renderer has no image for it).
-    Texture2d([u8; 4]),
+    /// A 2D texture: the scene's image for it, or the built-in checker (`mipmaps`: the full
+    /// chain is uploaded, else level 0 alone).
+    Texture2d {
+        image: std::sync::Arc<TextureImage>,
+        mipmaps: bool,
+    },
     /// A 1x1 cube texture of one texel.
     TextureCube([u8; 4]),
-    /// A linear, repeating sampler.
-    Sampler,
+    /// A sampler, with the settings of the texture it samples (by the dialect's
+    /// `X_sampler` name), else the course sample's defaults.
+    Sampler(Sampling),
 }
 
-/// A texture or sampler binding, bound to a neutral resource.
-#[derive(Debug, Clone, Copy)]
+/// A texture or sampler binding, bound to a scene image or a neutral resource.
+#[derive(Debug, Clone)]
 pub struct Resource {
     pub group: u32,
     pub binding: u32,
@@ -59,12 +65,30 @@ pub struct Resource {
 pub struct Bound<'p> {
     pub program: &'p Program,
     pub buffers: Vec<UniformBuffer>,
-    /// Textures and samplers (neutral: white, linear), where roles allow neutral values.
+    /// Textures and samplers, where roles allow them.
     pub resources: Vec<Resource>,
+    /// The textures the program samples that the scene did not name, with the built-in image
+    /// each got: add them to the scene ([`Bound::reference_scene`]) so the f64 reference
+    /// samples what the GPU did.
+    pub defaulted: Vec<SceneTexture>,
     pub vertex_inputs: Vec<VertexInput>,
     /// Which quantities were bound, by uniform name (for lint probes and reports).
     pub bound: Vec<(String, Quantity)>,
     pub notes: Vec<Diagnostic>,
+}
+
+impl Bound<'_> {
+    /// The scene with the built-in images this binding gave added, so the f64 reference
+    /// samples the textures the GPU did.
+    pub fn reference_scene(&self, scene: &Scene) -> Scene {
+        let mut s = scene.clone();
+        for t in &self.defaulted {
+            if !s.textures.iter().any(|x| x.uniform == t.uniform) {
+                s.textures.push(t.clone());
+            }
+        }
+        s
+    }
 }
 
 /// wgpu's clip space from GL's: `z' = 0.5 z + 0.5 w`.
@@ -165,6 +189,7 @@ fn value(q: Quantity, light: u32, cap: Option<u32>, scene: &Scene) -> Option<Val
         }
         DirLightDirView => Value::Vec3(scene.view_matrix().transform_vector3(dir?.direction), 0.0),
         DirLightToLight => Value::Vec3(-dir?.direction, 0.0),
+        TextureBound => Value::I32(1),
         DirLightToLightView => {
             Value::Vec3(-scene.view_matrix().transform_vector3(dir?.direction), 0.0)
         }
@@ -216,9 +241,36 @@ fn zero_of(q: Quantity) -> Value {
     }
 }
 
-/// The one texel that stands in for a texture, from what its name says it holds: a diffuse
-/// (or ambient, specular) map holds the scene material's colour, a normal map the flat normal
-/// (0.5, 0.5, 1), anything else white.
+/// The built-in image for a texture the scene does not name: a normal map is the flat normal
+/// (0.5, 0.5, 1) everywhere; anything else the checker (8 x 8 squares on 64 x 64 texels) of the
+/// colour its name says it holds (the scene's Kd, Ka or Ks; white otherwise) and half of it.
+fn default_texture(gl_name: &str, scene: &Scene) -> (SceneTexture, String) {
+    let (texel, means) = stand_in(gl_name, scene);
+    let map = MapKind::from_name(gl_name);
+    let (image, what) = if map == MapKind::Normal {
+        (TextureImage::solid(1, 1, texel), means.to_string())
+    } else {
+        let half = [texel[0] / 2, texel[1] / 2, texel[2] / 2, 255];
+        (
+            TextureImage::checker(texel, half),
+            format!("the built-in checker of {means} and half of it"),
+        )
+    };
+    (
+        SceneTexture {
+            uniform: gl_name.to_string(),
+            image: std::sync::Arc::new(image),
+            sampling: Sampling::default(),
+            map,
+            origin: "checker".into(),
+        },
+        what,
+    )
+}
+
+/// The texel a default texture is made of, from what its name says it holds: a diffuse (or
+/// ambient, specular) map the scene material's colour, a normal map the flat normal, anything
+/// else white.
 fn stand_in(gl_name: &str, scene: &Scene) -> ([u8; 4], &'static str) {
     use crate::roles::vocabulary::{guess, Guess, Shape};
     let (leaf, ctx) = match gl_name.rsplit_once('.') {
@@ -403,6 +455,7 @@ pub fn bind_roles<'p>(
         .collect();
     let mut buffers: Vec<UniformBuffer> = Vec::new();
     let mut resources: Vec<Resource> = Vec::new();
+    let mut defaulted: Vec<SceneTexture> = Vec::new();
     let lenient = roles.by == roles::Binding::Roles;
     let mut bound: Vec<(String, Quantity)> = Vec::new();
     let mut missing_lights: Vec<&'static str> = Vec::new();
@@ -423,6 +476,9 @@ pub fn bind_roles<'p>(
                         .find(|(n, _)| *n == name)
                         .map_or(name.clone(), |(_, gl)| gl.clone());
                     let (texel, means) = stand_in(&gl, scene);
+                    // The scene's texture by the GL name (`material.diffuse`) or the global's.
+                    let given = |n: &str| scene.textures.iter().find(|t| t.uniform == n);
+                    let mut default_note = None;
                     let kind = match &unit.module.types[g.ty].inner {
                         T::Image {
                             dim: D::D2,
@@ -432,7 +488,23 @@ pub fn bind_roles<'p>(
                                     kind: naga::ScalarKind::Float,
                                     multi: false,
                                 },
-                        } => Some(ResourceKind::Texture2d(texel)),
+                        } => {
+                            let t = match given(&gl).or_else(|| given(&name)) {
+                                Some(t) => t.clone(),
+                                None => {
+                                    let (t, what) = default_texture(&gl, scene);
+                                    default_note = Some(what);
+                                    if !defaulted.iter().any(|d: &SceneTexture| d.uniform == gl) {
+                                        defaulted.push(t.clone());
+                                    }
+                                    t
+                                }
+                            };
+                            Some(ResourceKind::Texture2d {
+                                image: t.image.clone(),
+                                mipmaps: t.sampling.mipmaps,
+                            })
+                        }
                         T::Image {
                             dim: D::Cube,
                             arrayed: false,
@@ -442,7 +514,22 @@ pub fn bind_roles<'p>(
                                     multi: false,
                                 },
                         } => Some(ResourceKind::TextureCube(texel)),
-                        T::Sampler { comparison: false } => Some(ResourceKind::Sampler),
+                        T::Sampler { comparison: false } => {
+                            // The dialect names a combined sampler's half `X_sampler`.
+                            let of = gl.strip_suffix("_sampler").unwrap_or(&gl);
+                            let tex = name.strip_suffix("_sampler").unwrap_or(&name);
+                            let sampling = given(of)
+                                .or_else(|| given(tex))
+                                .or_else(|| {
+                                    program
+                                        .sampler_names
+                                        .iter()
+                                        .find(|(n, _)| n == tex)
+                                        .and_then(|(_, gl)| given(gl))
+                                })
+                                .map_or(Sampling::default(), |t| t.sampling);
+                            Some(ResourceKind::Sampler(sampling))
+                        }
                         _ => None,
                     };
                     let Some(kind) = kind else {
@@ -459,16 +546,27 @@ pub fn bind_roles<'p>(
                         .iter()
                         .any(|r: &Resource| r.group == rb.group && r.binding == rb.binding)
                     {
+                        let cube = matches!(kind, ResourceKind::TextureCube(_));
                         resources.push(Resource {
                             group: rb.group,
                             binding: rb.binding,
                             kind,
                         });
-                        if kind != ResourceKind::Sampler {
+                        if let Some(what) = default_note {
                             notes.push(
                                 Diagnostic::warning(
                                     "neutral-texture",
-                                    format!("`{gl}` samples a 1x1 texture of {means}: the renderer has no image for it"),
+                                    format!("`{gl}` samples {what}: the scene gives no image for it"),
+                                )
+                                .in_file(unit.file)
+                                .with_help(format!("give it one in the scene: [[texture]] uniform = \"{gl}\" file = \"image.png\""))
+                                .with_note("--strict refuses textures"),
+                            );
+                        } else if cube {
+                            notes.push(
+                                Diagnostic::warning(
+                                    "neutral-texture",
+                                    format!("`{gl}` samples a 1x1 cube texture of {means}: the renderer has no cube images"),
                                 )
                                 .in_file(unit.file)
                                 .with_note("--strict refuses textures"),
@@ -643,6 +741,7 @@ pub fn bind_roles<'p>(
                 .or(match io.location {
                     0 => Some(Attribute::Position),
                     1 => Some(Attribute::Normal),
+                    2 => Some(Attribute::TexCoord),
                     _ => None,
                 });
             let components = match &unit.module.types[io.ty].inner {
@@ -663,10 +762,10 @@ pub fn bind_roles<'p>(
                     notes.push(
                         Diagnostic::warning(
                             "neutral-attribute",
-                            format!("vertex input `{name}` (location {}) is neither a position nor a normal: every vertex reads zeros", io.location),
+                            format!("vertex input `{name}` (location {}) is neither a position, a normal nor a texture coordinate: every vertex reads zeros", io.location),
                         )
                         .in_file(unit.file)
-                        .with_note("the mesh provides positions and normals only; --strict refuses other inputs"),
+                        .with_note("the mesh provides positions, normals and texture coordinates only; --strict refuses other inputs"),
                     );
                     vertex_inputs.push(VertexInput {
                         location: io.location,
@@ -691,6 +790,7 @@ pub fn bind_roles<'p>(
             program,
             buffers,
             resources,
+            defaulted,
             vertex_inputs,
             bound,
             notes,

@@ -220,24 +220,41 @@ impl Renderer {
         let views: Vec<(u32, u32, Option<wgpu::TextureView>, Option<wgpu::Sampler>)> = bound
             .resources
             .iter()
-            .map(|r| match r.kind {
-                ResourceKind::Sampler => (
-                    r.group,
-                    r.binding,
-                    None,
-                    Some(device.create_sampler(&wgpu::SamplerDescriptor {
-                        address_mode_u: wgpu::AddressMode::Repeat,
-                        address_mode_v: wgpu::AddressMode::Repeat,
-                        mag_filter: wgpu::FilterMode::Linear,
-                        min_filter: wgpu::FilterMode::Linear,
-                        ..Default::default()
-                    })),
-                ),
-                ResourceKind::Texture2d(texel) => {
-                    (r.group, r.binding, Some(self.stand_in(false, texel)), None)
+            .map(|r| match &r.kind {
+                ResourceKind::Sampler(s) => {
+                    use crate::scene::texture::{Filter, Wrap};
+                    let address = match s.wrap {
+                        Wrap::Repeat => wgpu::AddressMode::Repeat,
+                        Wrap::Clamp => wgpu::AddressMode::ClampToEdge,
+                    };
+                    let filter = match s.filter {
+                        Filter::Linear => wgpu::FilterMode::Linear,
+                        Filter::Nearest => wgpu::FilterMode::Nearest,
+                    };
+                    (
+                        r.group,
+                        r.binding,
+                        None,
+                        Some(device.create_sampler(&wgpu::SamplerDescriptor {
+                            address_mode_u: address,
+                            address_mode_v: address,
+                            mag_filter: filter,
+                            min_filter: filter,
+                            // GL_LINEAR_MIPMAP_LINEAR (or NEAREST_MIPMAP_NEAREST); a texture
+                            // without mipmaps has level 0 alone, so this is level 0 there.
+                            mipmap_filter: match s.filter {
+                                Filter::Linear => wgpu::MipmapFilterMode::Linear,
+                                Filter::Nearest => wgpu::MipmapFilterMode::Nearest,
+                            },
+                            ..Default::default()
+                        })),
+                    )
+                }
+                ResourceKind::Texture2d { image, mipmaps } => {
+                    (r.group, r.binding, Some(self.upload(image, *mipmaps)), None)
                 }
                 ResourceKind::TextureCube(texel) => {
-                    (r.group, r.binding, Some(self.stand_in(true, texel)), None)
+                    (r.group, r.binding, Some(self.stand_in(true, *texel)), None)
                 }
             })
             .collect();
@@ -262,8 +279,8 @@ impl Renderer {
                     wgpu::BindGroupLayoutEntry {
                         binding: r.binding,
                         visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-                        ty: match r.kind {
-                            ResourceKind::Sampler => {
+                        ty: match &r.kind {
+                            ResourceKind::Sampler(_) => {
                                 wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering)
                             }
                             kind => wgpu::BindingType::Texture {
@@ -341,9 +358,13 @@ impl Renderer {
             .iter()
             .filter(|vi| vi.attribute != Attribute::Neutral)
             .map(|vi| wgpu::VertexAttribute {
-                format: wgpu::VertexFormat::Float32x3,
+                format: match vi.attribute {
+                    Attribute::TexCoord => wgpu::VertexFormat::Float32x2,
+                    _ => wgpu::VertexFormat::Float32x3,
+                },
                 offset: match vi.attribute {
                     Attribute::Normal => 12,
+                    Attribute::TexCoord => 24,
                     _ => 0,
                 },
                 shader_location: vi.location,
@@ -393,7 +414,7 @@ impl Renderer {
             ));
         }
         let mut buffers = vec![Some(wgpu::VertexBufferLayout {
-            array_stride: 24,
+            array_stride: 32,
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &attributes,
         })];
@@ -506,6 +527,55 @@ impl Renderer {
             width: w,
             height: h,
         })
+    }
+
+    /// A 2D texture of an image, with its mip chain when `mipmaps`.
+    fn upload(
+        &self,
+        image: &crate::scene::texture::TextureImage,
+        mipmaps: bool,
+    ) -> wgpu::TextureView {
+        let levels = if mipmaps {
+            image.mip_chain()
+        } else {
+            vec![image.clone()]
+        };
+        let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("scene texture"),
+            size: wgpu::Extent3d {
+                width: image.width,
+                height: image.height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: levels.len() as u32,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8Unorm,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        for (level, l) in levels.iter().enumerate() {
+            self.queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: level as u32,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                &l.rgba,
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(4 * l.width),
+                    rows_per_image: Some(l.height),
+                },
+                wgpu::Extent3d {
+                    width: l.width,
+                    height: l.height,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        texture.create_view(&wgpu::TextureViewDescriptor::default())
     }
 
     /// A 1x1 texture of one texel (six layers for a cube) to stand in for an image the
@@ -779,12 +849,14 @@ pub struct Prepared {
     height: u32,
 }
 
-/// One interleaved vertex buffer's contents: position then normal, 3 floats each.
+/// One interleaved vertex buffer's contents: position and normal (3 floats each), then the
+/// texture coordinate (2 floats; zeros where the mesh has none).
 fn interleaved(mesh: &crate::scene::Mesh) -> Vec<f32> {
-    let mut vertices: Vec<f32> = Vec::with_capacity(mesh.positions.len() * 6);
-    for (p, n) in mesh.positions.iter().zip(&mesh.normals) {
+    let mut vertices: Vec<f32> = Vec::with_capacity(mesh.positions.len() * 8);
+    for (i, (p, n)) in mesh.positions.iter().zip(&mesh.normals).enumerate() {
         vertices.extend_from_slice(p);
         vertices.extend_from_slice(n);
+        vertices.extend_from_slice(mesh.uvs.get(i).unwrap_or(&[0.0, 0.0]));
     }
     vertices
 }

@@ -815,6 +815,10 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
             Guess::Ambient => (Some(Quantity::Ambient), named("the ambient light")),
             Guess::Camera => (Some(Quantity::CameraPos), named("the camera")),
             Guess::FillColor => (Some(Quantity::FillColor), named("the light marker")),
+            Guess::TextureFlag => (
+                Some(Quantity::TextureBound),
+                named("a texture map is bound"),
+            ),
             Guess::Light { field, .. } => {
                 let key = group_key(l, &guess);
                 let g = &groups[&key];
@@ -1254,7 +1258,13 @@ fn near_miss<'a>(name: &str, known: &[&'a str]) -> Option<&'a str> {
 pub fn attribute(name: &str) -> Option<Attribute> {
     let w = words::meaningful(name);
     let has = |any: &[&str]| w.iter().any(|x| any.contains(&x.as_str()));
-    if has(&["normal", "normals", "norm", "nrm", "n"]) {
+    let joined = w.concat();
+    if has(&["tex", "texcoord", "texcoords", "uv", "uvs", "st", "texture"])
+        || joined.contains("texcoord")
+        || joined == "tc"
+    {
+        Some(Attribute::TexCoord)
+    } else if has(&["normal", "normals", "norm", "nrm", "n"]) {
         Some(Attribute::Normal)
     } else if has(&[
         "pos",
@@ -1319,6 +1329,7 @@ pub fn render_table(program: &str, roles: &Roles) -> String {
         let what = match attr {
             Attribute::Position => "position",
             Attribute::Normal => "normal",
+            Attribute::TexCoord => "texture coordinate",
             Attribute::Neutral => "neutral",
         };
         out.push_str(&format!(

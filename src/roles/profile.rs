@@ -74,6 +74,9 @@ pub enum Quantity {
     /// so (`u_reverseLightDirection`, `dirToLight`), in world and in view space.
     DirLightToLight,
     DirLightToLightView,
+    /// True: the renderer binds every texture a program samples (the scene's image or the
+    /// built-in checker), so a `hadMapKd` flag is set.
+    TextureBound,
     /// The camera in view space: the origin.
     CameraPosView,
     /// LearnOpenGL's attenuation `1 / (c + l d + q d²)`: c = 0, l = 0, q = 1 is the lecture's 1/d².
@@ -130,6 +133,7 @@ impl Quantity {
         (Quantity::DirLightDirView, "dir_light_direction_view"),
         (Quantity::DirLightToLight, "dir_light_to_light"),
         (Quantity::DirLightToLightView, "dir_light_to_light_view"),
+        (Quantity::TextureBound, "texture_bound"),
         (Quantity::CameraPosView, "camera_position_view"),
         (Quantity::AttenuationConstant, "attenuation_constant"),
         (Quantity::AttenuationLinear, "attenuation_linear"),
@@ -272,6 +276,8 @@ pub enum SpaceRole {
 pub enum Attribute {
     Position,
     Normal,
+    /// The mesh's texture coordinate (`vec2`; see `scene::Mesh::uvs`).
+    TexCoord,
     /// An input the mesh has no data for (texture coordinates, colours, barycentrics): every
     /// vertex reads zeros, with a warning.
     Neutral,
@@ -384,9 +390,10 @@ impl Profile {
             let attr = match a.as_str() {
                 "position" => Attribute::Position,
                 "normal" => Attribute::Normal,
+                "texcoord" => Attribute::TexCoord,
                 _ => {
                     return Err(format!(
-                        "unknown attribute `{a}` for `{name}` (position, normal)"
+                        "unknown attribute `{a}` for `{name}` (position, normal, texcoord)"
                     ))
                 }
             };

@@ -93,6 +93,8 @@ pub enum Guess {
     Ambient,
     Camera,
     FillColor,
+    /// A flag saying a texture map is there (`hadMapKd`, `useDiffuseMap`, `u_hasTexture`).
+    TextureFlag,
     /// Several meanings fit; the first is bound, with a warning naming all.
     Ambiguous(Vec<&'static str>, Box<Guess>),
     Unknown,
@@ -441,6 +443,21 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
     }
     if shape == Shape::Int && is_exponent(&w) {
         return Guess::Ns;
+    }
+    // A `uniform bool` reaches here as the `uint` the GL dialect gives it.
+    if matches!(shape, Shape::Bool | Shape::Int)
+        && has(
+            &w,
+            &["map", "maps", "texture", "tex", "textured", "sampler"],
+        )
+        && has(
+            &w,
+            &[
+                "has", "had", "use", "uses", "using", "enable", "enabled", "with", "is",
+            ],
+        )
+    {
+        return Guess::TextureFlag;
     }
     if shape == Shape::Int || shape == Shape::Bool {
         return Guess::Unknown;

@@ -13,6 +13,9 @@ pub struct Mesh {
     pub positions: Vec<[f32; 3]>,
     /// One unit normal per position.
     pub normals: Vec<[f32; 3]>,
+    /// One texture coordinate per position (`v = 0` is row 0 of the image, as wgpu addresses
+    /// textures); zeros for an OBJ without `vt`.
+    pub uvs: Vec<[f32; 2]>,
     /// Three indices per triangle, counter-clockwise seen from the front.
     pub indices: Vec<u32>,
 }
@@ -26,7 +29,9 @@ impl Mesh {
     /// (the seam column is duplicated, as a UV sphere needs for texture coordinates). With
     /// `phi = PI * i / stacks` and `theta = 2 PI * j / slices`, the normal is
     /// `(sin phi sin theta, cos phi, sin phi cos theta)` (so `theta = 0` faces +Z, the default
-    /// camera) and the position is `radius * normal`. The degenerate triangle of each quad that
+    /// camera) and the position is `radius * normal`. Its texture coordinate is
+    /// `(u, v) = (j / slices, i / stacks)`: `u` grows from +Z towards +X, `v` from the +Y pole
+    /// (the image's top row) to the -Y pole. The degenerate triangle of each quad that
     /// touches a pole is left out: `2 * slices * (stacks - 1)` triangles.
     ///
     /// Callers validate `slices >= 3`, `stacks >= 2`, `radius > 0` (the scene loader does);
@@ -37,6 +42,7 @@ impl Mesh {
         let cols = slices + 1;
         let mut positions = Vec::with_capacity(((stacks + 1) * cols) as usize);
         let mut normals = Vec::with_capacity(positions.capacity());
+        let mut uvs = Vec::with_capacity(positions.capacity());
         for i in 0..=stacks {
             let phi = std::f64::consts::PI * f64::from(i) / f64::from(stacks);
             // Exact zeros at the poles, so both pole rings collapse to one point.
@@ -49,6 +55,7 @@ impl Mesh {
                 let theta = 2.0 * std::f64::consts::PI * f64::from(j) / f64::from(slices);
                 let n = [ring * theta.sin(), y, ring * theta.cos()];
                 normals.push(n.map(|c| c as f32));
+                uvs.push([j as f32 / slices as f32, i as f32 / stacks as f32]);
                 positions.push(n.map(|c| (c * f64::from(radius)) as f32));
             }
         }
@@ -70,6 +77,7 @@ impl Mesh {
         Mesh {
             positions,
             normals,
+            uvs,
             indices,
         }
     }
@@ -193,8 +201,18 @@ pub(crate) fn load_obj(path: &Path) -> Result<(Mesh, MtlValues), ObjLoadError> {
         } else {
             smooth_normals(&positions, &m.indices)
         };
+        // OBJ's `vt` has v = 0 at the image's bottom row (GL's convention); ours is the top.
+        let uvs: Vec<[f32; 2]> = if m.texcoords.len() / 2 == positions.len() {
+            m.texcoords
+                .chunks_exact(2)
+                .map(|t| [t[0], 1.0 - t[1]])
+                .collect()
+        } else {
+            vec![[0.0, 0.0]; positions.len()]
+        };
         mesh.positions.extend(positions);
         mesh.normals.extend(normals);
+        mesh.uvs.extend(uvs);
         mesh.indices.extend(m.indices.iter().map(|&i| base + i));
     }
     if mesh.indices.is_empty() {

@@ -48,6 +48,14 @@
 //! intensity     = [0.5, 0.5, 0.1]
 //! total_width   = 45.0               # degrees from the axis: no light beyond
 //! falloff_start = 30.0               # degrees from the axis: full intensity inside
+//! [[texture]]                   # an image for a sampler the program reads (any number)
+//! uniform = "mapKd"              # the GL name (`material.diffuse`), or a WGSL texture's name
+//! file    = "bricks.png"         # PNG, relative to the scene file's folder
+//! filter  = "linear"             # or "nearest" (GL_LINEAR[_MIPMAP_LINEAR] / GL_NEAREST)
+//! wrap    = "repeat"             # or "clamp" (GL_REPEAT / GL_CLAMP_TO_EDGE)
+//! mipmaps = true                 # glGenerateMipmap; false samples level 0 only
+//! map     = "kd"                 # what it replaces in the reference: ka, kd, ks, normal, other
+//!                                # (default: from the uniform's name)
 //! [render]
 //! width  = 512
 //! height = 512
@@ -92,6 +100,7 @@
 
 mod mesh;
 mod raw;
+pub mod texture;
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -165,6 +174,9 @@ pub struct Scene {
     /// How many lights of each kind a program binds (1 for the course's uniforms; a program
     /// with light arrays binds more, see `roles::Roles::lights_per_kind`).
     pub lights_per_kind: u32,
+    /// Images for the samplers a program reads, by uniform name (`[[texture]]`); a sampled
+    /// texture the scene does not name gets the built-in checker.
+    pub textures: Vec<texture::SceneTexture>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -304,6 +316,14 @@ pub enum SceneError {
         path: PathBuf,
         span: Option<Range<usize>>,
     },
+    /// A `[[texture]]` file that cannot be read (`missing`: absent, unreadable or over a cap)
+    /// or decoded.
+    #[error("{message}")]
+    Texture {
+        message: String,
+        span: Option<Range<usize>>,
+        missing: bool,
+    },
     /// An OBJ or material library refused before it is read: too large, too many triangles,
     /// or not a regular file (`/dev/zero`).
     #[error("{message}")]
@@ -320,6 +340,7 @@ impl SceneError {
     pub fn is_missing_file(&self) -> bool {
         match self {
             SceneError::Io { .. } | SceneError::Refused { .. } => true,
+            SceneError::Texture { missing, .. } => *missing,
             SceneError::Obj { source, .. } | SceneError::Mtl { source, .. } => {
                 matches!(source, tobj::LoadError::OpenFileFailed)
             }
@@ -336,7 +357,8 @@ impl SceneError {
             | SceneError::Obj { span, .. }
             | SceneError::Mtl { span, .. }
             | SceneError::EmptyObj { span, .. }
-            | SceneError::Refused { span, .. } => span.clone(),
+            | SceneError::Refused { span, .. }
+            | SceneError::Texture { span, .. } => span.clone(),
         }
     }
 
@@ -389,6 +411,7 @@ impl Default for Scene {
             },
             mesh: Mesh::sphere(SPHERE_SLICES, SPHERE_STACKS, SPHERE_RADIUS),
             lights_per_kind: 1,
+            textures: Vec::new(),
         }
     }
 }

@@ -43,7 +43,107 @@ struct RawScene {
     object: Option<RawObject>,
     material: Option<RawMaterial>,
     light: Option<Vec<Spanned<RawLight>>>,
+    texture: Option<Vec<Spanned<RawTexture>>>,
     render: Option<RawRender>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTexture {
+    uniform: Spanned<String>,
+    file: Spanned<String>,
+    filter: Field<String>,
+    wrap: Field<String>,
+    mipmaps: Field<bool>,
+    map: Field<String>,
+}
+
+/// Textures a scene may name.
+pub const MAX_TEXTURES: usize = 16;
+
+fn resolve_texture(
+    t: &Spanned<RawTexture>,
+    base_dir: Option<&Path>,
+) -> Result<super::texture::SceneTexture, SceneError> {
+    use super::texture::{Filter, Sampling, TextureError, TextureImage, Wrap};
+    let t_ref = t.get_ref();
+    let uniform = t_ref.uniform.get_ref().trim().to_string();
+    if uniform.is_empty() {
+        return Err(invalid(
+            Some(t_ref.uniform.span()),
+            "`uniform` names the sampler the image is for",
+        ));
+    }
+    let mut sampling = Sampling::default();
+    if let Some(f) = &t_ref.filter {
+        sampling.filter = match f.get_ref().as_str() {
+            "linear" => Filter::Linear,
+            "nearest" => Filter::Nearest,
+            other => {
+                return Err(invalid(
+                    Some(f.span()),
+                    format!("`filter` is \"linear\" or \"nearest\", got \"{other}\""),
+                ))
+            }
+        };
+    }
+    if let Some(w) = &t_ref.wrap {
+        sampling.wrap = match w.get_ref().as_str() {
+            "repeat" => Wrap::Repeat,
+            "clamp" => Wrap::Clamp,
+            other => {
+                return Err(invalid(
+                    Some(w.span()),
+                    format!("`wrap` is \"repeat\" or \"clamp\", got \"{other}\""),
+                ))
+            }
+        };
+    }
+    if let Some(m) = &t_ref.mipmaps {
+        sampling.mipmaps = *m.get_ref();
+    }
+    let rel = Path::new(t_ref.file.get_ref());
+    let path = match base_dir {
+        Some(d) if rel.is_relative() => d.join(rel),
+        _ => rel.to_path_buf(),
+    };
+    let span = Some(t_ref.file.span());
+    let image = TextureImage::load(&path).map_err(|e| match e {
+        TextureError::Io { path, source } => SceneError::Texture {
+            message: format!("cannot read texture {}: {source}", path.display()),
+            span: span.clone(),
+            missing: true,
+        },
+        TextureError::Refused(message) => SceneError::Texture {
+            message,
+            span: span.clone(),
+            missing: true,
+        },
+        other => SceneError::Texture {
+            message: other.to_string(),
+            span: span.clone(),
+            missing: false,
+        },
+    })?;
+    let map = match &t_ref.map {
+        None => super::texture::MapKind::from_name(&uniform),
+        Some(m) => super::texture::MapKind::parse(m.get_ref()).ok_or_else(|| {
+            invalid(
+                Some(m.span()),
+                format!(
+                    "`map` is \"ka\", \"kd\", \"ks\", \"normal\" or \"other\", got \"{}\"",
+                    m.get_ref()
+                ),
+            )
+        })?,
+    };
+    Ok(super::texture::SceneTexture {
+        map,
+        uniform,
+        image: std::sync::Arc::new(image),
+        sampling,
+        origin: path.display().to_string(),
+    })
 }
 
 #[derive(Deserialize, Default)]
@@ -196,6 +296,32 @@ fn resolve(raw: RawScene, base_dir: Option<&Path>) -> Result<Scene, SceneError> 
         }
         Some(list) => list.iter().map(resolve_light).collect::<Result<_, _>>()?,
     };
+    let textures = match &raw.texture {
+        None => Vec::new(),
+        Some(list) if list.len() > MAX_TEXTURES => {
+            return Err(invalid(
+                Some(list[MAX_TEXTURES].span()),
+                format!(
+                    "a scene has at most {MAX_TEXTURES} textures, this one has {}",
+                    list.len()
+                ),
+            ))
+        }
+        Some(list) => {
+            let mut out: Vec<super::texture::SceneTexture> = Vec::new();
+            for t in list {
+                let tex = resolve_texture(t, base_dir)?;
+                if out.iter().any(|o| o.uniform == tex.uniform) {
+                    return Err(invalid(
+                        Some(t.get_ref().uniform.span()),
+                        format!("two textures for `{}`", tex.uniform),
+                    ));
+                }
+                out.push(tex);
+            }
+            out
+        }
+    };
     Ok(Scene {
         ambient,
         camera,
@@ -205,6 +331,7 @@ fn resolve(raw: RawScene, base_dir: Option<&Path>) -> Result<Scene, SceneError> 
         render,
         mesh,
         lights_per_kind: 1,
+        textures,
     })
 }
 

@@ -1363,7 +1363,7 @@ impl<'a> Ctx<'a> {
                 key,
                 ..Val::top()
             },
-            Some(Attribute::Neutral) | None => Val { key, ..Val::top() },
+            Some(Attribute::Neutral | Attribute::TexCoord) | None => Val { key, ..Val::top() },
         }
     }
 

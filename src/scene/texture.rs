@@ -1,0 +1,391 @@
+//! Texture images for the samplers a program reads: loaded from a scene's `[[texture]]`, or the
+//! built-in checker when the scene gives none, and sampled in f64 exactly as the GPU samples
+//! level 0.
+//!
+//! In: a PNG file (8-bit RGB or RGBA; other depths are converted to 8 bits per channel) or the
+//! checker's two colours. Out: a [`TextureImage`] (RGBA8, rows top to bottom: row 0 is `v = 0`,
+//! as wgpu addresses a texture), its mip chain for upload ([`TextureImage::mip_chain`], a 2x2 box
+//! filter per level, what `glGenerateMipmap` does on common drivers) and [`sample`]: the
+//! texel a `texture()` call at level 0 returns with the chosen [`Filter`] and [`Wrap`].
+//!
+//! Rules: images are at most [`MAX_SIZE`] texels a side and [`MAX_BYTES`] bytes on disk
+//! (checked before decoding); the GPU addresses texel `i` at `u = (i + 0.5) / width`, so
+//! nearest picks `floor(u·w)` and linear blends the four texels around `u·w − 0.5` (the
+//! Vulkan and GL rules); `repeat` wraps the texel index modulo the size, `clamp` clamps it to
+//! the edge texel. Values are unorm: byte / 255, no sRGB decoding (the course's shaders treat
+//! texture values as linear colours).
+
+use std::path::Path;
+use std::sync::Arc;
+
+/// Texels a side at most (what `compare` accepts, and far above a homework texture).
+pub const MAX_SIZE: u32 = 4096;
+/// Bytes a texture file may have on disk.
+pub const MAX_BYTES: u64 = 64 << 20;
+
+/// How a sampler filters at level 0 (and between levels when mipmapped).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Filter {
+    Nearest,
+    Linear,
+}
+
+/// What a texture coordinate outside [0, 1] addresses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wrap {
+    Repeat,
+    Clamp,
+}
+
+/// The sampler settings a scene gives a texture (defaults: the course sample's
+/// `GL_LINEAR_MIPMAP_LINEAR`, `GL_REPEAT`, mipmaps generated).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sampling {
+    pub filter: Filter,
+    pub wrap: Wrap,
+    pub mipmaps: bool,
+}
+
+impl Default for Sampling {
+    fn default() -> Self {
+        Sampling {
+            filter: Filter::Linear,
+            wrap: Wrap::Repeat,
+            mipmaps: true,
+        }
+    }
+}
+
+/// An RGBA8 image, row 0 first (`v = 0`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TextureImage {
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
+}
+
+/// Which material coefficient a texture replaces, as the f64 reference applies it (the
+/// course's `Kd = texture(mapKd, uv).rgb`, LearnOpenGL's `material.diffuse`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MapKind {
+    Ka,
+    Kd,
+    Ks,
+    /// A normal or bump map: the reference ignores it (its stand-in is the flat normal).
+    Normal,
+    /// Anything else (an emission or shininess map): the reference ignores it.
+    Other,
+}
+
+impl MapKind {
+    /// From the uniform's words (`mapKd`, `material.diffuse`, `texture_specular1`,
+    /// `u_normalMap`); the scene's `map` key overrides it.
+    pub fn from_name(name: &str) -> MapKind {
+        let leaf = name.rsplit('.').next().unwrap_or(name);
+        let w = crate::roles::words::meaningful(leaf);
+        let has = |any: &[&str]| w.iter().any(|x| any.contains(&x.as_str()));
+        if has(&["normal", "normals", "nrm", "bump", "norm"]) {
+            MapKind::Normal
+        } else if has(&["ks", "specular", "spec"]) {
+            MapKind::Ks
+        } else if has(&["ka", "ambient", "amb"]) {
+            MapKind::Ka
+        } else if has(&[
+            "kd",
+            "diffuse",
+            "diff",
+            "albedo",
+            "base",
+            "basecolor",
+            "color",
+            "colour",
+            "tex",
+            "texture",
+            "map",
+            "sampler",
+            "image",
+            "t",
+            "s",
+        ]) || w.is_empty()
+        {
+            MapKind::Kd
+        } else {
+            MapKind::Other
+        }
+    }
+    pub fn parse(s: &str) -> Option<MapKind> {
+        Some(match s {
+            "ka" => MapKind::Ka,
+            "kd" => MapKind::Kd,
+            "ks" => MapKind::Ks,
+            "normal" => MapKind::Normal,
+            "other" => MapKind::Other,
+            _ => return None,
+        })
+    }
+}
+
+/// A texture of the scene: the uniform (GL name of the sampler, or a WGSL texture's name) it
+/// is bound to, its image and how it is sampled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneTexture {
+    pub uniform: String,
+    pub image: Arc<TextureImage>,
+    pub sampling: Sampling,
+    pub map: MapKind,
+    /// Where the image came from, for messages (`checker` for the built-in one).
+    pub origin: String,
+}
+
+/// Why a texture file could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum TextureError {
+    #[error("cannot read texture {}: {source}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("texture {} is not a PNG image this build can decode: {message}", path.display())]
+    Decode {
+        path: std::path::PathBuf,
+        message: String,
+    },
+    #[error("{0}")]
+    Refused(String),
+}
+
+/// Squares a side of the built-in checker, and its size in texels.
+pub const CHECKER_SQUARES: u32 = 8;
+pub const CHECKER_SIZE: u32 = 64;
+
+impl TextureImage {
+    /// One colour everywhere.
+    pub fn solid(width: u32, height: u32, texel: [u8; 4]) -> TextureImage {
+        TextureImage {
+            width,
+            height,
+            rgba: texel.repeat((width * height) as usize),
+        }
+    }
+
+    /// The built-in checker: [`CHECKER_SQUARES`] x [`CHECKER_SQUARES`] squares on a
+    /// [`CHECKER_SIZE`]² image, `a` in the square at `(u, v) = (0, 0)`, `b` beside it.
+    pub fn checker(a: [u8; 4], b: [u8; 4]) -> TextureImage {
+        let side = CHECKER_SIZE / CHECKER_SQUARES;
+        let mut rgba = Vec::with_capacity((CHECKER_SIZE * CHECKER_SIZE * 4) as usize);
+        for y in 0..CHECKER_SIZE {
+            for x in 0..CHECKER_SIZE {
+                let even = (x / side + y / side).is_multiple_of(2);
+                rgba.extend_from_slice(if even { &a } else { &b });
+            }
+        }
+        TextureImage {
+            width: CHECKER_SIZE,
+            height: CHECKER_SIZE,
+            rgba,
+        }
+    }
+
+    /// Reads a PNG, refusing files and images over the caps before decoding them.
+    pub fn load(path: &Path) -> Result<TextureImage, TextureError> {
+        let meta = std::fs::metadata(path).map_err(|source| TextureError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        if !meta.is_file() {
+            return Err(TextureError::Refused(format!(
+                "texture {} is not a regular file",
+                path.display()
+            )));
+        }
+        if meta.len() > MAX_BYTES {
+            return Err(TextureError::Refused(format!(
+                "texture {} is {} bytes, over the {MAX_BYTES}-byte cap",
+                path.display(),
+                meta.len()
+            )));
+        }
+        let decode = |e: image::ImageError| TextureError::Decode {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
+        let reader = image::ImageReader::open(path)
+            .map_err(|source| TextureError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?
+            .with_guessed_format()
+            .map_err(|source| TextureError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        let (w, h) = reader.into_dimensions().map_err(decode)?;
+        if w == 0 || h == 0 || w > MAX_SIZE || h > MAX_SIZE {
+            return Err(TextureError::Refused(format!(
+                "texture {} is {w}x{h}; textures are 1 to {MAX_SIZE} texels a side",
+                path.display()
+            )));
+        }
+        let img = image::ImageReader::open(path)
+            .map_err(|source| TextureError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?
+            .with_guessed_format()
+            .map_err(|source| TextureError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?
+            .decode()
+            .map_err(decode)?
+            .to_rgba8();
+        Ok(TextureImage {
+            width: img.width(),
+            height: img.height(),
+            rgba: img.into_raw(),
+        })
+    }
+
+    fn texel(&self, x: u32, y: u32) -> [u8; 4] {
+        let i = ((y * self.width + x) * 4) as usize;
+        [
+            self.rgba[i],
+            self.rgba[i + 1],
+            self.rgba[i + 2],
+            self.rgba[i + 3],
+        ]
+    }
+
+    /// Level 0 and each half-size level down to 1x1, each a 2x2 box filter of the one above
+    /// (an odd edge repeats its last texel).
+    pub fn mip_chain(&self) -> Vec<TextureImage> {
+        let mut levels = vec![self.clone()];
+        while let Some(last) = levels.last() {
+            if last.width == 1 && last.height == 1 {
+                break;
+            }
+            let (w, h) = ((last.width / 2).max(1), (last.height / 2).max(1));
+            let mut rgba = Vec::with_capacity((w * h * 4) as usize);
+            for y in 0..h {
+                for x in 0..w {
+                    let xs = [(2 * x).min(last.width - 1), (2 * x + 1).min(last.width - 1)];
+                    let ys = [
+                        (2 * y).min(last.height - 1),
+                        (2 * y + 1).min(last.height - 1),
+                    ];
+                    for c in 0..4 {
+                        let sum: u32 = ys
+                            .iter()
+                            .flat_map(|&yy| xs.iter().map(move |&xx| (xx, yy)))
+                            .map(|(xx, yy)| u32::from(last.texel(xx, yy)[c]))
+                            .sum();
+                        rgba.push(((sum + 2) / 4) as u8);
+                    }
+                }
+            }
+            levels.push(TextureImage {
+                width: w,
+                height: h,
+                rgba,
+            });
+        }
+        levels
+    }
+}
+
+fn wrap_index(i: i64, n: u32, wrap: Wrap) -> u32 {
+    let n = i64::from(n);
+    match wrap {
+        Wrap::Repeat => i.rem_euclid(n) as u32,
+        Wrap::Clamp => i.clamp(0, n - 1) as u32,
+    }
+}
+
+/// The texel `texture(s, uv)` returns at level 0, as unorm RGBA in [0, 1].
+pub fn sample(img: &TextureImage, uv: [f64; 2], s: Sampling) -> [f64; 4] {
+    let (w, h) = (f64::from(img.width), f64::from(img.height));
+    let at = |x: i64, y: i64| {
+        let t = img.texel(
+            wrap_index(x, img.width, s.wrap),
+            wrap_index(y, img.height, s.wrap),
+        );
+        t.map(|c| f64::from(c) / 255.0)
+    };
+    // Clamp addressing clamps the coordinate too, so linear filtering at the edge blends the
+    // edge texel with itself.
+    let coord = |c: f64| match s.wrap {
+        Wrap::Repeat => c,
+        Wrap::Clamp => c.clamp(0.0, 1.0),
+    };
+    let (x, y) = (coord(uv[0]) * w, coord(uv[1]) * h);
+    match s.filter {
+        Filter::Nearest => at(x.floor() as i64, y.floor() as i64),
+        Filter::Linear => {
+            let (fx, fy) = (x - 0.5, y - 0.5);
+            let (x0, y0) = (fx.floor(), fy.floor());
+            let (ax, ay) = (fx - x0, fy - y0);
+            let (x0, y0) = (x0 as i64, y0 as i64);
+            let (t00, t10, t01, t11) = (
+                at(x0, y0),
+                at(x0 + 1, y0),
+                at(x0, y0 + 1),
+                at(x0 + 1, y0 + 1),
+            );
+            let mut out = [0.0; 4];
+            for c in 0..4 {
+                let top = t00[c] * (1.0 - ax) + t10[c] * ax;
+                let bottom = t01[c] * (1.0 - ax) + t11[c] * ax;
+                out[c] = top * (1.0 - ay) + bottom * ay;
+            }
+            out
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checker_and_sampling_follow_the_gpu_rules() {
+        let c = TextureImage::checker([255, 0, 0, 255], [0, 0, 255, 255]);
+        let nearest = Sampling {
+            filter: Filter::Nearest,
+            ..Sampling::default()
+        };
+        assert_eq!(sample(&c, [0.01, 0.01], nearest), [1.0, 0.0, 0.0, 1.0]);
+        assert_eq!(sample(&c, [0.13, 0.01], nearest), [0.0, 0.0, 1.0, 1.0]);
+        // Repeat: u = 1.01 is u = 0.01.
+        assert_eq!(sample(&c, [1.01, 0.01], nearest), [1.0, 0.0, 0.0, 1.0]);
+        // Linear, on the border of two squares: half of each.
+        let lin = sample(&c, [8.0 / 64.0, 4.0 / 64.0], Sampling::default());
+        assert!(
+            (lin[0] - 0.5).abs() < 1e-12 && (lin[2] - 0.5).abs() < 1e-12,
+            "{lin:?}"
+        );
+        // A texel centre returns that texel exactly.
+        let centre = sample(&c, [0.5 / 64.0, 0.5 / 64.0], Sampling::default());
+        assert_eq!(centre, [1.0, 0.0, 0.0, 1.0]);
+        // Clamp: far outside is the edge texel.
+        let clamp = Sampling {
+            wrap: Wrap::Clamp,
+            ..Sampling::default()
+        };
+        assert_eq!(sample(&c, [-3.0, -3.0], clamp), [1.0, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn mip_chain_halves_to_one_texel() {
+        let c = TextureImage::checker([255, 255, 255, 255], [0, 0, 0, 255]);
+        let m = c.mip_chain();
+        assert_eq!(m.len(), 7); // 64, 32, 16, 8, 4, 2, 1
+        assert_eq!((m[6].width, m[6].height), (1, 1));
+        // Squares of 8 texels: level 3 (8x8) still resolves them; the last level is grey.
+        assert_eq!(m[3].texel(0, 0), [255, 255, 255, 255]);
+        assert_eq!(m[6].texel(0, 0)[0], 128);
+        let odd = TextureImage::solid(3, 1, [10, 20, 30, 40]).mip_chain();
+        assert_eq!(odd.len(), 2);
+        assert_eq!(odd[1].texel(0, 0), [10, 20, 30, 40]);
+    }
+}
