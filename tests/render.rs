@@ -394,6 +394,51 @@ fn obj_models_render_with_their_mtl() {
     assert!(reference::render_reference(&s, Model::Phong).is_err());
 }
 
+/// Textured programs render with the scene's image, the .mtl's map or the built-in checker
+/// (each snapshotted), and the checker is named in a warning.
+#[test]
+fn textured_programs_render_their_textures() {
+    let info = Renderer::shared().expect("adapter").info.clone();
+    let program_path = "fixtures/roles/textured_course";
+    let (_, p) = program(program_path);
+    for (name, scene_path) in [
+        (
+            "textured-scene-image",
+            Some("fixtures/roles/textured_course/scene.toml"),
+        ),
+        (
+            "textured-mtl-map",
+            Some("fixtures/scenes/textured_cube.toml"),
+        ),
+        ("textured-checker", None),
+    ] {
+        let s = scene(scene_path, |_| {});
+        let profile = Profile::default();
+        let roles = shadecheck::roles::infer(&p, &profile, shadecheck::roles::Options::ROLES);
+        let bound = render::bind_roles(&p, &s, &roles, &profile).expect("binds");
+        let checker = bound.notes.iter().any(|n| n.code == "neutral-texture");
+        assert_eq!(checker, scene_path.is_none(), "{name}: {:?}", bound.notes);
+        assert_eq!(
+            bound.defaulted.len(),
+            usize::from(scene_path.is_none()),
+            "{name}"
+        );
+        let frame = Renderer::shared()
+            .unwrap()
+            .render(&bound, &s)
+            .expect("render");
+        assert_eq!(frame.nan_inf(), (0, 0), "{name}");
+        let meta = serde_json::json!({
+            "program": program_path,
+            "scene": scene_path.unwrap_or("default"),
+            "size": [frame.width, frame.height],
+            "adapter": info,
+            "threshold": {"mean_flip": DEFAULT_THRESHOLD.mean_flip, "p99_flip": DEFAULT_THRESHOLD.p99_flip},
+        });
+        assert_image(name, &frame.to_rgba8(), &DEFAULT_THRESHOLD, meta);
+    }
+}
+
 fn hard_scenes() -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(root().join("fixtures/scenes/hard"))
         .unwrap()

@@ -34,6 +34,9 @@ pub struct VertexInput {
     pub attribute: Attribute,
     /// Components the shader declares (3 or 4); the buffer always holds 3.
     pub components: u8,
+    /// A neutral input named as a vertex colour reads white (ones), so the object is not
+    /// black; other neutral inputs read zeros.
+    pub white: bool,
 }
 
 /// What a texture or sampler binding is given.
@@ -477,7 +480,15 @@ pub fn bind_roles<'p>(
                         .map_or(name.clone(), |(_, gl)| gl.clone());
                     let (texel, means) = stand_in(&gl, scene);
                     // The scene's texture by the GL name (`material.diffuse`) or the global's.
-                    let given = |n: &str| scene.textures.iter().find(|t| t.uniform == n);
+                    let given = |n: &str| {
+                        scene.textures.iter().find(|t| t.uniform == n).or_else(|| {
+                            let map = MapKind::from_name(n);
+                            scene
+                                .textures
+                                .iter()
+                                .find(|t| t.uniform.is_empty() && t.map == map)
+                        })
+                    };
                     let mut default_note = None;
                     let kind = match &unit.module.types[g.ty].inner {
                         T::Image {
@@ -737,13 +748,7 @@ pub fn bind_roles<'p>(
                         .find(|(l, _, _)| *l == io.location)
                         .map(|(_, a, _)| *a)
                 })
-                .or_else(|| roles::attribute(&name))
-                .or(match io.location {
-                    0 => Some(Attribute::Position),
-                    1 => Some(Attribute::Normal),
-                    2 => Some(Attribute::TexCoord),
-                    _ => None,
-                });
+                .or_else(|| roles::attribute(&name));
             let components = match &unit.module.types[io.ty].inner {
                 naga::TypeInner::Vector { size, scalar }
                     if scalar.kind == naga::ScalarKind::Float =>
@@ -752,17 +757,31 @@ pub fn bind_roles<'p>(
                 }
                 _ => 0,
             };
+            // By location where the name says nothing: the lecture's 0 and 1, and a `vec2` at 2
+            // (the course's texture coordinate).
+            let attribute = attribute.or(match io.location {
+                0 => Some(Attribute::Position),
+                1 => Some(Attribute::Normal),
+                2 if components == 2 => Some(Attribute::TexCoord),
+                _ => None,
+            });
             match attribute {
                 Some(attribute) if components >= 2 => vertex_inputs.push(VertexInput {
                     location: io.location,
                     attribute,
                     components,
+                    white: false,
                 }),
                 None if components >= 2 && roles.unexplained == roles::Unexplained::Neutral => {
+                    let w = roles::words::meaningful(&name);
+                    let white = w
+                        .iter()
+                        .any(|x| matches!(x.as_str(), "color" | "colour" | "col" | "rgb" | "rgba"));
+                    let reads = if white { "white (a vertex colour)" } else { "zeros" };
                     notes.push(
                         Diagnostic::warning(
                             "neutral-attribute",
-                            format!("vertex input `{name}` (location {}) is neither a position, a normal nor a texture coordinate: every vertex reads zeros", io.location),
+                            format!("vertex input `{name}` (location {}) is neither a position, a normal nor a texture coordinate: every vertex reads {reads}", io.location),
                         )
                         .in_file(unit.file)
                         .with_note("the mesh provides positions, normals and texture coordinates only; --strict refuses other inputs"),
@@ -771,6 +790,7 @@ pub fn bind_roles<'p>(
                         location: io.location,
                         attribute: Attribute::Neutral,
                         components,
+                        white,
                     });
                 }
                 _ => errors.push(

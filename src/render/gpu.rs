@@ -381,17 +381,17 @@ impl Renderer {
                     3 => wgpu::VertexFormat::Float32x3,
                     _ => wgpu::VertexFormat::Float32x4,
                 },
-                offset: 0,
+                // Zeros at 0, ones (white, for a vertex colour) at 16.
+                offset: if vi.white { 16 } else { 0 },
                 shader_location: vi.location,
             })
             .collect();
         let neutral_buffer = (!neutral_attributes.is_empty()).then(|| {
-            create_init(
-                &self.device,
-                &self.queue,
-                &[0u8; 16],
-                wgpu::BufferUsages::VERTEX,
-            )
+            let mut data = [0u8; 32];
+            for c in data[16..].chunks_exact_mut(4) {
+                c.copy_from_slice(&1.0f32.to_le_bytes());
+            }
+            create_init(&self.device, &self.queue, &data, wgpu::BufferUsages::VERTEX)
         });
         let (vertex_buffer, index_buffer) = self.mesh_buffers(mesh);
 

@@ -92,12 +92,15 @@ impl Mesh {
 }
 
 /// The Phong coefficients an `.mtl` gave (`Ka`, `Kd`, `Ks`, `Ns`), each absent when not written.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub(crate) struct MtlValues {
     pub ka: Option<[f32; 3]>,
     pub kd: Option<[f32; 3]>,
     pub ks: Option<[f32; 3]>,
     pub ns: Option<f32>,
+    /// `map_Ka`, `map_Kd`, `map_Ks`, `map_Ns`, `map_Bump`/`bump`: the map each image is and its
+    /// path as written (relative to the OBJ's folder).
+    pub maps: Vec<(super::texture::MapKind, String)>,
 }
 
 #[derive(Debug)]
@@ -223,11 +226,26 @@ pub(crate) fn load_obj(path: &Path) -> Result<(Mesh, MtlValues), ObjLoadError> {
         .iter()
         .find_map(|model| model.mesh.material_id)
         .and_then(|id| materials.get(id))
-        .map(|m| MtlValues {
-            ka: m.ambient,
-            kd: m.diffuse,
-            ks: m.specular,
-            ns: m.shininess,
+        .map(|m| {
+            use super::texture::MapKind;
+            let maps = [
+                (MapKind::Ka, &m.ambient_texture),
+                (MapKind::Kd, &m.diffuse_texture),
+                (MapKind::Ks, &m.specular_texture),
+                (MapKind::Other, &m.shininess_texture),
+                (MapKind::Normal, &m.normal_texture),
+            ]
+            .into_iter()
+            .filter_map(|(k, t)| t.as_ref().map(|t| (k, t.trim().to_string())))
+            .filter(|(_, t)| !t.is_empty())
+            .collect();
+            MtlValues {
+                ka: m.ambient,
+                kd: m.diffuse,
+                ks: m.specular,
+                ns: m.shininess,
+                maps,
+            }
         })
         .unwrap_or_default();
     Ok((mesh, mtl))

@@ -282,6 +282,7 @@ fn resolve(raw: RawScene, base_dir: Option<&Path>) -> Result<Scene, SceneError> 
     let render = resolve_render(&raw.render.unwrap_or_default())?;
     let raw_object = raw.object.unwrap_or_default();
     let (object, mesh, mtl) = resolve_object(&raw_object, base_dir)?;
+    let mtl_maps = mtl.maps.clone();
     let material = resolve_material(&raw.material.unwrap_or_default(), mtl)?;
     let lights = match raw.light {
         None => super::default_lights(),
@@ -322,6 +323,32 @@ fn resolve(raw: RawScene, base_dir: Option<&Path>) -> Result<Scene, SceneError> 
             out
         }
     };
+    // The .mtl's maps, each for the sampler whose name means that map (`mapKd`,
+    // `material.diffuse`), unless a `[[texture]]` already gives that map.
+    let mut textures = textures;
+    if let MeshSource::Obj { path } = &object.mesh {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let span = raw_object.mesh.as_ref().map(|m| m.span());
+        for (map, file) in mtl_maps {
+            if map == super::texture::MapKind::Other || textures.iter().any(|t| t.map == map) {
+                continue;
+            }
+            let p = dir.join(&file);
+            let image =
+                super::texture::TextureImage::load(&p).map_err(|e| SceneError::Texture {
+                    message: format!("the .mtl's map for {map:?}: {e}"),
+                    span: span.clone(),
+                    missing: !matches!(e, super::texture::TextureError::Decode { .. }),
+                })?;
+            textures.push(super::texture::SceneTexture {
+                uniform: String::new(),
+                image: std::sync::Arc::new(image),
+                sampling: super::texture::Sampling::default(),
+                map,
+                origin: p.display().to_string(),
+            });
+        }
+    }
     Ok(Scene {
         ambient,
         camera,

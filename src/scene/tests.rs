@@ -299,3 +299,43 @@ fn aspect_uses_width_over_height() {
     let p = s.proj_matrix_f64();
     assert!((p.y_axis.y / p.x_axis.x - 2.0).abs() < 1e-12);
 }
+
+#[test]
+fn textures_from_the_scene_and_the_mtl() {
+    use texture::{Filter, MapKind, Wrap};
+    // The .mtl's map_Kd, with the OBJ's vt (v flipped to the image's top row).
+    let s = Scene::load(fixture("textured_cube.toml")).unwrap();
+    assert_eq!(s.textures.len(), 1);
+    let t = &s.textures[0];
+    assert_eq!((t.map, t.uniform.as_str()), (MapKind::Kd, ""));
+    assert_eq!((t.image.width, t.image.height), (32, 32));
+    assert_eq!(s.mesh.uvs.len(), s.mesh.positions.len());
+    assert!(s.mesh.uvs.contains(&[1.0, 0.0]));
+
+    // A [[texture]] with every key, relative to the scene's folder.
+    let text = "[[texture]]\nuniform = \"material.diffuse\"\nfile = \"bricks.png\"\nfilter = \"nearest\"\nwrap = \"clamp\"\nmipmaps = false\n";
+    let s = Scene::from_toml_str_in(text, &fixture("")).unwrap();
+    let t = &s.textures[0];
+    assert_eq!(t.map, MapKind::Kd);
+    assert_eq!(
+        (t.sampling.filter, t.sampling.wrap, t.sampling.mipmaps),
+        (Filter::Nearest, Wrap::Clamp, false)
+    );
+    assert_eq!(MapKind::from_name("mapKs"), MapKind::Ks);
+    assert_eq!(MapKind::from_name("u_normalMap"), MapKind::Normal);
+    assert_eq!(MapKind::from_name("texture_diffuse1"), MapKind::Kd);
+
+    // Bad values point at themselves; a missing file is an I/O error (exit 2).
+    let (msg, at) =
+        invalid_at("[[texture]]\nuniform = \"mapKd\"\nfile = \"bricks.png\"\nfilter = \"cubic\"\n");
+    assert!(msg.contains("`filter`"), "{msg}");
+    assert_eq!(at, "\"cubic\"");
+    let text = "[[texture]]\nuniform = \"mapKd\"\nfile = \"nope.png\"\n";
+    let e = Scene::from_toml_str_in(text, &fixture("")).unwrap_err();
+    assert!(e.is_missing_file(), "{e:?}");
+    assert_eq!(&text[e.span().unwrap()], "\"nope.png\"");
+    let text = "[[texture]]\nuniform = \"mapKd\"\nfile = \"cube.mtl\"\n";
+    let e = Scene::from_toml_str_in(text, &fixture("")).unwrap_err();
+    assert!(!e.is_missing_file(), "{e:?}");
+    assert!(e.to_string().contains("not a PNG"), "{e}");
+}

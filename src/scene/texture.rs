@@ -129,6 +129,7 @@ impl MapKind {
 /// is bound to, its image and how it is sampled.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SceneTexture {
+    /// Empty for an `.mtl` map: it goes to the sampler whose name means its [`MapKind`].
     pub uniform: String,
     pub image: Arc<TextureImage>,
     pub sampling: Sampling,
