@@ -13,6 +13,10 @@ $sc check shaders/glsl/gouraud_demo shaders/glsl/phong
 $sc reflect shaders/glsl/phong
 $sc render shaders/glsl/phong -o demo-out/phong.png --against phong
 $sc reference --model phong -o demo-out/reference.png
+# A textured program (the next homework's diffuse map) on its scene's image, against the f64
+# reference sampling the same texture.
+$sc render fixtures/roles/textured_course --scene fixtures/roles/textured_course/scene.toml \
+  -o demo-out/textured.png --against phong
 $sc compare demo-out/reference.png demo-out/phong.png --diff demo-out/difference.png
 # Grade the shipped example class (one correct submission, broken ones, an endless loop): exit 1
 # means "some submissions fail", which is what this class is for.

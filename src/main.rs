@@ -786,7 +786,12 @@ fn run(cli: Cli) -> Result<u8> {
                     let (nan, inf) = frame.nan_inf();
                     diags.extend(render::nan::explain(&frame, scene));
                     let against_reference = match against {
-                        Some(m) => Some(reference::error_stats(&frame, scene, m.into())?),
+                        // The reference samples the textures the binding gave.
+                        Some(m) => Some(reference::error_stats(
+                            &frame,
+                            &bound.reference_scene(scene),
+                            m.into(),
+                        )?),
                         None => None,
                     };
                     reports.push(RenderReport {

@@ -20,6 +20,13 @@
 //! - `normal-matrix`: the same test with a 2.2 : 0.9 : 1.2 non-uniform scale instead of the orbit.
 //! - `unclamped-diffuse`: in a diffuse-only probe (no ambient, no specular), a covered pixel below
 //!   -1e-3 in the float target: light was subtracted where the surface faces away from it.
+//! - `diffuse-cosine` (evidence for the static finding only): diffuse only, one light, the same
+//!   surface points before and after the camera orbits are shaded differently (mean over 0.03
+//!   and over 3x the exact reference's own change + 0.01): the diffuse term moves with the camera.
+//! - `light-position-as-direction` (evidence for the static finding only): diffuse only, a point
+//!   or spot light alone, the object moved by (0.6, -0.5, 0) with the light kept still: the
+//!   shading pattern at the same object points (each render divided by its mean) changes by
+//!   under a quarter of the reference's change (which is over 0.1).
 //! - `light-direction-sign`: diffuse only, the directional light alone: the program is off the
 //!   f64 reference (over 0.03) but matches the reference with the light reversed (within 0.03).
 //! - NaN/Inf pixels in the baseline (or with `Ns = 0` for `pow-zero-exponent`) confirm the lint
@@ -199,6 +206,113 @@ fn brightness(rgb: &[[f64; 3]], covered: &[bool]) -> f64 {
     } else {
         sum / n as f64
     }
+}
+
+/// Mean difference (max over channels) of the shading at the same surface points in two views:
+/// each pixel of `a` that sees the object is traced to its surface point, projected into `b`,
+/// and compared where `b` sees that same point (within 1 % of the radius).
+fn view_change(a: &Scene, fa: &Frame, b: &Scene, fb: &Frame) -> Result<f64, String> {
+    let rgb = |f: &Frame| -> Vec<[f64; 3]> {
+        f.rgba
+            .iter()
+            .map(|p| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])])
+            .collect()
+    };
+    let (ca, cb) = (fa.coverage_mask(), fb.coverage_mask());
+    let (ra, rb) = (rgb(fa), rgb(fb));
+    surface_change(
+        Views {
+            a,
+            ra: &ra,
+            ca: &ca,
+            b,
+            rb: &rb,
+            cb: &cb,
+        },
+        false,
+    )
+}
+
+fn view_change_rgb(a: &Scene, ra: &[[f64; 3]], b: &Scene, rb: &[[f64; 3]]) -> Result<f64, String> {
+    let (ca, cb) = (vec![true; ra.len()], vec![true; rb.len()]);
+    surface_change(
+        Views {
+            a,
+            ra,
+            ca: &ca,
+            b,
+            rb,
+            cb: &cb,
+        },
+        false,
+    )
+}
+
+/// Two renders of one object, with what each covers.
+struct Views<'a> {
+    a: &'a Scene,
+    ra: &'a [[f64; 3]],
+    ca: &'a [bool],
+    b: &'a Scene,
+    rb: &'a [[f64; 3]],
+    cb: &'a [bool],
+}
+
+/// Mean difference (max over channels) of the shading at the same points of the object in two
+/// renders (the object may have moved: points are matched in object space, by the scenes'
+/// translations). `relative`: each render is first divided by its mean over the matched points,
+/// so a change of overall brightness (a light farther away) does not count, only of pattern.
+fn surface_change(v: Views<'_>, relative: bool) -> Result<f64, String> {
+    let ha = reference::trace_all(v.a).map_err(|e| e.to_string())?;
+    let hb = reference::trace_all(v.b).map_err(|e| e.to_string())?;
+    let shift = (v.b.object.translate - v.a.object.translate).as_dvec3();
+    let (w, h) = (v.b.render.width, v.b.render.height);
+    let mut pairs = Vec::new();
+    for (i, hit) in ha.iter().enumerate() {
+        let Some(hit) = hit else { continue };
+        if !v.ca[i] {
+            continue;
+        }
+        let p = hit.position + shift;
+        let (x, y) = reference::pixel_of(v.b, p);
+        if x < 0.0 || y < 0.0 || x >= f64::from(w) || y >= f64::from(h) {
+            continue;
+        }
+        let j = (y as u32 * w + x as u32) as usize;
+        let same = hb[j].is_some_and(|o| (o.position - p).length() < 0.01);
+        if same && v.cb[j] {
+            pairs.push((i, j));
+        }
+    }
+    if pairs.is_empty() {
+        return Ok(0.0);
+    }
+    let mean = |r: &[[f64; 3]], pick: &dyn Fn(&(usize, usize)) -> usize| {
+        let s: f64 = pairs
+            .iter()
+            .map(|p| r[pick(p)].iter().sum::<f64>() / 3.0)
+            .sum();
+        (s / pairs.len() as f64).max(1e-6)
+    };
+    let (sa, sb) = if relative {
+        (1.0 / mean(v.ra, &|p| p.0), 1.0 / mean(v.rb, &|p| p.1))
+    } else {
+        (1.0, 1.0)
+    };
+    let sum: f64 = pairs
+        .iter()
+        .map(|&(i, j)| {
+            let d = (0..3)
+                .map(|c| (v.ra[i][c] * sa - v.rb[j][c] * sb).abs())
+                .fold(0.0, f64::max);
+            if d.is_finite() {
+                d
+            } else {
+                1.0
+            }
+        })
+        .sum();
+    Ok(sum / pairs.len() as f64)
 }
 
 fn truth(scene: &Scene) -> Result<(Vec<[f64; 3]>, Vec<bool>), String> {
@@ -548,6 +662,113 @@ fn probe_all(
                 });
             } else {
                 out.contradict("missing-attenuation", e);
+            }
+        }
+        // A diffuse term of other vectors than N and L changes with the camera: the same surface
+        // points, seen from the orbit, are shaded differently.
+        if static_codes.contains(&"diffuse-cosine") && finite(&f_near) {
+            let moved = orbit(near.clone());
+            let f_moved = p.draw(&moved)?;
+            if finite(&f_moved) {
+                let program_change = view_change(&near, &f_near, &moved, &f_moved)?;
+                let (ta, _) = truth(&near)?;
+                let (tb, _) = truth(&moved)?;
+                let reference_change = view_change_rgb(&near, &ta, &moved, &tb)?;
+                let e = ProbeEvidence {
+                    perturbation: "the camera orbited the object (diffuse only)".into(),
+                    change: program_change,
+                    summary: format!(
+                        "probe: with the {} light alone, diffuse only, the same surface points seen after the camera orbits are shaded {program_change:.3} differently on average (the exact reference: {reference_change:.3})",
+                        kind.word()
+                    ),
+                };
+                if program_change > 0.03 && program_change > 3.0 * reference_change + 0.01 {
+                    out.confirm(
+                        "diffuse-cosine",
+                        ProbeEvidence {
+                            summary: format!(
+                                "{}: the diffuse term moves with the camera",
+                                e.summary
+                            ),
+                            ..e
+                        },
+                        Diagnostic::note("diffuse-cosine", "unused: the finding exists"),
+                    );
+                } else {
+                    out.contradict("diffuse-cosine", e);
+                }
+            }
+        }
+        // A light's position used as the direction towards it gives every point the same
+        // direction wherever the object is: moving the object leaves its shading pattern as it
+        // was, where the reference's changes.
+        if kind != Kind::Directional
+            && static_codes.contains(&"light-position-as-direction")
+            && finite(&f_near)
+        {
+            let mut moved = near.clone();
+            moved.object.translate += Vec3::new(0.6, -0.5, 0.0);
+            let f_moved = p.draw(&moved)?;
+            if finite(&f_moved) {
+                let rgb = |f: &Frame| -> Vec<[f64; 3]> {
+                    f.rgba
+                        .iter()
+                        .map(|p| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])])
+                        .collect()
+                };
+                let (ra, rb) = (rgb(&f_near), rgb(&f_moved));
+                let (ca, cb) = (f_near.coverage_mask(), f_moved.coverage_mask());
+                let program_change = surface_change(
+                    Views {
+                        a: &near,
+                        ra: &ra,
+                        ca: &ca,
+                        b: &moved,
+                        rb: &rb,
+                        cb: &cb,
+                    },
+                    true,
+                )?;
+                let (ta, _) = truth(&near)?;
+                let (tb, _) = truth(&moved)?;
+                let (all_a, all_b) = (vec![true; ta.len()], vec![true; tb.len()]);
+                let reference_change = surface_change(
+                    Views {
+                        a: &near,
+                        ra: &ta,
+                        ca: &all_a,
+                        b: &moved,
+                        rb: &tb,
+                        cb: &all_b,
+                    },
+                    true,
+                )?;
+                let e = ProbeEvidence {
+                    perturbation: "the object moved, the light kept still (diffuse only)".into(),
+                    change: program_change,
+                    summary: format!(
+                        "probe: with the {} light alone, diffuse only, moving the object changes its shading pattern by {program_change:.3} (the exact reference: {reference_change:.3})",
+                        kind.word()
+                    ),
+                };
+                if reference_change > 0.1 && program_change < 0.25 * reference_change {
+                    out.confirm(
+                        "light-position-as-direction",
+                        ProbeEvidence {
+                            summary: format!(
+                                "{}: the shading does not follow the light's position",
+                                e.summary
+                            ),
+                            ..e
+                        },
+                        Diagnostic::note(
+                            "light-position-as-direction",
+                            "unused: the finding exists",
+                        ),
+                    );
+                } else {
+                    out.contradict("light-position-as-direction", e);
+                }
             }
         }
         // A directional light used with the wrong sign lights the object as the reference does

@@ -261,6 +261,22 @@ impl<'a> Maps<'a> {
     }
 }
 
+/// The hit of every pixel's ray, row-major (top-left origin).
+pub fn trace_all(scene: &Scene) -> Result<Vec<Option<Hit>>, ReferenceError> {
+    let tracer = Tracer::new(scene)?;
+    let (w, h) = (scene.render.width, scene.render.height);
+    Ok((0..w * h)
+        .into_par_iter()
+        .map(|i| tracer.trace(i % w, i / w))
+        .collect())
+}
+
+/// Where a world-space point lands in the scene's image, in pixels (top-left origin; pixel
+/// `(x, y)` covers `[x, x + 1)`).
+pub fn pixel_of(scene: &Scene, p: DVec3) -> (f64, f64) {
+    project_to_pixel(scene, p)
+}
+
 /// The hit of the ray through pixel `(x, y)`'s centre (top-left origin), if any.
 pub fn trace_pixel(scene: &Scene, x: u32, y: u32) -> Result<Option<Hit>, ReferenceError> {
     Ok(Tracer::new(scene)?.trace(x, y))
@@ -631,9 +647,8 @@ fn smoothstep(a: f64, b: f64, x: f64) -> f64 {
     t * t * (3.0 - 2.0 * t)
 }
 
-/// Projects a world-space point to continuous pixel coordinates (top-left origin), for tests
-/// that relate mesh vertices to reference pixels.
-#[cfg(test)]
+/// Projects a world-space point to continuous pixel coordinates (top-left origin): tests relate
+/// mesh vertices to reference pixels with it, the lint probes surface points across views.
 fn project_to_pixel(scene: &Scene, p: DVec3) -> (f64, f64) {
     let clip = scene.proj_matrix_f64() * scene.view_matrix_f64() * p.extend(1.0);
     let ndc = clip.truncate() / clip.w;
