@@ -44,6 +44,12 @@ pub struct GradeArgs {
     /// Write Gradescope's results.json (one submission), or `{name: results}` for a class.
     #[arg(long, value_name = "FILE")]
     gradescope: Option<PathBuf>,
+    #[command(flatten)]
+    student: StudentArgs,
+    /// Binding profile (TOML) the reference and every submission are bound with (renames or
+    /// adds uniform names; see `docs/profiles.md`).
+    #[arg(long, value_name = "FILE")]
+    profile: Option<PathBuf>,
     /// Write the HTML report: `FILE.html` one self-contained file, any other path a folder
     /// (index.html + img/) for classes too large for one file.
     #[arg(long, value_name = "PATH")]
@@ -71,6 +77,18 @@ pub struct GradeArgs {
     bind: BindArg,
 }
 
+/// How `--gradescope` writes results.json for the student who reads it.
+#[derive(clap::Args)]
+pub struct StudentArgs {
+    /// With --gradescope: each scene's test as HTML with the submission's render beside the
+    /// reference's (inline PNG, 128 px), the diagnosis of that scene.
+    #[arg(long, requires = "gradescope")]
+    gradescope_html: bool,
+    /// With --gradescope: Gradescope's `visibility` on the result and every test.
+    #[arg(long, value_name = "WHEN", requires = "gradescope", value_parser = clap::builder::PossibleValuesParser::new(gradescope::VISIBILITIES))]
+    gradescope_visibility: Option<String>,
+}
+
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum BindArg {
     Names,
@@ -86,6 +104,8 @@ pub struct MergeArgs {
     format: Format,
     #[arg(long, value_name = "FILE")]
     gradescope: Option<PathBuf>,
+    #[command(flatten)]
+    student: StudentArgs,
     /// As `grade --report`: `FILE.html` one file, any other path a folder.
     #[arg(long, value_name = "PATH")]
     report: Option<PathBuf>,
@@ -202,24 +222,38 @@ impl Progress {
     }
 }
 
-/// Writes the outputs every grade and merge run ends with; returns the exit code.
+/// Writes the outputs every grade and merge run ends with; returns the exit code. `dirs`: each
+/// graded submission's folder by name (not known to `merge`), stripped from Gradescope's text.
 fn outputs(
     job: &Job,
     results: &[(OutDir, SubmissionResult)],
     format: Format,
     gradescope_path: Option<&Path>,
+    student: &StudentArgs,
+    dirs: &[batch::Submission],
     report_path: Option<&Path>,
 ) -> Result<u8> {
     let plain: Vec<SubmissionResult> = results.iter().map(|(_, r)| r.clone()).collect();
     let summary = Summary::of(&plain, job);
     if let Some(p) = gradescope_path {
-        let doc = if let [(_, r)] = results {
-            gradescope::results(r, job)
+        let doc_of = |out: &OutDir, r: &SubmissionResult| {
+            let view = gradescope::View {
+                html: student.gradescope_html.then_some(out),
+                submission_dir: dirs
+                    .iter()
+                    .find(|s| s.name == r.name)
+                    .map(|s| s.dir.as_path()),
+                visibility: student.gradescope_visibility.as_deref(),
+            };
+            gradescope::results_for(r, job, &view)
+        };
+        let doc = if let [(out, r)] = results {
+            doc_of(out, r)
         } else {
             serde_json::Value::Object(
                 results
                     .iter()
-                    .map(|(_, r)| (r.name.clone(), gradescope::results(r, job)))
+                    .map(|(out, r)| (r.name.clone(), doc_of(out, r)))
                     .collect(),
             )
         };
@@ -344,6 +378,17 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
             BindArg::Names => shadecheck::roles::Binding::Names,
             BindArg::Roles => shadecheck::roles::Binding::Roles,
         },
+        profile: match &args.profile {
+            None => None,
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("cannot read profile {}", p.display()))?;
+                // Checked here so a bad profile is a usage error before anything is graded.
+                shadecheck::render::Profile::from_toml_str(&text)
+                    .map_err(|m| anyhow::anyhow!("profile {}: {m}", p.display()))?;
+                Some(text)
+            }
+        },
     };
     let (job, job_json) = match batch::setup(&args.reference, &opts, &out) {
         Ok(j) => j,
@@ -392,6 +437,8 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
         &with_dir,
         args.format,
         args.gradescope.as_deref(),
+        &args.student,
+        &subs,
         args.report.as_deref(),
     )
 }
@@ -403,6 +450,8 @@ pub fn merge(args: MergeArgs) -> Result<u8> {
         &results,
         args.format,
         args.gradescope.as_deref(),
+        &args.student,
+        &[],
         args.report.as_deref(),
     )
 }

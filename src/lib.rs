@@ -9,6 +9,7 @@
 // Diagnostics are this crate's error values: rich by design and only built on the cold path.
 #![allow(clippy::result_large_err)]
 
+pub mod autograder;
 pub mod check;
 pub mod compare;
 pub mod diagnostics;

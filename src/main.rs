@@ -5,6 +5,7 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod cli_autograder;
 mod cli_grade;
 
 use anyhow::{Context, Result};
@@ -337,6 +338,9 @@ enum Command {
     Grade(cli_grade::GradeArgs),
     /// Combine the output folders of sharded `grade` runs into one report.
     Merge(cli_grade::MergeArgs),
+    /// Gradescope autograder bundles (`autograder init DIR --reference REF`).
+    #[command(subcommand)]
+    Autograder(cli_autograder::AutograderCommand),
     /// One submission, in the child process `grade` starts (internal).
     #[command(hide = true)]
     GradeOne(cli_grade::GradeOneArgs),
@@ -1049,6 +1053,7 @@ fn run(cli: Cli) -> Result<u8> {
         } => run_lint(&inputs, format, static_only, profile.as_deref(), color),
         Command::Grade(args) => cli_grade::grade(args),
         Command::Merge(args) => cli_grade::merge(args),
+        Command::Autograder(cmd) => cli_autograder::run(cmd),
         Command::GradeOne(args) => cli_grade::grade_one(args),
     }
 }

@@ -141,15 +141,16 @@ pub struct SetupOptions {
     pub error_budget: Option<f64>,
     /// How submissions are bound (see [`Job::bind`]).
     pub bind: crate::roles::Binding,
+    /// A binding profile's TOML text (see [`Job::profile`]).
+    pub profile: Option<String>,
 }
 
 /// The light kinds a program reads, from what binding it resolves.
-pub fn light_kinds(program: &front::Program) -> Result<Vec<LightKind>, Vec<Diagnostic>> {
-    let bound = render::bind(
-        program,
-        &crate::scene::Scene::default(),
-        &Profile::default(),
-    )?;
+pub fn light_kinds(
+    program: &front::Program,
+    profile: &Profile,
+) -> Result<Vec<LightKind>, Vec<Diagnostic>> {
+    let bound = render::bind(program, &crate::scene::Scene::default(), profile)?;
     let mut kinds: Vec<LightKind> = bound
         .bound
         .iter()
@@ -177,6 +178,11 @@ pub fn setup(
         path: ref_dir.clone(),
         source,
     })?;
+    let profile = match &opts.profile {
+        None => Profile::default(),
+        Some(text) => Profile::from_toml_str(text)
+            .map_err(|message| GradeError::Usage(format!("the binding profile: {message}")))?,
+    };
     let mut reference_sources = String::new();
     let (kind, kinds, specs, skipped) = if has_shaders(reference) {
         let mut db = SourceDb::new();
@@ -195,7 +201,8 @@ pub fn setup(
             _ => return Err(SetupError::Reference(db, diags)),
         };
         reference_sources = super::sources_hash(&db, &programs[0]);
-        let kinds = light_kinds(&program).map_err(|d| SetupError::Reference(db.clone(), d))?;
+        let kinds =
+            light_kinds(&program, &profile).map_err(|d| SetupError::Reference(db.clone(), d))?;
         let (mut specs, skipped) = scenes::applicable(set, &kinds, opts.size)?;
         let renderer = Renderer::shared().map_err(GradeError::from)?;
         if let Some(budget) = opts.error_budget {
@@ -224,7 +231,7 @@ pub fn setup(
                 Ok(Ok(s)) => s,
                 _ => unreachable!("applicable() kept only scenes that prepare"),
             };
-            let bound = render::bind(&program, &scene, &Profile::default())
+            let bound = render::bind(&program, &scene, &profile)
                 .map_err(|d| SetupError::Reference(db.clone(), d))?;
             let frame = renderer.render(&bound, &scene).map_err(GradeError::from)?;
             if let Some(d) = render::nan::explain(&frame, &scene) {
@@ -329,6 +336,7 @@ pub fn setup(
         reference_hash: h.hex(),
         reference_sources,
         bind: opts.bind,
+        profile: opts.profile.clone(),
     };
     let json = serde_json::to_vec_pretty(&job).expect("a job serializes");
     write_atomic(&out.job(), &json)?;

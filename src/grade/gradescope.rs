@@ -11,10 +11,62 @@
 //! test per scene at 0 with the reason. Gradescope runs one student at a time: `grade` writes
 //! this file per submission (`OUT/submissions/<name>/results.json`); `--gradescope FILE` writes
 //! it for a single submission, or an object `{"<name>": results, ...}` for a class.
+//!
+//! [`results_for`] writes the same document for the student who sees it ([`View`]), as the
+//! autograder bundle does (`grade --gradescope-html`, `docs/autograder.md`): each scene's test in
+//! Gradescope's `"output_format": "html"` with the diagnosis that scene shows and the student's
+//! render beside the reference's (and FLIP's difference where it failed) as PNG data URIs at most
+//! [`THUMB_WIDTH`] pixels wide; the submission folder's path (a path of the grading machine)
+//! stripped from every text, so a diagnostic names `shader.fs:5:9`; and an optional
+//! `visibility`. Nothing of the grader's machine is added: no reference path, no output folder.
+
+use std::fmt::Write as _;
+use std::path::Path;
 
 use serde_json::{json, Value};
 
-use super::{round4, Job, Status, SubmissionResult};
+use super::report::{data_uri, esc, shrunk_png};
+use super::{round4, Job, OutDir, Status, SubmissionResult, Verdict};
+
+/// Largest width of an image in a student's `results.json` (about 5-15 KB per image as PNG).
+pub const THUMB_WIDTH: u32 = 128;
+
+/// Gradescope's visibility values for a result or a test.
+pub const VISIBILITIES: [&str; 4] = ["visible", "hidden", "after_due_date", "after_published"];
+
+/// How [`results_for`] writes the document for the student.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct View<'a> {
+    /// HTML tests with images, read from this output folder; plain text when `None`.
+    pub html: Option<&'a OutDir>,
+    /// The submission's folder as it was graded: stripped from paths in every text.
+    pub submission_dir: Option<&'a Path>,
+    /// One of [`VISIBILITIES`], written on the result and on every test.
+    pub visibility: Option<&'a str>,
+}
+
+/// `text` with the submission folder's path taken out: `DIR/shader.fs` becomes `shader.fs`,
+/// `DIR` alone "the submission". Both the path as given and its canonical form are removed.
+pub fn strip_dir(text: &str, dir: Option<&Path>) -> String {
+    let Some(dir) = dir else {
+        return text.to_string();
+    };
+    let mut forms = vec![dir.display().to_string()];
+    if let Ok(c) = dir.canonicalize() {
+        forms.push(c.display().to_string());
+    }
+    forms.retain(|f| !f.is_empty() && f != "/" && f != ".");
+    // Longest first, so a canonical path that extends the given one is removed whole.
+    forms.sort_by_key(|f| std::cmp::Reverse(f.len()));
+    let mut out = text.to_string();
+    for f in &forms {
+        out = out.replace(&format!("{f}/"), "");
+    }
+    for f in &forms {
+        out = out.replace(f.as_str(), "the submission");
+    }
+    out
+}
 
 fn scene_output(r: &SubmissionResult, job: &Job, scene: &str) -> String {
     let t = &job.config.thresholds;
@@ -44,21 +96,98 @@ fn scene_output(r: &SubmissionResult, job: &Job, scene: &str) -> String {
     }
 }
 
-/// The `results.json` of one submission.
+/// An `<img>` of a PNG under the output folder, shrunk; a note in its place when unreadable.
+fn thumb(path: &Path, alt: &str, keep_max: bool) -> String {
+    match shrunk_png(path, THUMB_WIDTH, keep_max) {
+        Ok(png) => format!(
+            "<img src=\"{}\" alt=\"{}\" width=\"{THUMB_WIDTH}\">",
+            data_uri(&png),
+            esc(alt)
+        ),
+        Err(_) => format!("<i>({} unavailable)</i>", esc(alt)),
+    }
+}
+
+/// One scene's test output as HTML: the numbers, the terms this scene was read for, the images.
+fn scene_html(r: &SubmissionResult, job: &Job, scene: &str, passed: bool, view: &View) -> String {
+    let text = |s: &str| esc(&strip_dir(s, view.submission_dir));
+    let mut h = format!(
+        "<p><b>{}</b>: {}</p>",
+        if passed { "passed" } else { "failed" },
+        text(&scene_output(r, job, scene))
+    );
+    // A failed scene shows the diagnosis (the terms found wrong, from the term-isolating
+    // scenes): what the student should look at whichever scene shows it.
+    let wrong: Vec<_> = r
+        .terms
+        .iter()
+        .filter(|t| t.verdict == Verdict::Wrong)
+        .collect();
+    if !passed && !wrong.is_empty() {
+        h.push_str("<ul>");
+        for t in wrong {
+            let _ = write!(
+                h,
+                "<li>{}: {} <i>(from scene {})</i></li>",
+                t.term.word(),
+                text(&t.message),
+                esc(&t.scenes.join(", "))
+            );
+        }
+        h.push_str("</ul>");
+    }
+    if let (Some(out), Some(s)) = (view.html, r.scenes.iter().find(|s| s.scene == scene)) {
+        h.push_str("<table><tr><th>your program</th><th>reference</th>");
+        if !passed {
+            h.push_str("<th>difference (FLIP)</th>");
+        }
+        let _ = write!(
+            h,
+            "</tr><tr><td>{}</td><td>{}</td>",
+            thumb(&out.root.join(&s.image), "your program", false),
+            thumb(&out.reference_image(scene), "reference", false)
+        );
+        if !passed {
+            let _ = write!(
+                h,
+                "<td>{}</td>",
+                thumb(&out.root.join(&s.diff), "difference", true)
+            );
+        }
+        h.push_str("</tr></table>");
+    }
+    h
+}
+
+/// The `results.json` of one submission, as course staff read it (plain text, paths kept).
 pub fn results(r: &SubmissionResult, job: &Job) -> Value {
+    results_for(r, job, &View::default())
+}
+
+/// The `results.json` of one submission, written for the student (see [`View`]).
+pub fn results_for(r: &SubmissionResult, job: &Job, view: &View) -> Value {
+    let strip = |s: &str| strip_dir(s, view.submission_dir);
     let mut tests: Vec<Value> = job
         .scenes
         .iter()
         .map(|spec| {
             let passed = r.scenes.iter().any(|s| s.scene == spec.name && s.passed)
                 && matches!(r.status, Status::Pass | Status::Fail);
-            json!({
+            let mut t = json!({
                 "name": format!("scene {}", spec.name),
                 "score": if passed { 1.0 } else { 0.0 },
                 "max_score": 1.0,
                 "status": if passed { "passed" } else { "failed" },
-                "output": scene_output(r, job, &spec.name),
-            })
+                "output": strip(&scene_output(r, job, &spec.name)),
+            });
+            if view.html.is_some() {
+                t["output"] = scene_html(r, job, &spec.name, passed, view).into();
+                t["output_format"] = "html".into();
+            }
+            if let Some(v) = view.visibility {
+                t["visibility"] = v.into();
+            }
+            t
         })
         .collect();
     let passed: f64 = tests.iter().filter_map(|t| t["score"].as_f64()).sum();
@@ -68,8 +197,11 @@ pub fn results(r: &SubmissionResult, job: &Job) -> Value {
             "score": round4(-(passed * r.penalty)),
             "max_score": 0.0,
             "status": "failed",
-            "output": r.lint_text,
+            "output": strip(&r.lint_text),
         }));
+        if let (Some(v), Some(t)) = (view.visibility, tests.last_mut()) {
+            t["visibility"] = v.into();
+        }
     }
     let mut output = format!("status: {}", r.status.word());
     if !r.message.is_empty() {
@@ -87,9 +219,13 @@ pub fn results(r: &SubmissionResult, job: &Job) -> Value {
     } else {
         0.0
     };
-    json!({
+    let mut doc = json!({
         "score": total,
-        "output": output,
+        "output": strip(&output),
         "tests": tests,
-    })
+    });
+    if let Some(v) = view.visibility {
+        doc["visibility"] = v.into();
+    }
+    doc
 }

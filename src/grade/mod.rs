@@ -296,6 +296,10 @@ pub struct Job {
     /// or by each submission's own inferred roles (`grade --bind roles`).
     #[serde(default = "names")]
     pub bind: crate::roles::Binding,
+    /// A binding profile's TOML text (`grade --profile`): the reference and every submission
+    /// are bound with it (see [`crate::roles::profile`]); the course's names when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<String>,
 }
 
 fn names() -> crate::roles::Binding {
@@ -309,6 +313,19 @@ pub struct Skipped {
 }
 
 impl Job {
+    /// The binding profile the job's programs are bound with.
+    pub fn binding_profile(&self) -> Result<crate::render::Profile, GradeError> {
+        match &self.profile {
+            None => Ok(crate::render::Profile::default()),
+            Some(text) => {
+                crate::render::Profile::from_toml_str(text).map_err(|message| GradeError::Parse {
+                    path: PathBuf::from("job.json (profile)"),
+                    message,
+                })
+            }
+        }
+    }
+
     pub fn load(path: &Path) -> Result<Job, GradeError> {
         let text = std::fs::read(path).map_err(|source| GradeError::Read {
             path: path.to_path_buf(),

@@ -28,7 +28,7 @@ use super::{
 use crate::compare::{self, CompareOptions, Mask};
 use crate::diagnostics::{self, Diagnostic, SourceDb};
 use crate::lint::{self, LintOptions};
-use crate::render::{self, Profile, Renderer};
+use crate::render::{self, Renderer};
 use crate::scene::Scene;
 use crate::source::{self, LoadOptions};
 use crate::{check, front};
@@ -170,7 +170,7 @@ fn grade_phases(
     };
 
     // Lint: reported, penalised by the job's table. A lint bug must not cost a student a grade.
-    let profile = Profile::default();
+    let profile = job.binding_profile()?;
     result.phase = "linting".into();
     on_progress(&finish(result.clone(), &db, &diags));
     let t = Instant::now();

@@ -18,7 +18,7 @@ use base64::Engine as _;
 
 use super::{Job, OutDir, Status, SubmissionResult, Summary, Verdict};
 
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     let mut o = String::with_capacity(s.len());
     for c in s.chars() {
         match c {
@@ -45,11 +45,11 @@ fn anchor(name: &str) -> String {
 /// Largest width an image is embedded at (it is shown at 256 CSS pixels).
 pub const EMBED_WIDTH: u32 = 256;
 
-/// Shrinks an image by an integer factor to at most [`EMBED_WIDTH`] wide: renders by averaging,
+/// Shrinks an image by an integer factor to at most `max_width` ([`EMBED_WIDTH`] in the report) wide: renders by averaging,
 /// heat maps (`keep_max`) by keeping each block's brightest pixel, so a one-pixel hot spot
 /// survives (magma is monotonic in brightness).
-fn shrink(img: image::RgbImage, keep_max: bool) -> image::RgbImage {
-    let f = img.width().div_ceil(EMBED_WIDTH).max(1);
+pub(crate) fn shrink_to(img: image::RgbImage, max_width: u32, keep_max: bool) -> image::RgbImage {
+    let f = img.width().div_ceil(max_width.max(1)).max(1);
     if f == 1 {
         return img;
     }
@@ -97,6 +97,31 @@ impl<'a> Images<'a> {
     }
 }
 
+/// The PNG at `source` shrunk to at most `max_width` wide (see [`shrink_to`]), encoded as PNG.
+pub(crate) fn shrunk_png(
+    source: &std::path::Path,
+    max_width: u32,
+    keep_max: bool,
+) -> Result<Vec<u8>, String> {
+    let i = image::open(source).map_err(|e| e.to_string())?;
+    let mut bytes = Vec::new();
+    image::DynamicImage::ImageRgb8(shrink_to(i.into_rgb8(), max_width, keep_max))
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
+        .map_err(|e| e.to_string())?;
+    Ok(bytes)
+}
+
+/// `data:image/png;base64,...` of PNG bytes.
+pub(crate) fn data_uri(png: &[u8]) -> String {
+    format!(
+        "data:image/png;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(png)
+    )
+}
+
 fn img(images: &Images, root: &OutDir, rel: &str, alt: &str, keep_max: bool) -> String {
     let source = root.root.join(rel);
     if let Images::Folder { written, .. } = images {
@@ -104,18 +129,7 @@ fn img(images: &Images, root: &OutDir, rel: &str, alt: &str, keep_max: bool) -> 
             return format!("<img src=\"{}\" alt=\"{}\">", esc(name), esc(alt));
         }
     }
-    let png = image::open(&source)
-        .map_err(|e| e.to_string())
-        .and_then(|i| {
-            let mut bytes = Vec::new();
-            image::DynamicImage::ImageRgb8(shrink(i.into_rgb8(), keep_max))
-                .write_to(
-                    &mut std::io::Cursor::new(&mut bytes),
-                    image::ImageFormat::Png,
-                )
-                .map_err(|e| e.to_string())?;
-            Ok(bytes)
-        });
+    let png = shrunk_png(&source, EMBED_WIDTH, keep_max);
     let png = match (png, images) {
         (Ok(bytes), Images::Folder { dir, written }) => {
             // Numbered names: submission folders may hold any characters.
@@ -132,11 +146,7 @@ fn img(images: &Images, root: &OutDir, rel: &str, alt: &str, keep_max: bool) -> 
         (png, _) => png,
     };
     match png {
-        Ok(bytes) => format!(
-            "<img src=\"data:image/png;base64,{}\" alt=\"{}\">",
-            base64::engine::general_purpose::STANDARD.encode(bytes),
-            esc(alt)
-        ),
+        Ok(bytes) => format!("<img src=\"{}\" alt=\"{}\">", data_uri(&bytes), esc(alt)),
         Err(e) => format!(
             "<div class=\"missing\">{} missing: {}</div>",
             esc(alt),

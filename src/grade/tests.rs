@@ -415,6 +415,7 @@ fn job() -> Job {
         reference_hash: "0".into(),
         reference_sources: String::new(),
         bind: crate::roles::Binding::Names,
+        profile: None,
     }
 }
 
