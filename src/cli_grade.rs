@@ -81,7 +81,7 @@ pub struct GradeArgs {
 #[derive(clap::Args)]
 pub struct StudentArgs {
     /// With --gradescope: each scene's test as HTML with the submission's render beside the
-    /// reference's (inline PNG, 128 px), the diagnosis of that scene.
+    /// reference's (inline PNG, 128 px) and, where it failed, FLIP's difference and the diagnosis.
     #[arg(long, requires = "gradescope")]
     gradescope_html: bool,
     /// With --gradescope: Gradescope's `visibility` on the result and every test.

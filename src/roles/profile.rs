@@ -268,6 +268,19 @@ pub enum Attribute {
     Neutral,
 }
 
+impl Attribute {
+    /// The attributes a profile file may name, with their names there (`Neutral` is the
+    /// fallback for inputs the mesh lacks, not a profile value).
+    pub const NAME: &'static [(Attribute, &'static str)] = &[
+        (Attribute::Position, "position"),
+        (Attribute::Normal, "normal"),
+    ];
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::NAME.iter().find(|(_, n)| *n == name).map(|(a, _)| *a)
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Profile {
     pub uniforms: BTreeMap<String, Quantity>,
@@ -372,15 +385,13 @@ impl Profile {
             profile.uniforms.insert(name, quantity);
         }
         for (name, a) in raw.attributes {
-            let attr = match a.as_str() {
-                "position" => Attribute::Position,
-                "normal" => Attribute::Normal,
-                _ => {
-                    return Err(format!(
-                        "unknown attribute `{a}` for `{name}` (position, normal)"
-                    ))
-                }
-            };
+            let attr = Attribute::from_name(&a).ok_or_else(|| {
+                let known: Vec<&str> = Attribute::NAME.iter().map(|(_, n)| *n).collect();
+                format!(
+                    "unknown attribute `{a}` for `{name}` ({})",
+                    known.join(", ")
+                )
+            })?;
             profile.attributes.insert(name, attr);
         }
         Ok(profile)
