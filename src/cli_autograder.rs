@@ -132,6 +132,24 @@ fn init(args: InitArgs) -> Result<u8> {
             visibility: args.visibility.clone(),
         },
     };
+    // The shipped binary must take the flags the scripts pass (an older build may not).
+    let help = std::process::Command::new(&bundle.binary)
+        .args(["grade", "--help"])
+        .output()
+        .with_context(|| format!("cannot run {}", bundle.binary.display()))?;
+    let help = String::from_utf8_lossy(&help.stdout);
+    let words: std::collections::HashSet<&str> = help.split_whitespace().collect();
+    let missing: Vec<&str> = autograder::required_grade_flags(&bundle)
+        .into_iter()
+        .filter(|f| !words.contains(f))
+        .collect();
+    if !missing.is_empty() {
+        anyhow::bail!(
+            "{} is not a shadecheck whose `grade` takes {} (an older build?): rebuild it, or give --binary",
+            bundle.binary.display(),
+            missing.join(", ")
+        );
+    }
     let files = autograder::write(&args.dir, &bundle)?;
     let zip = args.zip.clone().unwrap_or_else(|| {
         let mut name = args.dir.as_os_str().to_owned();

@@ -190,6 +190,34 @@ fn the_bundle_grades_on_a_gradescope_layout_as_grade_does() {
     assert_eq!(again.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&again.stderr).contains("is not empty"));
 
+    // A binary whose `grade` lacks the flags the scripts pass (an older build) is refused.
+    let old = base.join("old-shadecheck");
+    std::fs::write(
+        &old,
+        "#!/bin/sh\necho '      --gradescope <FILE>  Write results.json'\n",
+    )
+    .unwrap();
+    let mut perms = std::fs::metadata(&old).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perms, 0o755);
+    std::fs::set_permissions(&old, perms).unwrap();
+    let refused = Command::new(common::bin())
+        .args(["autograder", "init"])
+        .arg(base.join("bundle-old"))
+        .args(["--reference", REFERENCE])
+        .args(SETTINGS)
+        .arg("--binary")
+        .arg(&old)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    let why = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        why.contains("--gradescope-html") && why.contains("older build"),
+        "{why}"
+    );
+    assert!(!base.join("bundle-old").exists());
+
     // The zip: setup.sh and run_autograder at its root, executable; nothing of this machine's
     // paths in the scripts.
     let mut archive = zip::ZipArchive::new(std::fs::File::open(&zip_path).unwrap()).unwrap();

@@ -253,6 +253,31 @@ fn grade_flags(b: &Bundle, src: &str) -> Vec<String> {
     f
 }
 
+/// The `grade` flags `run_autograder` and `setup.sh` pass that an older `shadecheck` may lack:
+/// the shipped binary's `grade --help` must list each (checked by `autograder init`).
+pub fn required_grade_flags(b: &Bundle) -> Vec<&'static str> {
+    let mut f = vec!["--gradescope", "--gradescope-html"];
+    if b.settings.visibility.is_some() {
+        f.push("--gradescope-visibility");
+    }
+    if b.profile.is_some() {
+        f.push("--profile");
+    }
+    if b.scenes.is_some() {
+        f.push("--scenes");
+    }
+    if b.config.is_some() {
+        f.push("--config");
+    }
+    if b.settings.size.is_some() {
+        f.push("--size");
+    }
+    if b.settings.bind_roles {
+        f.push("--bind");
+    }
+    f
+}
+
 /// `run_autograder`: what Gradescope runs for each submission.
 pub fn run_script(b: &Bundle) -> String {
     let mut student = vec!["--gradescope-html".to_string()];
