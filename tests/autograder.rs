@@ -431,3 +431,102 @@ fn the_bundle_grades_on_a_gradescope_layout_as_grade_does() {
         .unwrap()
         .contains("tell the course staff"));
 }
+
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            copy_tree(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+/// A bundle made with `--profile` ships it and grades by it: a submission that calls `Ks`
+/// `uSpecular` is an `unbound-uniform` error by the course's names, and passes every scene with
+/// a profile that names it.
+#[test]
+#[cfg(unix)]
+fn a_bundle_with_a_profile_grades_renamed_uniforms() {
+    let base = common::scratch_dir("autograder-profile");
+    let renamed = base.join("renamed");
+    copy_dir(&root().join(REFERENCE), &renamed);
+    let fs = renamed.join("phong.fs");
+    let text = std::fs::read_to_string(&fs).unwrap();
+    let text = text
+        .replace("uniform vec3 Ks;", "uniform vec3 uSpecular;")
+        .replace("Specular(Ks,", "Specular(uSpecular,");
+    assert!(text.contains("uSpecular") && !text.contains("uniform vec3 Ks;"));
+    std::fs::write(&fs, text).unwrap();
+    let profile = base.join("course.toml");
+    std::fs::write(&profile, "[uniforms]\nuSpecular = \"ks\"\n").unwrap();
+
+    // By the course's names alone it does not bind.
+    let o = Command::new(common::bin())
+        .arg("grade")
+        .arg(&renamed)
+        .args(["--reference", REFERENCE, "--format", "json", "--out"])
+        .arg(base.join("plain-out"))
+        .args(SETTINGS)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    let plain: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(plain["submissions"][0]["status"], "error");
+    assert_eq!(
+        plain["submissions"][0]["diagnostics"][0]["code"],
+        "unbound-uniform"
+    );
+
+    let bundle = base.join("bundle");
+    let o = Command::new(common::bin())
+        .args(["autograder", "init"])
+        .arg(&bundle)
+        .args(["--reference", REFERENCE])
+        .arg("--profile")
+        .arg(&profile)
+        .args(SETTINGS)
+        .arg("--binary")
+        .arg(common::bin())
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(base.join("bundle.zip").is_file(), "the default zip path");
+    assert_eq!(
+        std::fs::read_to_string(bundle.join("profile.toml")).unwrap(),
+        "[uniforms]\nuSpecular = \"ks\"\n"
+    );
+    let script = std::fs::read_to_string(bundle.join("run_autograder")).unwrap();
+    assert!(
+        script.contains("--profile \"$SRC/profile.toml\""),
+        "{script}"
+    );
+
+    let gs = base.join("autograder");
+    copy_tree(&bundle, &gs.join("source"));
+    copy_dir(&renamed, &gs.join("submission"));
+    let run = Command::new("bash")
+        .arg(gs.join("source/run_autograder"))
+        .env("AUTOGRADER_ROOT", &gs)
+        .output()
+        .unwrap();
+    assert_eq!(
+        run.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let doc: Value =
+        serde_json::from_slice(&std::fs::read(gs.join("results/results.json")).unwrap()).unwrap();
+    check_schema(&doc, "renamed");
+    assert_eq!(doc["score"], 12.0, "{}", doc["output"]);
+    assert!(doc.get("visibility").is_none(), "none asked for");
+}

@@ -229,3 +229,22 @@ pub fn results_for(r: &SubmissionResult, job: &Job, view: &View) -> Value {
     }
     doc
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strip_dir_removes_the_submission_folder_from_paths() {
+        let dir = Path::new("/autograder/submission");
+        let text =
+            "error[syntax]\n  ┌─ /autograder/submission/shader.fs:45:34\nin /autograder/submission";
+        assert_eq!(
+            strip_dir(text, Some(dir)),
+            "error[syntax]\n  ┌─ shader.fs:45:34\nin the submission"
+        );
+        assert_eq!(strip_dir(text, None), text);
+        // A root or empty folder strips nothing (it would eat every path).
+        assert_eq!(strip_dir("/a/b", Some(Path::new("/"))), "/a/b");
+    }
+}
