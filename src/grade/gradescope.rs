@@ -5,7 +5,7 @@
 //! "max_score", "output", "status"}]}`.
 //!
 //! Rules: one test per scene, worth 1 point, passed or not (so the assignment's maximum is the
-//! number of scenes; Gradescope scales it to the assignment's points); a lint penalty is one
+//! number of scenes: the assignment's autograder points should be that many); a lint penalty is one
 //! more test of 0 points whose score is minus the points it takes; the top-level `score` is the
 //! sum, `score × scenes`. A submission that does not compile, times out or crashes has one
 //! test per scene at 0 with the reason. Gradescope runs one student at a time: `grade` writes
