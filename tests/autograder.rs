@@ -1,8 +1,9 @@
 //! `shadecheck autograder init` end to end: the bundle is written and zipped, the zip is unpacked
 //! into a temporary root laid out as Gradescope documents it (`source/`, `submission/`,
 //! `results/`, `run_autograder` copied to the root), its `setup.sh` runs, and its
-//! `run_autograder` grades five submissions of the example class (correct, a wrong one, one that
-//! does not compile, an endless loop, a shader linked to a secret file of the grader's). Each
+//! `run_autograder` grades six submissions of the example class (correct, the same zipped on
+//! macOS with `._*` and `__MACOSX/` metadata, a wrong one, one that does not compile, an endless
+//! loop, a shader linked to a secret file of the grader's). Each
 //! `results.json` is checked against Gradescope's format (score, tests, visibility, output) and
 //! against `grade`'s own verdicts for the same submissions, and for leaks: no secret, no path of
 //! the machine.
@@ -20,8 +21,9 @@ use serde_json::Value;
 const REFERENCE: &str = "fixtures/class/reference";
 const CLASS: &str = "fixtures/class/submissions";
 const SETTINGS: &[&str] = &["--size", "128x128", "--timeout", "4"];
-const CASES: [&str; 5] = [
+const CASES: [&str; 6] = [
     "correct",
+    "correct_zipped_on_macos",
     "missing_specular",
     "syntax_error",
     "endless_loop",
@@ -47,6 +49,15 @@ fn lay_out(case: &str, to: &Path, secret: &Path) {
     if case == "secret_link" {
         std::fs::copy(root().join(REFERENCE).join("phong.vs"), to.join("phong.vs")).unwrap();
         std::os::unix::fs::symlink(secret, to.join("phong.fs")).unwrap();
+    } else if case == "correct_zipped_on_macos" {
+        // What a zip made in Finder unpacks to: AppleDouble files beside the shaders and in a
+        // __MACOSX folder (binary metadata, with shader extensions).
+        copy_dir(&root().join(CLASS).join("correct"), to);
+        let junk = b"\x00\x05\x16\x07\x00\x02\x00\x00Mac OS X";
+        std::fs::write(to.join("._hw2.frag"), junk).unwrap();
+        std::fs::create_dir_all(to.join("__MACOSX")).unwrap();
+        std::fs::write(to.join("__MACOSX/._hw2.frag"), junk).unwrap();
+        std::fs::write(to.join("__MACOSX/._hw2.vert"), junk).unwrap();
     } else {
         copy_dir(&root().join(CLASS).join(case), to);
     }
@@ -379,7 +390,7 @@ fn the_bundle_grades_on_a_gradescope_layout_as_grade_does() {
         }
         let output = doc["output"].as_str().unwrap();
         match case {
-            "correct" => assert_eq!(doc["score"], 12.0),
+            "correct" | "correct_zipped_on_macos" => assert_eq!(doc["score"], 12.0),
             "missing_specular" => {
                 assert!(output.contains("no specular highlight"), "{output}");
                 let failed = tests.iter().find(|t| t["status"] == "failed").unwrap();

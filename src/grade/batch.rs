@@ -6,7 +6,7 @@
 //! completes (see [`crate::grade`] for the layout and the process model).
 //!
 //! Rules: submissions are the subfolders of the submissions folder, sorted by name (hidden ones
-//! skipped); a folder holding shader files itself is one submission (Gradescope's
+//! and macOS's `__MACOSX` skipped); a folder holding shader files itself is one submission (Gradescope's
 //! `/autograder/submission`). `--shard K/N` takes the submissions whose index in that order is
 //! `K - 1` modulo `N`, so shards are disjoint, cover the class and stay balanced. A finished
 //! result with the current fingerprint is reused unless `force`. A child killed at the time
@@ -53,7 +53,8 @@ pub fn list_submissions(dir: &Path) -> Result<Vec<Submission>, GradeError> {
         .filter(|e| e.path().is_dir())
         .filter_map(|e| {
             let name = e.file_name().to_str()?.to_string();
-            (!name.starts_with('.')).then(|| Submission {
+            // `__MACOSX/`: the metadata folder of a zip made on macOS, not a submission.
+            (!name.starts_with('.') && name != "__MACOSX").then(|| Submission {
                 name,
                 dir: e.path(),
             })

@@ -266,7 +266,12 @@ pub fn shader_files_in(dir: &Path, opts: &LoadOptions) -> std::io::Result<Vec<Pa
     let mut out = Vec::new();
     for entry in std::fs::read_dir(dir)? {
         let path = entry?.path();
-        if path.is_file() && classify(&path, opts).is_some() {
+        // `._name.fs` is macOS's AppleDouble metadata beside `name.fs` (zips made in Finder carry
+        // them), never a shader.
+        let apple_double = path
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().starts_with("._"));
+        if path.is_file() && !apple_double && classify(&path, opts).is_some() {
             out.push(path);
         }
     }
