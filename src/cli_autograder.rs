@@ -70,16 +70,11 @@ fn init(args: InitArgs) -> Result<u8> {
         Some(b) => b.clone(),
         None => std::env::current_exe().context("cannot find the shadecheck binary")?,
     };
-    let profile = match &args.profile {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read profile {}", p.display()))?;
-            shadecheck::render::Profile::from_toml_str(&text)
-                .map_err(|m| anyhow::anyhow!("profile {}: {m}", p.display()))?;
-            Some(text)
-        }
-        None => None,
-    };
+    let profile = args
+        .profile
+        .as_deref()
+        .map(crate::cli_grade::read_profile)
+        .transpose()?;
     let config = match &args.config {
         Some(p) => Config::load(p)?,
         None => Config::default(),

@@ -352,6 +352,16 @@ fn outputs(
     Ok(u8::from(plain.iter().any(|r| r.status != Status::Pass)))
 }
 
+/// A `--profile` file's text, checked, so a bad profile is a usage error before anything is
+/// graded (the job carries the text to the children).
+pub fn read_profile(p: &Path) -> Result<String> {
+    let text = std::fs::read_to_string(p)
+        .with_context(|| format!("cannot read profile {}", p.display()))?;
+    shadecheck::render::Profile::from_toml_str(&text)
+        .map_err(|m| anyhow::anyhow!("profile {}: {m}", p.display()))?;
+    Ok(text)
+}
+
 pub fn grade(args: GradeArgs) -> Result<u8> {
     let config = match &args.config {
         Some(p) => Config::load(p)?,
@@ -378,17 +388,7 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
             BindArg::Names => shadecheck::roles::Binding::Names,
             BindArg::Roles => shadecheck::roles::Binding::Roles,
         },
-        profile: match &args.profile {
-            None => None,
-            Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .with_context(|| format!("cannot read profile {}", p.display()))?;
-                // Checked here so a bad profile is a usage error before anything is graded.
-                shadecheck::render::Profile::from_toml_str(&text)
-                    .map_err(|m| anyhow::anyhow!("profile {}: {m}", p.display()))?;
-                Some(text)
-            }
-        },
+        profile: args.profile.as_deref().map(read_profile).transpose()?,
     };
     let (job, job_json) = match batch::setup(&args.reference, &opts, &out) {
         Ok(j) => j,

@@ -122,7 +122,9 @@ fn set_mode(_: &Path, _: u32) -> std::io::Result<()> {
     Ok(())
 }
 
-fn copy_file(from: &Path, to: &Path, mode: u32) -> Result<(), AutograderError> {
+/// Copies one regular file; `limited`: refused over [`MAX_COPIED_BYTES`] (everything but the
+/// binary).
+fn copy_file(from: &Path, to: &Path, mode: u32, limited: bool) -> Result<(), AutograderError> {
     let meta = std::fs::metadata(from).map_err(|source| AutograderError::Read {
         path: from.to_path_buf(),
         source,
@@ -133,7 +135,7 @@ fn copy_file(from: &Path, to: &Path, mode: u32) -> Result<(), AutograderError> {
             from.display()
         )));
     }
-    if meta.len() > MAX_COPIED_BYTES && mode != 0o755 {
+    if limited && meta.len() > MAX_COPIED_BYTES {
         return Err(AutograderError::Usage(format!(
             "{} is over {} MiB",
             from.display(),
@@ -171,7 +173,7 @@ fn copy_tree(from: &Path, to: &Path, count: &mut usize) -> Result<(), Autograder
                     from.display()
                 )));
             }
-            copy_file(&path, &to.join(&name), 0o644)?;
+            copy_file(&path, &to.join(&name), 0o644, true)?;
         }
     }
     Ok(())
@@ -355,12 +357,12 @@ pub fn write(dir: &Path, b: &Bundle) -> Result<Vec<String>, AutograderError> {
         copy_tree(s, &dir.join("scenes"), &mut count)?;
     }
     if let Some(p) = &b.profile {
-        copy_file(p, &dir.join("profile.toml"), 0o644)?;
+        copy_file(p, &dir.join("profile.toml"), 0o644, true)?;
     }
     if let Some(c) = &b.config {
-        copy_file(c, &dir.join("grade.toml"), 0o644)?;
+        copy_file(c, &dir.join("grade.toml"), 0o644, true)?;
     }
-    copy_file(&b.binary, &dir.join(BINARY), 0o755)?;
+    copy_file(&b.binary, &dir.join(BINARY), 0o755, false)?;
     write_file(&dir.join("setup.sh"), setup_script(b).as_bytes(), 0o755)?;
     write_file(&dir.join("run_autograder"), run_script(b).as_bytes(), 0o755)?;
     let mut files = Vec::new();
