@@ -127,6 +127,17 @@ fn init(args: InitArgs) -> Result<u8> {
             visibility: args.visibility.clone(),
         },
     };
+    // Gradescope runs Linux x86-64 executables only.
+    let mut head = [0u8; 64];
+    let n = std::fs::File::open(&bundle.binary)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .with_context(|| format!("cannot read {}", bundle.binary.display()))?;
+    if let Some(why) = autograder::not_linux_x86_64(&head[..n]) {
+        anyhow::bail!(
+            "{}: {why}; Gradescope runs Linux x86-64 programs: build shadecheck on Linux x86-64 (`cargo build --release`) and give it with --binary",
+            bundle.binary.display()
+        );
+    }
     // The shipped binary must take the flags the scripts pass (an older build may not).
     let help = std::process::Command::new(&bundle.binary)
         .args(["grade", "--help"])

@@ -10,6 +10,8 @@
 //!
 //! The bundle's binary is the one under test (`CARGO_BIN_EXE_shadecheck`, `init --binary`).
 
+#![cfg(all(unix, target_arch = "x86_64"))]
+
 mod common;
 
 use std::path::Path;
@@ -201,33 +203,37 @@ fn the_bundle_grades_on_a_gradescope_layout_as_grade_does() {
     assert_eq!(again.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&again.stderr).contains("is not empty"));
 
-    // A binary whose `grade` lacks the flags the scripts pass (an older build) is refused.
-    let old = base.join("old-shadecheck");
-    std::fs::write(
-        &old,
-        "#!/bin/sh\necho '      --gradescope <FILE>  Write results.json'\n",
-    )
-    .unwrap();
-    let mut perms = std::fs::metadata(&old).unwrap().permissions();
+    // A binary Gradescope cannot run (a script here, as a macOS build would be) and one whose
+    // `grade` lacks the flags the scripts pass (an older build; `echo`, a Linux x86-64 ELF that
+    // takes any arguments, stands for one) are refused, and nothing is written.
+    let script = base.join("not-elf");
+    std::fs::write(&script, "#!/bin/sh\necho '      --gradescope-html'\n").unwrap();
+    let mut perms = std::fs::metadata(&script).unwrap().permissions();
     std::os::unix::fs::PermissionsExt::set_mode(&mut perms, 0o755);
-    std::fs::set_permissions(&old, perms).unwrap();
-    let refused = Command::new(common::bin())
-        .args(["autograder", "init"])
-        .arg(base.join("bundle-old"))
-        .args(["--reference", REFERENCE])
-        .args(SETTINGS)
-        .arg("--binary")
-        .arg(&old)
-        .current_dir(root())
-        .output()
-        .unwrap();
-    assert_eq!(refused.status.code(), Some(2));
-    let why = String::from_utf8_lossy(&refused.stderr);
-    assert!(
-        why.contains("--gradescope-html") && why.contains("older build"),
-        "{why}"
-    );
-    assert!(!base.join("bundle-old").exists());
+    std::fs::set_permissions(&script, perms).unwrap();
+    let echo = ["/bin/echo", "/usr/bin/echo"]
+        .into_iter()
+        .find(|p| Path::new(p).is_file())
+        .expect("echo");
+    for (binary, says) in [
+        (script.as_path(), "not an ELF executable"),
+        (Path::new(echo), "older build"),
+    ] {
+        let refused = Command::new(common::bin())
+            .args(["autograder", "init"])
+            .arg(base.join("bundle-refused"))
+            .args(["--reference", REFERENCE])
+            .args(SETTINGS)
+            .arg("--binary")
+            .arg(binary)
+            .current_dir(root())
+            .output()
+            .unwrap();
+        assert_eq!(refused.status.code(), Some(2));
+        let why = String::from_utf8_lossy(&refused.stderr);
+        assert!(why.contains(says), "{}: {why}", binary.display());
+        assert!(!base.join("bundle-refused").exists());
+    }
 
     // The zip: setup.sh and run_autograder at its root, executable; nothing of this machine's
     // paths in the scripts.

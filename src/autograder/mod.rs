@@ -38,7 +38,7 @@ pub struct Bundle {
     pub scenes: Option<PathBuf>,
     pub profile: Option<PathBuf>,
     pub config: Option<PathBuf>,
-    /// The `shadecheck` executable to ship (built for Linux x86-64).
+    /// The `shadecheck` executable to ship: Linux x86-64 ([`not_linux_x86_64`]).
     pub binary: PathBuf,
     pub settings: Settings,
 }
@@ -253,6 +253,21 @@ fn grade_flags(b: &Bundle, src: &str) -> Vec<String> {
         f.push("--bind roles".into());
     }
     f
+}
+
+/// Why `head` (the first bytes of a file) is not a Linux x86-64 executable, the only kind
+/// Gradescope's images run; `None` when it is one (ELF, 64-bit, little-endian, x86-64).
+pub fn not_linux_x86_64(head: &[u8]) -> Option<&'static str> {
+    if head.len() < 20 || &head[..4] != b"\x7fELF" {
+        return Some("not an ELF executable (a macOS or Windows build, or a script?)");
+    }
+    if head[4] != 2 || head[5] != 1 {
+        return Some("not a 64-bit little-endian ELF executable");
+    }
+    if u16::from_le_bytes([head[18], head[19]]) != 0x3e {
+        return Some("an ELF executable for another processor than x86-64");
+    }
+    None
 }
 
 /// The `grade` flags `run_autograder` and `setup.sh` pass that an older `shadecheck` may lack:
