@@ -7,6 +7,8 @@
 //! `shadecheck` is put on `PATH` as the binary under test; `GRADE_OPTIONS` (which both files
 //! read) is set to 128 x 128 renders and a 4 s limit to keep the test quick.
 
+#![cfg(unix)]
+
 mod common;
 
 use std::path::{Path, PathBuf};
@@ -33,7 +35,6 @@ fn turn() -> MutexGuard<'static, ()> {
 fn bin_dir(base: &Path) -> PathBuf {
     let dir = base.join("bin");
     std::fs::create_dir_all(&dir).unwrap();
-    #[cfg(unix)]
     std::os::unix::fs::symlink(common::bin(), dir.join("shadecheck")).unwrap();
     dir
 }
