@@ -51,6 +51,10 @@ fn scene_keys() -> Vec<(&'static str, Vec<String>)> {
             probe("[[light]]\nkind = \"point\"\nno_such_key = 1\n"),
         ),
         ("render", probe("[render]\nno_such_key = 1\n")),
+        (
+            "texture",
+            probe("[[texture]]\nuniform = \"m\"\nfile = \"f.png\"\nno_such_key = 1\n"),
+        ),
     ]
 }
 
