@@ -3,7 +3,8 @@
 //! check (load + dialect + naga parse/validate + link) of the lecture's Gouraud demo, the depth
 //! guard alone on the same two files, role inference on two fixtures of other courses, transpile
 //! to SPIR-V and WGSL, a warm render + readback at 512x512, the f64 reference at 512x512, and
-//! FLIP on a 512x512 pair. Side-by-side ratios against other tools are in `scripts/bench-all.sh`.
+//! FLIP on a 512x512 pair; a textured program prepared with a 512x512 map (upload + mip chain)
+//! and with a 1x1 map, its warm draw, and the mip chain alone. Side-by-side ratios against other tools are in `scripts/bench-all.sh`.
 
 use std::path::{Path, PathBuf};
 
@@ -13,10 +14,12 @@ use shadecheck::compare::{self, CompareOptions};
 use shadecheck::diagnostics::SourceDb;
 use shadecheck::reference::{self, Model};
 use shadecheck::render::{self, Profile, Renderer};
+use shadecheck::scene::texture::{MapKind, Sampling, SceneTexture, TextureImage};
 use shadecheck::scene::Scene;
 use shadecheck::source::{self, LoadOptions};
 use shadecheck::transpile::{self, Target};
 use shadecheck::{check, front};
+use std::sync::Arc;
 
 fn path(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
@@ -99,6 +102,47 @@ fn benches(c: &mut Criterion) {
     .into_rgb8();
     c.bench_function("compare 512x512 (FLIP + metrics)", |b| {
         b.iter(|| compare::compare(&exact, &ours, &CompareOptions::default()).unwrap())
+    });
+
+    // Textures: a 512x512 diffuse map with its mip chain against a 1x1 one, for the same
+    // textured program (the difference is the upload and the mipmaps), and its draw.
+    let (_, textured) = build("fixtures/roles/textured_course");
+    let profile = Profile::default();
+    let roles = shadecheck::roles::infer(&textured, &profile, shadecheck::roles::Options::ROLES);
+    let with_texture = |size: u32| {
+        let mut s = Scene::default();
+        let rgba = (0..size * size)
+            .flat_map(|i| [(i % 251) as u8, (i / size % 241) as u8, 128, 255])
+            .collect();
+        s.textures.push(SceneTexture {
+            uniform: "mapKd".into(),
+            image: Arc::new(TextureImage {
+                width: size,
+                height: size,
+                rgba,
+            }),
+            sampling: Sampling::default(),
+            map: MapKind::Kd,
+            origin: "bench".into(),
+        });
+        s
+    };
+    let (big, tiny) = (with_texture(512), with_texture(1));
+    let bound_big = render::bind_roles(&textured, &big, &roles, &profile).unwrap();
+    let bound_tiny = render::bind_roles(&textured, &tiny, &roles, &profile).unwrap();
+    c.bench_function("prepare textured, 512x512 map + mip chain", |b| {
+        b.iter(|| renderer.prepare(&bound_big, &big).unwrap())
+    });
+    c.bench_function("prepare textured, 1x1 map", |b| {
+        b.iter(|| renderer.prepare(&bound_tiny, &tiny).unwrap())
+    });
+    let prepared_big = renderer.prepare(&bound_big, &big).unwrap();
+    c.bench_function("render textured 512x512 warm (draw + readback)", |b| {
+        b.iter(|| renderer.draw(&prepared_big, &big).unwrap())
+    });
+    let image = big.textures[0].image.clone();
+    c.bench_function("mip chain of a 512x512 map (CPU)", |b| {
+        b.iter(|| image.mip_chain())
     });
 }
 

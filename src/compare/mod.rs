@@ -318,12 +318,20 @@ pub fn compare(
         return Err(CompareError::EmptyMask);
     }
 
-    let flip_map = match opts
-        .mask
-        .and_then(|m| crop_box(m, flip::support(opts.pixels_per_degree)))
-    {
-        Some(b) if opts.crop_to_mask => flip_cropped(reference, test, opts.pixels_per_degree, b),
-        _ => flip(reference, test, opts.pixels_per_degree)?,
+    // Identical images have a FLIP error of exactly 0 everywhere (every filter sees the same
+    // input): a correct submission that draws the reference's bytes costs no FLIP pass.
+    let flip_map = if reference.as_raw() == test.as_raw() {
+        FlipMap::new(w, h)
+    } else {
+        match opts
+            .mask
+            .and_then(|m| crop_box(m, flip::support(opts.pixels_per_degree)))
+        {
+            Some(b) if opts.crop_to_mask => {
+                flip_cropped(reference, test, opts.pixels_per_degree, b)
+            }
+            _ => flip(reference, test, opts.pixels_per_degree)?,
+        }
     };
 
     let mask = opts.mask.map(|m| &m.pixels[..]);
@@ -638,6 +646,9 @@ mod tests {
         assert_eq!(c.metrics.max_abs_diff, 0);
         assert_eq!(c.metrics.over_tolerance_share, 0.0);
         assert_eq!(c.metrics.pixels, 1200);
+        // The shortcut compare takes for identical images is what the FLIP pass computes.
+        let full = flip(&a, &a, CompareOptions::default().pixels_per_degree).unwrap();
+        assert!(full.as_raw().iter().all(|e| *e == 0.0));
     }
 
     #[test]
