@@ -372,8 +372,8 @@ pub fn lint_with_probes(
         }
         out.push(Finding::new(d, "the interpreter's step budget ran out"));
     }
-    let run =
-        (!opts.static_only).then(|| probe::run(program, profile, &analysis.log.declared, &mut out));
+    let run = (!opts.static_only)
+        .then(|| probe::run(program, profile, &roles, &analysis.log.declared, &mut out));
     out.sort_by_key(|f| {
         let p = f.diagnostic.primary.as_ref();
         (

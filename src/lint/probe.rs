@@ -42,6 +42,7 @@ use crate::diagnostics::{Diagnostic, Span};
 use crate::front::Program;
 use crate::reference::{self, Model};
 use crate::render::{self, Frame, Profile, Quantity, Renderer};
+use crate::roles::Roles;
 use crate::scene::{DirectionalLight, Light, PointLight, Scene, SpotLight};
 
 const SIZE: u32 = 128;
@@ -143,13 +144,20 @@ struct Prober<'a> {
     renderer: &'a Renderer,
     program: &'a Program,
     profile: &'a Profile,
+    /// The roles render binds by (so textured and renamed programs are probed too).
+    roles: &'a Roles,
+    /// The built-in textures the binding gives (the reference samples them too).
+    textures: Vec<crate::scene::texture::SceneTexture>,
     renders: usize,
 }
 
-impl Prober<'_> {
+impl<'a> Prober<'a> {
+    fn bind(&self, scene: &Scene) -> Result<render::Bound<'a>, String> {
+        render::bind_roles(self.program, scene, self.roles, self.profile)
+            .map_err(|d| render::bind::messages(&d))
+    }
     fn draw(&mut self, scene: &Scene) -> Result<Frame, String> {
-        let bound = render::bind(self.program, scene, self.profile)
-            .map_err(|d| render::bind::messages(&d))?;
+        let bound = self.bind(scene)?;
         self.renders += 1;
         self.renderer
             .render(&bound, scene)
@@ -315,10 +323,20 @@ fn surface_change(v: Views<'_>, relative: bool) -> Result<f64, String> {
     Ok(sum / pairs.len() as f64)
 }
 
-fn truth(scene: &Scene) -> Result<(Vec<[f64; 3]>, Vec<bool>), String> {
-    // Diffuse only (ks = 0) is the same for Phong and Blinn-Phong.
-    let r = reference::render_reference(scene, Model::Phong).map_err(|e| e.to_string())?;
-    Ok((r.rgb, r.mask))
+impl Prober<'_> {
+    /// The exact reference of a probe scene, with the built-in textures the program's binding
+    /// gets (so a textured program is compared with what it samples).
+    fn truth(&self, scene: &Scene) -> Result<(Vec<[f64; 3]>, Vec<bool>), String> {
+        let mut s = scene.clone();
+        for t in &self.textures {
+            if !s.textures.iter().any(|x| x.uniform == t.uniform) {
+                s.textures.push(t.clone());
+            }
+        }
+        // Diffuse only (ks = 0) is the same for Phong and Blinn-Phong.
+        let r = reference::render_reference(&s, Model::Phong).map_err(|e| e.to_string())?;
+        Ok((r.rgb, r.mask))
+    }
 }
 
 /// What the probes saw, per lint code: confirmations (with the finding to add when the static
@@ -370,6 +388,7 @@ impl Outcomes {
 pub(crate) fn run(
     program: &Program,
     profile: &Profile,
+    roles: &Roles,
     declared: &[(Quantity, String, Option<Span>)],
     findings: &mut Vec<Finding>,
 ) -> ProbeRun {
@@ -386,6 +405,8 @@ pub(crate) fn run(
         renderer,
         program,
         profile,
+        roles,
+        textures: Vec::new(),
         renders: 0,
     };
     let mut outcomes = Outcomes::default();
@@ -409,7 +430,13 @@ fn probe_all(
     out: &mut Outcomes,
 ) -> Result<(), String> {
     let all = base_scene(&[Kind::Directional, Kind::Point, Kind::Spot]);
-    let bound = render::bind(p.program, &all, p.profile).map_err(|d| render::bind::messages(&d))?;
+    let bound = p.bind(&all)?;
+    // A uniform nothing explains is bound to a guess (zero, identity): images of it would judge
+    // the guess, not the program. Built-in textures are fine: the reference samples them too.
+    if let Some(n) = bound.notes.iter().find(|n| n.code == "neutral-uniform") {
+        return Err(format!("{} (a probe would render a guess)", n.message));
+    }
+    p.textures = bound.defaulted.clone();
     let reads = |q: Quantity| bound.bound.iter().any(|(_, b)| *b == q);
     let name_of = |q: Quantity| {
         declared
@@ -575,7 +602,7 @@ fn probe_all(
     // Per light kind, diffuse only: distance, camera orbit, non-uniform scale.
     for &kind in &kinds {
         let near = diffuse_scene(kind);
-        let (t_near, tc_near) = truth(&near)?;
+        let (t_near, tc_near) = p.truth(&near)?;
         let f_near = p.draw(&near)?;
         let (base_err, _) = diff(&f_near, &t_near, &tc_near);
         let finite = |f: &Frame| f.nan_inf() == (0, 0);
@@ -620,7 +647,7 @@ fn probe_all(
         }
         if kind != Kind::Directional {
             let far = farther(near.clone());
-            let (t_far, tc_far) = truth(&far)?;
+            let (t_far, tc_far) = p.truth(&far)?;
             let f_far = p.draw(&far)?;
             if !finite(&f_far) {
                 continue;
@@ -671,8 +698,8 @@ fn probe_all(
             let f_moved = p.draw(&moved)?;
             if finite(&f_moved) {
                 let program_change = view_change(&near, &f_near, &moved, &f_moved)?;
-                let (ta, _) = truth(&near)?;
-                let (tb, _) = truth(&moved)?;
+                let (ta, _) = p.truth(&near)?;
+                let (tb, _) = p.truth(&moved)?;
                 let reference_change = view_change_rgb(&near, &ta, &moved, &tb)?;
                 let e = ProbeEvidence {
                     perturbation: "the camera orbited the object (diffuse only)".into(),
@@ -729,8 +756,8 @@ fn probe_all(
                     },
                     true,
                 )?;
-                let (ta, _) = truth(&near)?;
-                let (tb, _) = truth(&moved)?;
+                let (ta, _) = p.truth(&near)?;
+                let (tb, _) = p.truth(&moved)?;
                 let (all_a, all_b) = (vec![true; ta.len()], vec![true; tb.len()]);
                 let reference_change = surface_change(
                     Views {
@@ -787,8 +814,8 @@ fn probe_all(
             };
             let dir = Vec3::new(-1.0, -0.3, -0.2);
             let lit = side(dir);
-            let (t_lit, tc_lit) = truth(&lit)?;
-            let (t_rev, tc_rev) = truth(&side(-dir))?;
+            let (t_lit, tc_lit) = p.truth(&lit)?;
+            let (t_rev, tc_rev) = p.truth(&side(-dir))?;
             let f_lit = p.draw(&lit)?;
             let (lit_err, _) = diff(&f_lit, &t_lit, &tc_lit);
             let (rev_err, _) = diff(&f_lit, &t_rev, &tc_rev);
@@ -847,7 +874,7 @@ fn probe_all(
                 ],
             ),
         ] {
-            let (t, tc) = truth(&moved)?;
+            let (t, tc) = p.truth(&moved)?;
             let f = p.draw(&moved)?;
             if !finite(&f) {
                 continue;
