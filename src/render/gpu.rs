@@ -514,6 +514,7 @@ impl Renderer {
             groups,
             uniforms,
             mesh_source: scene.object.mesh.clone(),
+            resources: bound.resources.clone(),
             depth_test: scene.render.depth_test,
             vertex_buffer,
             neutral_buffer,
@@ -659,6 +660,12 @@ impl Renderer {
         if (scene.render.width, scene.render.height) != (p.width, p.height)
             || scene.render.depth_test != p.depth_test
             || bound.buffers.len() != p.uniforms.len()
+            || bound.resources.len() != p.resources.len()
+            || bound
+                .resources
+                .iter()
+                .zip(&p.resources)
+                .any(|(a, b)| (a.group, a.binding) != (b.group, b.binding) || a.kind != b.kind)
         {
             return false;
         }
@@ -834,6 +841,8 @@ pub struct Prepared {
     /// The uniform buffers behind `groups`: (group, binding, buffer).
     uniforms: Vec<(u32, u32, wgpu::Buffer)>,
     mesh_source: crate::scene::MeshSource,
+    /// The textures and samplers the bind groups hold: a scene with others needs a new one.
+    resources: Vec<crate::render::bind::Resource>,
     depth_test: bool,
     vertex_buffer: wgpu::Buffer,
     /// Zeros for inputs the mesh has no data for.

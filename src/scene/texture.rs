@@ -56,8 +56,9 @@ impl Default for Sampling {
     }
 }
 
-/// An RGBA8 image, row 0 first (`v = 0`).
-#[derive(Debug, Clone, PartialEq)]
+/// An RGBA8 image, row 0 first (`v = 0`). `Eq`, so `Arc` comparisons of one image take the
+/// pointer shortcut.
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TextureImage {
     pub width: u32,
     pub height: u32,
@@ -267,20 +268,21 @@ impl TextureImage {
                 break;
             }
             let (w, h) = ((last.width / 2).max(1), (last.height / 2).max(1));
+            let (w0, h0) = (last.width as usize, last.height as usize);
+            let src = &last.rgba;
             let mut rgba = Vec::with_capacity((w * h * 4) as usize);
-            for y in 0..h {
-                for x in 0..w {
-                    let xs = [(2 * x).min(last.width - 1), (2 * x + 1).min(last.width - 1)];
-                    let ys = [
-                        (2 * y).min(last.height - 1),
-                        (2 * y + 1).min(last.height - 1),
+            for y in 0..h as usize {
+                let (y0, y1) = ((2 * y).min(h0 - 1), (2 * y + 1).min(h0 - 1));
+                for x in 0..w as usize {
+                    let (x0, x1) = ((2 * x).min(w0 - 1), (2 * x + 1).min(w0 - 1));
+                    let at = [
+                        (y0 * w0 + x0) * 4,
+                        (y0 * w0 + x1) * 4,
+                        (y1 * w0 + x0) * 4,
+                        (y1 * w0 + x1) * 4,
                     ];
                     for c in 0..4 {
-                        let sum: u32 = ys
-                            .iter()
-                            .flat_map(|&yy| xs.iter().map(move |&xx| (xx, yy)))
-                            .map(|(xx, yy)| u32::from(last.texel(xx, yy)[c]))
-                            .sum();
+                        let sum: u32 = at.iter().map(|&i| u32::from(src[i + c])).sum();
                         rgba.push(((sum + 2) / 4) as u8);
                     }
                 }
