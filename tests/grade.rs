@@ -512,6 +512,41 @@ fn spot_reference_diagnoses_the_cone() {
     assert!(m.contains("light outside the spot cone"), "{m}");
 }
 
+/// A textured reference (the texture homework's `mapKd` and `hadMapKd`): every scene samples
+/// the built-in checker in the reference and the submissions alike; a correct copy passes, an
+/// unclamped N·L fails.
+#[test]
+fn textured_reference_grades_textured_submissions() {
+    let _t = turn();
+    let class = common::scratch_dir("grade-textured-class");
+    let reference = root().join("fixtures/roles/textured_course");
+    copy_dir(&reference, &class.join("textured_ok"));
+    for f in ["bands.png", "scene.toml", "case.toml"] {
+        let _ = std::fs::remove_file(class.join("textured_ok").join(f));
+    }
+    let bad = class.join("textured_unclamped");
+    std::fs::create_dir_all(&bad).unwrap();
+    let lint = root().join("fixtures/lint/unclamped_diffuse_textured");
+    std::fs::copy(lint.join("shader.vs"), bad.join("phong.vert")).unwrap();
+    std::fs::copy(lint.join("shader.fs"), bad.join("phong.frag")).unwrap();
+    let out = common::scratch_dir("grade-textured");
+    let mut c = Command::new(common::bin());
+    c.arg("grade")
+        .arg(&class)
+        .arg("--reference")
+        .arg(&reference)
+        .arg("--out")
+        .arg(&out)
+        .args(COMMON)
+        .args(["--format", "json"]);
+    let doc = json_of(&run(c));
+    let ok = submission(&doc, "textured_ok");
+    assert_eq!(ok["status"], "pass", "{ok}");
+    assert_eq!(ok["score"], 1.0);
+    let bad = submission(&doc, "textured_unclamped");
+    assert_eq!(bad["status"], "fail", "{bad}");
+}
+
 #[test]
 fn a_folder_of_reference_images_grades_like_the_program() {
     let (full, out_full, _) = full_run();

@@ -470,7 +470,9 @@ pub fn bind_roles<'p>(
             let Some(rb) = &g.binding else { continue };
             match g.space {
                 naga::AddressSpace::Uniform => {}
-                naga::AddressSpace::Handle if roles.unexplained == roles::Unexplained::Neutral => {
+                // Textures bind in every mode: the scene's image, an .mtl map or the built-in
+                // checker (a GL host binds its textures too; the reference samples the same).
+                naga::AddressSpace::Handle => {
                     let name = g.name.clone().unwrap_or_default();
                     use naga::{ImageClass, ImageDimension as D, TypeInner as T};
                     let gl = program
@@ -570,8 +572,7 @@ pub fn bind_roles<'p>(
                                     format!("`{gl}` samples {what}: the scene gives no image for it"),
                                 )
                                 .in_file(unit.file)
-                                .with_help(format!("give it one in the scene: [[texture]] uniform = \"{gl}\" file = \"image.png\""))
-                                .with_note("--strict refuses textures"),
+                                .with_help(format!("give it one in the scene: [[texture]] uniform = \"{gl}\" file = \"image.png\"")),
                             );
                         } else if cube {
                             notes.push(
@@ -579,21 +580,20 @@ pub fn bind_roles<'p>(
                                     "neutral-texture",
                                     format!("`{gl}` samples a 1x1 cube texture of {means}: the renderer has no cube images"),
                                 )
-                                .in_file(unit.file)
-                                .with_note("--strict refuses textures"),
+                                .in_file(unit.file),
                             );
                         }
                     }
                     continue;
                 }
-                naga::AddressSpace::Handle | naga::AddressSpace::Storage { .. } => {
+                naga::AddressSpace::Storage { .. } => {
                     let name = g.name.clone().unwrap_or_default();
                     if !reported.contains(&name) {
                         reported.push(name.clone());
                         errors.push(
                             Diagnostic::error(
                                 "unsupported-resource",
-                                format!("`{name}` is a texture, sampler or storage buffer; the renderer binds uniforms only"),
+                                format!("`{name}` is a storage buffer; the renderer binds uniforms, textures and samplers only"),
                             )
                             .with_note("the course's lighting shaders use uniforms only"),
                         );

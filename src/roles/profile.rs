@@ -332,6 +332,10 @@ impl Default for Profile {
             ("spotLightFalloffStart", SpotLightFalloffStart),
             ("cameraPos", CameraPos),
             ("fillColor", FillColor),
+            // The texture homework's flags: its host sets each where the material has the map.
+            ("hadMapKa", TextureBound),
+            ("hadMapKd", TextureBound),
+            ("hadMapKs", TextureBound),
         ]
         .into_iter()
         .map(|(n, q)| (n.to_string(), q))
@@ -343,6 +347,9 @@ impl Default for Profile {
             ("Normal", Attribute::Normal),
             ("normal", Attribute::Normal),
             ("aNormal", Attribute::Normal),
+            ("TexCoord", Attribute::TexCoord),
+            ("texCoord", Attribute::TexCoord),
+            ("aTexCoord", Attribute::TexCoord),
         ]
         .into_iter()
         .map(|(n, a)| (n.to_string(), a))
