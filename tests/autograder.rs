@@ -37,13 +37,6 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
-    }
-}
-
 /// One submission's files into `to` (the secret link built here: links cannot be shipped).
 #[cfg(unix)]
 fn lay_out(case: &str, to: &Path, secret: &Path) {
@@ -54,14 +47,14 @@ fn lay_out(case: &str, to: &Path, secret: &Path) {
     } else if case == "correct_zipped_on_macos" {
         // What a zip made in Finder unpacks to: AppleDouble files beside the shaders and in a
         // __MACOSX folder (binary metadata, with shader extensions).
-        copy_dir(&root().join(CLASS).join("correct"), to);
+        common::copy_tree(&root().join(CLASS).join("correct"), to);
         let junk = b"\x00\x05\x16\x07\x00\x02\x00\x00Mac OS X";
         std::fs::write(to.join("._hw2.frag"), junk).unwrap();
         std::fs::create_dir_all(to.join("__MACOSX")).unwrap();
         std::fs::write(to.join("__MACOSX/._hw2.frag"), junk).unwrap();
         std::fs::write(to.join("__MACOSX/._hw2.vert"), junk).unwrap();
     } else {
-        copy_dir(&root().join(CLASS).join(case), to);
+        common::copy_tree(&root().join(CLASS).join(case), to);
     }
 }
 
@@ -449,18 +442,6 @@ fn the_bundle_grades_on_a_gradescope_layout_as_grade_does() {
         .contains("tell the course staff"));
 }
 
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            copy_tree(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
-    }
-}
-
 /// A bundle made with `--profile` ships it and grades by it: a submission that calls `Ks`
 /// `uSpecular` is an `unbound-uniform` error by the course's names, and passes every scene with
 /// a profile that names it.
@@ -469,7 +450,7 @@ fn copy_tree(from: &Path, to: &Path) {
 fn a_bundle_with_a_profile_grades_renamed_uniforms() {
     let base = common::scratch_dir("autograder-profile");
     let renamed = base.join("renamed");
-    copy_dir(&root().join(REFERENCE), &renamed);
+    common::copy_tree(&root().join(REFERENCE), &renamed);
     let fs = renamed.join("phong.fs");
     let text = std::fs::read_to_string(&fs).unwrap();
     let text = text
@@ -528,8 +509,8 @@ fn a_bundle_with_a_profile_grades_renamed_uniforms() {
     );
 
     let gs = base.join("autograder");
-    copy_tree(&bundle, &gs.join("source"));
-    copy_dir(&renamed, &gs.join("submission"));
+    common::copy_tree(&bundle, &gs.join("source"));
+    common::copy_tree(&renamed, &gs.join("submission"));
     let run = Command::new("bash")
         .arg(gs.join("source/run_autograder"))
         .env("AUTOGRADER_ROOT", &gs)

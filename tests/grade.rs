@@ -43,6 +43,20 @@ fn grade_cmd(submissions: &str, out: &Path, extra: &[&str]) -> Command {
     c
 }
 
+/// `grade CLASS --reference REFERENCE --out OUT` with the common options, as JSON.
+fn class_cmd(class: &Path, reference: &Path, out: &Path) -> Command {
+    let mut c = Command::new(common::bin());
+    c.arg("grade")
+        .arg(class)
+        .arg("--reference")
+        .arg(reference)
+        .arg("--out")
+        .arg(out)
+        .args(COMMON)
+        .args(["--format", "json"]);
+    c
+}
+
 fn run(mut c: Command) -> Output {
     c.output().expect("run shadecheck")
 }
@@ -55,22 +69,6 @@ fn json_of(out: &Output) -> Value {
             String::from_utf8_lossy(&out.stderr)
         )
     })
-}
-
-/// The report without what depends on timing.
-fn untimed(mut v: Value) -> Value {
-    fn strip(v: &mut Value) {
-        match v {
-            Value::Object(m) => {
-                m.retain(|k, _| !(k.ends_with("_ms") || k.ends_with("_s") || k == "timings"));
-                m.values_mut().for_each(strip);
-            }
-            Value::Array(a) => a.iter_mut().for_each(strip),
-            _ => {}
-        }
-    }
-    strip(&mut v);
-    v
 }
 
 /// The whole class graded once, shared by the tests: (JSON, output folder, wall time).
@@ -327,11 +325,11 @@ fn killed_batch_resumes_to_the_same_report() {
         stderr.contains(&format!("{done} of 9 submission(s) already graded")),
         "{stderr}"
     );
-    assert_eq!(untimed(json_of(&o)), untimed(full.clone()));
+    assert_eq!(common::untimed(json_of(&o)), common::untimed(full.clone()));
 
     // A changed submission is graded again, the rest reused.
     let class = common::scratch_dir("grade-resume-class");
-    copy_dir(&root().join(CLASS), &class);
+    common::copy_tree(&root().join(CLASS), &class);
     std::fs::remove_dir_all(class.join("endless_loop")).unwrap();
     let out2 = common::scratch_dir("grade-resume-edit");
     let first = run(grade_cmd(
@@ -357,18 +355,6 @@ fn killed_batch_resumes_to_the_same_report() {
         submission(&json_of(&second), "missing_specular")["status"],
         "pass"
     );
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            copy_dir(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
-    }
 }
 
 #[test]
@@ -409,7 +395,10 @@ fn shards_merge_to_the_full_report() {
         .output()
         .unwrap();
     assert_eq!(merged.status.code(), Some(1));
-    assert_eq!(untimed(json_of(&merged)), untimed(full.clone()));
+    assert_eq!(
+        common::untimed(json_of(&merged)),
+        common::untimed(full.clone())
+    );
 
     // A submission graded in two folders is refused.
     let dup = Command::new(common::bin())
@@ -457,7 +446,7 @@ fn a_crashing_child_is_a_crash_and_the_batch_goes_on() {
     let _t = turn();
     let class = common::scratch_dir("grade-crash-class");
     for n in ["correct", "missing_specular"] {
-        copy_dir(&root().join(CLASS).join(n), &class.join(n));
+        common::copy_tree(&root().join(CLASS).join(n), &class.join(n));
     }
     let out = common::scratch_dir("grade-crash");
     let mut c = grade_cmd(class.to_str().unwrap(), &out, &["--format", "json"]);
@@ -479,8 +468,8 @@ fn spot_reference_diagnoses_the_cone() {
     let _t = turn();
     let class = common::scratch_dir("grade-spot-class");
     let spot = root().join("shaders/glsl/spot_phong");
-    copy_dir(&spot, &class.join("spot_ok"));
-    copy_dir(&spot, &class.join("spot_no_cone"));
+    common::copy_tree(&spot, &class.join("spot_ok"));
+    common::copy_tree(&spot, &class.join("spot_no_cone"));
     let fs = class.join("spot_no_cone/spot_phong.fs");
     let text = std::fs::read_to_string(&fs).unwrap();
     let text = text.replace(
@@ -488,17 +477,11 @@ fn spot_reference_diagnoses_the_cone() {
         "radiance = spotLightIntensity / max(d2, 1e-4);",
     );
     std::fs::write(&fs, text).unwrap();
-    let out = common::scratch_dir("grade-spot");
-    let mut c = Command::new(common::bin());
-    c.arg("grade")
-        .arg(&class)
-        .arg("--reference")
-        .arg(&spot)
-        .arg("--out")
-        .arg(&out)
-        .args(COMMON)
-        .args(["--format", "json"]);
-    let doc = json_of(&run(c));
+    let doc = json_of(&run(class_cmd(
+        &class,
+        &spot,
+        &common::scratch_dir("grade-spot"),
+    )));
     assert!(doc["summary"]["skipped_scenes"]
         .as_array()
         .unwrap()
@@ -520,7 +503,7 @@ fn textured_reference_grades_textured_submissions() {
     let _t = turn();
     let class = common::scratch_dir("grade-textured-class");
     let reference = root().join("fixtures/roles/textured_course");
-    copy_dir(&reference, &class.join("textured_ok"));
+    common::copy_tree(&reference, &class.join("textured_ok"));
     for f in ["bands.png", "scene.toml", "case.toml"] {
         let _ = std::fs::remove_file(class.join("textured_ok").join(f));
     }
@@ -530,16 +513,7 @@ fn textured_reference_grades_textured_submissions() {
     std::fs::copy(lint.join("shader.vs"), bad.join("phong.vert")).unwrap();
     std::fs::copy(lint.join("shader.fs"), bad.join("phong.frag")).unwrap();
     let out = common::scratch_dir("grade-textured");
-    let mut c = Command::new(common::bin());
-    c.arg("grade")
-        .arg(&class)
-        .arg("--reference")
-        .arg(&reference)
-        .arg("--out")
-        .arg(&out)
-        .args(COMMON)
-        .args(["--format", "json"]);
-    let doc = json_of(&run(c));
+    let doc = json_of(&run(class_cmd(&class, &reference, &out)));
     let ok = submission(&doc, "textured_ok");
     assert_eq!(ok["status"], "pass", "{ok}");
     assert_eq!(ok["score"], 1.0);
@@ -553,7 +527,7 @@ fn a_folder_of_reference_images_grades_like_the_program() {
     let _t = turn();
     let class = common::scratch_dir("grade-images-class");
     for n in ["correct", "missing_specular", "no_attenuation"] {
-        copy_dir(&root().join(CLASS).join(n), &class.join(n));
+        common::copy_tree(&root().join(CLASS).join(n), &class.join(n));
     }
     // The images alone, without the coverage masks: the background tells coverage.
     let images = common::scratch_dir("grade-images-ref");
@@ -608,7 +582,7 @@ fn error_budget_models_each_scene_only_as_finely_as_it_needs() {
     let _t = turn();
     let class = common::scratch_dir("grade-budget-class");
     for n in ["correct", "missing_specular", "no_attenuation"] {
-        copy_dir(&root().join(CLASS).join(n), &class.join(n));
+        common::copy_tree(&root().join(CLASS).join(n), &class.join(n));
     }
     let mut chosen = Vec::new();
     for budget in ["0.005", "0.05"] {

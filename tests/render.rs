@@ -216,6 +216,22 @@ fn snapshot_dir() -> PathBuf {
     root().join("snapshots/render")
 }
 
+/// What an image snapshot's `.json` records beside it.
+fn snapshot_meta(
+    program: &str,
+    scene: Option<&str>,
+    frame: &render::Frame,
+    adapter: &impl serde::Serialize,
+) -> serde_json::Value {
+    serde_json::json!({
+        "program": program,
+        "scene": scene.unwrap_or("default"),
+        "size": [frame.width, frame.height],
+        "adapter": adapter,
+        "threshold": {"mean_flip": DEFAULT_THRESHOLD.mean_flip, "p99_flip": DEFAULT_THRESHOLD.p99_flip},
+    })
+}
+
 fn assert_image(
     name: &str,
     actual: &image::RgbaImage,
@@ -285,13 +301,7 @@ fn shipped_shaders_match_their_snapshots() {
             let frame = render(&rel, &s);
             assert_eq!(frame.nan_inf(), (0, 0), "{rel}");
             let name = format!("{lang}-{stem}");
-            let meta = serde_json::json!({
-                "program": rel,
-                "scene": scene_path.unwrap_or("default"),
-                "size": [frame.width, frame.height],
-                "adapter": info,
-                "threshold": {"mean_flip": DEFAULT_THRESHOLD.mean_flip, "p99_flip": DEFAULT_THRESHOLD.p99_flip},
-            });
+            let meta = snapshot_meta(&rel, scene_path, &frame, &info);
             assert_image(&name, &frame.to_rgba8(), &DEFAULT_THRESHOLD, meta);
             names.push(name);
         }
@@ -428,13 +438,7 @@ fn textured_programs_render_their_textures() {
             .render(&bound, &s)
             .expect("render");
         assert_eq!(frame.nan_inf(), (0, 0), "{name}");
-        let meta = serde_json::json!({
-            "program": program_path,
-            "scene": scene_path.unwrap_or("default"),
-            "size": [frame.width, frame.height],
-            "adapter": info,
-            "threshold": {"mean_flip": DEFAULT_THRESHOLD.mean_flip, "p99_flip": DEFAULT_THRESHOLD.p99_flip},
-        });
+        let meta = snapshot_meta(program_path, scene_path, &frame, &info);
         assert_image(name, &frame.to_rgba8(), &DEFAULT_THRESHOLD, meta);
     }
 }

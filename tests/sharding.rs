@@ -82,22 +82,6 @@ fn block(text: &str, name: &str) -> String {
     lines[a + 1..b].join("\n")
 }
 
-/// The report without what depends on timing.
-fn untimed(mut v: Value) -> Value {
-    fn strip(v: &mut Value) {
-        match v {
-            Value::Object(m) => {
-                m.retain(|k, _| !(k.ends_with("_ms") || k.ends_with("_s") || k == "timings"));
-                m.values_mut().for_each(strip);
-            }
-            Value::Array(a) => a.iter_mut().for_each(strip),
-            _ => {}
-        }
-    }
-    strip(&mut v);
-    v
-}
-
 /// One unsharded run of the class with the same options: the report the merges must equal.
 fn unsharded(base: &Path) -> Value {
     let mut c = Command::new(common::bin());
@@ -123,7 +107,7 @@ fn read_json(p: &Path) -> Value {
 /// Gradescope document per student, the report folder written.
 fn check_merged(dir: &Path, full: &Value) {
     let merged = read_json(&dir.join("grades.json"));
-    assert_eq!(untimed(merged), untimed(full.clone()));
+    assert_eq!(common::untimed(merged), common::untimed(full.clone()));
     let gradescope = read_json(&dir.join("gradescope.json"));
     assert_eq!(
         gradescope.as_object().unwrap().len(),
@@ -169,7 +153,7 @@ fn github_actions_workflow_shards_and_merges_to_one_run() {
             &[],
         );
         let artifact = base.join("merge/shards").join(format!("grade-out-{k}"));
-        copy_tree(&job.join(format!("grade-out-{k}")), &artifact);
+        common::copy_tree(&job.join(format!("grade-out-{k}")), &artifact);
         dirs.push(artifact);
     }
     let sizes = shard_sizes(&dirs);
@@ -224,16 +208,4 @@ fn slurm_array_script_shards_and_merges_to_one_run() {
         .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("array job"));
-}
-
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            copy_tree(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
-    }
 }

@@ -208,40 +208,31 @@ impl TextureImage {
                 meta.len()
             )));
         }
+        let bytes = std::fs::read(path).map_err(|source| TextureError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let decode = |e: image::ImageError| TextureError::Decode {
             path: path.to_path_buf(),
             message: e.to_string(),
         };
-        let reader = image::ImageReader::open(path)
-            .map_err(|source| TextureError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?
-            .with_guessed_format()
-            .map_err(|source| TextureError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-        let (w, h) = reader.into_dimensions().map_err(decode)?;
+        let reader = || {
+            image::ImageReader::new(std::io::Cursor::new(&bytes))
+                .with_guessed_format()
+                .map_err(|source| TextureError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                })
+        };
+        // The size from the header first: an image over the cap is refused undecoded.
+        let (w, h) = reader()?.into_dimensions().map_err(decode)?;
         if w == 0 || h == 0 || w > MAX_SIZE || h > MAX_SIZE {
             return Err(TextureError::Refused(format!(
                 "texture {} is {w}x{h}; textures are 1 to {MAX_SIZE} texels a side",
                 path.display()
             )));
         }
-        let img = image::ImageReader::open(path)
-            .map_err(|source| TextureError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?
-            .with_guessed_format()
-            .map_err(|source| TextureError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?
-            .decode()
-            .map_err(decode)?
-            .to_rgba8();
+        let img = reader()?.decode().map_err(decode)?.to_rgba8();
         Ok(TextureImage {
             width: img.width(),
             height: img.height(),
