@@ -242,7 +242,9 @@ fn assert_image(
     let expected_path = dir.join(format!("{name}.png"));
     let actual_rgb = image::DynamicImage::ImageRgba8(actual.clone()).into_rgb8();
     let update = std::env::var_os("SHADECHECK_UPDATE_IMAGES").is_some_and(|v| v != "0");
-    if update || (!expected_path.exists() && std::env::var("INSTA_UPDATE").as_deref() != Ok("no")) {
+    // Written only when asked: a missing expected image fails, as a missing insta snapshot
+    // does under `INSTA_UPDATE=no` (a plain `cargo test` must be able to fail on it).
+    if update {
         std::fs::create_dir_all(&dir).unwrap();
         actual_rgb.save(&expected_path).unwrap();
         let meta = serde_json::to_string_pretty(&meta).unwrap();

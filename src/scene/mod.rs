@@ -50,7 +50,7 @@
 //! falloff_start = 30.0               # degrees from the axis: full intensity inside
 //! [[texture]]                   # an image for a sampler the program reads (any number)
 //! uniform = "mapKd"              # the GL name (`material.diffuse`), or a WGSL texture's name
-//! file    = "bricks.png"         # PNG, relative to the scene file's folder
+//! file    = "bricks.png"         # PNG or JPEG, relative to the scene file's folder
 //! filter  = "linear"             # or "nearest" (GL_LINEAR[_MIPMAP_LINEAR] / GL_NEAREST)
 //! wrap    = "repeat"             # or "clamp" (GL_REPEAT / GL_CLAMP_TO_EDGE)
 //! mipmaps = true                 # glGenerateMipmap; false samples level 0 only

@@ -338,4 +338,25 @@ fn textures_from_the_scene_and_the_mtl() {
     let e = Scene::from_toml_str_in(text, &fixture("")).unwrap_err();
     assert!(!e.is_missing_file(), "{e:?}");
     assert!(e.to_string().contains("not a PNG"), "{e}");
+
+    // JPEG, colour and grey, decode to the PNG's picture (within JPEG's loss).
+    let png = texture::TextureImage::load(&fixture("bricks.png")).unwrap();
+    for (file, grey) in [("bricks.jpg", false), ("bricks_grey.jpg", true)] {
+        let jpg = texture::TextureImage::load(&fixture(file)).unwrap();
+        assert_eq!((jpg.width, jpg.height), (png.width, png.height), "{file}");
+        let (mut sum, mut n) = (0.0, 0.0);
+        for (a, b) in png.rgba.chunks_exact(4).zip(jpg.rgba.chunks_exact(4)) {
+            let want = if grey {
+                (0.299 * f64::from(a[0]) + 0.587 * f64::from(a[1]) + 0.114 * f64::from(a[2]))
+                    .round()
+            } else {
+                f64::from(a[0])
+            };
+            sum += (want - f64::from(b[0])).abs();
+            n += 1.0;
+            assert_eq!(b[3], 255);
+        }
+        // 4:2:0 chroma on a 32x32 brick pattern costs ~13/255; a wrong decode costs ~100.
+        assert!(sum / n < 25.0, "{file}: mean error {} of 255", sum / n);
+    }
 }

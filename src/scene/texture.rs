@@ -2,8 +2,7 @@
 //! built-in checker when the scene gives none, and sampled in f64 exactly as the GPU samples
 //! level 0.
 //!
-//! In: a PNG file (8-bit RGB or RGBA; other depths are converted to 8 bits per channel) or the
-//! checker's two colours. Out: a [`TextureImage`] (RGBA8, rows top to bottom: row 0 is `v = 0`,
+//! In: a PNG or JPEG file (converted to 8-bit RGBA) or the checker's two colours. Out: a [`TextureImage`] (RGBA8, rows top to bottom: row 0 is `v = 0`,
 //! as wgpu addresses a texture), its mip chain for upload ([`TextureImage::mip_chain`], a 2x2 box
 //! filter per level, what `glGenerateMipmap` does on common drivers) and [`sample`]: the
 //! texel a `texture()` call at level 0 returns with the chosen [`Filter`] and [`Wrap`].
@@ -148,7 +147,7 @@ pub enum TextureError {
         #[source]
         source: std::io::Error,
     },
-    #[error("texture {} is not a PNG image this build can decode: {message}", path.display())]
+    #[error("texture {} is not a PNG or JPEG image this build can decode: {message}", path.display())]
     Decode {
         path: std::path::PathBuf,
         message: String,
@@ -189,7 +188,7 @@ impl TextureImage {
         }
     }
 
-    /// Reads a PNG, refusing files and images over the caps before decoding them.
+    /// Reads a PNG or a JPEG, refusing files and images over the caps before decoding them.
     pub fn load(path: &Path) -> Result<TextureImage, TextureError> {
         let meta = std::fs::metadata(path).map_err(|source| TextureError::Io {
             path: path.to_path_buf(),
@@ -212,6 +211,9 @@ impl TextureImage {
             path: path.to_path_buf(),
             source,
         })?;
+        if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
+            return load_jpeg(path, &bytes);
+        }
         let decode = |e: image::ImageError| TextureError::Decode {
             path: path.to_path_buf(),
             message: e.to_string(),
@@ -286,6 +288,62 @@ impl TextureImage {
         }
         levels
     }
+}
+
+/// A baseline or progressive JPEG through `jpeg-decoder` (this build's `image` has no JPEG
+/// codec), its size checked from the header before the pixels are decoded.
+fn load_jpeg(path: &Path, bytes: &[u8]) -> Result<TextureImage, TextureError> {
+    use jpeg_decoder::PixelFormat;
+    let decode = |e: jpeg_decoder::Error| TextureError::Decode {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let mut d = jpeg_decoder::Decoder::new(std::io::Cursor::new(bytes));
+    d.read_info().map_err(decode)?;
+    let info = d.info().ok_or_else(|| TextureError::Decode {
+        path: path.to_path_buf(),
+        message: "no frame header".into(),
+    })?;
+    let (w, h) = (u32::from(info.width), u32::from(info.height));
+    if w == 0 || h == 0 || w > MAX_SIZE || h > MAX_SIZE {
+        return Err(TextureError::Refused(format!(
+            "texture {} is {w}x{h}; textures are 1 to {MAX_SIZE} texels a side",
+            path.display()
+        )));
+    }
+    let px = d.decode().map_err(decode)?;
+    let rgba: Vec<u8> = match info.pixel_format {
+        PixelFormat::RGB24 => px
+            .chunks_exact(3)
+            .flat_map(|c| [c[0], c[1], c[2], 255])
+            .collect(),
+        PixelFormat::L8 => px.iter().flat_map(|&l| [l, l, l, 255]).collect(),
+        // Big-endian 16-bit grey: the high byte.
+        PixelFormat::L16 => px
+            .chunks_exact(2)
+            .flat_map(|c| [c[0], c[0], c[0], 255])
+            .collect(),
+        // Adobe's inverted CMYK, as the decoder returns it: R = C·K / 255.
+        PixelFormat::CMYK32 => px
+            .chunks_exact(4)
+            .flat_map(|c| {
+                let k = u16::from(c[3]);
+                let ch = |v: u8| ((u16::from(v) * k + 127) / 255) as u8;
+                [ch(c[0]), ch(c[1]), ch(c[2]), 255]
+            })
+            .collect(),
+    };
+    if rgba.len() != (w * h * 4) as usize {
+        return Err(TextureError::Decode {
+            path: path.to_path_buf(),
+            message: "the decoded pixels do not fill the image".into(),
+        });
+    }
+    Ok(TextureImage {
+        width: w,
+        height: h,
+        rgba,
+    })
 }
 
 fn wrap_index(i: i64, n: u32, wrap: Wrap) -> u32 {
