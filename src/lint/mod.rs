@@ -372,8 +372,21 @@ pub fn lint_with_probes(
         }
         out.push(Finding::new(d, "the interpreter's step budget ran out"));
     }
-    let run = (!opts.static_only)
-        .then(|| probe::run(program, profile, &roles, &analysis.log.declared, &mut out));
+    let run = (!opts.static_only).then(|| {
+        if object_is_world {
+            // The probe scenes move the object away from the origin (so that world and view
+            // space coincide at the baseline camera); a program with no model matrix cannot
+            // follow it, and its images would judge the scene, not the program.
+            return probe::ProbeRun {
+                renders: 0,
+                skipped: Some(
+                    "the program reads no model matrix, and the probe scenes move the object"
+                        .into(),
+                ),
+            };
+        }
+        probe::run(program, profile, &roles, &analysis.log.declared, &mut out)
+    });
     out.sort_by_key(|f| {
         let p = f.diagnostic.primary.as_ref();
         (

@@ -645,7 +645,16 @@ fn probe_all(
         } else {
             out.contradict("unclamped-diffuse", e);
         }
-        if kind != Kind::Directional {
+        // Moving the scene's light says something only if the program reads its position as
+        // the host's light (the analysis gives no role to a uniform the shader initializes
+        // itself, SuperBible's `uniform vec3 light_pos = ...`: a light of its own).
+        let role_of = |q: Quantity| reads(q) && declared.iter().any(|(d, _, _)| *d == q);
+        let position_bound = match kind {
+            Kind::Point => role_of(Quantity::PointLightPos) || role_of(Quantity::PointLightPosView),
+            Kind::Spot => role_of(Quantity::SpotLightPos) || role_of(Quantity::SpotLightPosView),
+            Kind::Directional => false,
+        };
+        if position_bound {
             let far = farther(near.clone());
             let (t_far, tc_far) = p.truth(&far)?;
             let f_far = p.draw(&far)?;
