@@ -494,6 +494,29 @@ fn named_uniforms(
                 }
             }
             naga::TypeInner::Struct { .. } => {}
+            // The GL dialect split each `sampler2D` into a texture and its `X_sampler`: the
+            // student wrote one combined sampler, so the host sets one (by its GL name and
+            // type), and the sampler half is not a uniform of theirs.
+            naga::TypeInner::Sampler { .. }
+                if glsl
+                    && r.name.strip_suffix("_sampler").is_some_and(|base| {
+                        m.global_variables
+                            .iter()
+                            .any(|(_, t)| t.name.as_deref() == Some(base))
+                    }) => {}
+            naga::TypeInner::Image { .. } if glsl => {
+                let gl = program
+                    .sampler_names
+                    .iter()
+                    .find(|(n, _)| *n == r.name)
+                    .map_or(r.name.clone(), |(_, gl)| gl.clone());
+                let mut n = named(gl, g.ty, r.span.clone());
+                if let Some(rest) = n.written.strip_prefix("texture") {
+                    n.written = format!("sampler{rest}");
+                    n.ty = canonical_type(&n.written);
+                }
+                push(n);
+            }
             _ => push(named(r.name.clone(), g.ty, r.span.clone())),
         }
     }
