@@ -627,7 +627,11 @@ fn unbound(
                             n.name
                         ),
                     )
-                    .with_note("a uniform the host never sets reads as zero");
+                    .with_note(if n.written.starts_with("sampler") {
+                        "a sampler the host never sets samples texture unit 0 (whatever is bound there, or black)"
+                    } else {
+                        "a uniform the host never sets reads as zero"
+                    });
                     let mut d = attach(d, n.span.clone(), "not in the host manifest", n.file);
                     if let Some(best) = suggest(&n.name, &names, &declared) {
                         suggested.push(best.to_string());
