@@ -216,18 +216,15 @@ fn brightness(rgb: &[[f64; 3]], covered: &[bool]) -> f64 {
     }
 }
 
-/// Mean difference (max over channels) of the shading at the same surface points in two views:
-/// each pixel of `a` that sees the object is traced to its surface point, projected into `b`,
-/// and compared where `b` sees that same point (within 1 % of the radius).
-fn view_change(a: &Scene, fa: &Frame, b: &Scene, fb: &Frame) -> Result<f64, String> {
-    let rgb = |f: &Frame| -> Vec<[f64; 3]> {
-        f.rgba
-            .iter()
-            .map(|p| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])])
-            .collect()
-    };
-    let (ca, cb) = (fa.coverage_mask(), fb.coverage_mask());
-    let (ra, rb) = (rgb(fa), rgb(fb));
+/// [`surface_change`] of two rendered frames, each covering what its depth buffer says.
+fn frame_change(
+    a: &Scene,
+    fa: &Frame,
+    b: &Scene,
+    fb: &Frame,
+    relative: bool,
+) -> Result<f64, String> {
+    let ((ra, ca), (rb, cb)) = (frame_rgb(fa), frame_rgb(fb));
     surface_change(
         Views {
             a,
@@ -237,11 +234,18 @@ fn view_change(a: &Scene, fa: &Frame, b: &Scene, fb: &Frame) -> Result<f64, Stri
             rb: &rb,
             cb: &cb,
         },
-        false,
+        relative,
     )
 }
 
-fn view_change_rgb(a: &Scene, ra: &[[f64; 3]], b: &Scene, rb: &[[f64; 3]]) -> Result<f64, String> {
+/// [`surface_change`] of two exact references (the tracer's hits say what each covers).
+fn reference_change(
+    a: &Scene,
+    ra: &[[f64; 3]],
+    b: &Scene,
+    rb: &[[f64; 3]],
+    relative: bool,
+) -> Result<f64, String> {
     let (ca, cb) = (vec![true; ra.len()], vec![true; rb.len()]);
     surface_change(
         Views {
@@ -252,7 +256,7 @@ fn view_change_rgb(a: &Scene, ra: &[[f64; 3]], b: &Scene, rb: &[[f64; 3]]) -> Re
             rb,
             cb: &cb,
         },
-        false,
+        relative,
     )
 }
 
@@ -706,10 +710,10 @@ fn probe_all(
             let moved = orbit(near.clone());
             let f_moved = p.draw(&moved)?;
             if finite(&f_moved) {
-                let program_change = view_change(&near, &f_near, &moved, &f_moved)?;
+                let program_change = frame_change(&near, &f_near, &moved, &f_moved, false)?;
                 let (ta, _) = p.truth(&near)?;
                 let (tb, _) = p.truth(&moved)?;
-                let reference_change = view_change_rgb(&near, &ta, &moved, &tb)?;
+                let reference_change = reference_change(&near, &ta, &moved, &tb, false)?;
                 let e = ProbeEvidence {
                     perturbation: "the camera orbited the object (diffuse only)".into(),
                     change: program_change,
@@ -746,39 +750,10 @@ fn probe_all(
             moved.object.translate += Vec3::new(0.6, -0.5, 0.0);
             let f_moved = p.draw(&moved)?;
             if finite(&f_moved) {
-                let rgb = |f: &Frame| -> Vec<[f64; 3]> {
-                    f.rgba
-                        .iter()
-                        .map(|p| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])])
-                        .collect()
-                };
-                let (ra, rb) = (rgb(&f_near), rgb(&f_moved));
-                let (ca, cb) = (f_near.coverage_mask(), f_moved.coverage_mask());
-                let program_change = surface_change(
-                    Views {
-                        a: &near,
-                        ra: &ra,
-                        ca: &ca,
-                        b: &moved,
-                        rb: &rb,
-                        cb: &cb,
-                    },
-                    true,
-                )?;
+                let program_change = frame_change(&near, &f_near, &moved, &f_moved, true)?;
                 let (ta, _) = p.truth(&near)?;
                 let (tb, _) = p.truth(&moved)?;
-                let (all_a, all_b) = (vec![true; ta.len()], vec![true; tb.len()]);
-                let reference_change = surface_change(
-                    Views {
-                        a: &near,
-                        ra: &ta,
-                        ca: &all_a,
-                        b: &moved,
-                        rb: &tb,
-                        cb: &all_b,
-                    },
-                    true,
-                )?;
+                let reference_change = reference_change(&near, &ta, &moved, &tb, true)?;
                 let e = ProbeEvidence {
                     perturbation: "the object moved, the light kept still (diffuse only)".into(),
                     change: program_change,

@@ -253,10 +253,11 @@ impl<'a> Maps<'a> {
             }
             None => k,
         };
+        let k = shader.coeffs();
         Coeffs {
-            ka: texel(self.ka, shader.ka),
-            kd: texel(self.kd, shader.kd),
-            ks: texel(self.ks, shader.ks),
+            ka: texel(self.ka, k.ka),
+            kd: texel(self.kd, k.kd),
+            ks: texel(self.ks, k.ks),
         }
     }
 }
@@ -473,12 +474,16 @@ impl Shader {
     }
 
     fn shade(&self, p: DVec3, n: DVec3) -> DVec3 {
-        let k = Coeffs {
+        self.shade_k(p, n, &self.coeffs())
+    }
+
+    /// The material's own coefficients (no maps).
+    fn coeffs(&self) -> Coeffs {
+        Coeffs {
             ka: self.ka,
             kd: self.kd,
             ks: self.ks,
-        };
-        self.shade_k(p, n, &k)
+        }
     }
 
     fn shade_k(&self, p: DVec3, n: DVec3, k: &Coeffs) -> DVec3 {
@@ -618,12 +623,7 @@ pub fn terms(scene: &Scene, model: Model, position: DVec3, normal: DVec3) -> Ter
     let mut color = ambient;
     let mut lights = Vec::new();
     for (light, src) in shader.lights.iter().zip(scene.bound_lights()) {
-        let k = Coeffs {
-            ka: shader.ka,
-            kd: shader.kd,
-            ks: shader.ks,
-        };
-        let t = shader.light_terms(light, position, normal, v, &k);
+        let t = shader.light_terms(light, position, normal, v, &shader.coeffs());
         color += t.diffuse + t.specular;
         lights.push((src.kind(), t));
     }

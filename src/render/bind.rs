@@ -246,9 +246,9 @@ fn zero_of(q: Quantity) -> Value {
 
 /// The built-in image for a texture the scene does not name: a normal map is the flat normal
 /// (0.5, 0.5, 1) everywhere; anything else the checker (8 x 8 squares on 64 x 64 texels) of the
-/// colour its name says it holds (the scene's Kd, Ka or Ks; white otherwise) and half of it.
-fn default_texture(gl_name: &str, scene: &Scene) -> (SceneTexture, String) {
-    let (texel, means) = stand_in(gl_name, scene);
+/// colour its name says it holds (the scene's Kd, Ka or Ks; white otherwise: `stand_in`'s texel) and
+/// half of it.
+fn default_texture(gl_name: &str, (texel, means): ([u8; 4], &str)) -> (SceneTexture, String) {
     let map = MapKind::from_name(gl_name);
     let (image, what) = if map == MapKind::Normal {
         (TextureImage::solid(1, 1, texel), means.to_string())
@@ -505,7 +505,7 @@ pub fn bind_roles<'p>(
                             let t = match given(&gl).or_else(|| given(&name)) {
                                 Some(t) => t.clone(),
                                 None => {
-                                    let (t, what) = default_texture(&gl, scene);
+                                    let (t, what) = default_texture(&gl, (texel, means));
                                     default_note = Some(what);
                                     if !defaulted.iter().any(|d: &SceneTexture| d.uniform == gl) {
                                         defaulted.push(t.clone());
