@@ -5,6 +5,7 @@ use std::collections::HashMap;
 
 use naga::{Handle, Type, TypeInner as T};
 
+use super::bytes::{self, Mismatch, Verdict};
 use super::{norm, rule_word, HostField, HostKind, HostStruct, HostTy, Repr, Scalar, ShaderBlock};
 use crate::diagnostics::{Diagnostic, Span};
 use crate::front::{Program, Unit};
@@ -32,6 +33,11 @@ struct Cmp<'a> {
     repr_done: Vec<String>,
     /// Padding fields suggested so far, per struct, so each fix-it names a fresh `_padN`.
     pads: HashMap<String, u32>,
+    /// The bytes each finding is about (offsets in the block), parallel to `diags`: a finding
+    /// whose bytes agree is dropped when there is a byte view ([`bytes`]).
+    ranges: Vec<Option<std::ops::Range<u32>>>,
+    /// The offset of the struct being compared inside the block.
+    base: u32,
 }
 
 pub(super) fn compare(
@@ -51,8 +57,23 @@ pub(super) fn compare(
         done: Vec::new(),
         repr_done: Vec::new(),
         pads: HashMap::new(),
+        ranges: Vec::new(),
+        base: 0,
     };
-    c.compare_struct(host, block.ty, true, false);
+    match c.bytes(host) {
+        Verdict::Agree { tail } => {
+            c.repr_all(host, block.ty);
+            if tail > 0 {
+                c.tail_note(host, tail);
+            }
+        }
+        Verdict::Disagree(found) => {
+            c.compare_struct(host, block.ty, true, false);
+            c.keep_disagreeing(&found);
+            c.first_byte(host, &found);
+        }
+        Verdict::Unknown => c.compare_struct(host, block.ty, true, false),
+    }
     c.diags
 }
 
@@ -206,7 +227,20 @@ pub(super) fn block_span(program: &Program, block: &ShaderBlock) -> Option<Span>
 }
 
 fn is_pad(f: &HostField) -> bool {
-    f.name.starts_with('_') || f.name.to_ascii_lowercase().starts_with("pad")
+    bytes::host_pad_name(&f.name)
+}
+
+/// `f32`, `u32`, ... for a shader scalar.
+fn scalar_word(kind: naga::ScalarKind, width: u32) -> String {
+    use naga::ScalarKind as K;
+    let k = match kind {
+        K::Float => "f",
+        K::Sint => "i",
+        K::Uint => "u",
+        K::Bool => return "bool".into(),
+        _ => "?",
+    };
+    format!("{k}{}", width * 8)
 }
 
 /// `f32`, `[f32; 3]` or `[u8; 3]` for `k` bytes of padding.
@@ -279,6 +313,17 @@ fn narrow3(name: &str) -> Option<&'static str> {
 }
 
 impl Cmp<'_> {
+    fn push(&mut self, d: Diagnostic, range: Option<std::ops::Range<u32>>) {
+        self.diags.push(d);
+        self.ranges.push(range);
+    }
+
+    /// A member's bytes in the block.
+    fn member_range(&self, m: &Member) -> Option<std::ops::Range<u32>> {
+        let start = self.base + m.offset;
+        Some(start..start + self.size(m.ty).max(1))
+    }
+
     fn module(&self) -> &naga::Module {
         &self.unit.module
     }
@@ -431,14 +476,277 @@ impl Cmp<'_> {
         }
     }
 
-    fn compare_struct(&mut self, host: &HostStruct, sty: Handle<Type>, top: bool, elem: bool) {
-        if !top {
-            let key = (host.name.clone(), sty);
-            if self.done.contains(&key) {
-                return;
-            }
-            self.done.push(key);
+    /// The byte view of the pair ([`bytes`]).
+    fn bytes(&self, host: &HostStruct) -> Verdict {
+        let default = if self.block.default_block {
+            self.program.default_block.as_ref()
+        } else {
+            None
+        };
+        let boolish = |name: &str| {
+            default.is_some_and(|d| {
+                d.members.iter().any(|x| {
+                    x.name == name && {
+                        let t = x.ty.trim_start();
+                        t.starts_with("bool") || t.starts_with("bvec")
+                    }
+                })
+            })
+        };
+        let mut side = bytes::ShaderSide {
+            module: self.module(),
+            leaves: Vec::new(),
+            boolish: &boolish,
+        };
+        let sty = self.block.ty;
+        if !side.flatten(sty, 0, "", (sty, 0), false, None, "") {
+            return Verdict::Unknown;
         }
+        let mut hl = Vec::new();
+        if bytes::struct_leaves(host, 0, "", false, &mut hl).is_err() {
+            return Verdict::Unknown;
+        }
+        // A runtime-sized tail is the host's array: only the part before it is the struct's.
+        let tail = match &self.module().types[sty].inner {
+            T::Struct { members, .. } => members.last().filter(|m| {
+                matches!(
+                    self.module().types[m.ty].inner,
+                    T::Array {
+                        size: naga::ArraySize::Dynamic,
+                        ..
+                    }
+                )
+            }),
+            _ => None,
+        };
+        let (host_size, shader_size) = match tail {
+            Some(m) => (host.size.max(m.offset), m.offset),
+            None => (host.size, self.size(sty)),
+        };
+        let mut named = Vec::new();
+        self.named(host, sty, true, 0, &mut named);
+        bytes::verdict(&side.leaves, &hl, host_size, shader_size, &named)
+    }
+
+    /// Rust fields named as a shader member of the same struct (case and `_` aside) but at
+    /// another offset: the bytes may line up by type, but not the values (the spelling is
+    /// only trusted where it is the same). Same-named structs at the same offset are followed.
+    fn named(
+        &self,
+        host: &HostStruct,
+        sty: Handle<Type>,
+        top: bool,
+        base: u32,
+        out: &mut Vec<Mismatch>,
+    ) {
+        if out.len() > 64 {
+            return;
+        }
+        let members = self.members(sty, top);
+        let by_name: HashMap<String, &Member> = members
+            .iter()
+            .filter(|m| !bytes::pad_name(&m.name))
+            .map(|m| (norm(&m.name), m))
+            .collect();
+        for f in host.fields.iter().filter(|f| !is_pad(f)) {
+            let Some(m) = by_name.get(&norm(&f.name)) else {
+                continue;
+            };
+            if m.offset != f.offset {
+                out.push(Mismatch::Named {
+                    field: f.name.clone(),
+                    field_offset: base + f.offset,
+                    member: m.name.clone(),
+                    member_offset: base + m.offset,
+                    member_size: self.size(m.ty),
+                    span: m.span.clone(),
+                });
+                continue;
+            }
+            if let (HostKind::Struct(hs), T::Struct { .. }) =
+                (&f.ty.kind, &self.module().types[m.ty].inner)
+            {
+                self.named(hs, m.ty, false, base + m.offset, out);
+            }
+        }
+    }
+
+    /// `layout-repr` for the struct and the structs inside it (when the bytes agree, nothing
+    /// else is compared).
+    fn repr_all(&mut self, host: &HostStruct, sty: Handle<Type>) {
+        self.repr(host, sty, true);
+        let mut stack: Vec<&HostStruct> = vec![host];
+        while let Some(s) = stack.pop() {
+            for f in &s.fields {
+                let mut t = &f.ty;
+                while let HostKind::Array { elem, .. } = &t.kind {
+                    t = elem;
+                }
+                if let HostKind::Struct(inner) = &t.kind {
+                    self.repr(inner, sty, true);
+                    stack.push(inner);
+                }
+            }
+        }
+    }
+
+    /// A note for a Rust struct longer than the block by trailing padding only.
+    fn tail_note(&mut self, host: &HostStruct, tail: u32) {
+        let place = self.block.describe();
+        let shader_size = host.size - tail;
+        let d = Diagnostic::note(
+            "layout-tail",
+            format!(
+                "`{}` is {} bytes, {tail} more than {place} ({shader_size}): trailing padding, which the shader does not read",
+                host.name, host.size
+            ),
+        )
+        .with_note("fine for a buffer laid out for dynamic offsets (256-byte aligned, say); the binding's size is the struct's");
+        let d = self.on_struct(
+            d,
+            host,
+            format!("{} bytes", host.size),
+            self.struct_span(self.block.ty, true),
+            format!("{shader_size} bytes"),
+        );
+        self.push(d, None);
+    }
+
+    /// Drops the field-by-field findings whose bytes agree (a grouping, a newtype or padding
+    /// spelled differently); `layout-repr` stays.
+    fn keep_disagreeing(&mut self, found: &[Mismatch]) {
+        let diags = std::mem::take(&mut self.diags);
+        let ranges = std::mem::take(&mut self.ranges);
+        for (d, r) in diags.into_iter().zip(ranges) {
+            let keep = match &r {
+                None => true,
+                Some(r) => found.iter().any(|m| {
+                    let mr = m.range();
+                    mr.start < r.end && r.start < mr.end.max(mr.start + 1)
+                }),
+            };
+            if keep {
+                self.push(d, r);
+            }
+        }
+    }
+
+    /// Names the first byte where the two disagree: as a note on the first finding, or as the
+    /// finding when the field-by-field comparison found nothing (the groupings differ).
+    fn first_byte(&mut self, host: &HostStruct, found: &[Mismatch]) {
+        let Some(first) = found.first() else { return };
+        let place = self.block.describe();
+        let (what, host_side) = match first {
+            Mismatch::Scalar { shader, host: h } => {
+                let ty = scalar_word(shader.kind, shader.size);
+                let rust = match h {
+                    Some(h) if h.offset == shader.offset => format!(
+                        "Rust has `{}.{}` there, a `{}`",
+                        host.name,
+                        h.path,
+                        h.scalar.rust_name()
+                    ),
+                    Some(h) => format!(
+                        "Rust has `{}.{}` at {} over it",
+                        host.name, h.path, h.offset
+                    ),
+                    None => "no Rust field covers it".to_string(),
+                };
+                (
+                    format!(
+                        "offset {}: the shader reads `{}` (`{ty}`) there; {rust}",
+                        shader.offset, shader.path
+                    ),
+                    h.clone(),
+                )
+            }
+            Mismatch::Short {
+                host_size,
+                shader_size,
+            } => (
+                format!("offset {host_size}: `{}` ends there, {place} is {shader_size} bytes", host.name),
+                None,
+            ),
+            Mismatch::Extra { host: h, shader_size } => (
+                format!(
+                    "offset {}: Rust has `{}.{}` there, past the end of {place} ({shader_size} bytes)",
+                    h.offset, host.name, h.path
+                ),
+                Some(h.clone()),
+            ),
+            Mismatch::Named {
+                field,
+                field_offset,
+                member,
+                member_offset,
+                ..
+            } => (
+                format!(
+                    "offset {member_offset}: the shader reads `{member}` there, but Rust has `{}.{field}` at {field_offset}",
+                    host.name
+                ),
+                None,
+            ),
+        };
+        let errors = self
+            .diags
+            .iter()
+            .filter(|d| d.code != "layout-repr")
+            .count();
+        if errors > 0 {
+            if let Some(i) = self.diags.iter().position(|d| d.code != "layout-repr") {
+                let d = std::mem::replace(&mut self.diags[i], Diagnostic::note("", ""));
+                self.diags[i] =
+                    d.with_note(format!("the first byte where the two disagree is {what}"));
+            }
+            return;
+        }
+        let code = match first {
+            Mismatch::Scalar {
+                host: Some(h),
+                shader,
+            } if h.offset == shader.offset => "layout-type",
+            Mismatch::Scalar { host: Some(_), .. } => "layout-offset",
+            Mismatch::Scalar { host: None, .. } => "layout-missing-field",
+            Mismatch::Short { .. } => "layout-size",
+            Mismatch::Extra { .. } => "layout-extra-field",
+            Mismatch::Named { .. } => "layout-offset",
+        };
+        let mut d = Diagnostic::error(
+            code,
+            format!("`{}` and {place} disagree at {what}", host.name),
+        );
+        let shader_span = match first {
+            Mismatch::Named { span, .. } => span.clone(),
+            Mismatch::Scalar { shader, .. } => {
+                let (owner, i) = shader.owner;
+                self.members(owner, owner == self.block.ty)
+                    .get(i)
+                    .and_then(|m| m.span.clone())
+            }
+            _ => self.struct_span(self.block.ty, true),
+        };
+        let host_span = host_side.and_then(|h| h.span).or_else(|| host.span.clone());
+        let shader_msg = match first {
+            Mismatch::Scalar { shader, .. } => format!("`{}` at {}", shader.path, shader.offset),
+            _ => format!("{} bytes", self.size(self.block.ty)),
+        };
+        d = match (host_span, shader_span) {
+            (Some(h), s) => {
+                d = d.with_span(h, format!("bytes {}..", first.range().start));
+                match s {
+                    Some(s) => d.with_label(s, shader_msg),
+                    None => d,
+                }
+            }
+            (None, Some(s)) => d.with_span(s, shader_msg),
+            (None, None) => d.in_file(self.unit.file),
+        };
+        self.push(d, None);
+    }
+
+    /// `layout-repr` for a struct without `#[repr(C)]`, once per struct.
+    fn repr(&mut self, host: &HostStruct, sty: Handle<Type>, top: bool) {
         let place = self.describe(sty, top);
         if host.repr == Repr::Rust && !self.repr_done.contains(&host.name) {
             self.repr_done.push(host.name.clone());
@@ -463,10 +771,24 @@ impl Cmp<'_> {
                 self.struct_span(sty, top),
                 format!("paired with this {} layout", self.rule()),
             );
-            self.diags.push(d);
+            self.push(d, None);
         }
+    }
 
-        let members = self.members(sty, top);
+    fn compare_struct(&mut self, host: &HostStruct, sty: Handle<Type>, top: bool, elem: bool) {
+        if !top {
+            let key = (host.name.clone(), sty);
+            if self.done.contains(&key) {
+                return;
+            }
+            self.done.push(key);
+        }
+        let place = self.describe(sty, top);
+        self.repr(host, sty, top);
+
+        let mut members = self.members(sty, top);
+        // Padding the shader spells out is never a missing field.
+        members.retain(|m| !bytes::pad_name(&m.name));
         let first = self.diags.len();
         let n = host.fields.len();
         let cand: Vec<usize> = (0..n).filter(|&i| !is_pad(&host.fields[i])).collect();
@@ -535,7 +857,7 @@ impl Cmp<'_> {
                     m,
                     format!("`{mty} {}`", m.name),
                 );
-                self.diags.push(d);
+                self.push(d, self.member_range(m));
                 blind = true;
                 continue;
             }
@@ -687,7 +1009,7 @@ impl Cmp<'_> {
             m,
             format!("{rule} offset {} (`{mty}`)", m.offset),
         );
-        self.diags.push(d);
+        self.push(d, self.member_range(m));
     }
 
     fn type_mismatch(&mut self, host: &HostStruct, f: &HostField, m: &Member, place: &str) {
@@ -702,7 +1024,7 @@ impl Cmp<'_> {
         )
         .with_help(format!("use `{suggest}`"));
         let d = self.on_pair(d, f, format!("`{}`", f.ty.name), m, format!("`{mty}`"));
-        self.diags.push(d);
+        self.push(d, self.member_range(m));
     }
 
     fn layout_size(&mut self, f: &HostField, m: &Member, message: String, help: String) {
@@ -715,7 +1037,7 @@ impl Cmp<'_> {
             m,
             format!("`{mty}`, {} bytes", self.size(m.ty)),
         );
-        self.diags.push(d);
+        self.push(d, self.member_range(m));
     }
 
     fn field(&mut self, host: &HostStruct, f: &HostField, m: &Member, place: &str) {
@@ -759,7 +1081,7 @@ impl Cmp<'_> {
                     m,
                     format!("`{mty}`, {} bytes", self.size(m.ty)),
                 );
-                self.diags.push(d);
+                self.push(d, self.member_range(m));
             }
             (HostKind::Scalar(h), T::Scalar(s)) => {
                 if !scalar_fits(*h, *s, written_bool) {
@@ -888,7 +1210,11 @@ impl Cmp<'_> {
                         return;
                     }
                 }
-                if !self.elem_fits(elem, *base) {
+                let outer = self.base;
+                self.base = outer + m.offset;
+                let fits = self.elem_fits(elem, *base);
+                self.base = outer;
+                if !fits {
                     self.type_mismatch(host, f, m, place);
                     return;
                 }
@@ -897,7 +1223,10 @@ impl Cmp<'_> {
                 }
             }
             (HostKind::Struct(hs), T::Struct { .. }) => {
+                let outer = self.base;
+                self.base = outer + m.offset;
                 self.compare_struct(hs, m.ty, false, false);
+                self.base = outer;
             }
             _ => self.type_mismatch(host, f, m, place),
         }
@@ -963,7 +1292,7 @@ impl Cmp<'_> {
         if let Some((s, msg)) = nested {
             d = d.with_label(s, msg);
         }
-        self.diags.push(d);
+        self.push(d, self.member_range(m));
     }
 
     /// Whether a host array element can stand for a shader one (a wider vector or array of the
@@ -1061,7 +1390,7 @@ impl Cmp<'_> {
             m.span.clone(),
             format!("`{mty} {}` at offset {}", m.name, m.offset),
         );
-        self.diags.push(d);
+        self.push(d, self.member_range(m));
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -1109,7 +1438,10 @@ impl Cmp<'_> {
             (None, Some(s)) => d.with_span(s, label),
             (None, None) => d.in_file(self.unit.file),
         };
-        self.diags.push(d);
+        self.push(
+            d,
+            Some(self.base + f.offset..self.base + f.offset + f.ty.size),
+        );
     }
 
     fn total_size(
@@ -1151,7 +1483,10 @@ impl Cmp<'_> {
             self.struct_span(sty, top),
             format!("{shader_size} bytes"),
         );
-        self.diags.push(d);
+        self.push(
+            d,
+            Some(self.base + host.size.min(shader_size)..self.base + host.size.max(shader_size)),
+        );
     }
 
     /// A Rust type with this shader type's layout under the block's rule.

@@ -31,6 +31,7 @@
 //!   and strides decide.
 
 pub mod bindings;
+mod bytes;
 mod compare;
 pub mod host;
 pub mod rust;
@@ -57,6 +58,11 @@ pub enum Scalar {
     U32,
     /// Rust's one-byte `bool`: no shader has a host-shareable bool.
     Bool,
+    /// Integers no shader scalar is (`u8`, `i16`, `u64`, ...): padding, or a mismatch.
+    Other {
+        name: &'static str,
+        size: u32,
+    },
 }
 
 impl Scalar {
@@ -67,6 +73,17 @@ impl Scalar {
             Scalar::I32 => "i32",
             Scalar::U32 => "u32",
             Scalar::Bool => "bool",
+            Scalar::Other { name, .. } => name,
+        }
+    }
+
+    /// Bytes.
+    pub fn size(self) -> u32 {
+        match self {
+            Scalar::F64 => 8,
+            Scalar::Bool => 1,
+            Scalar::Other { size, .. } => size,
+            _ => 4,
         }
     }
 }
@@ -465,7 +482,10 @@ pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry
                 .inner
                 .try_size(unit.module.to_ctx())
                 .unwrap_or(0),
-            findings: diags.len(),
+            findings: diags
+                .iter()
+                .filter(|d| d.severity != crate::diagnostics::Severity::Note)
+                .count(),
         });
         report.diagnostics.extend(diags);
         report.paired.push(b.clone());

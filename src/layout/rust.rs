@@ -14,6 +14,16 @@ use std::collections::HashMap;
 use super::{HostField, HostKind, HostStruct, HostTy, Repr, Scalar};
 use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 
+/// The `'static` spelling of an integer primitive.
+fn builtin_name(name: &str) -> &'static str {
+    [
+        "u8", "i8", "u16", "i16", "u64", "i64", "u128", "i128", "usize", "isize",
+    ]
+    .into_iter()
+    .find(|n| *n == name)
+    .unwrap_or("?")
+}
+
 /// A glam type or primitive by name, with glam 0.30's default-feature layout.
 pub fn builtin(name: &str) -> Option<HostTy> {
     use HostKind as K;
@@ -31,6 +41,17 @@ pub fn builtin(name: &str) -> Option<HostTy> {
         "i32" => (4, 4, K::Scalar(I32)),
         "u32" => (4, 4, K::Scalar(U32)),
         "bool" => (1, 1, K::Scalar(Bool)),
+        "u8" | "i8" | "u16" | "i16" | "u64" | "i64" | "u128" | "i128" | "usize" | "isize" => {
+            // usize is 8 bytes on the 64-bit hosts shadecheck runs on.
+            let size: u32 = match name {
+                "u8" | "i8" => 1,
+                "u16" | "i16" => 2,
+                "u128" | "i128" => 16,
+                _ => 8,
+            };
+            let name = builtin_name(name);
+            (size, size.min(8), K::Scalar(Other { name, size }))
+        }
         "Vec2" => (8, 4, v(F32, 2)),
         "Vec3" => (12, 4, v(F32, 3)),
         // SIMD (or, without it, `repr(align(16))`) in glam 0.30.
