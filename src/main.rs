@@ -145,9 +145,10 @@ enum Command {
     Layout {
         #[command(flatten)]
         inputs: Inputs,
-        /// The Rust file holding the host structs.
-        #[arg(long, value_name = "FILE.rs")]
-        rust: PathBuf,
+        /// The Rust file holding the host structs (repeatable); the `mod name;` files it
+        /// declares are read too, so aliases, newtypes and consts resolve across them.
+        #[arg(long, value_name = "FILE.rs", required = true)]
+        rust: Vec<PathBuf>,
         /// Pair a struct with a block by name (repeatable); `default` names GL's loose uniforms.
         #[arg(long = "map", value_name = "RUST_STRUCT=BLOCK")]
         map: Vec<MapEntry>,
@@ -502,15 +503,18 @@ fn run(cli: Cli) -> Result<u8> {
                     return Ok(2);
                 }
             };
-            let rust_file = match layout::rust::add_file(&mut db, &rust) {
-                Ok(id) => id,
-                Err(layout::rust::RustFileError::TooDeep(d)) => {
-                    print_diags(&db, &[d], format, use_color(color));
-                    return Ok(2);
+            let mut rust_files = Vec::new();
+            for r in &rust {
+                match layout::rust::add_crate(&mut db, r) {
+                    Ok(ids) => rust_files.extend(ids),
+                    Err(layout::rust::RustFileError::TooDeep(d)) => {
+                        print_diags(&db, &[d], format, use_color(color));
+                        return Ok(2);
+                    }
+                    Err(e) => return Err(e.into()),
                 }
-                Err(e) => return Err(e.into()),
-            };
-            let structs = match layout::rust::read(&db, rust_file) {
+            }
+            let structs = match layout::rust::read_all(&db, &rust_files) {
                 Ok(s) => s,
                 Err(d) => {
                     print_diags(&db, &[d], format, use_color(color));
@@ -554,7 +558,12 @@ fn run(cli: Cli) -> Result<u8> {
                 Format::Human => {
                     for (name, ps) in &pairs {
                         if ps.is_empty() {
-                            println!("{name}: no struct of {} pairs with a block", rust.display());
+                            let files: Vec<String> =
+                                rust.iter().map(|r| r.display().to_string()).collect();
+                            println!(
+                                "{name}: no struct of {} pairs with a block",
+                                files.join(", ")
+                            );
                         }
                         for p in ps {
                             println!(

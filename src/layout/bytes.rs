@@ -70,6 +70,8 @@ pub(super) enum Mismatch {
     Short { host_size: u32, shader_size: u32 },
     /// A Rust field (not padding by name) past the shader's end.
     Extra { host: HostLeaf, shader_size: u32 },
+    /// An array element whose Rust size is not the shader's stride.
+    Stride { host_size: u32, stride: u32 },
     /// A Rust field named as a shader member, at another offset.
     Named {
         field: String,
@@ -96,6 +98,9 @@ impl Mismatch {
                 member_size,
                 ..
             } => *member_offset..*member_offset + (*member_size).max(1),
+            Mismatch::Stride { host_size, stride } => {
+                (*host_size).min(*stride)..(*host_size).max(*stride)
+            }
         }
     }
 }

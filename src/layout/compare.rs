@@ -191,6 +191,14 @@ fn find_word(text: &str, name: &str) -> Option<usize> {
 
 /// The block's name where it is declared (GL's loose uniforms: the first one).
 pub(super) fn block_span(program: &Program, block: &ShaderBlock) -> Option<Span> {
+    if block.element.is_some() {
+        let unit = &program.units[block.unit];
+        let r = region(unit, block.ty, None)?;
+        let at = find_word(unit.text.get(r.clone())?, &block.type_name)?;
+        return unit
+            .map
+            .map(r.start + at..r.start + at + block.type_name.len());
+    }
     if block.default_block {
         return program
             .default_block
@@ -313,6 +321,12 @@ fn narrow3(name: &str) -> Option<&'static str> {
 }
 
 impl Cmp<'_> {
+    /// The global whose declaration holds the top struct's text (none for an array's
+    /// elements: their struct is declared on its own).
+    fn top_global(&self, top: bool) -> Option<Handle<naga::GlobalVariable>> {
+        (top && self.block.element.is_none()).then_some(self.block.global)
+    }
+
     fn push(&mut self, d: Diagnostic, range: Option<std::ops::Range<u32>>) {
         self.diags.push(d);
         self.ranges.push(range);
@@ -359,7 +373,7 @@ impl Cmp<'_> {
         let T::Struct { members, .. } = &self.module().types[sty].inner else {
             return Vec::new();
         };
-        let default = if top && self.block.default_block {
+        let default = if top && self.block.default_block && self.block.element.is_none() {
             self.program.default_block.as_ref()
         } else {
             None
@@ -375,7 +389,7 @@ impl Cmp<'_> {
             })
             .unwrap_or_default();
         let spans = if default.is_none() {
-            member_spans(self.unit, sty, top.then_some(self.block.global))
+            member_spans(self.unit, sty, self.top_global(top))
         } else {
             HashMap::new()
         };
@@ -478,7 +492,7 @@ impl Cmp<'_> {
 
     /// The byte view of the pair ([`bytes`]).
     fn bytes(&self, host: &HostStruct) -> Verdict {
-        let default = if self.block.default_block {
+        let default = if self.block.default_block && self.block.element.is_none() {
             self.program.default_block.as_ref()
         } else {
             None
@@ -524,6 +538,15 @@ impl Cmp<'_> {
             None => (host.size, self.size(sty)),
         };
         let mut named = Vec::new();
+        if let Some(e) = &self.block.element {
+            // Every element after the first moves by the difference.
+            if host.size != e.stride {
+                named.push(Mismatch::Stride {
+                    host_size: host.size,
+                    stride: e.stride,
+                });
+            }
+        }
         self.named(host, sty, true, 0, &mut named);
         bytes::verdict(&side.leaves, &hl, host_size, shader_size, &named)
     }
@@ -674,6 +697,13 @@ impl Cmp<'_> {
                 ),
                 Some(h.clone()),
             ),
+            Mismatch::Stride { host_size, stride } => (
+                format!(
+                    "offset {}: the second element starts there in Rust (`{}` is {host_size} bytes), the shader's at {stride}",
+                    host_size.min(stride), host.name
+                ),
+                None,
+            ),
             Mismatch::Named {
                 field,
                 field_offset,
@@ -711,6 +741,7 @@ impl Cmp<'_> {
             Mismatch::Short { .. } => "layout-size",
             Mismatch::Extra { .. } => "layout-extra-field",
             Mismatch::Named { .. } => "layout-offset",
+            Mismatch::Stride { .. } => "layout-size",
         };
         let mut d = Diagnostic::error(
             code,

@@ -102,6 +102,7 @@ pub fn __struct<S>(path: &str, fields: Vec<HostField>) -> HostStruct {
         size: size_of::<S>() as u32,
         align: align_of::<S>() as u32,
         repr: Repr::Compiled,
+        derives: Vec::new(),
         fields,
         span: None,
     }

@@ -38,6 +38,8 @@ pub mod rust;
 
 use std::path::Path;
 
+use std::collections::HashMap;
+
 use serde::Serialize;
 
 use crate::diagnostics::{Diagnostic, SourceDb, Span};
@@ -154,6 +156,9 @@ pub enum Repr {
     Rust,
     /// Measured by the compiler ([`host_layout!`](crate::host_layout)): exact for this build.
     Compiled,
+    /// Laid out by a derive's own rules: encase's `ShaderType` (WGSL's), crevice's `AsStd140`
+    /// or `AsStd430`.
+    Derived(&'static str),
 }
 
 /// A host struct, laid out.
@@ -166,6 +171,8 @@ pub struct HostStruct {
     pub fields: Vec<HostField>,
     /// The struct's name in the Rust file (none for compiler layouts).
     pub span: Option<Span>,
+    /// The derive macros it names (`Pod`, `ShaderType`), by their last path segment.
+    pub derives: Vec<String>,
 }
 
 /// A uniform or storage block of a program (GLSL block, GL's default block, WGSL struct
@@ -185,20 +192,56 @@ pub struct ShaderBlock {
     pub binding: u32,
     /// GL 3.3's loose uniforms.
     pub default_block: bool,
+    /// The block is the elements of an array of structs (`var<storage> lights: array<Light>`,
+    /// GLSL `Light lights[4]` in a block or loose): `ty` is the element struct.
+    pub element: Option<Element>,
+}
+
+/// An array of structs that a host struct describes one element of.
+#[derive(Debug, Clone)]
+pub struct Element {
+    /// The shader's stride: the host struct's size must be this.
+    pub stride: u32,
+    /// `None` for a runtime-sized array.
+    pub count: Option<u32>,
+    /// The block member holding the array (`lights` in `buffer Lights { Light lights[]; }`);
+    /// `None` when the variable itself is the array.
+    pub member: Option<String>,
 }
 
 impl ShaderBlock {
-    /// The name users know the block by.
-    pub fn name(&self) -> &str {
-        if self.default_block {
-            DEFAULT_BLOCK
-        } else {
-            &self.type_name
+    /// The name users know the block by (`lights[]` for the elements of an array).
+    pub fn name(&self) -> String {
+        match &self.element {
+            Some(e) => format!(
+                "{}[]",
+                e.member
+                    .as_deref()
+                    .or(self.var_name.as_deref())
+                    .unwrap_or(&self.type_name)
+            ),
+            None if self.default_block => DEFAULT_BLOCK.into(),
+            None => self.type_name.clone(),
         }
     }
 
     /// "the std140 block `Material`", for messages.
     pub fn describe(&self) -> String {
+        if let Some(e) = &self.element {
+            let n = e.count.map_or(String::new(), |n| format!(", {n}"));
+            let array = format!("array<{}{n}>", self.type_name);
+            return match (&e.member, &self.var_name) {
+                (Some(m), _) if self.default_block => {
+                    format!("the elements of the loose uniform `{m}` (`{array}`)")
+                }
+                (Some(m), _) => format!("the elements of `{m}` (`{array}`)"),
+                (None, Some(v)) => format!(
+                    "the elements of the WGSL {} `{v}: {array}`",
+                    if self.storage { "storage" } else { "uniform" }
+                ),
+                (None, None) => format!("the elements of `{array}`"),
+            };
+        }
         if self.default_block {
             return "the std140 default block (loose uniforms)".into();
         }
@@ -213,13 +256,42 @@ impl ShaderBlock {
         }
     }
 
+    /// Names a struct pairs with, best first: the type's, then the variable's (or the
+    /// array member's).
     fn keys(&self) -> Vec<String> {
         let mut keys = vec![norm(&self.type_name)];
-        if let Some(v) = &self.var_name {
-            keys.push(norm(v));
+        match self.element.as_ref().and_then(|e| e.member.as_ref()) {
+            Some(m) => keys.push(norm(m)),
+            None => keys.extend(self.var_name.iter().map(|v| norm(v))),
         }
         keys
     }
+}
+
+/// A Rust struct's name without the suffix hosts add to the shader's name (`LightUniform`,
+/// `CameraRaw`, `GlobalsData`, `LightGpu`), for pairing.
+fn stem(name: &str) -> String {
+    let n = norm(name);
+    for suffix in [
+        "uniforms", "uniform", "raw", "data", "gpu", "buffer", "ubo", "block", "std140", "std430",
+        "params",
+    ] {
+        if let Some(s) = n.strip_suffix(suffix).filter(|s| !s.is_empty()) {
+            return s.to_string();
+        }
+    }
+    n
+}
+
+/// Whether a struct says it is uploaded as bytes: `#[repr(C)]`, `Pod`, or a layout derive.
+fn gpu_ready(s: &HostStruct) -> bool {
+    matches!(s.repr, Repr::C | Repr::Compiled | Repr::Derived(_))
+        || s.derives.iter().any(|d| {
+            matches!(
+                d.as_str(),
+                "Pod" | "Zeroable" | "ShaderType" | "AsStd140" | "AsStd430"
+            )
+        })
 }
 
 /// "std140", "std430" or "WGSL".
@@ -255,52 +327,117 @@ pub fn blocks(program: &Program) -> Vec<ShaderBlock> {
                 naga::AddressSpace::Storage { .. } => (Rule::Wgsl, true),
                 _ => continue,
             };
-            let t = &unit.module.types[g.ty];
-            if !matches!(t.inner, naga::TypeInner::Struct { .. }) {
-                continue;
-            }
-            let type_name = t.name.clone().unwrap_or_default();
-            let default_block = glsl && type_name == DEFAULT_BLOCK;
-            if out
-                .iter()
-                .any(|b| b.type_name == type_name && b.group == rb.group && b.binding == rb.binding)
-            {
-                continue;
-            }
-            out.push(ShaderBlock {
+            let types = &unit.module.types;
+            let t = &types[g.ty];
+            let var_name = g.name.clone().filter(|n| !n.is_empty());
+            let block = |ty, type_name: String, default_block, element| ShaderBlock {
                 unit: ui,
                 global: h,
-                ty: g.ty,
+                ty,
                 type_name,
-                var_name: g.name.clone().filter(|n| !n.is_empty()),
+                var_name: var_name.clone(),
                 rule,
                 storage,
                 group: rb.group,
                 binding: rb.binding,
                 default_block,
-            });
+                element,
+            };
+            let members = match &t.inner {
+                naga::TypeInner::Struct { members, .. } => members,
+                naga::TypeInner::Array { base, size, stride } => {
+                    if let Some(e) = struct_elements(types, *base, *size, *stride, None) {
+                        let name = types[*base].name.clone().unwrap_or_default();
+                        out.push(block(*base, name, false, Some(e)));
+                    }
+                    continue;
+                }
+                _ => continue,
+            };
+            let type_name = t.name.clone().unwrap_or_default();
+            let default_block = glsl && type_name == DEFAULT_BLOCK;
+            if out.iter().any(|b| {
+                b.element.is_none()
+                    && b.type_name == type_name
+                    && b.group == rb.group
+                    && b.binding == rb.binding
+            }) {
+                continue;
+            }
+            out.push(block(g.ty, type_name, default_block, None));
+            // Arrays of structs inside the block (GLSL `Light lights[4];`): their elements can
+            // pair with a host struct too (by `--map Light=lights[]` or by name).
+            for m in members {
+                let naga::TypeInner::Array { base, size, stride } = &types[m.ty].inner else {
+                    continue;
+                };
+                if let Some(e) = struct_elements(types, *base, *size, *stride, m.name.clone()) {
+                    let name = types[*base].name.clone().unwrap_or_default();
+                    if out.iter().any(|b| {
+                        b.element.as_ref().is_some_and(|x| x.member == e.member)
+                            && b.type_name == name
+                            && b.group == rb.group
+                            && b.binding == rb.binding
+                    }) {
+                        continue;
+                    }
+                    out.push(block(*base, name, default_block, Some(e)));
+                }
+            }
         }
     }
     out
 }
 
+/// An array whose elements are structs.
+fn struct_elements(
+    types: &naga::UniqueArena<naga::Type>,
+    base: naga::Handle<naga::Type>,
+    size: naga::ArraySize,
+    stride: u32,
+    member: Option<String>,
+) -> Option<Element> {
+    if !matches!(types[base].inner, naga::TypeInner::Struct { .. }) {
+        return None;
+    }
+    Some(Element {
+        stride,
+        count: match size {
+            naga::ArraySize::Constant(n) => Some(n.get()),
+            _ => None,
+        },
+        member,
+    })
+}
+
 /// Finds a block by its type or instance name (case and `_` insensitive); `default` or
 /// `_DefaultUniforms` names GL's loose uniforms.
 pub fn find_block<'b>(blocks: &'b [ShaderBlock], name: &str) -> Option<&'b ShaderBlock> {
+    if let Some(array) = name.strip_suffix("[]") {
+        let n = norm(array);
+        return blocks.iter().filter(|b| b.element.is_some()).find(|b| {
+            let e = b.element.as_ref().and_then(|e| e.member.as_deref());
+            e.or(b.var_name.as_deref())
+                .is_some_and(|v| v == array || norm(v) == n)
+                || norm(&b.type_name) == n
+        });
+    }
     let n = norm(name);
     if n == "default" || n == norm(DEFAULT_BLOCK) {
         if let Some(b) = blocks.iter().find(|b| b.default_block) {
             return Some(b);
         }
     }
-    blocks
-        .iter()
+    // A whole block before the elements of an array in it.
+    let whole = || blocks.iter().filter(|b| b.element.is_none());
+    whole()
         .find(|b| b.type_name == name || b.var_name.as_deref() == Some(name))
+        .or_else(|| whole().find(|b| b.keys().contains(&n)))
         .or_else(|| blocks.iter().find(|b| b.keys().contains(&n)))
 }
 
 fn block_names(blocks: &[ShaderBlock]) -> Vec<String> {
-    blocks.iter().map(|b| b.name().to_string()).collect()
+    blocks.iter().map(ShaderBlock::name).collect()
 }
 
 fn no_block(name: &str, blocks: &[ShaderBlock]) -> Diagnostic {
@@ -372,8 +509,17 @@ pub struct PairReport {
     pub rule: Rule,
     pub rust_size: u32,
     pub shader_size: u32,
-    /// The number of findings for this pair.
+    /// The number of findings (errors and warnings) for this pair.
     pub findings: usize,
+    /// Why these two were paired (`--map`, or which names matched).
+    pub why: String,
+}
+
+fn maps_why(pairs: &[(usize, usize)]) -> HashMap<usize, String> {
+    pairs
+        .iter()
+        .map(|&(_, b)| (b, "named by `--map`".to_string()))
+        .collect()
 }
 
 /// What [`check_structs`] found.
@@ -440,19 +586,96 @@ pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry
             (_, None) => report.diagnostics.push(no_block(&m.block, &all)),
         }
     }
-    // By name: exact keys first, then the default block's aliases.
-    for (bi, b) in all.iter().enumerate() {
+    let mut why: HashMap<usize, String> = maps_why(&pairs);
+    // By name: whole blocks, then the elements of arrays of structs whose block no struct
+    // fills. The best free struct by (which name it matches, whether it is laid out for the
+    // GPU, file order); a choice between several is said in a `layout-pair` note.
+    let order: Vec<usize> = (0..all.len())
+        .filter(|&i| all[i].element.is_none())
+        .chain((0..all.len()).filter(|&i| all[i].element.is_some()))
+        .collect();
+    for bi in order {
+        let b = &all[bi];
         if pairs.iter().any(|p| p.1 == bi) {
             continue;
         }
+        if b.element.is_some()
+            && pairs.iter().any(|p| {
+                let c = &all[p.1];
+                c.element.is_none() && c.unit == b.unit && c.global == b.global
+            })
+        {
+            continue;
+        }
         let keys = b.keys();
-        let found = structs
+        let rank = |s: &HostStruct| {
+            let (n, st) = (norm(&s.name), stem(&s.name));
+            keys.iter()
+                .position(|k| *k == n)
+                .or_else(|| keys.iter().position(|k| *k == st).map(|i| i + keys.len()))
+        };
+        let mut cands: Vec<(usize, usize, bool)> = structs
             .iter()
             .enumerate()
-            .find(|(si, s)| !pairs.iter().any(|p| p.0 == *si) && keys.contains(&norm(&s.name)));
-        if let Some((si, _)) = found {
-            pairs.push((si, bi));
+            .filter(|(si, _)| !pairs.iter().any(|p| p.0 == *si))
+            .filter_map(|(si, s)| rank(s).map(|r| (si, r, gpu_ready(s))))
+            .collect();
+        cands.sort_by_key(|&(si, r, gpu)| (!gpu, r, si));
+        let Some(&(si, r, gpu)) = cands.first() else {
+            continue;
+        };
+        let how = match (r % keys.len().max(1), r >= keys.len()) {
+            (0, false) => "its name is the block's type name".to_string(),
+            (_, false) => "its name is the block's variable name".to_string(),
+            (0, true) => format!(
+                "`{}` less its suffix is the block's type name",
+                structs[si].name
+            ),
+            (_, true) => format!(
+                "`{}` less its suffix is the block's variable name",
+                structs[si].name
+            ),
+        };
+        if cands.len() > 1 {
+            let others: Vec<String> = cands[1..]
+                .iter()
+                .map(|&(o, _, og)| {
+                    let s = &structs[o];
+                    if og || !gpu {
+                        format!("`{}`", s.name)
+                    } else {
+                        format!(
+                            "`{}` (not `#[repr(C)]`, `Pod` or `ShaderType`: a CPU-side struct?)",
+                            s.name
+                        )
+                    }
+                })
+                .collect();
+            let mut d = Diagnostic::note(
+                "layout-pair",
+                format!(
+                    "paired `{}` with {}: {how}{}; also matched: {}",
+                    structs[si].name,
+                    b.describe(),
+                    if gpu {
+                        ", and it is laid out for the GPU"
+                    } else {
+                        ""
+                    },
+                    others.join(", ")
+                ),
+            )
+            .with_help(format!(
+                "to pair another, name it: `--map Struct={}`",
+                b.name()
+            ));
+            if let Some(sp) = &structs[si].span {
+                d = d.with_span(sp.clone(), "paired with the block");
+            }
+            report.diagnostics.push(d);
         }
+        why.insert(bi, how);
+        pairs.push((si, bi));
     }
     if let Some(bi) = all.iter().position(|b| b.default_block) {
         if !pairs.iter().any(|p| p.1 == bi) {
@@ -464,6 +687,7 @@ pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry
                 })
             });
             if let Some((si, _)) = alias {
+                why.insert(bi, "GL's loose uniforms pair with a struct named `Uniforms`, `Globals` or `DefaultUniforms`".into());
                 pairs.push((si, bi));
             }
         }
@@ -475,13 +699,14 @@ pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry
         let unit = &program.units[b.unit];
         report.pairs.push(PairReport {
             rust: s.name.clone(),
-            block: b.name().to_string(),
+            block: b.name(),
             rule: b.rule,
             rust_size: s.size,
             shader_size: unit.module.types[b.ty]
                 .inner
                 .try_size(unit.module.to_ctx())
                 .unwrap_or(0),
+            why: why.remove(&bi).unwrap_or_default(),
             findings: diags
                 .iter()
                 .filter(|d| d.severity != crate::diagnostics::Severity::Note)
@@ -501,7 +726,10 @@ pub fn unpaired(program: &Program, structs: &[HostStruct], report: &Report) -> V
     let mut diags = Vec::new();
     let names: Vec<&str> = structs.iter().map(|s| s.name.as_str()).collect();
     for b in &all {
+        // An array's elements are checked with their block; a block that only holds the
+        // array is filled by its elements' struct.
         if b.default_block
+            || b.element.as_ref().is_some_and(|e| e.member.is_some())
             || report
                 .paired
                 .iter()

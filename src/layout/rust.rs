@@ -14,6 +14,126 @@ use std::collections::HashMap;
 use super::{HostField, HostKind, HostStruct, HostTy, Repr, Scalar};
 use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 
+/// The math crates whose types shadecheck lays out, besides glam (the default for a bare
+/// `Vec3`). Each is `#[repr(C)]` over its scalars, aligned as the scalar is.
+pub const MATH_CRATES: [&str; 5] = ["glam", "cgmath", "nalgebra", "mint", "ultraviolet"];
+
+/// A generic argument of a math type: a scalar type, or a const (nalgebra's `SVector<f32, 3>`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Generic {
+    Scalar(Scalar),
+    Const(u32),
+}
+
+/// A vector of `n` scalars or a `columns` x `rows` matrix of them, packed (align of the scalar).
+fn packed(scalar: Scalar, shape: (u8, u8), name: &str) -> HostTy {
+    let s = scalar.size();
+    let (columns, rows) = shape;
+    let kind = if columns == 1 {
+        HostKind::Vector { scalar, len: rows }
+    } else {
+        HostKind::Matrix {
+            scalar,
+            columns,
+            rows,
+            column_stride: rows as u32 * s,
+        }
+    };
+    HostTy {
+        name: name.into(),
+        size: columns as u32 * rows as u32 * s,
+        align: s,
+        kind,
+    }
+}
+
+/// A type of one of [`MATH_CRATES`] by its crate, name and generic arguments (`cgmath`,
+/// `Vector3`, `[f32]`), as that crate lays it out; `Err` says why a known name has no layout.
+pub fn math_type(
+    krate: &str,
+    name: &str,
+    args: &[Generic],
+    written: &str,
+) -> Option<Result<HostTy, String>> {
+    use Generic as G;
+    let scalar = || match args.first() {
+        Some(G::Scalar(s)) => Ok(*s),
+        _ => Err(format!("`{written}` needs its scalar type (`{name}<f32>`)")),
+    };
+    let digit = |prefix: &str| -> Option<u8> {
+        name.strip_prefix(prefix)?
+            .parse()
+            .ok()
+            .filter(|n| (1..=6).contains(n))
+    };
+    let shape: Option<(u8, u8)> = match krate {
+        "glam" => return builtin(name).map(Ok),
+        "cgmath" => digit("Vector")
+            .or_else(|| digit("Point"))
+            .map(|n| (1, n))
+            .or_else(|| digit("Matrix").map(|n| (n, n)))
+            .or_else(|| (name == "Quaternion").then_some((1, 4))),
+        "nalgebra" => {
+            let dims = |r: &str, c: &str| Some((c.parse().ok()?, r.parse().ok()?));
+            match name {
+                "SVector" => match args.get(1) {
+                    Some(G::Const(n)) if *n <= 16 => Some((1, *n as u8)),
+                    _ => None,
+                },
+                "SMatrix" => match (args.get(1), args.get(2)) {
+                    (Some(G::Const(r)), Some(G::Const(c))) if *r <= 16 && *c <= 16 => {
+                        Some((*c as u8, *r as u8))
+                    }
+                    _ => None,
+                },
+                "Quaternion" | "UnitQuaternion" => Some((1, 4)),
+                _ => digit("Vector")
+                    .or_else(|| digit("Point"))
+                    .map(|n| (1, n))
+                    .or_else(|| digit("Matrix").map(|n| (n, n)))
+                    .or_else(|| {
+                        let (r, c) = name.strip_prefix("Matrix")?.split_once('x')?;
+                        dims(r, c)
+                    }),
+            }
+        }
+        "mint" => {
+            if name.starts_with("RowMatrix") {
+                return Some(Err(format!(
+                    "`{written}` is stored row by row, but the shader reads columns: use `mint::ColumnMatrix{}` (or transpose it when uploading)",
+                    &name["RowMatrix".len()..]
+                )));
+            }
+            digit("Vector")
+                .or_else(|| digit("Point"))
+                .map(|n| (1, n))
+                .or_else(|| digit("ColumnMatrix").map(|n| (n, n)))
+                .or_else(|| (name == "Quaternion").then_some((1, 4)))
+        }
+        "ultraviolet" => {
+            let (scalar, rest) = match name.as_bytes().first() {
+                Some(b'D') => (Scalar::F64, &name[1..]),
+                Some(b'I') => (Scalar::I32, &name[1..]),
+                Some(b'U') => (Scalar::U32, &name[1..]),
+                _ => (Scalar::F32, name),
+            };
+            let n = |p: &str| -> Option<u8> {
+                rest.strip_prefix(p)?
+                    .parse()
+                    .ok()
+                    .filter(|n| (2..=4).contains(n))
+            };
+            let shape = n("Vec")
+                .map(|k| (1, k))
+                .or_else(|| n("Mat").map(|k| (k, k)))?;
+            return Some(Ok(packed(scalar, shape, written)));
+        }
+        _ => None,
+    };
+    let shape = shape?;
+    Some(scalar().map(|s| packed(s, shape, written)))
+}
+
 /// The `'static` spelling of an integer primitive.
 fn builtin_name(name: &str) -> &'static str {
     [
@@ -34,6 +154,12 @@ pub fn builtin(name: &str) -> Option<HostTy> {
         columns: n,
         rows: n,
         column_stride: stride,
+    };
+    let dm = |n: u8| K::Matrix {
+        scalar: F64,
+        columns: n,
+        rows: n,
+        column_stride: 8 * n as u32,
     };
     let (size, align, kind) = match name {
         "f32" => (4, 4, K::Scalar(F32)),
@@ -70,6 +196,12 @@ pub fn builtin(name: &str) -> Option<HostTy> {
         "Mat3" => (36, 4, m(3, 12)),
         "Mat3A" => (48, 16, m(3, 16)),
         "Mat4" => (64, 16, m(4, 16)),
+        "DVec2" => (16, 8, v(F64, 2)),
+        "DVec3" => (24, 8, v(F64, 3)),
+        "DVec4" => (32, 8, v(F64, 4)),
+        "DMat2" => (32, 8, dm(2)),
+        "DMat3" => (72, 8, dm(3)),
+        "DMat4" => (128, 8, dm(4)),
         _ => return None,
     };
     Some(HostTy {
@@ -89,12 +221,23 @@ fn unknown(name: String, why: String) -> HostTy {
     }
 }
 
-struct Reader<'a> {
+/// One file of the host crate, as the reader sees it.
+struct FileCtx<'a> {
     file: FileId,
     text: &'a str,
     line_starts: Vec<usize>,
-    structs: HashMap<String, &'a syn::ItemStruct>,
-    aliases: HashMap<String, &'a syn::Type>,
+    /// `use` items: the local name and the path it stands for (`Vec3` -> `cgmath::Vector3`).
+    uses: HashMap<String, Vec<String>>,
+    /// `use prefix::*` prefixes.
+    globs: Vec<Vec<String>>,
+}
+
+struct Reader<'a> {
+    files: Vec<FileCtx<'a>>,
+    /// The file whose syntax is being resolved (spans and `use`s are that file's).
+    cur: usize,
+    structs: HashMap<String, (usize, &'a syn::ItemStruct)>,
+    aliases: HashMap<String, (usize, &'a syn::Type)>,
     consts: HashMap<String, &'a syn::Expr>,
     memo: HashMap<String, Option<HostStruct>>,
     /// How deep each resolved struct nests structs (1: none inside), so a chain of structs is
@@ -113,25 +256,62 @@ fn nesting(ty: &HostTy, depths: &HashMap<String, usize>) -> usize {
     }
 }
 
-fn collect<'a>(items: &'a [syn::Item], r: &mut Reader<'a>, order: &mut Vec<String>) {
+/// Records a `use` tree's names in `ctx`.
+fn uses(tree: &syn::UseTree, prefix: &mut Vec<String>, ctx: &mut FileCtx<'_>) {
+    match tree {
+        syn::UseTree::Path(p) => {
+            prefix.push(p.ident.to_string());
+            uses(&p.tree, prefix, ctx);
+            prefix.pop();
+        }
+        syn::UseTree::Name(n) if n.ident == "self" => {
+            if let Some(last) = prefix.last() {
+                ctx.uses.insert(last.clone(), prefix.clone());
+            }
+        }
+        syn::UseTree::Name(n) => {
+            let mut full = prefix.clone();
+            full.push(n.ident.to_string());
+            ctx.uses.insert(n.ident.to_string(), full);
+        }
+        syn::UseTree::Rename(r) => {
+            let mut full = prefix.clone();
+            if r.ident != "self" {
+                full.push(r.ident.to_string());
+            }
+            ctx.uses.insert(r.rename.to_string(), full);
+        }
+        syn::UseTree::Glob(_) => ctx.globs.push(prefix.clone()),
+        syn::UseTree::Group(g) => {
+            for t in &g.items {
+                uses(t, prefix, ctx);
+            }
+        }
+    }
+}
+
+fn collect<'a>(items: &'a [syn::Item], r: &mut Reader<'a>, file: usize, order: &mut Vec<String>) {
     for item in items {
         match item {
             syn::Item::Struct(s) => {
                 let name = s.ident.to_string();
                 if let std::collections::hash_map::Entry::Vacant(e) = r.structs.entry(name) {
                     order.push(e.key().clone());
-                    e.insert(s);
+                    e.insert((file, s));
                 }
             }
             syn::Item::Type(t) => {
-                r.aliases.entry(t.ident.to_string()).or_insert(&t.ty);
+                r.aliases
+                    .entry(t.ident.to_string())
+                    .or_insert((file, &t.ty));
             }
             syn::Item::Const(c) => {
                 r.consts.entry(c.ident.to_string()).or_insert(&c.expr);
             }
+            syn::Item::Use(u) => uses(&u.tree, &mut Vec::new(), &mut r.files[file]),
             syn::Item::Mod(m) => {
                 if let Some((_, items)) = &m.content {
-                    collect(items, r, order);
+                    collect(items, r, file, order);
                 }
             }
             _ => {}
@@ -139,13 +319,138 @@ fn collect<'a>(items: &'a [syn::Item], r: &mut Reader<'a>, order: &mut Vec<Strin
     }
 }
 
+/// A path's first segment that names no crate shadecheck knows: the host crate's own item.
+fn local_root(first: &str) -> bool {
+    !MATH_CRATES.contains(&first) && !matches!(first, "core" | "std" | "alloc")
+}
+
+/// How a derive lays a struct out, when it is not `#[repr(C)]`'s layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rules {
+    /// encase's `ShaderType`: WGSL's rules.
+    Wgsl,
+    /// crevice's `AsStd140`.
+    Std140,
+    /// crevice's `AsStd430`.
+    Std430,
+}
+
+/// The derive macros a struct names (last path segment).
+fn derives(attrs: &[syn::Attribute]) -> Vec<String> {
+    let mut out = Vec::new();
+    for attr in attrs.iter().filter(|a| a.path().is_ident("derive")) {
+        let _ = attr.parse_nested_meta(|meta| {
+            if let Some(last) = meta.path.segments.last() {
+                out.push(last.ident.to_string());
+            }
+            Ok(())
+        });
+    }
+    out
+}
+
+fn round(n: u32, to: u32) -> u32 {
+    n.div_ceil(to.max(1)).saturating_mul(to.max(1))
+}
+
+/// A type laid out by a derive's rules instead of `#[repr(C)]` (see [`Rules`]): vectors of 3
+/// and 4 align to 4 scalars and of 2 to 2, matrices are arrays of column vectors, and std140
+/// rounds array strides and struct alignments up to 16.
+fn rule_layout(t: &HostTy, rules: Rules) -> HostTy {
+    let r16 = |a: u32| if rules == Rules::Std140 { a.max(16) } else { a };
+    let vec_align = |scalar: Scalar, len: u8| scalar.size() * if len == 2 { 2 } else { 4 };
+    let mut out = t.clone();
+    match &t.kind {
+        HostKind::Vector { scalar, len } => {
+            out.size = *len as u32 * scalar.size();
+            out.align = vec_align(*scalar, *len);
+        }
+        HostKind::Matrix {
+            scalar,
+            columns,
+            rows,
+            ..
+        } => {
+            let align = r16(vec_align(*scalar, *rows));
+            let stride = round(*rows as u32 * scalar.size(), align);
+            out.kind = HostKind::Matrix {
+                scalar: *scalar,
+                columns: *columns,
+                rows: *rows,
+                column_stride: stride,
+            };
+            out.size = *columns as u32 * stride;
+            out.align = align;
+        }
+        HostKind::Array { elem, len } => {
+            let mut e = rule_layout(elem, rules);
+            let align = r16(e.align);
+            e.size = round(e.size, align);
+            out.size = e.size.saturating_mul(*len);
+            out.align = align;
+            out.kind = HostKind::Array {
+                elem: Box::new(e),
+                len: *len,
+            };
+        }
+        HostKind::Struct(s) => {
+            let s = rule_struct(s, rules, &[]);
+            out.size = s.size;
+            out.align = s.align;
+            out.kind = HostKind::Struct(Box::new(s));
+        }
+        HostKind::Scalar(_) | HostKind::Unknown(_) => {}
+    }
+    out
+}
+
+/// A struct's fields laid out again by `rules`; `attrs` are encase's per-field `#[align(N)]`
+/// and `#[size(N)]`, by field index.
+fn rule_struct(s: &HostStruct, rules: Rules, attrs: &[(Option<u32>, Option<u32>)]) -> HostStruct {
+    let mut out = s.clone();
+    let mut offset = 0u32;
+    let mut align = 1u32;
+    for (i, f) in out.fields.iter_mut().enumerate() {
+        let (fa, fs) = attrs.get(i).copied().unwrap_or((None, None));
+        f.ty = rule_layout(&f.ty, rules);
+        let a = f.ty.align.max(fa.unwrap_or(1));
+        offset = round(offset, a);
+        f.offset = offset;
+        align = align.max(a);
+        offset = offset.saturating_add(fs.unwrap_or(f.ty.size));
+    }
+    if rules == Rules::Std140 {
+        align = align.max(16);
+    }
+    out.align = align;
+    out.size = round(offset, align);
+    out
+}
+
+/// encase's field attributes `#[align(N)]` and `#[size(N)]`.
+fn field_attrs(f: &syn::Field) -> (Option<u32>, Option<u32>) {
+    let num = |name: &str| {
+        f.attrs
+            .iter()
+            .find(|a| a.path().is_ident(name))
+            .and_then(|a| a.parse_args::<syn::LitInt>().ok())
+            .and_then(|n| n.base10_parse().ok())
+    };
+    (num("align"), num("size"))
+}
+
 impl Reader<'_> {
+    fn ctx(&self) -> &FileCtx<'_> {
+        &self.files[self.cur]
+    }
+
     /// proc-macro2 gives 1-based lines and 0-based columns in characters.
     fn offset(&self, lc: proc_macro2::LineColumn) -> usize {
-        let Some(&start) = self.line_starts.get(lc.line.saturating_sub(1)) else {
-            return self.text.len();
+        let ctx = self.ctx();
+        let Some(&start) = ctx.line_starts.get(lc.line.saturating_sub(1)) else {
+            return ctx.text.len();
         };
-        let line = &self.text[start..];
+        let line = &ctx.text[start..];
         start
             + line
                 .char_indices()
@@ -156,13 +461,13 @@ impl Reader<'_> {
     fn span(&self, s: proc_macro2::Span) -> Span {
         let start = self.offset(s.start());
         let end = self.offset(s.end()).max(start);
-        Span::new(self.file, start..end)
+        Span::new(self.ctx().file, start..end)
     }
 
     /// The text a syntax node covers, for naming types as written.
     fn text_of(&self, node: &impl syn::spanned::Spanned) -> String {
         let sp = self.span(node.span());
-        let t = self.text.get(sp.range).unwrap_or("?");
+        let t = self.ctx().text.get(sp.range).unwrap_or("?");
         t.split_whitespace().collect::<Vec<_>>().join(" ")
     }
 
@@ -177,6 +482,10 @@ impl Reader<'_> {
             }) => i.base10_parse().ok(),
             syn::Expr::Paren(p) => self.eval(&p.expr, depth + 1),
             syn::Expr::Group(g) => self.eval(&g.expr, depth + 1),
+            syn::Expr::Block(b) if b.block.stmts.len() == 1 => match &b.block.stmts[0] {
+                syn::Stmt::Expr(e, None) => self.eval(e, depth + 1),
+                _ => None,
+            },
             syn::Expr::Path(p) if p.qself.is_none() => {
                 let name = p.path.segments.last()?.ident.to_string();
                 let e = *self.consts.get(&name)?;
@@ -199,17 +508,79 @@ impl Reader<'_> {
         }
     }
 
+    /// A path's segments through the current file's `use`s (`na::Matrix4` -> `nalgebra::Matrix4`).
+    fn full_path(&self, segs: &[String]) -> Vec<String> {
+        let Some(first) = segs.first() else {
+            return Vec::new();
+        };
+        match self.ctx().uses.get(first) {
+            Some(full) => full.iter().chain(&segs[1..]).cloned().collect(),
+            None => segs.to_vec(),
+        }
+    }
+
+    /// A math type's generic arguments: scalars and integer consts.
+    fn generics(&mut self, args: &syn::PathArguments) -> Result<Vec<Generic>, String> {
+        let syn::PathArguments::AngleBracketed(a) = args else {
+            return Ok(Vec::new());
+        };
+        let mut out = Vec::new();
+        for arg in &a.args {
+            match arg {
+                syn::GenericArgument::Type(t) => {
+                    let r = self.resolve(t);
+                    match r.kind {
+                        HostKind::Scalar(s) => out.push(Generic::Scalar(s)),
+                        // nalgebra's `Const<3>` or a bare `3` parsed as a type path: a count.
+                        _ => match self.eval_type_const(t) {
+                            Some(n) => out.push(Generic::Const(n)),
+                            None => return Err(format!("`{}` is not a scalar type", r.name)),
+                        },
+                    }
+                }
+                syn::GenericArgument::Const(e) => {
+                    let n = self
+                        .eval(e, 0)
+                        .and_then(|n| u32::try_from(n).ok())
+                        .ok_or_else(|| format!("`{}` is not an integer", self.text_of(e)))?;
+                    out.push(Generic::Const(n));
+                }
+                other => return Err(format!("`{}` is not a scalar type", self.text_of(other))),
+            }
+        }
+        Ok(out)
+    }
+
+    /// A const named by a type-position path (`N` in `SVector<f32, N>`).
+    fn eval_type_const(&mut self, t: &syn::Type) -> Option<u32> {
+        let syn::Type::Path(p) = t else { return None };
+        let name = p.path.segments.last()?.ident.to_string();
+        let e = *self.consts.get(&name)?;
+        self.eval(e, 0).and_then(|n| u32::try_from(n).ok())
+    }
+
     fn resolve(&mut self, ty: &syn::Type) -> HostTy {
         match ty {
             syn::Type::Paren(p) => self.resolve(&p.elem),
             syn::Type::Group(g) => self.resolve(&g.elem),
+            syn::Type::Tuple(t) if t.elems.is_empty() => HostTy {
+                name: "()".into(),
+                size: 0,
+                align: 1,
+                kind: HostKind::Array {
+                    elem: Box::new(
+                        builtin("u8").unwrap_or_else(|| unknown("u8".into(), String::new())),
+                    ),
+                    len: 0,
+                },
+            },
             syn::Type::Array(a) => {
                 let elem = self.resolve(&a.elem);
                 let Some(len) = self.eval(&a.len, 0).and_then(|n| u32::try_from(n).ok()) else {
                     return unknown(
                         self.text_of(ty),
                         format!(
-                            "the array length `{}` is not an integer or a `const` of this file",
+                            "the array length `{}` is not an integer or a `const` of the read files",
                             self.text_of(&a.len)
                         ),
                     );
@@ -227,59 +598,7 @@ impl Reader<'_> {
                     },
                 }
             }
-            syn::Type::Path(p) if p.qself.is_none() => {
-                let written = self.text_of(ty);
-                let Some(last) = p.path.segments.last() else {
-                    return unknown(written, "an empty path".into());
-                };
-                if !matches!(last.arguments, syn::PathArguments::None) {
-                    return unknown(
-                        written.clone(),
-                        format!("`{written}` is generic; shadecheck lays out concrete types only"),
-                    );
-                }
-                let name = last.ident.to_string();
-                let single = p.path.segments.len() == 1;
-                if single && !self.stack.contains(&name) {
-                    if let Some(&alias) = self.aliases.get(&name) {
-                        self.stack.push(name.clone());
-                        let mut t = self.resolve(alias);
-                        self.stack.pop();
-                        t.name = name;
-                        return t;
-                    }
-                    if self.structs.contains_key(&name) {
-                        return match self.resolve_struct(&name) {
-                            Some(s) => HostTy::structure(s),
-                            None if self.stack.len() >= MAX_STRUCT_NESTING
-                                || self.depths.get(&name) > Some(&MAX_STRUCT_NESTING) =>
-                            {
-                                unknown(
-                                name.clone(),
-                                    format!(
-                                        "`{name}` nests structs deeper than {MAX_STRUCT_NESTING} levels"
-                                    ),
-                                )
-                            }
-                            None => unknown(
-                                name.clone(),
-                                format!("`{name}` is generic or contains itself"),
-                            ),
-                        };
-                    }
-                }
-                let from_glam =
-                    p.path.segments.first().is_some_and(|s| {
-                        s.ident == "glam" || s.ident == "core" || s.ident == "std"
-                    });
-                match builtin(&name) {
-                    Some(t) if single || from_glam => t,
-                    _ => unknown(
-                        written.clone(),
-                        format!("`{written}` is not a primitive, a glam type, an array or a struct of this file"),
-                    ),
-                }
-            }
+            syn::Type::Path(p) if p.qself.is_none() => self.resolve_path(ty, &p.path),
             other => {
                 let written = self.text_of(other);
                 unknown(
@@ -287,6 +606,100 @@ impl Reader<'_> {
                     format!("`{written}` has no layout shadecheck knows"),
                 )
             }
+        }
+    }
+
+    fn resolve_path(&mut self, ty: &syn::Type, path: &syn::Path) -> HostTy {
+        let written = self.text_of(ty);
+        let Some(last) = path.segments.last() else {
+            return unknown(written, "an empty path".into());
+        };
+        let name = last.ident.to_string();
+        let segs: Vec<String> = path.segments.iter().map(|s| s.ident.to_string()).collect();
+        let full = self.full_path(&segs);
+        let local = full.len() == 1 || full.first().is_some_and(|f| local_root(f));
+        let plain = matches!(last.arguments, syn::PathArguments::None);
+        if local && !self.stack.contains(&name) {
+            if let (true, Some(&(file, alias))) = (plain, self.aliases.get(&name)) {
+                self.stack.push(name.clone());
+                let saved = std::mem::replace(&mut self.cur, file);
+                let mut t = self.resolve(alias);
+                self.cur = saved;
+                self.stack.pop();
+                t.name = name;
+                return t;
+            }
+            if self.structs.contains_key(&name) {
+                if !plain {
+                    return unknown(
+                        written.clone(),
+                        format!("`{written}` is generic; shadecheck lays out concrete types only"),
+                    );
+                }
+                return match self.resolve_struct(&name) {
+                    Some(s) => HostTy::structure(s),
+                    None if self.stack.len() >= MAX_STRUCT_NESTING
+                        || self.depths.get(&name) > Some(&MAX_STRUCT_NESTING) =>
+                    {
+                        unknown(
+                            name.clone(),
+                            format!(
+                                "`{name}` nests structs deeper than {MAX_STRUCT_NESTING} levels"
+                            ),
+                        )
+                    }
+                    None => unknown(
+                        name.clone(),
+                        format!("`{name}` is generic or contains itself"),
+                    ),
+                };
+            }
+        }
+        let args = match self.generics(&last.arguments) {
+            Ok(a) => a,
+            Err(why) => return unknown(written.clone(), format!("`{written}`: {why}")),
+        };
+        // The crate: a math crate's path, or for a bare name the crate a glob `use` brings
+        // it from, else glam (the course's crate).
+        let mut krates: Vec<&str> = Vec::new();
+        match full.first().map(String::as_str) {
+            Some(k) if full.len() > 1 && MATH_CRATES.contains(&k) => krates.push(k),
+            _ if full.len() == 1 => {
+                for g in &self.ctx().globs {
+                    if let Some(k) = g
+                        .first()
+                        .and_then(|k| MATH_CRATES.iter().find(|m| **m == k))
+                    {
+                        krates.push(k);
+                    }
+                }
+                krates.push("glam");
+            }
+            _ => {}
+        }
+        for k in krates {
+            if let Some(t) = math_type(k, &name, &args, &written) {
+                return match t {
+                    Ok(mut t) => {
+                        t.name = written;
+                        t
+                    }
+                    Err(why) => unknown(written, why),
+                };
+            }
+        }
+        let std_root = full
+            .first()
+            .is_some_and(|f| matches!(f.as_str(), "core" | "std"));
+        match builtin(&name) {
+            Some(t) if plain && (full.len() == 1 || std_root) => t,
+            _ => unknown(
+                written.clone(),
+                format!(
+                    "`{written}` is not a primitive, a type of {}, an array or a struct of the read files",
+                    MATH_CRATES.join("/")
+                ),
+            ),
         }
     }
 
@@ -299,18 +712,28 @@ impl Reader<'_> {
         if self.stack.iter().any(|n| n == name) || self.stack.len() >= MAX_STRUCT_NESTING {
             return None;
         }
-        let s = *self.structs.get(name)?;
+        let &(file, s) = self.structs.get(name)?;
         if !s.generics.params.is_empty() {
             self.memo.insert(name.into(), None);
             return None;
         }
         self.stack.push(name.into());
-        let (repr, force_align, packed) = repr(&s.attrs);
+        let saved = std::mem::replace(&mut self.cur, file);
+        let (mut repr, force_align, packed) = repr(&s.attrs);
+        let derived = derives(&s.attrs);
+        let rules = derived.iter().find_map(|d| match d.as_str() {
+            "ShaderType" => Some(Rules::Wgsl),
+            "AsStd140" => Some(Rules::Std140),
+            "AsStd430" => Some(Rules::Std430),
+            _ => None,
+        });
         let mut fields = Vec::new();
+        let mut attrs = Vec::new();
         let mut offset = 0u32;
         let mut align = 1u32;
         for (i, f) in s.fields.iter().enumerate() {
             let ty = self.resolve(&f.ty);
+            attrs.push(field_attrs(f));
             let a = match packed {
                 Some(p) => ty.align.min(p),
                 None => ty.align,
@@ -342,18 +765,31 @@ impl Reader<'_> {
         if depth > MAX_STRUCT_NESTING {
             // Each link of a chain comes from the memo, but holds a copy of the whole chain.
             self.stack.pop();
+            self.cur = saved;
             self.memo.insert(name.into(), None);
             return None;
         }
-        let out = HostStruct {
+        if let Some(r) = rules {
+            repr = Repr::Derived(match r {
+                Rules::Wgsl => "ShaderType",
+                Rules::Std140 => "AsStd140",
+                Rules::Std430 => "AsStd430",
+            });
+        }
+        let mut out = HostStruct {
             name: name.into(),
             size: offset.div_ceil(align).saturating_mul(align),
             align,
             repr,
             fields,
             span: Some(self.span(s.ident.span())),
+            derives: derived,
         };
+        if let Some(r) = rules {
+            out = rule_struct(&out, r, &attrs);
+        }
         self.stack.pop();
+        self.cur = saved;
         self.memo.insert(name.into(), Some(out.clone()));
         Some(out)
     }
@@ -431,13 +867,51 @@ pub fn add_file(db: &mut SourceDb, path: &std::path::Path) -> Result<FileId, Rus
 
 /// Reads every struct of a Rust file, in file order.
 pub fn read(db: &SourceDb, file: FileId) -> Result<Vec<HostStruct>, Diagnostic> {
-    let text = db.text(file);
-    let mut line_starts = vec![0];
-    line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
-    let reader = |line_starts| Reader {
-        file,
-        text,
-        line_starts,
+    read_all(db, &[file])
+}
+
+/// Reads every struct of several Rust files of one crate, in file order: types, aliases and
+/// consts resolve across the files, `use`s within each file.
+pub fn read_all(db: &SourceDb, files: &[FileId]) -> Result<Vec<HostStruct>, Diagnostic> {
+    let mut asts = Vec::new();
+    let mut ctxs = Vec::new();
+    for &file in files {
+        let text = db.text(file);
+        let mut line_starts = vec![0];
+        line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
+        let ctx = FileCtx {
+            file,
+            text,
+            line_starts,
+            uses: HashMap::new(),
+            globs: Vec::new(),
+        };
+        match syn::parse_file(text) {
+            Ok(f) => asts.push(f),
+            Err(e) => {
+                let r = Reader {
+                    files: vec![ctx],
+                    cur: 0,
+                    structs: HashMap::new(),
+                    aliases: HashMap::new(),
+                    consts: HashMap::new(),
+                    memo: HashMap::new(),
+                    depths: HashMap::new(),
+                    stack: Vec::new(),
+                };
+                let sp = r.span(e.span());
+                return Err(Diagnostic::error(
+                    "rust-syntax",
+                    format!("cannot parse the Rust file: {e}"),
+                )
+                .with_span(sp, e.to_string()));
+            }
+        }
+        ctxs.push(ctx);
+    }
+    let mut r = Reader {
+        files: ctxs,
+        cur: 0,
         structs: HashMap::new(),
         aliases: HashMap::new(),
         consts: HashMap::new(),
@@ -445,22 +919,87 @@ pub fn read(db: &SourceDb, file: FileId) -> Result<Vec<HostStruct>, Diagnostic> 
         depths: HashMap::new(),
         stack: Vec::new(),
     };
-    let ast = match syn::parse_file(text) {
-        Ok(f) => f,
-        Err(e) => {
-            let sp = reader(line_starts).span(e.span());
-            return Err(Diagnostic::error(
-                "rust-syntax",
-                format!("cannot parse the Rust file: {e}"),
-            )
-            .with_span(sp, e.to_string()));
-        }
-    };
-    let mut r = reader(line_starts);
     let mut order = Vec::new();
-    collect(&ast.items, &mut r, &mut order);
+    for (i, ast) in asts.iter().enumerate() {
+        collect(&ast.items, &mut r, i, &mut order);
+    }
     Ok(order
         .iter()
         .filter_map(|name| r.resolve_struct(name))
         .collect())
+}
+
+/// Files of the crate at most, for [`add_crate`].
+pub const MAX_RUST_FILES: usize = 64;
+
+/// Adds a Rust file and the files of the `mod name;` items it declares (and theirs), found as
+/// rustc finds them (`name.rs` or `name/mod.rs` beside a crate root or `mod.rs`, else in the
+/// folder named after the file), for [`read_all`]. Module files must lie inside the first
+/// file's folder (a link out of it is not followed); missing ones are skipped (their types
+/// are then reported unknown where a paired struct uses them).
+pub fn add_crate(db: &mut SourceDb, path: &std::path::Path) -> Result<Vec<FileId>, RustFileError> {
+    let root_dir = path
+        .parent()
+        .map(|p| p.canonicalize().unwrap_or_else(|_| p.to_path_buf()))
+        .unwrap_or_default();
+    let mut out = Vec::new();
+    let mut queue = vec![path.to_path_buf()];
+    let mut seen = std::collections::HashSet::new();
+    while let Some(p) = queue.pop() {
+        if out.len() >= MAX_RUST_FILES {
+            break;
+        }
+        let canon = p.canonicalize().unwrap_or_else(|_| p.clone());
+        if !seen.insert(canon.clone()) {
+            continue;
+        }
+        if !out.is_empty() && !canon.starts_with(&root_dir) {
+            continue;
+        }
+        let id = add_file(db, &p)?;
+        out.push(id);
+        let Ok(ast) = syn::parse_file(db.text(id)) else {
+            continue; // read_all reports it
+        };
+        let dir = p.parent().unwrap_or(std::path::Path::new("."));
+        let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+        let owns_dir = out.len() == 1 || matches!(stem, "mod" | "lib" | "main");
+        let mut mods = Vec::new();
+        mod_decls(&ast.items, &mut Vec::new(), &mut mods);
+        for m in mods.into_iter().rev() {
+            let base = if owns_dir {
+                dir.to_path_buf()
+            } else {
+                dir.join(stem)
+            };
+            let (inner, name) = m.split_at(m.len() - 1);
+            let mut d = base;
+            for seg in inner {
+                d = d.join(seg);
+            }
+            let cands = [
+                d.join(format!("{}.rs", name[0])),
+                d.join(&name[0]).join("mod.rs"),
+                dir.join(stem).join(format!("{}.rs", name[0])),
+            ];
+            if let Some(c) = cands.into_iter().find(|c| c.is_file()) {
+                queue.push(c);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// `mod name;` items (out-of-line modules), with the inline modules around them.
+fn mod_decls(items: &[syn::Item], prefix: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    for item in items {
+        if let syn::Item::Mod(m) = item {
+            prefix.push(m.ident.to_string());
+            match &m.content {
+                None => out.push(prefix.clone()),
+                Some((_, items)) => mod_decls(items, prefix, out),
+            }
+            prefix.pop();
+        }
+    }
 }
