@@ -73,6 +73,78 @@ fn every_pitfall_is_found_and_its_fix_passes() {
     });
 }
 
+/// `fixtures/layout-hosts/<case>/`: a shader and its host in the style of a real project
+/// (`host.rs`, or the files `args` names with `{dir}` for the case folder), `expect` (the
+/// error and warning codes it must produce: none for a pair whose bytes agree) and optional
+/// `args`. Counts correct pairs, false alarms (a code not expected) and misses (an expected
+/// code not found); any of either fails.
+#[test]
+fn host_styles_corpus_has_no_false_alarm_and_no_miss() {
+    let mut rows = Vec::new();
+    settings().bind(|| {
+        insta::glob!("../fixtures/layout-hosts", "*", |dir| {
+            if dir.file_name().is_some_and(|n| n == "layout-hosts") {
+                return;
+            }
+            let rel = common::rel(dir);
+            let mut args: Vec<String> = read(dir, "args")
+                .unwrap_or_default()
+                .replace("{dir}", &rel)
+                .split_whitespace()
+                .map(String::from)
+                .collect();
+            if !args.iter().any(|a| a == "--rust") {
+                args.extend(["--rust".to_string(), format!("{rel}/host.rs")]);
+            }
+            let mut full = vec!["layout".to_string(), rel.clone()];
+            full.extend(args);
+            let argv: Vec<&str> = full.iter().map(String::as_str).collect();
+            let text = common::transcript(&argv);
+            let expect: std::collections::BTreeSet<String> = read(dir, "expect")
+                .unwrap_or_else(|| panic!("{rel}: no `expect` file"))
+                .split_whitespace()
+                .map(String::from)
+                .collect();
+            let found: std::collections::BTreeSet<String> = text
+                .lines()
+                .filter_map(|l| {
+                    let rest = l
+                        .strip_prefix("error[")
+                        .or_else(|| l.strip_prefix("warning["))?;
+                    Some(rest.split(']').next()?.to_string())
+                })
+                .collect();
+            let false_alarms: Vec<_> = found.difference(&expect).cloned().collect();
+            let misses: Vec<_> = expect.difference(&found).cloned().collect();
+            let exit_ok = if expect.is_empty() {
+                text.ends_with("exit: 0\n")
+            } else {
+                text.ends_with("exit: 1\n")
+            };
+            rows.push((rel.clone(), false_alarms, misses, exit_ok, text.clone()));
+            insta::assert_snapshot!("hosts", text);
+        });
+    });
+    let correct = rows
+        .iter()
+        .filter(|r| r.1.is_empty() && r.2.is_empty() && r.3)
+        .count();
+    let alarms: usize = rows.iter().map(|r| r.1.len()).sum();
+    let misses: usize = rows.iter().map(|r| r.2.len()).sum();
+    let summary = format!(
+        "{} pairs: {correct} correct, {alarms} false alarm(s), {misses} miss(es)",
+        rows.len()
+    );
+    eprintln!("{summary}");
+    for (rel, a, m, exit_ok, text) in &rows {
+        assert!(
+            a.is_empty() && m.is_empty() && *exit_ok,
+            "{summary}\n{rel}: false alarms {a:?}, misses {m:?}, exit as expected: {exit_ok}\n{text}"
+        );
+    }
+    assert!(rows.len() >= 20, "{summary}: the corpus lost cases");
+}
+
 #[test]
 fn binding_checks_of_every_program() {
     settings().bind(|| {

@@ -232,14 +232,14 @@ impl ShaderBlock {
             let array = format!("array<{}{n}>", self.type_name);
             return match (&e.member, &self.var_name) {
                 (Some(m), _) if self.default_block => {
-                    format!("the elements of the loose uniform `{m}` (`{array}`)")
+                    format!("an element of the loose uniform `{m}` (`{array}`)")
                 }
-                (Some(m), _) => format!("the elements of `{m}` (`{array}`)"),
+                (Some(m), _) => format!("an element of `{m}` (`{array}`)"),
                 (None, Some(v)) => format!(
-                    "the elements of the WGSL {} `{v}: {array}`",
+                    "an element of the WGSL {} `{v}: {array}`",
                     if self.storage { "storage" } else { "uniform" }
                 ),
-                (None, None) => format!("the elements of `{array}`"),
+                (None, None) => format!("an element of `{array}`"),
             };
         }
         if self.default_block {
@@ -562,10 +562,8 @@ pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry
     let mut pairs: Vec<(usize, usize)> = Vec::new(); // (struct, block)
     for m in maps {
         let s = structs.iter().position(|s| s.name == m.rust);
-        let b = find_block(&all, &m.block).and_then(|b| {
-            all.iter()
-                .position(|x| x.unit == b.unit && x.global == b.global)
-        });
+        let b =
+            find_block(&all, &m.block).and_then(|b| all.iter().position(|x| std::ptr::eq(x, b)));
         match (s, b) {
             (Some(s), Some(b)) => {
                 if !pairs.iter().any(|p| p.0 == s || p.1 == b) {
