@@ -14,6 +14,8 @@ use codespan_reporting::files::{Files, SimpleFiles};
 use codespan_reporting::term;
 use serde::Serialize;
 
+pub mod panics;
+
 /// Index of a file in a [`SourceDb`].
 pub type FileId = usize;
 
@@ -121,6 +123,55 @@ impl Diagnostic {
     pub fn is_error(&self) -> bool {
         self.severity == Severity::Error
     }
+    /// What this finding means for the run (and so for the exit code).
+    pub fn class(&self) -> Class {
+        if !self.is_error() {
+            Class::Advice
+        } else if (self.code == "io" && self.primary.is_none()) || USAGE_CODES.contains(&self.code)
+        {
+            Class::Usage
+        } else {
+            Class::Finding
+        }
+    }
+}
+
+/// Error codes that say the command line names what is not there, not that the input is wrong:
+/// `layout-block`, a `--map` naming no struct or block. (An `io` error without a span, a file
+/// or folder that cannot be read, is one too.)
+const USAGE_CODES: &[&str] = &["layout-block"];
+
+/// What a finding means for the run, from least to most severe; a command exits with the code
+/// of its most severe finding ([`exit_code`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Class {
+    /// A note or warning: exit 0.
+    Advice,
+    /// An error in what was checked (a shader, a scene field out of range): exit 1.
+    Finding,
+    /// The run could not do its job: a file or folder cannot be read, or a flag names what is
+    /// not there: exit 2.
+    Usage,
+}
+
+impl Class {
+    /// 0, 1 or 2.
+    pub fn exit_code(self) -> u8 {
+        match self {
+            Class::Advice => 0,
+            Class::Finding => 1,
+            Class::Usage => 2,
+        }
+    }
+}
+
+/// The exit code of a run that found `diagnostics`: that of the most severe [`Class`].
+pub fn exit_code(diagnostics: &[Diagnostic]) -> u8 {
+    diagnostics
+        .iter()
+        .map(Diagnostic::class)
+        .max()
+        .map_or(0, Class::exit_code)
 }
 
 /// The files diagnostics point into: the user's files, exactly as read.

@@ -7,8 +7,6 @@
 //! when every unit parsed and validated, so later stages (check, reflect, transpile, render) can
 //! rely on valid IR. A panic inside naga is caught and reported as `internal`.
 
-use std::panic::AssertUnwindSafe;
-
 use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 use crate::dialect::{self, DefaultBlock, Flavor, SpanMap, VaryingDecl};
 use crate::source::{self, Language, Stage};
@@ -88,10 +86,6 @@ fn validator() -> naga::valid::Validator {
         naga::valid::ValidationFlags::all(),
         naga::valid::Capabilities::all(),
     )
-}
-
-fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
-    crate::diagnostics::panic_message(p).unwrap_or_else(|| "unknown panic".into())
 }
 
 fn internal(file: FileId, what: &str, msg: String) -> Diagnostic {
@@ -192,7 +186,7 @@ fn validate_unit(
     module: &naga::Module,
     map: &SpanMap,
 ) -> Result<naga::valid::ModuleInfo, Vec<Diagnostic>> {
-    let result = std::panic::catch_unwind(AssertUnwindSafe(|| validator().validate(module)));
+    let result = crate::diagnostics::panics::catch(|| validator().validate(module));
     match result {
         Ok(Ok(info)) => Ok(info),
         Ok(Err(e)) => {
@@ -240,7 +234,7 @@ fn validate_unit(
             }
             Err(vec![d])
         }
-        Err(p) => Err(vec![internal(file, "validating", panic_message(&*p))]),
+        Err(p) => Err(vec![internal(file, "validating", p.message)]),
     }
 }
 
@@ -523,9 +517,9 @@ fn inside_definition(text: &str, name: &str) -> bool {
 
 fn parse_glsl(db: &SourceDb, rw: &dialect::Rewritten) -> Result<naga::Module, Vec<Diagnostic>> {
     let options = naga::front::glsl::Options::from(rw.stage.to_naga());
-    let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+    let result = crate::diagnostics::panics::catch(|| {
         naga::front::glsl::Frontend::default().parse(&options, &rw.text)
-    }));
+    });
     match result {
         Ok(Ok(m)) => Ok(m),
         Ok(Err(errors)) => Err(errors
@@ -543,7 +537,7 @@ fn parse_glsl(db: &SourceDb, rw: &dialect::Rewritten) -> Result<naga::Module, Ve
                 }
             })
             .collect()),
-        Err(p) => Err(vec![internal(rw.file, "parsing", panic_message(&*p))]),
+        Err(p) => Err(vec![internal(rw.file, "parsing", p.message)]),
     }
 }
 
@@ -558,7 +552,7 @@ fn wgsl_code(message: &str) -> &'static str {
 }
 
 fn parse_wgsl(file: FileId, text: &str) -> Result<naga::Module, Vec<Diagnostic>> {
-    let result = std::panic::catch_unwind(AssertUnwindSafe(|| naga::front::wgsl::parse_str(text)));
+    let result = crate::diagnostics::panics::catch(|| naga::front::wgsl::parse_str(text));
     match result {
         Ok(Ok(m)) => Ok(m),
         Ok(Err(e)) => {
@@ -581,7 +575,7 @@ fn parse_wgsl(file: FileId, text: &str) -> Result<naga::Module, Vec<Diagnostic>>
             }
             Err(vec![d])
         }
-        Err(p) => Err(vec![internal(file, "parsing", panic_message(&*p))]),
+        Err(p) => Err(vec![internal(file, "parsing", p.message)]),
     }
 }
 
@@ -592,9 +586,8 @@ fn parse_spirv(file: FileId, bytes: &[u8]) -> Result<naga::Module, Vec<Diagnosti
         strict_capabilities: false,
         block_ctx_dump_prefix: None,
     };
-    let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
-        naga::front::spv::parse_u8_slice(bytes, &options)
-    }));
+    let result =
+        crate::diagnostics::panics::catch(|| naga::front::spv::parse_u8_slice(bytes, &options));
     match result {
         Ok(Ok(m)) => Ok(m),
         Ok(Err(e)) => Err(vec![Diagnostic::error(
@@ -602,7 +595,7 @@ fn parse_spirv(file: FileId, bytes: &[u8]) -> Result<naga::Module, Vec<Diagnosti
             format!("cannot read SPIR-V: {}", full_error_chain(&e)),
         )
         .in_file(file)]),
-        Err(p) => Err(vec![internal(file, "parsing SPIR-V", panic_message(&*p))]),
+        Err(p) => Err(vec![internal(file, "parsing SPIR-V", p.message)]),
     }
 }
 

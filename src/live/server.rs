@@ -23,7 +23,6 @@
 use std::any::Any;
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
 
@@ -92,18 +91,18 @@ fn panic_text(p: &(dyn Any + Send)) -> String {
 
 /// Says on stderr that something inside the server went wrong. The one place the library
 /// prints: the server's threads run until the process ends, with no caller to hand an error to,
-/// and the binary's panic hook is silent, so without this a panic would vanish.
+/// and the binary's panic hook leaves panics caught here to this report.
 #[allow(clippy::print_stderr)]
 fn report_internal_error(what: &str, msg: &str) {
     eprintln!("preview: internal error in the {what}: {msg}");
 }
 
-/// Runs `f`; a panic is reported on stderr and returned as its text.
+/// Runs `f`; a panic is reported on stderr (with where it happened, when the binary's hook
+/// recorded it) and returned as its text.
 fn guarded<R>(what: &str, f: impl FnOnce() -> R) -> Result<R, String> {
-    catch_unwind(AssertUnwindSafe(f)).map_err(|p| {
-        let msg = panic_text(&*p);
-        report_internal_error(what, &msg);
-        msg
+    crate::diagnostics::panics::catch(f).map_err(|p| {
+        report_internal_error(what, &p.to_string());
+        p.message
     })
 }
 

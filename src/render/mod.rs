@@ -9,7 +9,9 @@
 pub mod bind;
 pub mod gpu;
 pub mod nan;
+pub mod report;
 
 pub use crate::roles::profile::{self, Profile, Quantity};
 pub use bind::{bind, bind_roles, Bound};
 pub use gpu::{AdapterInfo, Frame, RenderError, Renderer};
+pub use report::RenderReport;

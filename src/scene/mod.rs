@@ -481,6 +481,43 @@ impl Scene {
     /// Reads and parses a scene file; a relative OBJ path resolves against the file's folder.
     pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
         let path = path.as_ref();
+        let text = Self::read_text(path)?;
+        Self::parse_file_text(path, &text)
+    }
+
+    /// [`Scene::load`] for a command line: an error is a diagnostic, `io` without a span for a
+    /// file that cannot be read or is refused unread (the CLI exits 2), otherwise `scene` at its
+    /// place in the file, which is added to `db` (exit 1).
+    pub fn load_reported(
+        db: &mut crate::diagnostics::SourceDb,
+        path: &Path,
+    ) -> Result<Scene, crate::diagnostics::Diagnostic> {
+        use crate::diagnostics::{Diagnostic, Span};
+        let (text, e) = match Self::read_text(path) {
+            Ok(text) => match Self::parse_file_text(path, &text) {
+                Ok(scene) => return Ok(scene),
+                Err(e) => (text, e),
+            },
+            Err(e) => (String::new(), e),
+        };
+        if e.is_missing_file() {
+            return Err(Diagnostic::error("io", e.to_string()).at_path(path));
+        }
+        let id = db.add(path, text);
+        let d = Diagnostic::error("scene", e.to_string());
+        Err(match e.span() {
+            Some(r) => d.with_span(Span::new(id, r), ""),
+            None => d.in_file(id),
+        })
+    }
+
+    fn parse_file_text(path: &Path, text: &str) -> Result<Scene, SceneError> {
+        let dir = path.parent().unwrap_or(Path::new(""));
+        raw::parse(text, Some(dir))
+    }
+
+    /// A scene file's text: refused unread when it is not a regular file or too large.
+    fn read_text(path: &Path) -> Result<String, SceneError> {
         if let Ok(meta) = std::fs::metadata(path) {
             if !meta.is_file() || meta.len() > MAX_SCENE_BYTES {
                 return Err(SceneError::Refused {
@@ -498,12 +535,10 @@ impl Scene {
                 });
             }
         }
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        std::fs::read_to_string(path).map_err(|source| SceneError::Io {
             path: path.to_path_buf(),
             source,
-        })?;
-        let dir = path.parent().unwrap_or(Path::new(""));
-        raw::parse(&text, Some(dir))
+        })
     }
 
     /// `width / height`, the aspect ratio the projection uses.

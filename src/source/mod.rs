@@ -367,7 +367,7 @@ pub fn load_programs(
     (programs, diags)
 }
 
-/// True when any diagnostic is an I/O-level failure (the CLI exits 2 for those).
+/// True when the diagnostic is an I/O-level failure (the CLI exits 2 for those).
 pub fn is_io_failure(d: &Diagnostic) -> bool {
     d.code == "io" && d.primary.is_none()
 }

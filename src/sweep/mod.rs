@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use crate::compare::{self, CompareOptions};
+use crate::diagnostics::Diagnostic;
 use crate::front::Program;
 use crate::reference::{self, Model};
 use crate::render::{self, Profile, RenderError, Renderer};
@@ -261,6 +262,53 @@ pub fn choose_tessellation(
         }
     }
     Ok((None, tried))
+}
+
+/// What `--error-budget` drew for one program ([`apply_error_budget`]).
+#[derive(Debug, Clone)]
+pub enum BudgetOutcome {
+    /// A tessellation met the budget; the line says which and what was tried.
+    Met(String),
+    /// None did: the finest is drawn, and the warning says so.
+    Missed(Diagnostic),
+}
+
+/// `render --error-budget`: sets `scene`'s sphere to the coarsest tessellation whose render is
+/// within `budget` mean FLIP of the exact reference ([`choose_tessellation`]), or the finest
+/// when none is.
+pub fn apply_error_budget(
+    program: &Program,
+    scene: &mut Scene,
+    budget: f64,
+) -> Result<BudgetOutcome, SweepError> {
+    let (chosen, tried) = choose_tessellation(&program.name, program, scene, budget)?;
+    let trail: Vec<String> = tried
+        .iter()
+        .map(|s| format!("{}x{}: {:.5}", s.slices, s.stacks, s.mean_flip))
+        .collect();
+    Ok(match chosen {
+        Some(c) => {
+            scene.set_sphere(c.slices, c.stacks);
+            BudgetOutcome::Met(format!(
+                "error budget {budget}: sphere {}x{} ({})",
+                c.slices,
+                c.stacks,
+                trail.join(", ")
+            ))
+        }
+        None => {
+            if let Some(finest) = tried.last() {
+                scene.set_sphere(finest.slices, finest.stacks);
+            }
+            BudgetOutcome::Missed(Diagnostic::warning(
+                "error-budget",
+                format!(
+                    "no tessellation meets mean FLIP {budget} ({}); drawing the finest",
+                    trail.join(", ")
+                ),
+            ))
+        }
+    })
 }
 
 /// One tessellation tried by [`choose_converged`]: its mean FLIP against the finest.
