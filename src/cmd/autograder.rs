@@ -1,11 +1,10 @@
-//! The `autograder` command of the CLI: `autograder init` writes a Gradescope autograder bundle
+//! `autograder`: `autograder init` writes a Gradescope autograder bundle
 //! (a folder and its zip) over `shadecheck::autograder`, after checking that the reference, the
 //! scenes, the profile and the config grade (the same setup `grade` runs, into a temporary folder).
 //!
 //! Exit codes: 0 the bundle was written, 2 a usage or I/O error or a reference that cannot be
 //! graded against.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -14,7 +13,8 @@ use shadecheck::autograder::{self, Bundle, Settings};
 use shadecheck::grade::batch::{self, SetupError, SetupOptions};
 use shadecheck::grade::{gradescope, Config, OutDir};
 
-use crate::Size;
+use super::Size;
+use crate::output::Output;
 
 #[derive(clap::Subcommand)]
 pub enum AutograderCommand {
@@ -59,13 +59,13 @@ pub struct InitArgs {
     visibility: Option<String>,
 }
 
-pub fn run(cmd: AutograderCommand) -> Result<u8> {
+pub fn run(cmd: AutograderCommand, out: Output) -> Result<u8> {
     match cmd {
-        AutograderCommand::Init(args) => init(args),
+        AutograderCommand::Init(args) => init(args, out),
     }
 }
 
-fn init(args: InitArgs) -> Result<u8> {
+fn init(args: InitArgs, out: Output) -> Result<u8> {
     let binary = match &args.binary {
         Some(b) => b.clone(),
         None => std::env::current_exe().context("cannot find the shadecheck binary")?,
@@ -73,7 +73,7 @@ fn init(args: InitArgs) -> Result<u8> {
     let profile = args
         .profile
         .as_deref()
-        .map(crate::cli_grade::read_profile)
+        .map(super::grade::read_profile)
         .transpose()?;
     let config = match &args.config {
         Some(p) => Config::load(p)?,
@@ -102,10 +102,7 @@ fn init(args: InitArgs) -> Result<u8> {
     let job = match setup {
         Ok((job, _)) => job,
         Err(SetupError::Reference(db, diags)) => {
-            eprint!(
-                "{}",
-                shadecheck::diagnostics::render_human(&db, &diags, std::io::stderr().is_terminal())
-            );
+            out.diagnostics_to_stderr(&db, &diags);
             eprintln!(
                 "error: the reference {} cannot be graded against",
                 args.reference.display()

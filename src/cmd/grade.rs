@@ -1,4 +1,4 @@
-//! The `grade`, `merge` and (hidden) `grade-one` commands of the CLI: arguments, progress,
+//! `grade`, `merge` and (hidden) `grade-one`: arguments, progress,
 //! printing and exit codes over `shadecheck::grade`.
 //!
 //! Exit codes: 0 every submission passed, 1 some did not (fail, error, timeout, crash), 2 a
@@ -10,13 +10,13 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 
-use shadecheck::diagnostics;
 use shadecheck::grade::batch::{self, Event, RunOptions, SetupError, SetupOptions, Shard};
 use shadecheck::grade::{
     self, gradescope, report, Config, GradeDoc, Job, OutDir, Status, SubmissionResult, Summary,
 };
 
-use crate::{Format, Size};
+use super::{Format, Size};
+use crate::output::{self, Output};
 
 #[derive(clap::Args)]
 pub struct GradeArgs {
@@ -227,7 +227,7 @@ impl Progress {
 fn outputs(
     job: &Job,
     results: &[(OutDir, SubmissionResult)],
-    format: Format,
+    out: Output,
     gradescope_path: Option<&Path>,
     student: &StudentArgs,
     dirs: &[batch::Submission],
@@ -275,15 +275,12 @@ fn outputs(
             grade::write_atomic(&p.join("index.html"), html.as_bytes())?;
         }
     }
-    match format {
-        Format::Json => println!(
-            "{}",
-            serde_json::to_string_pretty(&GradeDoc {
-                submissions: plain.clone(),
-                summary: summary.clone(),
-            })?
-        ),
-        Format::Human => {
+    match out.format() {
+        output::Format::Json | output::Format::Sarif => out.json(&GradeDoc {
+            submissions: plain.clone(),
+            summary: summary.clone(),
+        })?,
+        output::Format::Human => {
             let width = plain
                 .iter()
                 .map(|r| {
@@ -362,7 +359,8 @@ pub fn read_profile(p: &Path) -> Result<String> {
     Ok(text)
 }
 
-pub fn grade(args: GradeArgs) -> Result<u8> {
+pub fn grade(args: GradeArgs, out: Output) -> Result<u8> {
+    let output = out.with_format(args.format);
     let config = match &args.config {
         Some(p) => Config::load(p)?,
         None => Config::default(),
@@ -393,10 +391,7 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
     let (job, job_json) = match batch::setup(&args.reference, &opts, &out) {
         Ok(j) => j,
         Err(SetupError::Reference(db, diags)) => {
-            eprint!(
-                "{}",
-                diagnostics::render_human(&db, &diags, std::io::stderr().is_terminal())
-            );
+            output.diagnostics_to_stderr(&db, &diags);
             eprintln!(
                 "error: the reference {} cannot be graded against",
                 args.reference.display()
@@ -435,7 +430,7 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
     outputs(
         &job,
         &with_dir,
-        args.format,
+        output,
         args.gradescope.as_deref(),
         &args.student,
         &subs,
@@ -443,12 +438,12 @@ pub fn grade(args: GradeArgs) -> Result<u8> {
     )
 }
 
-pub fn merge(args: MergeArgs) -> Result<u8> {
+pub fn merge(args: MergeArgs, out: Output) -> Result<u8> {
     let (job, results) = batch::merge(&args.dirs)?;
     outputs(
         &job,
         &results,
-        args.format,
+        out.with_format(args.format),
         args.gradescope.as_deref(),
         &args.student,
         &[],

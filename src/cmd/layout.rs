@@ -1,0 +1,121 @@
+//! `layout`: uniform and storage blocks against the Rust structs that fill them, and the
+//! bindings.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+
+use shadecheck::diagnostics::{self, SourceDb};
+use shadecheck::front;
+use shadecheck::layout::{self, MapEntry, Provider};
+use shadecheck::render::Profile;
+
+use super::{build_all, load_manifest, Format, Inputs};
+use crate::output::{self, Output};
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    inputs: Inputs,
+    /// The Rust file holding the host structs.
+    #[arg(long, value_name = "FILE.rs")]
+    rust: PathBuf,
+    /// Pair a struct with a block by name (repeatable); `default` names GL's loose uniforms.
+    #[arg(long = "map", value_name = "RUST_STRUCT=BLOCK")]
+    map: Vec<MapEntry>,
+    /// Host manifest (TOML) for the uniforms set by name (see `check --host`).
+    #[arg(long, value_name = "FILE")]
+    host: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "human")]
+    format: Format,
+}
+
+pub fn run(args: Args, out: Output) -> Result<u8> {
+    let Args {
+        inputs,
+        rust,
+        map,
+        host,
+        format,
+    } = args;
+    let out = out.with_format(format);
+    let mut db = SourceDb::new();
+    let manifest = match load_manifest(&mut db, host.as_deref()) {
+        Ok(m) => m,
+        Err(d) => {
+            out.diagnostics(&db, &d);
+            return Ok(2);
+        }
+    };
+    let rust_file = match layout::rust::add_file(&mut db, &rust) {
+        Ok(id) => id,
+        Err(layout::rust::RustFileError::TooDeep(d)) => {
+            out.diagnostics(&db, &[d]);
+            return Ok(2);
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let structs = match layout::rust::read(&db, rust_file) {
+        Ok(s) => s,
+        Err(d) => {
+            out.diagnostics(&db, &[d]);
+            return Ok(1);
+        }
+    };
+    let profile = Profile::default();
+    let mut pairs = Vec::new();
+    let mut check_layout = |p: &front::Program| {
+        let report = layout::check_structs(p, &structs, &map);
+        let mut diags = report.diagnostics.clone();
+        // Blocks a struct fills need no names; without a manifest, an unpaired block is
+        // reported by the pairing, not once more member by member.
+        let mut provided = report.paired.clone();
+        let provider = match &manifest {
+            Some(m) => Provider::Manifest(m),
+            None => {
+                diags.extend(layout::unpaired(p, &structs, &report));
+                provided.extend(layout::blocks(p).into_iter().filter(|b| !b.default_block));
+                Provider::Profile(&profile)
+            }
+        };
+        diags.extend(layout::bindings::binding_checks_except(
+            p, provider, &provided,
+        ));
+        pairs.push((p.name.clone(), report.pairs));
+        diags
+    };
+    let (_, diags) = build_all(&mut db, &inputs, Some(&mut check_layout));
+    match out.format() {
+        output::Format::Json | output::Format::Sarif => out.json(&serde_json::json!({
+            "programs": pairs.iter().map(|(name, p)| serde_json::json!({
+                "program": name,
+                "pairs": p,
+            })).collect::<Vec<_>>(),
+            "diagnostics": diagnostics::to_json_value(&db, &diags)["diagnostics"],
+        }))?,
+        output::Format::Human => {
+            for (name, ps) in &pairs {
+                if ps.is_empty() {
+                    println!("{name}: no struct of {} pairs with a block", rust.display());
+                }
+                for p in ps {
+                    println!(
+                        "{name}: `{}` = {} `{}` (Rust {} bytes, shader {} bytes): {}",
+                        p.rust,
+                        layout::rule_word(p.rule),
+                        p.block,
+                        p.rust_size,
+                        p.shader_size,
+                        match p.findings {
+                            0 => "ok".to_string(),
+                            n => format!("{n} finding(s)"),
+                        }
+                    );
+                }
+            }
+            out.diagnostics(&db, &diags);
+        }
+    }
+    // A `--map` naming nothing is a usage error (exit 2), by its diagnostic's class.
+    Ok(Output::exit_code(&diags))
+}
