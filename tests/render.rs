@@ -395,6 +395,41 @@ fn render_cli_reports_coverage_and_writes_png() {
     assert_eq!((img.width(), img.height()), (128, 96));
 }
 
+/// `-o` names one PNG: with several programs each render used to overwrite it in turn (exit 0,
+/// the last program's image). Now it is a usage error and nothing is written.
+#[test]
+fn render_o_with_several_programs_is_refused() {
+    let out = common::scratch_dir("render-cli-several").join("out.png");
+    let o = common::run(&[
+        "render",
+        "shaders/glsl/phong",
+        "shaders/glsl/blinn_phong",
+        "-o",
+        out.to_str().unwrap(),
+        "--size",
+        "32x32",
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("names one PNG, but 2 programs were given")
+            && stderr.contains("shaders/glsl/phong")
+            && stderr.contains("shaders/glsl/blinn_phong"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "{} was written", out.display());
+    // Without -o several programs still render, a line each.
+    let o = common::run(&[
+        "render",
+        "shaders/glsl/phong",
+        "shaders/glsl/blinn_phong",
+        "--size",
+        "32x32",
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+    assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 2);
+}
+
 #[test]
 fn obj_models_render_with_their_mtl() {
     let s = scene(Some("fixtures/scenes/cube.toml"), |_| {});

@@ -57,6 +57,16 @@ pub fn run(args: Args, out: Output) -> Result<u8> {
     let out = out.with_format(args.format);
     let mut db = SourceDb::new();
     let (programs, mut diags) = build_all(&mut db, &args.inputs, None);
+    if let (Some(o), [_, _, ..]) = (&args.output, programs.as_slice()) {
+        // One PNG per program would overwrite `-o` with each in turn.
+        let names: Vec<&str> = programs.iter().map(|p| p.name.as_str()).collect();
+        anyhow::bail!(
+            "-o {} names one PNG, but {} programs were given ({}): render one program per -o",
+            o.display(),
+            programs.len(),
+            names.join(", ")
+        );
+    }
     let scene = match load_scene(&mut db, args.scene.as_deref(), args.size) {
         Ok(mut s) => {
             if let Some(Tessellation(slices, stacks)) = args.sphere {
