@@ -16,6 +16,12 @@ fn main() -> ExitCode {
     }
     // Panics the library catches (naga's) stay quiet; any other is said where it happened.
     output::install_panic_hook();
+    // Test hook: a panic in a thread of its own, as one in the preview server's threads would be.
+    if let Some(m) = std::env::var_os("SHADECHECK_TEST_THREAD_PANIC") {
+        let m = m.to_string_lossy().into_owned();
+        let t = std::thread::Builder::new().name("test-panic".into());
+        let _ = t.spawn(move || panic!("{m}")).map(|h| h.join());
+    }
     // The pipeline runs on a thread with a stack sized for the depth guard's limits: naga's
     // parsers and back ends recurse once per nesting level (the main thread has 8 MiB).
     let work =

@@ -463,6 +463,42 @@ fn a_crashing_child_is_a_crash_and_the_batch_goes_on() {
     assert_eq!(submission(&doc, "missing_specular")["status"], "fail");
 }
 
+/// A panic in lint while grading used to become an empty lint result with no word of it; now
+/// the result says lint panicked (with the panic's text) and charges no lint penalty.
+#[test]
+fn a_panic_in_lint_is_noted_on_the_result() {
+    let _t = turn();
+    let class = common::scratch_dir("grade-lint-panic-class");
+    common::copy_tree(
+        &root().join(CLASS).join("missing_specular"),
+        &class.join("missing_specular"),
+    );
+    let out = common::scratch_dir("grade-lint-panic");
+    let mut c = grade_cmd(class.to_str().unwrap(), &out, &["--format", "json"]);
+    c.env("SHADECHECK_TEST_LINT_PANIC", "missing_specular");
+    let o = run(c);
+    let doc = json_of(&o);
+    let s = submission(&doc, "missing_specular");
+    assert_eq!(s["status"], "fail", "{s}");
+    let lint = s["lint"].as_array().unwrap();
+    assert_eq!(lint.len(), 1, "{lint:?}");
+    assert_eq!(lint[0]["code"], "internal");
+    let message = lint[0]["message"].as_str().unwrap();
+    assert!(
+        message.contains("lint panicked") && message.contains("SHADECHECK_TEST_LINT_PANIC"),
+        "{message}"
+    );
+    assert!(
+        s["lint_text"].as_str().unwrap().contains("lint panicked"),
+        "{}",
+        s["lint_text"]
+    );
+    assert_eq!(s["penalty"], 0.0);
+    // Caught and noted: not said again on stderr as an escaped panic.
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!stderr.contains("panicked at"), "{stderr}");
+}
+
 #[test]
 fn spot_reference_diagnoses_the_cone() {
     let _t = turn();

@@ -33,6 +33,9 @@ use crate::scene::Scene;
 use crate::source::{self, LoadOptions};
 use crate::{check, front};
 
+/// Test hook: lint panics for the submission of this name (no shader makes it panic on demand).
+pub const TEST_LINT_PANIC_ENV: &str = "SHADECHECK_TEST_LINT_PANIC";
+
 /// What a general scene of the default set exposes, for the one-line message.
 fn exposes(scene: &str) -> Option<&'static str> {
     Some(match scene {
@@ -174,11 +177,21 @@ fn grade_phases(
     result.phase = "linting".into();
     on_progress(&finish(result.clone(), &db, &diags));
     let t = Instant::now();
-    let findings = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+    let linted = crate::diagnostics::panics::catch(|| {
+        if std::env::var_os(TEST_LINT_PANIC_ENV).is_some_and(|n| n == name) {
+            panic!("test hook {TEST_LINT_PANIC_ENV}");
+        }
         lint::lint(&db, &program, &profile, &LintOptions { static_only: true })
-    }))
-    .unwrap_or_default();
-    let lint_diags: Vec<Diagnostic> = findings.iter().map(|f| f.to_diagnostic()).collect();
+    });
+    let lint_diags: Vec<Diagnostic> = match linted {
+        Ok(findings) => findings.iter().map(|f| f.to_diagnostic()).collect(),
+        // Said on the result, not swallowed: no lint findings and no penalty, because lint broke.
+        Err(p) => vec![Diagnostic::warning(
+            "internal",
+            format!("lint panicked: {p}; this submission was not linted (no lint penalty)"),
+        )
+        .with_note("this is a bug in shadecheck, not in the submission; please report it with the submission")],
+    };
     result.lint = json_diags(&db, &lint_diags);
     result.lint_text = diagnostics::render_human(&db, &lint_diags, false);
     result.penalty = penalty(
