@@ -38,9 +38,11 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
         }
-        Err(p) => {
-            let msg = shadecheck::diagnostics::panic_message(&*p).unwrap_or_default();
-            eprintln!("internal error: {msg} (set SHADECHECK_BACKTRACE=1 for details)");
+        Err(_) => {
+            // The panic hook has said what and where.
+            eprintln!(
+                "error: stopped by an internal error (set SHADECHECK_BACKTRACE=1 for a backtrace)"
+            );
             ExitCode::from(2)
         }
     }

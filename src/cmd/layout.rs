@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
-use shadecheck::diagnostics::{self, SourceDb};
+use shadecheck::diagnostics::SourceDb;
 use shadecheck::front;
 use shadecheck::layout::{self, MapEntry, Provider};
 use shadecheck::render::Profile;
@@ -86,13 +86,13 @@ pub fn run(args: Args, out: Output) -> Result<u8> {
     };
     let (_, diags) = build_all(&mut db, &inputs, Some(&mut check_layout));
     match out.format() {
-        output::Format::Json | output::Format::Sarif => out.json(&serde_json::json!({
-            "programs": pairs.iter().map(|(name, p)| serde_json::json!({
-                "program": name,
-                "pairs": p,
-            })).collect::<Vec<_>>(),
-            "diagnostics": diagnostics::to_json_value(&db, &diags)["diagnostics"],
-        }))?,
+        output::Format::Json | output::Format::Sarif => {
+            let programs: Vec<_> = pairs
+                .iter()
+                .map(|(name, p)| serde_json::json!({"program": name, "pairs": p}))
+                .collect();
+            out.envelope("programs", &programs, &db, &diags)?
+        }
         output::Format::Human => {
             for (name, ps) in &pairs {
                 if ps.is_empty() {
