@@ -488,6 +488,8 @@ fn a_panic_in_lint_is_noted_on_the_result() {
         message.contains("lint panicked") && message.contains("SHADECHECK_TEST_LINT_PANIC"),
         "{message}"
     );
+    // The binary's panic hook left the report to the catch, with the place it recorded.
+    assert!(message.contains("(at src/grade/one.rs:"), "{message}");
     assert!(
         s["lint_text"].as_str().unwrap().contains("lint panicked"),
         "{}",
