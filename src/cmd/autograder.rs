@@ -1,6 +1,6 @@
-//! `autograder`: `autograder init` writes a Gradescope autograder bundle
-//! (a folder and its zip) over `shadecheck::autograder`, after checking that the reference, the
-//! scenes, the profile and the config grade (the same setup `grade` runs, into a temporary folder).
+//! `autograder`: `autograder init` writes a Gradescope autograder bundle (a folder and its zip)
+//! over `shadecheck::autograder`, after checking that the reference, the scenes, the profile and
+//! the config grade (the same setup `grade` runs, into a temporary folder).
 //!
 //! Exit codes: 0 the bundle was written, 2 a usage or I/O error or a reference that cannot be
 //! graded against.

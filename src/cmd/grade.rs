@@ -1,5 +1,5 @@
-//! `grade`, `merge` and (hidden) `grade-one`: arguments, progress,
-//! printing and exit codes over `shadecheck::grade`.
+//! `grade`, `merge` and (hidden) `grade-one`: arguments, progress, printing and exit codes over
+//! `shadecheck::grade`.
 //!
 //! Exit codes: 0 every submission passed, 1 some did not (fail, error, timeout, crash), 2 a
 //! usage or I/O error (or a reference that does not compile).
