@@ -204,3 +204,116 @@ fn a_struct_read_whole_counts_every_member() {
         shaders.render(&d)
     );
 }
+
+#[test]
+fn math_crates_match_the_compiler() {
+    use rust::Generic::{Const, Scalar as S};
+    use Scalar::{F32, F64, U32};
+    fn same<T>(krate: &str, name: &str, args: &[rust::Generic]) {
+        let t = rust::math_type(krate, name, args, name)
+            .unwrap_or_else(|| panic!("{krate}::{name} unknown"))
+            .unwrap_or_else(|e| panic!("{krate}::{name}: {e}"));
+        assert_eq!(
+            (t.size as usize, t.align as usize),
+            (size_of::<T>(), align_of::<T>()),
+            "{krate}::{name}"
+        );
+    }
+    let f = [S(F32)];
+    let d = [S(F64)];
+    same::<cgmath::Vector2<f32>>("cgmath", "Vector2", &f);
+    same::<cgmath::Vector3<f32>>("cgmath", "Vector3", &f);
+    same::<cgmath::Vector4<f32>>("cgmath", "Vector4", &f);
+    same::<cgmath::Vector3<f64>>("cgmath", "Vector3", &d);
+    same::<cgmath::Point3<f32>>("cgmath", "Point3", &f);
+    same::<cgmath::Matrix2<f32>>("cgmath", "Matrix2", &f);
+    same::<cgmath::Matrix3<f32>>("cgmath", "Matrix3", &f);
+    same::<cgmath::Matrix4<f32>>("cgmath", "Matrix4", &f);
+    same::<cgmath::Matrix4<f64>>("cgmath", "Matrix4", &d);
+    same::<cgmath::Quaternion<f32>>("cgmath", "Quaternion", &f);
+    same::<nalgebra::Vector2<f32>>("nalgebra", "Vector2", &f);
+    same::<nalgebra::Vector3<f32>>("nalgebra", "Vector3", &f);
+    same::<nalgebra::Vector4<f32>>("nalgebra", "Vector4", &f);
+    same::<nalgebra::Vector3<u32>>("nalgebra", "Vector3", &[S(U32)]);
+    same::<nalgebra::Point3<f32>>("nalgebra", "Point3", &f);
+    same::<nalgebra::Matrix3<f32>>("nalgebra", "Matrix3", &f);
+    same::<nalgebra::Matrix4<f32>>("nalgebra", "Matrix4", &f);
+    same::<nalgebra::Matrix4<f64>>("nalgebra", "Matrix4", &d);
+    same::<nalgebra::Matrix3x4<f32>>("nalgebra", "Matrix3x4", &f);
+    same::<nalgebra::SVector<f32, 3>>("nalgebra", "SVector", &[S(F32), Const(3)]);
+    same::<nalgebra::SMatrix<f32, 4, 4>>("nalgebra", "SMatrix", &[S(F32), Const(4), Const(4)]);
+    same::<nalgebra::Quaternion<f32>>("nalgebra", "Quaternion", &f);
+    same::<nalgebra::UnitQuaternion<f32>>("nalgebra", "UnitQuaternion", &f);
+    same::<mint::Vector2<f32>>("mint", "Vector2", &f);
+    same::<mint::Vector3<f32>>("mint", "Vector3", &f);
+    same::<mint::Vector4<f32>>("mint", "Vector4", &f);
+    same::<mint::Point3<f32>>("mint", "Point3", &f);
+    same::<mint::ColumnMatrix2<f32>>("mint", "ColumnMatrix2", &f);
+    same::<mint::ColumnMatrix3<f32>>("mint", "ColumnMatrix3", &f);
+    same::<mint::ColumnMatrix4<f32>>("mint", "ColumnMatrix4", &f);
+    same::<mint::Quaternion<f32>>("mint", "Quaternion", &f);
+    same::<ultraviolet::Vec2>("ultraviolet", "Vec2", &[]);
+    same::<ultraviolet::Vec3>("ultraviolet", "Vec3", &[]);
+    same::<ultraviolet::Vec4>("ultraviolet", "Vec4", &[]);
+    same::<ultraviolet::Mat2>("ultraviolet", "Mat2", &[]);
+    same::<ultraviolet::Mat3>("ultraviolet", "Mat3", &[]);
+    same::<ultraviolet::Mat4>("ultraviolet", "Mat4", &[]);
+    same::<ultraviolet::IVec3>("ultraviolet", "IVec3", &[]);
+    same::<ultraviolet::UVec4>("ultraviolet", "UVec4", &[]);
+    same::<ultraviolet::DVec3>("ultraviolet", "DVec3", &[]);
+    same::<ultraviolet::DMat4>("ultraviolet", "DMat4", &[]);
+    same::<glam::DVec2>("glam", "DVec2", &[]);
+    same::<glam::DVec3>("glam", "DVec3", &[]);
+    same::<glam::DVec4>("glam", "DVec4", &[]);
+    same::<glam::DMat2>("glam", "DMat2", &[]);
+    same::<glam::DMat3>("glam", "DMat3", &[]);
+    same::<glam::DMat4>("glam", "DMat4", &[]);
+    // A row-major matrix is refused with a reason, not laid out as if it were columns.
+    assert!(matches!(
+        rust::math_type("mint", "RowMatrix4", &f, "mint::RowMatrix4<f32>"),
+        Some(Err(_))
+    ));
+}
+
+/// The same struct for a derive and, as text, for the reader: sizes must agree.
+macro_rules! derived {
+    ($s:ident, $src:ident = $derive:path, $attr:literal, $name:ident { $($f:ident : $t:ty),* $(,)? }) => {
+        #[derive($derive)]
+        #[allow(dead_code)]
+        struct $name { $($f: $t),* }
+        let $src = concat!(
+            "use cgmath::*;\n#[derive(", $attr, ")] struct ", stringify!($name), " { ",
+            $(stringify!($f), ": ", stringify!($t), ", ",)* "}"
+        );
+        let $s = read_str($src).1.into_iter().last().unwrap();
+    };
+}
+
+#[test]
+fn encase_and_crevice_layouts_match_their_derives() {
+    use cgmath::{Matrix3, Matrix4, Vector2, Vector3, Vector4};
+    use crevice::std140::AsStd140;
+    use crevice::std430::AsStd430;
+    use encase::ShaderType;
+
+    derived!(s, src = encase::ShaderType, "ShaderType", EMaterial {
+        albedo: Vector3<f32>, roughness: f32, emissive: Vector3<f32>, normal: Matrix3<f32>,
+        uv: Vector2<f32>, tail: f32,
+    });
+    assert_eq!(s.size as u64, EMaterial::min_size().get(), "{src}");
+    assert_eq!(s.repr, Repr::Derived("ShaderType"));
+    derived!(s, src = encase::ShaderType, "ShaderType", ELights {
+        count: u32, colors: [Vector3<f32>; 3], view: Matrix4<f32>, weights: [f32; 5],
+    });
+    assert_eq!(s.size as u64, ELights::min_size().get(), "{src}");
+
+    derived!(s, src = crevice::std140::AsStd140, "AsStd140", CLighting {
+        ambient: Vector3<f32>, exposure: f32, sun: Vector3<f32>, tint: Vector2<f32>,
+        normal: Matrix3<f32>, last: f32,
+    });
+    assert_eq!(s.size as usize, size_of::<<CLighting as AsStd140>::Output>(), "{src}");
+    derived!(s, src = crevice::std430::AsStd430, "AsStd430", CLights {
+        a: f32, dir: Vector3<f32>, b: Vector2<f32>, c: Vector4<f32>, m: Matrix3<f32>, e: f32,
+    });
+    assert_eq!(s.size as usize, size_of::<<CLights as AsStd430>::Output>(), "{src}");
+}
