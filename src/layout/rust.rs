@@ -691,8 +691,17 @@ impl Reader<'_> {
         let std_root = full
             .first()
             .is_some_and(|f| matches!(f.as_str(), "core" | "std"));
+        if !plain {
+            return unknown(
+                written.clone(),
+                format!(
+                    "`{written}` is generic; shadecheck lays out concrete types and the math types of {}",
+                    MATH_CRATES.join("/")
+                ),
+            );
+        }
         match builtin(&name) {
-            Some(t) if plain && (full.len() == 1 || std_root) => t,
+            Some(t) if full.len() == 1 || std_root => t,
             _ => unknown(
                 written.clone(),
                 format!(
