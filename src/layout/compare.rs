@@ -38,6 +38,32 @@ struct Cmp<'a> {
     ranges: Vec<Option<std::ops::Range<u32>>>,
     /// The offset of the struct being compared inside the block.
     base: u32,
+    /// The edit the next pushed finding's help proposes, parallel to `diags` once pushed.
+    fix: Option<Fix>,
+    fixes: Vec<Option<Fix>>,
+}
+
+/// An edit of a host struct that a fix-it proposes, so it can be laid out again before it is
+/// offered. Fields are named; `strukt` is the struct's name (nested structs included).
+#[derive(Debug, Clone)]
+enum Fix {
+    /// Insert `name: ty` after the field `after` (`None`: at the end).
+    Insert {
+        strukt: String,
+        after: Option<String>,
+        before: Option<String>,
+        name: String,
+        ty: String,
+    },
+    Retype {
+        strukt: String,
+        field: String,
+        ty: String,
+    },
+    Remove {
+        strukt: String,
+        field: String,
+    },
 }
 
 pub(super) fn compare(
@@ -59,6 +85,8 @@ pub(super) fn compare(
         pads: HashMap::new(),
         ranges: Vec::new(),
         base: 0,
+        fix: None,
+        fixes: Vec::new(),
     };
     match c.bytes(host) {
         Verdict::Agree { tail } => {
@@ -70,6 +98,7 @@ pub(super) fn compare(
         Verdict::Disagree(found) => {
             c.compare_struct(host, block.ty, true, false);
             c.keep_disagreeing(&found);
+            c.verify_fixes(host);
             c.first_byte(host, &found);
         }
         Verdict::Unknown => c.compare_struct(host, block.ty, true, false),
@@ -330,6 +359,7 @@ impl Cmp<'_> {
     fn push(&mut self, d: Diagnostic, range: Option<std::ops::Range<u32>>) {
         self.diags.push(d);
         self.ranges.push(range);
+        self.fixes.push(self.fix.take());
     }
 
     /// A member's bytes in the block.
@@ -640,7 +670,8 @@ impl Cmp<'_> {
     fn keep_disagreeing(&mut self, found: &[Mismatch]) {
         let diags = std::mem::take(&mut self.diags);
         let ranges = std::mem::take(&mut self.ranges);
-        for (d, r) in diags.into_iter().zip(ranges) {
+        let fixes = std::mem::take(&mut self.fixes);
+        for ((d, r), fix) in diags.into_iter().zip(ranges).zip(fixes) {
             let keep = match &r {
                 None => true,
                 Some(r) => found.iter().any(|m| {
@@ -649,6 +680,7 @@ impl Cmp<'_> {
                 }),
             };
             if keep {
+                self.fix = fix;
                 self.push(d, r);
             }
         }
@@ -952,6 +984,13 @@ impl Cmp<'_> {
                     let wide = wide3(&pf.ty.name)
                         .map(|w| format!("use `{w}`, or "))
                         .unwrap_or_default();
+                    self.fix = Some(Fix::Insert {
+                        strukt: host.name.clone(),
+                        after: Some(pf.name.clone()),
+                        before: None,
+                        name: pad.clone(),
+                        ty: pad_type(k),
+                    });
                     format!(
                         "`{}` ends at {} but {rule} starts `{}` at {}: {wide}add `{pad}: {}` after `{}`",
                         pf.ty.name,
@@ -969,6 +1008,13 @@ impl Cmp<'_> {
                     } else {
                         format!("{rule} places `{}` {k} bytes later", m.name)
                     };
+                    self.fix = Some(Fix::Insert {
+                        strukt: host.name.clone(),
+                        after: None,
+                        before: Some(f.name.clone()),
+                        name: pad.clone(),
+                        ty: pad_type(k),
+                    });
                     format!("{why}: add `{pad}: {}` before `{}`", pad_type(k), f.name)
                 }
             }
@@ -1000,6 +1046,11 @@ impl Cmp<'_> {
                     .collect(),
             };
             if let Some((pf, pm)) = wide_before {
+                self.fix = Some(Fix::Retype {
+                    strukt: host.name.clone(),
+                    field: pf.name.clone(),
+                    ty: narrow3(&pf.ty.name).unwrap_or("Vec3").into(),
+                });
                 format!(
                     "`{}` is {} bytes, but {rule} packs `{}` right after the 12 bytes of `{}`: use `{}` for `{}`",
                     pf.ty.name,
@@ -1010,6 +1061,20 @@ impl Cmp<'_> {
                     pf.name
                 )
             } else if !pads.is_empty() {
+                if let [one] = pads.as_slice() {
+                    self.fix = Some(if one.ty.size > k && one.ty.size.is_multiple_of(4) {
+                        Fix::Retype {
+                            strukt: host.name.clone(),
+                            field: one.name.clone(),
+                            ty: pad_type(one.ty.size - k),
+                        }
+                    } else {
+                        Fix::Remove {
+                            strukt: host.name.clone(),
+                            field: one.name.clone(),
+                        }
+                    });
+                }
                 let names: Vec<String> = pads.iter().map(|p| format!("`{}`", p.name)).collect();
                 format!(
                     "{k} bytes too many before `{}`: shrink or remove {}",
@@ -1022,6 +1087,8 @@ impl Cmp<'_> {
                     f.ty.name, f.ty.align
                 )
             } else {
+                // Not a fix-it by itself: `verify_fixes` offers the reordered or rewritten
+                // struct instead.
                 format!("remove {k} bytes before `{}`", f.name)
             }
         };
@@ -1054,13 +1121,30 @@ impl Cmp<'_> {
             ),
         )
         .with_help(format!("use `{suggest}`"));
+        self.fix = Some(Fix::Retype {
+            strukt: host.name.clone(),
+            field: f.name.clone(),
+            ty: suggest,
+        });
         let d = self.on_pair(d, f, format!("`{}`", f.ty.name), m, format!("`{mty}`"));
         self.push(d, self.member_range(m));
     }
 
-    fn layout_size(&mut self, f: &HostField, m: &Member, message: String, help: String) {
+    fn layout_size(
+        &mut self,
+        strukt: &str,
+        f: &HostField,
+        m: &Member,
+        message: String,
+        help: String,
+    ) {
         let mty = self.member_ty(m);
         let d = Diagnostic::error("layout-size", message).with_help(help);
+        self.fix = Some(Fix::Retype {
+            strukt: strukt.into(),
+            field: f.name.clone(),
+            ty: self.suggest(m.ty, None),
+        });
         let d = self.on_pair(
             d,
             f,
@@ -1105,6 +1189,11 @@ impl Cmp<'_> {
                     "use `{}` (0 or 1)",
                     self.suggest(m.ty, m.written.as_deref())
                 ));
+                self.fix = Some(Fix::Retype {
+                    strukt: host.name.clone(),
+                    field: f.name.clone(),
+                    ty: self.suggest(m.ty, m.written.as_deref()),
+                });
                 let d = self.on_pair(
                     d,
                     f,
@@ -1154,6 +1243,7 @@ impl Cmp<'_> {
                     let mty = self.member_ty(m);
                     let suggest = self.suggest(m.ty, None);
                     self.layout_size(
+&host.name,
                         f,
                         m,
                         format!(
@@ -1189,6 +1279,7 @@ impl Cmp<'_> {
                     Some(n) if n >= sr && *len == sc => {
                         if elem.size != stride {
                             self.layout_size(
+&host.name,
                                 f,
                                 m,
                                 format!(
@@ -1202,6 +1293,7 @@ impl Cmp<'_> {
                     None if elem.kind == HostKind::Scalar(Scalar::F32) => {
                         if f.ty.size != size {
                             self.layout_size(
+&host.name,
                                 f,
                                 m,
                                 format!(
@@ -1230,6 +1322,7 @@ impl Cmp<'_> {
                         let mty = self.member_ty(m);
                         let suggest = self.suggest(m.ty, None);
                         self.layout_size(
+                            &host.name,
                             f,
                             m,
                             format!(
@@ -1279,6 +1372,13 @@ impl Cmp<'_> {
                 let align = self.align(base);
                 let help = if elem.size < stride {
                     let pad = self.next_pad(es);
+                    self.fix = Some(Fix::Insert {
+                        strukt: es.name.clone(),
+                        after: None,
+                        before: None,
+                        name: pad.clone(),
+                        ty: pad_type(stride - elem.size),
+                    });
                     format!(
                         "add `{pad}: {}` at the end of `{}` (tail padding up to {rule}'s {stride})",
                         pad_type(stride - elem.size),
@@ -1307,7 +1407,14 @@ impl Cmp<'_> {
                         "`{}.{}` is `{}` with a stride of {}, but a {rule} `{mty}` has a stride of {stride}{why}",
                         host.name, f.name, f.ty.name, elem.size
                     ),
-                    format!("use `{}`", self.suggest(m.ty, None)),
+                    {
+                        self.fix = Some(Fix::Retype {
+                            strukt: host.name.clone(),
+                            field: f.name.clone(),
+                            ty: self.suggest(m.ty, None),
+                        });
+                        format!("use `{}`", self.suggest(m.ty, None))
+                    },
                     None,
                 )
             }
@@ -1414,6 +1521,17 @@ impl Cmp<'_> {
             ),
         )
         .with_help(format!("add `{}: {suggest}`{at}", snake(&m.name)));
+        self.fix = Some(Fix::Insert {
+            strukt: host.name.clone(),
+            after: after.map(|a| a.name.clone()),
+            before: if after.is_none() {
+                before.map(|b| b.name.clone())
+            } else {
+                None
+            },
+            name: snake(&m.name),
+            ty: suggest.clone(),
+        });
         let d = self.on_struct(
             d,
             host,
@@ -1443,10 +1561,16 @@ impl Cmp<'_> {
             .collect();
         let help = match crate::reflect::did_you_mean(&f.name, unpaired.iter().copied()) {
             Some(best) => format!("did you mean `{best}`?"),
-            None => format!(
-                "remove it, or name it `_{}` if it is padding",
-                f.name.trim_start_matches('_')
-            ),
+            None => {
+                self.fix = Some(Fix::Remove {
+                    strukt: host.name.clone(),
+                    field: f.name.clone(),
+                });
+                format!(
+                    "remove it, or name it `_{}` if it is padding",
+                    f.name.trim_start_matches('_')
+                )
+            }
         };
         let mut d = Diagnostic::error(
             "layout-extra-field",
@@ -1486,6 +1610,13 @@ impl Cmp<'_> {
         let align = self.align(sty);
         let help = if host.size < shader_size {
             let pad = self.next_pad(host);
+            self.fix = Some(Fix::Insert {
+                strukt: host.name.clone(),
+                after: None,
+                before: None,
+                name: pad.clone(),
+                ty: pad_type(shader_size - host.size),
+            });
             format!(
                 "add `{pad}: {}` at the end of `{}` (the tail padding {place} has)",
                 pad_type(shader_size - host.size),
@@ -1576,5 +1707,300 @@ impl Cmp<'_> {
                 .unwrap_or_else(|| "a struct".into()),
             _ => self.ty_name(ty),
         }
+    }
+}
+
+/// `[Vec4; 3]`, `Vec3A`, `f32` or a struct of `known`, laid out as `#[repr(C)]` lays it out.
+fn parse_ty(text: &str, known: &HashMap<String, HostStruct>) -> Option<HostTy> {
+    fn go(t: &syn::Type, known: &HashMap<String, HostStruct>) -> Option<HostTy> {
+        match t {
+            syn::Type::Array(a) => {
+                let elem = go(&a.elem, known)?;
+                let syn::Expr::Lit(syn::ExprLit {
+                    lit: syn::Lit::Int(n),
+                    ..
+                }) = &a.len
+                else {
+                    return None;
+                };
+                let len: u32 = n.base10_parse().ok()?;
+                Some(HostTy {
+                    name: format!("[{}; {len}]", elem.name),
+                    size: elem.size.checked_mul(len)?,
+                    align: elem.align,
+                    kind: HostKind::Array {
+                        elem: Box::new(elem),
+                        len,
+                    },
+                })
+            }
+            syn::Type::Path(p) if p.path.segments.len() == 1 => {
+                let name = p.path.segments[0].ident.to_string();
+                super::rust::builtin(&name)
+                    .or_else(|| known.get(&name).cloned().map(HostTy::structure))
+            }
+            _ => None,
+        }
+    }
+    go(&syn::parse_str::<syn::Type>(text).ok()?, known)
+}
+
+/// Every struct inside `s` (and `s`), by name.
+fn structs_of(s: &HostStruct, out: &mut HashMap<String, HostStruct>) {
+    out.insert(s.name.clone(), s.clone());
+    for f in &s.fields {
+        let mut t = &f.ty;
+        while let HostKind::Array { elem, .. } = &t.kind {
+            t = elem;
+        }
+        if let HostKind::Struct(inner) = &t.kind {
+            structs_of(inner, out);
+        }
+    }
+}
+
+/// The fields laid out again in order, as `#[repr(C)]` does (a forced alignment is kept).
+fn relayout(s: &mut HostStruct) {
+    let mut offset = 0u32;
+    let mut align = 1u32;
+    for f in &mut s.fields {
+        let a = f.ty.align.max(1);
+        offset = offset.div_ceil(a).saturating_mul(a);
+        f.offset = offset;
+        align = align.max(a);
+        offset = offset.saturating_add(f.ty.size);
+    }
+    // `#[repr(align(N))]` raised it: keep it.
+    let align = align.max(s.align);
+    s.align = align;
+    s.size = offset.div_ceil(align).saturating_mul(align);
+}
+
+/// `host` with `fix` applied (to the struct of its name, wherever it is nested); `None` when
+/// the fix names a field that is not there or a type that cannot be laid out.
+fn apply(host: &HostStruct, fix: &Fix, known: &HashMap<String, HostStruct>) -> Option<HostStruct> {
+    let strukt = match fix {
+        Fix::Insert { strukt, .. } | Fix::Retype { strukt, .. } | Fix::Remove { strukt, .. } => {
+            strukt
+        }
+    };
+    let mut out = host.clone();
+    if &host.name == strukt {
+        let at = |name: &str| out.fields.iter().position(|f| f.name == name);
+        match fix {
+            Fix::Insert {
+                after,
+                before,
+                name,
+                ty,
+                ..
+            } => {
+                let i = match (after, before) {
+                    (Some(a), _) => at(a)? + 1,
+                    (None, Some(b)) => at(b)?,
+                    (None, None) => out.fields.len(),
+                };
+                let ty = parse_ty(ty, known)?;
+                out.fields.insert(
+                    i,
+                    HostField {
+                        name: name.clone(),
+                        offset: 0,
+                        ty,
+                        span: None,
+                    },
+                );
+            }
+            Fix::Retype { field, ty, .. } => {
+                let i = at(field)?;
+                out.fields[i].ty = parse_ty(ty, known)?;
+            }
+            Fix::Remove { field, .. } => {
+                let i = at(field)?;
+                out.fields.remove(i);
+            }
+        }
+    } else {
+        // Nested: rebuild each field whose type holds the struct.
+        fn retype(t: &HostTy, fix: &Fix, known: &HashMap<String, HostStruct>) -> Option<HostTy> {
+            Some(match &t.kind {
+                HostKind::Struct(s) => HostTy::structure(apply(s, fix, known)?),
+                HostKind::Array { elem, len } => {
+                    let e = retype(elem, fix, known)?;
+                    HostTy {
+                        name: t.name.clone(),
+                        size: e.size.checked_mul(*len)?,
+                        align: e.align,
+                        kind: HostKind::Array {
+                            elem: Box::new(e),
+                            len: *len,
+                        },
+                    }
+                }
+                _ => t.clone(),
+            })
+        }
+        for f in &mut out.fields {
+            f.ty = retype(&f.ty, fix, known)?;
+        }
+    }
+    relayout(&mut out);
+    Some(out)
+}
+
+impl Cmp<'_> {
+    /// How far a host struct is from the block: 0 when the bytes agree.
+    fn distance(&self, host: &HostStruct) -> usize {
+        match self.bytes(host) {
+            Verdict::Agree { .. } => 0,
+            Verdict::Disagree(v) => v.len(),
+            Verdict::Unknown => usize::MAX,
+        }
+    }
+
+    /// Lays every proposed fix-it out again: all of them together must make the bytes agree;
+    /// otherwise each is kept only if it brings the struct closer, the others lose their
+    /// help, and the struct written as the shader lays it out is offered (itself laid out
+    /// and compared first).
+    fn verify_fixes(&mut self, host: &HostStruct) {
+        // Packed or derived layouts are not `#[repr(C)]`'s: their edits cannot be laid out here.
+        let mut same = host.clone();
+        relayout(&mut same);
+        if matches!(host.repr, Repr::Derived(_)) || same != *host {
+            return;
+        }
+        let mut known = HashMap::new();
+        structs_of(host, &mut known);
+        let proposed: Vec<(usize, Fix)> = self
+            .fixes
+            .iter()
+            .enumerate()
+            .filter_map(|(i, f)| f.clone().map(|f| (i, f)))
+            .collect();
+        let together = proposed
+            .iter()
+            .try_fold(host.clone(), |h, (_, f)| apply(&h, f, &known));
+        if together.is_some_and(|h| self.distance(&h) == 0) && !proposed.is_empty() {
+            return;
+        }
+        let mut cur = host.clone();
+        let mut dist = self.distance(host);
+        let mut dropped = false;
+        for (i, f) in &proposed {
+            match apply(&cur, f, &known) {
+                Some(next) if self.distance(&next) < dist => {
+                    dist = self.distance(&next);
+                    cur = next;
+                }
+                _ => {
+                    self.diags[*i].help = None;
+                    dropped = true;
+                }
+            }
+        }
+        // A finding whose help is advice, not an edit ("remove 16 bytes before ..."), where
+        // the edits do not suffice: the rewritten struct says it better.
+        if dist > 0 {
+            for (i, d) in self.diags.iter_mut().enumerate() {
+                if self.fixes[i].is_none()
+                    && d.help.as_deref().is_some_and(|h| h.starts_with("remove "))
+                {
+                    d.help = None;
+                    dropped = true;
+                }
+            }
+        }
+        if dist == 0 && !dropped {
+            return;
+        }
+        if let Some(text) = self.rewritten(host, &known) {
+            let help = if dist == 0 {
+                format!("or write it as the shader lays it out: `{text}`")
+            } else {
+                format!("write it as the shader lays it out: `{text}`")
+            };
+            let at = self
+                .diags
+                .iter()
+                .position(|d| d.code != "layout-repr" && d.help.is_none())
+                .or_else(|| self.diags.iter().position(|d| d.code != "layout-repr"));
+            if let Some(d) = at.map(|i| &mut self.diags[i]) {
+                d.help = Some(match d.help.take() {
+                    Some(h) => format!("{h}; {help}"),
+                    None => help,
+                });
+            }
+        }
+    }
+
+    /// The host struct written member by member as the block lays it out (each member's
+    /// Rust type, explicit padding where the shader skips bytes), if it lays out to the
+    /// block's bytes.
+    fn rewritten(&self, host: &HostStruct, known: &HashMap<String, HostStruct>) -> Option<String> {
+        let members = self.members(self.block.ty, true);
+        let mut fields = Vec::new();
+        let mut offset = 0u32;
+        let mut pads = 0;
+        let mut pad = |fields: &mut Vec<HostField>, k: u32| {
+            fields.push(HostField {
+                name: format!("_pad{pads}"),
+                offset: 0,
+                ty: parse_ty(&pad_type(k), known).unwrap_or_else(|| HostTy {
+                    name: pad_type(k),
+                    size: k,
+                    align: 1,
+                    kind: HostKind::Unknown(String::new()),
+                }),
+                span: None,
+            });
+            pads += 1;
+        };
+        for m in members.iter().filter(|m| !bytes::pad_name(&m.name)) {
+            let ty = parse_ty(&self.suggest(m.ty, m.written.as_deref()), known)?;
+            if m.offset > offset {
+                pad(&mut fields, m.offset - offset);
+            }
+            let name = host
+                .fields
+                .iter()
+                .find(|f| norm(&f.name) == norm(&m.name))
+                .map_or_else(|| snake(&m.name), |f| f.name.clone());
+            offset = m.offset + ty.size;
+            fields.push(HostField {
+                name,
+                offset: m.offset,
+                ty,
+                span: None,
+            });
+        }
+        let size = self.size(self.block.ty);
+        let mut out = HostStruct {
+            name: host.name.clone(),
+            size: 0,
+            align: 1,
+            repr: Repr::C,
+            fields,
+            span: None,
+            derives: Vec::new(),
+        };
+        relayout(&mut out);
+        if out.size < size {
+            let end = out.fields.last().map_or(0, |f| f.offset + f.ty.size);
+            pad(&mut out.fields, size - end);
+            relayout(&mut out);
+        }
+        if self.distance(&out) != 0 {
+            return None;
+        }
+        let body: Vec<String> = out
+            .fields
+            .iter()
+            .map(|f| format!("{}: {}", f.name, f.ty.name))
+            .collect();
+        Some(format!(
+            "#[repr(C)] struct {} {{ {} }}",
+            host.name,
+            body.join(", ")
+        ))
     }
 }

@@ -311,9 +311,17 @@ fn encase_and_crevice_layouts_match_their_derives() {
         ambient: Vector3<f32>, exposure: f32, sun: Vector3<f32>, tint: Vector2<f32>,
         normal: Matrix3<f32>, last: f32,
     });
-    assert_eq!(s.size as usize, size_of::<<CLighting as AsStd140>::Output>(), "{src}");
+    assert_eq!(
+        s.size as usize,
+        size_of::<<CLighting as AsStd140>::Output>(),
+        "{src}"
+    );
     derived!(s, src = crevice::std430::AsStd430, "AsStd430", CLights {
         a: f32, dir: Vector3<f32>, b: Vector2<f32>, c: Vector4<f32>, m: Matrix3<f32>, e: f32,
     });
-    assert_eq!(s.size as usize, size_of::<<CLights as AsStd430>::Output>(), "{src}");
+    assert_eq!(
+        s.size as usize,
+        size_of::<<CLights as AsStd430>::Output>(),
+        "{src}"
+    );
 }
