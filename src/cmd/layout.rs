@@ -66,6 +66,8 @@ pub fn run(args: Args, out: Output) -> Result<u8> {
             return Ok(1);
         }
     };
+    // Structs a macro generates from the shader match it by construction.
+    let generated = layout::rust::generated_types(&db, &rust_files);
     let profile = Profile::default();
     let mut pairs = Vec::new();
     let mut check_layout = |p: &front::Program| {
@@ -77,7 +79,17 @@ pub fn run(args: Args, out: Output) -> Result<u8> {
         let provider = match &manifest {
             Some(m) => Provider::Manifest(m),
             None => {
-                diags.extend(layout::unpaired(p, &structs, &report));
+                match generated.first() {
+                    None => diags.extend(layout::unpaired(p, &structs, &report)),
+                    Some(sp) if report.pairs.is_empty() => diags.push(
+                        shadecheck::diagnostics::Diagnostic::note(
+                            "layout-generated",
+                            "the host's structs are generated from the shader (`shader!`), so they match its blocks by construction: nothing to compare",
+                        )
+                        .with_span(sp.clone(), "generates the host structs"),
+                    ),
+                    Some(_) => {}
+                }
                 provided.extend(layout::blocks(p).into_iter().filter(|b| !b.default_block));
                 Provider::Profile(&profile)
             }

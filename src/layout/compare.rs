@@ -1881,6 +1881,7 @@ impl Cmp<'_> {
             .iter()
             .try_fold(host.clone(), |h, (_, f)| apply(&h, f, &known));
         if together.is_some_and(|h| self.distance(&h) == 0) && !proposed.is_empty() {
+            self.other_side(host, proposed.len());
             return;
         }
         let mut cur = host.clone();
@@ -1911,6 +1912,7 @@ impl Cmp<'_> {
             }
         }
         if dist == 0 && !dropped {
+            self.other_side(host, proposed.len());
             return;
         }
         if let Some(text) = self.rewritten(host, &known) {
@@ -1930,6 +1932,29 @@ impl Cmp<'_> {
                     None => help,
                 });
             }
+            self.other_side(host, rewrite_lines(host, &text));
+        }
+    }
+
+    /// Adds the fix on the shader's side, where there is one, to the first finding's help, and
+    /// says which side changes less (`rust_lines`: the lines the Rust fix changes).
+    fn other_side(&mut self, host: &HostStruct, rust_lines: usize) {
+        let Some((shader, lines)) = self.shader_side(host) else {
+            return;
+        };
+        let which = match lines.cmp(&rust_lines) {
+            std::cmp::Ordering::Less => "the smaller change",
+            std::cmp::Ordering::Greater => "a larger change",
+            std::cmp::Ordering::Equal => "as large a change",
+        };
+        let help = format!(
+            "or change the shader to the host's layout ({which}: {lines} line(s) against {rust_lines} in Rust): `{shader}`"
+        );
+        if let Some(d) = self.diags.iter_mut().find(|d| d.code != "layout-repr") {
+            d.help = Some(match d.help.take() {
+                Some(h) => format!("{h}; {help}"),
+                None => help,
+            });
         }
     }
 
@@ -2003,4 +2028,141 @@ impl Cmp<'_> {
             body.join(", ")
         ))
     }
+}
+
+impl Cmp<'_> {
+    /// The block's members in the Rust struct's order with `f32` padding where Rust leaves a
+    /// gap, if that lays out to the Rust struct's bytes: the fix on the shader's side. With
+    /// the number of lines it changes.
+    fn shader_side(&self, host: &HostStruct) -> Option<(String, usize)> {
+        if self.block.element.is_some() {
+            return None;
+        }
+        let members: Vec<Member> = self
+            .members(self.block.ty, true)
+            .into_iter()
+            .filter(|m| !bytes::pad_name(&m.name))
+            .collect();
+        let fields: Vec<&HostField> = host.fields.iter().filter(|f| !is_pad(f)).collect();
+        if fields.len() != members.len() {
+            return None;
+        }
+        let glsl = self.unit.language == Language::Glsl;
+        let mut leaves = Vec::new();
+        let mut lines = Vec::new();
+        let mut changed = 0;
+        let mut cur = 0u32;
+        let mut pads = 0;
+        let mut align = 1u32;
+        let boolish = |_: &str| false;
+        let mut side = bytes::ShaderSide {
+            module: self.module(),
+            leaves: Vec::new(),
+            boolish: &boolish,
+        };
+        for (i, f) in fields.iter().enumerate() {
+            let mi = members
+                .iter()
+                .position(|m| norm(&m.name) == norm(&f.name))?;
+            let m = &members[mi];
+            let a = self.align(m.ty).max(1);
+            align = align.max(a);
+            if f.offset < cur || !f.offset.is_multiple_of(a) || !(f.offset - cur).is_multiple_of(4)
+            {
+                return None;
+            }
+            for _ in 0..(f.offset - cur) / 4 {
+                lines.push(self.member_line(&format!("_pad{pads}"), "f32", glsl));
+                pads += 1;
+                changed += 1;
+            }
+            if mi != i {
+                changed += 1;
+            }
+            lines.push(self.member_line(&m.name, &self.member_ty(m), glsl));
+            if !side.flatten(
+                m.ty,
+                f.offset,
+                &m.name,
+                (self.block.ty, mi),
+                false,
+                None,
+                &norm(&m.name),
+            ) {
+                return None;
+            }
+            cur = f.offset + self.size(m.ty);
+        }
+        leaves.append(&mut side.leaves);
+        if changed == 0 {
+            return None;
+        }
+        let mut hl = Vec::new();
+        bytes::struct_leaves(host, 0, "", false, &mut hl).ok()?;
+        let size = cur.div_ceil(align) * align;
+        if !matches!(
+            bytes::verdict(&leaves, &hl, host.size, size, &[]),
+            Verdict::Agree { .. }
+        ) {
+            return None;
+        }
+        let body = lines.join(" ");
+        let text = if self.block.default_block {
+            body
+        } else if glsl {
+            format!(
+                "{} {} {{ {body} }};",
+                if self.block.storage {
+                    "buffer"
+                } else {
+                    "uniform"
+                },
+                self.block.type_name
+            )
+        } else {
+            format!("struct {} {{ {body} }}", self.block.type_name)
+        };
+        Some((text, changed))
+    }
+
+    fn member_line(&self, name: &str, ty: &str, glsl: bool) -> String {
+        match (glsl, self.block.default_block) {
+            (true, true) => format!("uniform {} {name};", glsl_ty(ty)),
+            (true, false) => format!("{} {name};", glsl_ty(ty)),
+            (false, _) => format!("{name}: {ty},"),
+        }
+    }
+}
+
+/// `f32` as GLSL writes it (the other names are GLSL's already in a GLSL program).
+fn glsl_ty(ty: &str) -> &str {
+    if ty == "f32" {
+        "float"
+    } else {
+        ty
+    }
+}
+
+/// How many fields the rewritten struct `text` changes against `host` (moved, added, retyped).
+fn rewrite_lines(host: &HostStruct, text: &str) -> usize {
+    let body = text
+        .split_once('{')
+        .and_then(|(_, b)| b.rsplit_once('}'))
+        .map_or("", |(b, _)| b);
+    let new: Vec<&str> = body
+        .split(", ")
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    let old: Vec<String> = host
+        .fields
+        .iter()
+        .map(|f| format!("{}: {}", f.name, f.ty.name))
+        .collect();
+    let same = new
+        .iter()
+        .zip(&old)
+        .filter(|(n, o)| **n == o.as_str())
+        .count();
+    new.len().max(old.len()) - same
 }

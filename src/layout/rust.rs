@@ -1012,3 +1012,59 @@ fn mod_decls(items: &[syn::Item], prefix: &mut Vec<String>, out: &mut Vec<Vec<St
         }
     }
 }
+
+/// Where the files invoke a macro that generates the host structs from the shader itself
+/// (`vulkano_shaders::shader! { .. }`): those structs match the shader by construction and are
+/// not in the source to compare.
+pub fn generated_types(db: &SourceDb, files: &[FileId]) -> Vec<Span> {
+    fn walk(items: &[syn::Item], out: &mut Vec<proc_macro2::Span>) {
+        for item in items {
+            match item {
+                syn::Item::Macro(m)
+                    if m.mac
+                        .path
+                        .segments
+                        .last()
+                        .is_some_and(|s| s.ident == "shader") =>
+                {
+                    out.push(syn::spanned::Spanned::span(&m.mac.path));
+                }
+                syn::Item::Mod(m) => {
+                    if let Some((_, items)) = &m.content {
+                        walk(items, out);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for &file in files {
+        let text = db.text(file);
+        let Ok(ast) = syn::parse_file(text) else {
+            continue;
+        };
+        let mut spans = Vec::new();
+        walk(&ast.items, &mut spans);
+        let mut line_starts = vec![0];
+        line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
+        let r = Reader {
+            files: vec![FileCtx {
+                file,
+                text,
+                line_starts,
+                uses: HashMap::new(),
+                globs: Vec::new(),
+            }],
+            cur: 0,
+            structs: HashMap::new(),
+            aliases: HashMap::new(),
+            consts: HashMap::new(),
+            memo: HashMap::new(),
+            depths: HashMap::new(),
+            stack: Vec::new(),
+        };
+        out.extend(spans.into_iter().map(|s| r.span(s)));
+    }
+    out
+}
