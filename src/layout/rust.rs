@@ -98,10 +98,9 @@ pub fn math_type(
             }
         }
         "mint" => {
-            if name.starts_with("RowMatrix") {
+            if let Some(n) = name.strip_prefix("RowMatrix") {
                 return Some(Err(format!(
-                    "`{written}` is stored row by row, but the shader reads columns: use `mint::ColumnMatrix{}` (or transpose it when uploading)",
-                    &name["RowMatrix".len()..]
+                    "`{written}` is stored row by row, but the shader reads columns: use `mint::ColumnMatrix{n}` (or transpose it when uploading)"
                 )));
             }
             digit("Vector")
