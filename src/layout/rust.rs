@@ -426,6 +426,13 @@ fn rule_struct(s: &HostStruct, rules: Rules, attrs: &[(Option<u32>, Option<u32>)
     out
 }
 
+/// `#[size(runtime)]` (encase).
+fn runtime_sized(f: &syn::Field) -> bool {
+    f.attrs.iter().any(|a| {
+        a.path().is_ident("size") && a.parse_args::<syn::Ident>().is_ok_and(|i| i == "runtime")
+    })
+}
+
 /// encase's field attributes `#[align(N)]` and `#[size(N)]`.
 fn field_attrs(f: &syn::Field) -> (Option<u32>, Option<u32>) {
     let num = |name: &str| {
@@ -740,6 +747,11 @@ impl Reader<'_> {
         let mut offset = 0u32;
         let mut align = 1u32;
         for (i, f) in s.fields.iter().enumerate() {
+            // encase's runtime-sized tail (`#[size(runtime)] lights: Vec<Light>`) is the
+            // shader's runtime array: the struct is the part before it.
+            if rules.is_some() && runtime_sized(f) {
+                continue;
+            }
             let ty = self.resolve(&f.ty);
             attrs.push(field_attrs(f));
             let a = match packed {

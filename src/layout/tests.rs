@@ -325,3 +325,13 @@ fn encase_and_crevice_layouts_match_their_derives() {
         "{src}"
     );
 }
+
+#[test]
+fn encase_runtime_tail_is_left_out() {
+    let (_, structs) = read_str(
+        "use encase::ShaderType;\n#[derive(ShaderType)]\nstruct Lights { count: u32, #[size(runtime)] lights: Vec<Light> }\n#[derive(ShaderType)]\nstruct Light { color: glam::Vec4 }",
+    );
+    let lights = structs.iter().find(|s| s.name == "Lights").unwrap();
+    assert_eq!(lights.fields.len(), 1, "the runtime tail is not a field");
+    assert_eq!((lights.size, lights.align), (4, 4));
+}
