@@ -16,7 +16,14 @@ use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 
 /// The math crates whose types shadecheck lays out, besides glam (the default for a bare
 /// `Vec3`). Each is `#[repr(C)]` over its scalars, aligned as the scalar is.
-pub const MATH_CRATES: [&str; 5] = ["glam", "cgmath", "nalgebra", "mint", "ultraviolet"];
+pub const MATH_CRATES: [&str; 6] = [
+    "glam",
+    "cgmath",
+    "nalgebra",
+    "nalgebra_glm",
+    "mint",
+    "ultraviolet",
+];
 
 /// A generic argument of a math type: a scalar type, or a const (nalgebra's `SVector<f32, 3>`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -109,7 +116,18 @@ pub fn math_type(
                 .or_else(|| digit("ColumnMatrix").map(|n| (n, n)))
                 .or_else(|| (name == "Quaternion").then_some((1, 4)))
         }
-        "ultraviolet" => {
+        // nalgebra-glm's aliases of nalgebra's packed types (`glm::Vec3` is 12 bytes, aligned
+        // to 4, unlike glam's `Vec4`).
+        "nalgebra_glm" if name.starts_with("TVec") || name.starts_with("TMat") => {
+            let n: u8 = name[4..].parse().ok().filter(|n| (1..=4).contains(n))?;
+            let shape = if name.starts_with("TVec") {
+                (1, n)
+            } else {
+                (n, n)
+            };
+            return Some(scalar().map(|s| packed(s, shape, written)));
+        }
+        "ultraviolet" | "nalgebra_glm" => {
             let (scalar, rest) = match name.as_bytes().first() {
                 Some(b'D') => (Scalar::F64, &name[1..]),
                 Some(b'I') => (Scalar::I32, &name[1..]),

@@ -262,6 +262,14 @@ fn math_crates_match_the_compiler() {
     same::<ultraviolet::UVec4>("ultraviolet", "UVec4", &[]);
     same::<ultraviolet::DVec3>("ultraviolet", "DVec3", &[]);
     same::<ultraviolet::DMat4>("ultraviolet", "DMat4", &[]);
+    same::<nalgebra_glm::Vec3>("nalgebra_glm", "Vec3", &[]);
+    same::<nalgebra_glm::Vec4>("nalgebra_glm", "Vec4", &[]);
+    same::<nalgebra_glm::Mat3>("nalgebra_glm", "Mat3", &[]);
+    same::<nalgebra_glm::Mat4>("nalgebra_glm", "Mat4", &[]);
+    same::<nalgebra_glm::IVec2>("nalgebra_glm", "IVec2", &[]);
+    same::<nalgebra_glm::DVec3>("nalgebra_glm", "DVec3", &[]);
+    same::<nalgebra_glm::TVec3<u32>>("nalgebra_glm", "TVec3", &[S(U32)]);
+    same::<nalgebra_glm::TMat4<f32>>("nalgebra_glm", "TMat4", &f);
     same::<glam::DVec2>("glam", "DVec2", &[]);
     same::<glam::DVec3>("glam", "DVec3", &[]);
     same::<glam::DVec4>("glam", "DVec4", &[]);
