@@ -213,6 +213,19 @@ pub fn builtin(name: &str) -> Option<HostTy> {
         "Mat3" => (36, 4, m(3, 12)),
         "Mat3A" => (48, 16, m(3, 16)),
         "Mat4" => (64, 16, m(4, 16)),
+        "Quat" => (16, 16, v(F32, 4)),
+        "DQuat" => (32, 8, v(F64, 4)),
+        // A `Mat3A` and a `Vec3A` translation: four 16-byte columns of three rows (`mat4x3`).
+        "Affine3A" => (
+            64,
+            16,
+            K::Matrix {
+                scalar: F32,
+                columns: 4,
+                rows: 3,
+                column_stride: 16,
+            },
+        ),
         "DVec2" => (16, 8, v(F64, 2)),
         "DVec3" => (24, 8, v(F64, 3)),
         "DVec4" => (32, 8, v(F64, 4)),

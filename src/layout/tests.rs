@@ -270,6 +270,9 @@ fn math_crates_match_the_compiler() {
     same::<nalgebra_glm::DVec3>("nalgebra_glm", "DVec3", &[]);
     same::<nalgebra_glm::TVec3<u32>>("nalgebra_glm", "TVec3", &[S(U32)]);
     same::<nalgebra_glm::TMat4<f32>>("nalgebra_glm", "TMat4", &f);
+    same::<glam::Quat>("glam", "Quat", &[]);
+    same::<glam::DQuat>("glam", "DQuat", &[]);
+    same::<glam::Affine3A>("glam", "Affine3A", &[]);
     same::<glam::DVec2>("glam", "DVec2", &[]);
     same::<glam::DVec3>("glam", "DVec3", &[]);
     same::<glam::DVec4>("glam", "DVec4", &[]);
