@@ -133,6 +133,12 @@ fn every_convention_renders_its_own_model_by_inferred_roles() {
             stats.mean_abs * 255.0,
             stats.p999_abs * 255.0
         );
+        eprintln!(
+            "{}: mean |error| {:.3}/255 (p99.9 {:.2}/255)",
+            dir.display(),
+            stats.mean_abs * 255.0,
+            stats.p999_abs * 255.0
+        );
         compared += 1;
     }
     assert!(compared >= 8, "{compared} conventions compared by image");

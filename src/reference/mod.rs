@@ -53,6 +53,8 @@
 use glam::{DMat3, DMat4, DVec3};
 use rayon::prelude::*;
 
+use crate::scene::texture::Derivatives;
+
 use crate::scene::{Light, MeshSource, Scene};
 
 /// The floor on the squared light distance, see the module documentation.
@@ -174,6 +176,7 @@ pub fn render_reference(scene: &Scene, model: Model) -> Result<ReferenceImage, R
     let tracer = Tracer::new(scene)?;
     let shader = Shader::new(scene, model);
     let maps = Maps::of(scene);
+    let mipmapped = maps.mipmapped();
     let (w, h) = (scene.render.width, scene.render.height);
     let background = scene.render.background.as_dvec3().to_array();
     let mut rgb = vec![background; w as usize * h as usize];
@@ -186,7 +189,8 @@ pub fn render_reference(scene: &Scene, model: Model) -> Result<ReferenceImage, R
         .for_each(|(y, (rgb_row, mask_row))| {
             for x in xs.clone() {
                 if let Some(hit) = tracer.trace(x, y as u32) {
-                    let k = maps.at(&shader, hit.uv);
+                    let d = mipmapped.then(|| tracer.derivatives(x, y as u32, &hit));
+                    let k = maps.at(&shader, hit.uv, d);
                     rgb_row[x as usize] = shader.shade_k(hit.position, hit.normal, &k).to_array();
                     mask_row[x as usize] = true;
                 }
@@ -227,37 +231,65 @@ struct Coeffs {
 }
 
 /// The scene's texture maps of Ka, Kd and Ks: at a point, each replaces its coefficient by
-/// the texel level 0 gives at the point's texture coordinate (the course's
-/// `Kd = texture(mapKd, uv).rgb`).
+/// the texel its sampler gives at the point's texture coordinate (the course's
+/// `Kd = texture(mapKd, uv).rgb`): from the mip chain the renderer uploads, at the level of
+/// detail the pixel's texture-coordinate derivatives give (level 0 without mipmaps).
 struct Maps<'a> {
-    ka: Option<&'a crate::scene::texture::SceneTexture>,
-    kd: Option<&'a crate::scene::texture::SceneTexture>,
-    ks: Option<&'a crate::scene::texture::SceneTexture>,
+    ka: Option<Map<'a>>,
+    kd: Option<Map<'a>>,
+    ks: Option<Map<'a>>,
+}
+
+struct Map<'a> {
+    texture: &'a crate::scene::texture::SceneTexture,
+    /// Level 0 and, with mipmaps, the levels below it.
+    levels: Vec<crate::scene::texture::TextureImage>,
 }
 
 impl<'a> Maps<'a> {
     fn of(scene: &'a Scene) -> Maps<'a> {
         use crate::scene::texture::MapKind;
-        let find = |k: MapKind| scene.textures.iter().find(|t| t.map == k);
+        let find = |k: MapKind| {
+            scene.textures.iter().find(|t| t.map == k).map(|t| Map {
+                texture: t,
+                levels: if t.sampling.mipmaps {
+                    t.image.mip_chain()
+                } else {
+                    vec![(*t.image).clone()]
+                },
+            })
+        };
         Maps {
             ka: find(MapKind::Ka),
             kd: find(MapKind::Kd),
             ks: find(MapKind::Ks),
         }
     }
-    fn at(&self, shader: &Shader, uv: [f64; 2]) -> Coeffs {
-        let texel = |t: Option<&crate::scene::texture::SceneTexture>, k: DVec3| match t {
-            Some(t) => {
-                let c = crate::scene::texture::sample(&t.image, uv, t.sampling);
+
+    /// Whether a level of detail is needed (a map with more than one level).
+    fn mipmapped(&self) -> bool {
+        [&self.ka, &self.kd, &self.ks]
+            .into_iter()
+            .flatten()
+            .any(|m| m.levels.len() > 1)
+    }
+
+    fn at(&self, shader: &Shader, uv: [f64; 2], d: Option<Derivatives>) -> Coeffs {
+        use crate::scene::texture::{lod, sample_lod};
+        let texel = |t: &Option<Map>, k: DVec3| match t {
+            Some(m) => {
+                let img = &m.levels[0];
+                let l = d.map_or(0.0, |d| lod(img.width, img.height, d));
+                let c = sample_lod(&m.levels, uv, m.texture.sampling, l);
                 DVec3::new(c[0], c[1], c[2])
             }
             None => k,
         };
         let k = shader.coeffs();
         Coeffs {
-            ka: texel(self.ka, k.ka),
-            kd: texel(self.kd, k.kd),
-            ks: texel(self.ks, k.ks),
+            ka: texel(&self.ka, k.ka),
+            kd: texel(&self.kd, k.kd),
+            ks: texel(&self.ks, k.ks),
         }
     }
 }
@@ -367,25 +399,70 @@ impl Tracer {
         p.truncate() / p.w
     }
 
-    fn trace(&self, x: u32, y: u32) -> Option<Hit> {
+    /// Pixel `(x, y)`'s ray through its centre, object space; the direction is not
+    /// normalized, so t stays in [0, 1] near -> far.
+    fn ray(&self, x: u32, y: u32) -> (DVec3, DVec3) {
         let nx = (f64::from(x) + 0.5) / self.width * 2.0 - 1.0;
         let ny = 1.0 - (f64::from(y) + 0.5) / self.height * 2.0;
         let near = self.unproject(DVec3::new(nx, ny, -1.0));
         let far = self.unproject(DVec3::new(nx, ny, 1.0));
-        // Object space; the direction is not normalized, so t stays in [0, 1] near -> far.
-        let o = self.inv_world.transform_point3(near);
-        let d = self.inv_world.transform_vector3(far - near);
+        (
+            self.inv_world.transform_point3(near),
+            self.inv_world.transform_vector3(far - near),
+        )
+    }
+
+    /// The sphere's texture coordinate in the direction `unit` from its centre.
+    fn uv_of(unit: DVec3) -> [f64; 2] {
+        let theta = unit.x.atan2(unit.z).rem_euclid(std::f64::consts::TAU);
+        let phi = unit.y.clamp(-1.0, 1.0).acos();
+        [theta / std::f64::consts::TAU, phi / std::f64::consts::PI]
+    }
+
+    fn trace(&self, x: u32, y: u32) -> Option<Hit> {
+        let (o, d) = self.ray(x, y);
         let t = intersect_sphere(o, d, self.radius)?;
         let p_obj = o + t * d;
         let unit = p_obj / self.radius;
         let normal = (self.normal_matrix * unit).normalize();
-        let theta = unit.x.atan2(unit.z).rem_euclid(std::f64::consts::TAU);
-        let phi = unit.y.clamp(-1.0, 1.0).acos();
         Some(Hit {
             position: self.world.transform_point3(p_obj),
             normal,
-            uv: [theta / std::f64::consts::TAU, phi / std::f64::consts::PI],
+            uv: Self::uv_of(unit),
         })
+    }
+
+    /// The texture coordinate of pixel `(x, y)`'s ray: where it meets the sphere, or, when it
+    /// misses, where it meets the tangent plane at `at` (object space), as a GPU's helper
+    /// invocations extrapolate the triangle they lie off.
+    fn uv_near(&self, x: u32, y: u32, at: DVec3) -> [f64; 2] {
+        let (o, d) = self.ray(x, y);
+        if let Some(t) = intersect_sphere(o, d, self.radius) {
+            return Self::uv_of((o + t * d) / self.radius);
+        }
+        let n = at / self.radius;
+        let denom = d.dot(n);
+        if denom.abs() < 1e-300 {
+            return Self::uv_of(n);
+        }
+        let t = (at - o).dot(n) / denom;
+        Self::uv_of((o + t * d).normalize_or(n))
+    }
+
+    /// The texture-coordinate derivatives at `hit` (pixel `(x, y)`): differences across its
+    /// 2x2 quad's first row and column, as a GPU's coarse derivatives (what implicit level of
+    /// detail uses). `u` wraps at the seam, where the mesh duplicates its vertices.
+    fn derivatives(&self, x: u32, y: u32, hit: &Hit) -> Derivatives {
+        let at = self.inv_world.transform_point3(hit.position);
+        let (qx, qy) = (x & !1, y & !1);
+        let a = self.uv_near(qx, qy, at);
+        let bx = self.uv_near(qx + 1, qy, at);
+        let by = self.uv_near(qx, qy + 1, at);
+        let du = |b: [f64; 2]| {
+            let u = b[0] - a[0];
+            u - u.round()
+        };
+        [du(bx), bx[1] - a[1], du(by), by[1] - a[1]]
     }
 }
 

@@ -1,11 +1,11 @@
 //! Texture images for the samplers a program reads: loaded from a scene's `[[texture]]`, or the
-//! built-in checker when the scene gives none, and sampled in f64 exactly as the GPU samples
-//! level 0.
+//! built-in checker when the scene gives none, and sampled in f64 as the GPU samples them.
 //!
 //! In: a PNG or JPEG file (converted to 8-bit RGBA) or the checker's two colours. Out: a [`TextureImage`] (RGBA8, rows top to bottom: row 0 is `v = 0`,
 //! as wgpu addresses a texture), its mip chain for upload ([`TextureImage::mip_chain`], a 2x2 box
-//! filter per level, what `glGenerateMipmap` does on common drivers) and [`sample`]: the
-//! texel a `texture()` call at level 0 returns with the chosen [`Filter`] and [`Wrap`].
+//! filter per level, what `glGenerateMipmap` does on common drivers), [`sample`]: the
+//! texel a `texture()` call at level 0 returns with the chosen [`Filter`] and [`Wrap`], and
+//! [`sample_lod`]: the texel at a level of detail ([`lod`], Vulkan's isotropic rule).
 //!
 //! Rules: images are at most [`MAX_SIZE`] texels a side and [`MAX_BYTES`] bytes on disk
 //! (checked before decoding); the GPU addresses texel `i` at `u = (i + 0.5) / width`, so
@@ -354,6 +354,46 @@ fn wrap_index(i: i64, n: u32, wrap: Wrap) -> u32 {
     }
 }
 
+/// Texture-coordinate derivatives across a pixel: (du/dx, dv/dx, du/dy, dv/dy).
+pub type Derivatives = [f64; 4];
+
+/// The level of detail a GPU picks for a `width` x `height` level 0 with these derivatives:
+/// log2 of the larger of the two screen axes' texel footprints (Vulkan's isotropic rule).
+pub fn lod(width: u32, height: u32, d: Derivatives) -> f64 {
+    let (w, h) = (f64::from(width), f64::from(height));
+    let rx = (d[0] * w).hypot(d[1] * h);
+    let ry = (d[2] * w).hypot(d[3] * h);
+    rx.max(ry).log2()
+}
+
+/// The texel `texture(s, uv)` returns from a mip chain (`levels[0]` is level 0) at level of
+/// detail `lod`, as Vulkan samples: level 0 with the magnification filter when `lod <= 0` (or
+/// the sampler has no mipmaps), else the two levels around `lod` blended (linear) or the
+/// nearest level (nearest, rounding half up), `lod` clamped to the last level.
+pub fn sample_lod(levels: &[TextureImage], uv: [f64; 2], s: Sampling, lod: f64) -> [f64; 4] {
+    let Some(first) = levels.first() else {
+        return [0.0; 4];
+    };
+    if !s.mipmaps || levels.len() == 1 || lod.is_nan() || lod <= 0.0 {
+        return sample(first, uv, s);
+    }
+    let last = (levels.len() - 1) as f64;
+    let lod = lod.min(last);
+    match s.filter {
+        Filter::Nearest => sample(&levels[(lod + 0.5).floor().min(last) as usize], uv, s),
+        Filter::Linear => {
+            let l0 = lod.floor();
+            let t = lod - l0;
+            let a = sample(&levels[l0 as usize], uv, s);
+            if t == 0.0 {
+                return a;
+            }
+            let b = sample(&levels[(l0 + 1.0).min(last) as usize], uv, s);
+            std::array::from_fn(|c| a[c] * (1.0 - t) + b[c] * t)
+        }
+    }
+}
+
 /// The texel `texture(s, uv)` returns at level 0, as unorm RGBA in [0, 1].
 pub fn sample(img: &TextureImage, uv: [f64; 2], s: Sampling) -> [f64; 4] {
     let (w, h) = (f64::from(img.width), f64::from(img.height));
@@ -398,6 +438,38 @@ pub fn sample(img: &TextureImage, uv: [f64; 2], s: Sampling) -> [f64; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn levels_of_detail_follow_the_footprint() {
+        // One texel per pixel is level 0; two along either axis, level 1.
+        assert_eq!(lod(64, 64, [1.0 / 64.0, 0.0, 0.0, 1.0 / 64.0]), 0.0);
+        assert_eq!(lod(64, 64, [0.0, 0.0, 0.0, 2.0 / 64.0]), 1.0);
+        let c = TextureImage::checker([255, 0, 0, 255], [0, 0, 255, 255]);
+        let levels = c.mip_chain();
+        let s = Sampling::default();
+        let uv = [0.3, 0.7];
+        assert_eq!(sample_lod(&levels, uv, s, -1.0), sample(&levels[0], uv, s));
+        assert_eq!(sample_lod(&levels, uv, s, 2.0), sample(&levels[2], uv, s));
+        // Between two levels: their blend.
+        let (a, b) = (sample(&levels[2], uv, s), sample(&levels[3], uv, s));
+        let mid = sample_lod(&levels, uv, s, 2.25);
+        for ch in 0..4 {
+            assert!((mid[ch] - (0.75 * a[ch] + 0.25 * b[ch])).abs() < 1e-12);
+        }
+        // Past the last level: the last level; without mipmaps: level 0.
+        assert_eq!(
+            sample_lod(&levels, uv, s, 99.0),
+            sample(levels.last().unwrap(), uv, s)
+        );
+        let flat = Sampling {
+            mipmaps: false,
+            ..s
+        };
+        assert_eq!(
+            sample_lod(&levels, uv, flat, 3.0),
+            sample(&levels[0], uv, flat)
+        );
+    }
 
     #[test]
     fn checker_and_sampling_follow_the_gpu_rules() {
