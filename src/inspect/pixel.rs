@@ -286,8 +286,8 @@ pub fn render_quantities(
 
 /// The quantities at pixel `(x, y)` beside the f64 reference's.
 pub fn report_at(q: &Quantities, scene: &Scene, model: Model, x: u32, y: u32) -> PixelReport {
-    let hit = reference::trace_pixel(scene, x, y).ok().flatten();
-    let terms = hit.map(|h| reference::terms(scene, model, h.position, h.normal));
+    // The maps sampled at the pixel, as the reference image samples them.
+    let terms = reference::terms_at_pixel(scene, model, x, y).ok().flatten();
     let mut shader = Vec::new();
     for (class, site, frame) in &q.frames {
         let Some(value) = value_at(frame, x, y, site.components) else {

@@ -692,15 +692,47 @@ pub struct Terms {
     pub color: DVec3,
 }
 
-/// [`shade`], term by term, at a world-space point with unit normal `normal`.
+/// [`shade`], term by term, at a world-space point with unit normal `normal` (the material's
+/// own coefficients: see [`terms_at_pixel`] for a textured scene).
 pub fn terms(scene: &Scene, model: Model, position: DVec3, normal: DVec3) -> Terms {
     let shader = Shader::new(scene, model);
+    let k = shader.coeffs();
+    terms_with(scene, &shader, position, normal, &k)
+}
+
+/// The terms at the point pixel `(x, y)` sees, with the scene's maps sampled there as
+/// [`render_reference`] samples them (the mip level the pixel's footprint picks); `None` when
+/// the pixel misses the object.
+pub fn terms_at_pixel(
+    scene: &Scene,
+    model: Model,
+    x: u32,
+    y: u32,
+) -> Result<Option<Terms>, ReferenceError> {
+    let tracer = Tracer::new(scene)?;
+    let Some(hit) = tracer.trace(x, y) else {
+        return Ok(None);
+    };
+    let shader = Shader::new(scene, model);
+    let maps = Maps::of(scene);
+    let d = maps.mipmapped().then(|| tracer.derivatives(x, y, &hit));
+    let k = maps.at(&shader, hit.uv, d);
+    Ok(Some(terms_with(
+        scene,
+        &shader,
+        hit.position,
+        hit.normal,
+        &k,
+    )))
+}
+
+fn terms_with(scene: &Scene, shader: &Shader, position: DVec3, normal: DVec3, k: &Coeffs) -> Terms {
     let v = shader.view_dir(position, normal);
-    let ambient = shader.ka * shader.ambient;
+    let ambient = k.ka * shader.ambient;
     let mut color = ambient;
     let mut lights = Vec::new();
     for (light, src) in shader.lights.iter().zip(scene.bound_lights()) {
-        let t = shader.light_terms(light, position, normal, v, &shader.coeffs());
+        let t = shader.light_terms(light, position, normal, v, k);
         color += t.diffuse + t.specular;
         lights.push((src.kind(), t));
     }

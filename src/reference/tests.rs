@@ -426,3 +426,36 @@ fn interior_mask_drops_pixels_near_the_silhouette_only() {
     }
     assert!(inner.iter().any(|&m| m));
 }
+
+#[test]
+fn terms_at_a_pixel_sample_the_maps_as_the_image_does() {
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/roles/textured_minified");
+    let mut scene = Scene::load(dir.join("scene.toml")).expect("scene");
+    scene.render.width = 96;
+    scene.render.height = 96;
+    let img = render_reference(&scene, Model::Phong).expect("reference");
+    let mut checked = 0;
+    for (x, y) in [(48, 48), (40, 52), (55, 44), (47, 37)] {
+        let i = (y * img.width + x) as usize;
+        if !img.mask[i] {
+            continue;
+        }
+        let t = terms_at_pixel(&scene, Model::Phong, x, y)
+            .unwrap()
+            .expect("hit");
+        assert_close(t.color, DVec3::from_array(img.rgb[i]), 1e-12);
+        checked += 1;
+    }
+    assert!(checked >= 3, "the sphere is in view");
+    // The material's own Kd differs from the map's texels: the terms did read the map.
+    let plain = {
+        let hit = trace_pixel(&scene, 48, 48).unwrap().unwrap();
+        terms(&scene, Model::Phong, hit.position, hit.normal).color
+    };
+    let mapped = terms_at_pixel(&scene, Model::Phong, 48, 48)
+        .unwrap()
+        .unwrap()
+        .color;
+    assert!((plain - mapped).length() > 1e-3, "{plain} vs {mapped}");
+}
