@@ -17,6 +17,7 @@ pub mod dialect;
 pub mod front;
 pub mod grade;
 pub mod inspect;
+pub mod ir;
 pub mod layout;
 pub mod lint;
 pub mod live;

@@ -6,7 +6,7 @@
 //! naming both sides). A vertex output nobody reads is fine (GL allows it).
 
 use crate::diagnostics::{Diagnostic, Span};
-use crate::dialect::scan::Storage;
+use crate::dialect::Storage;
 use crate::front::{EntryRef, Program, Unit};
 use crate::source::{Language, Stage};
 
@@ -84,7 +84,7 @@ pub fn outputs(module: &naga::Module, ep: &naga::EntryPoint) -> Vec<Io> {
 
 /// The type as the stage's own language writes it.
 pub fn type_name(unit: &Unit, ty: naga::Handle<naga::Type>) -> String {
-    crate::reflect::type_name(&unit.module, ty, unit.language == Language::Glsl)
+    crate::ir::type_name(&unit.module, ty, unit.language == Language::Glsl)
 }
 
 /// Where a varying is declared in the user's file, and the name the user gave it.
@@ -195,7 +195,7 @@ pub fn link(program: &Program) -> Vec<Diagnostic> {
                     d = d.with_note(format!("the vertex stage writes: {}", written.join(", ")));
                 }
                 if let Some(best) =
-                    crate::reflect::did_you_mean(&in_name, written.iter().map(String::as_str))
+                    crate::diagnostics::did_you_mean(&in_name, written.iter().map(String::as_str))
                 {
                     d = d.with_help(format!("did you mean `{best}`?"));
                 }

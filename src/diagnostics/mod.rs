@@ -407,6 +407,24 @@ pub fn terminal_safe(s: &str) -> String {
     out
 }
 
+/// Edit-distance suggestion (case differences count little), for did-you-mean help.
+pub fn did_you_mean<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    let lower = name.to_ascii_lowercase();
+    candidates
+        .filter(|c| *c != name)
+        .map(|c| {
+            let d = if c.to_ascii_lowercase() == lower {
+                0
+            } else {
+                strsim::levenshtein(&lower, &c.to_ascii_lowercase()) + 1
+            };
+            (d, c)
+        })
+        .filter(|(d, c)| *d <= (c.len().max(name.len()) / 3).max(1) + 1)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -445,5 +463,12 @@ mod tests {
         assert_eq!(d0["line"], 2);
         assert_eq!(d0["column"], 3);
         assert_eq!(d0["end_column"], 4);
+    }
+
+    #[test]
+    fn did_you_mean_prefers_case_fixes() {
+        let c = ["Ka", "Kd", "Ks", "Ns"];
+        assert_eq!(did_you_mean("ks", c.iter().copied()), Some("Ks"));
+        assert_eq!(did_you_mean("zzzzzz", c.iter().copied()), None);
     }
 }

@@ -36,7 +36,7 @@ use std::ops::Range;
 
 use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 use crate::source::Stage;
-use scan::{Decl, Storage};
+use scan::Decl;
 
 /// Name of the synthesized block for loose uniforms (an identifier no course shader uses).
 pub const DEFAULT_BLOCK: &str = "_DefaultUniforms";
@@ -412,6 +412,16 @@ pub struct DefaultBlock {
     pub group: u32,
     pub binding: u32,
     pub members: Vec<DefaultMember>,
+}
+
+/// Storage of a global declaration (for a [`VaryingDecl`], `In` or `Out`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Storage {
+    Uniform,
+    In,
+    Out,
+    Buffer,
+    Other,
 }
 
 /// An `in`/`out` as declared in a GLSL file, with the location it ended up with.

@@ -5,6 +5,8 @@
 
 use std::ops::Range;
 
+use super::Storage;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TokKind {
     Ident,
@@ -101,16 +103,6 @@ pub fn lex(text: &str) -> Vec<Token> {
         }
     }
     toks
-}
-
-/// Storage of a global declaration.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Storage {
-    Uniform,
-    In,
-    Out,
-    Buffer,
-    Other,
 }
 
 /// One declared name in a declaration (`Ka`, `lights[4]`).

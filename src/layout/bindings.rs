@@ -32,11 +32,11 @@ use std::path::Path;
 use naga::Handle;
 use serde::Deserialize;
 
+use crate::diagnostics::did_you_mean;
 use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 use crate::dialect::DEFAULT_BLOCK;
 use crate::front::{Program, Unit};
-use crate::reflect::did_you_mean;
-use crate::render::Profile;
+use crate::roles::Profile;
 use crate::source::{Language, Stage};
 
 use super::ShaderBlock;
@@ -458,7 +458,7 @@ fn named_uniforms(
             _ => continue,
         }
         let named = |name: String, ty, span| {
-            let written = crate::reflect::type_name(m, ty, glsl);
+            let written = crate::ir::type_name(m, ty, glsl);
             Named {
                 ty: canonical_type(&written),
                 written,
@@ -1001,7 +1001,7 @@ fn block_mismatch(program: &Program) -> Vec<Diagnostic> {
                         .map(|m| {
                             (
                                 m.name.clone().unwrap_or_default(),
-                                crate::reflect::type_name(&u.module, m.ty, true),
+                                crate::ir::type_name(&u.module, m.ty, true),
                                 m.offset,
                             )
                         })

@@ -9,7 +9,8 @@ use super::bytes::{self, Mismatch, Verdict};
 use super::{norm, rule_word, HostField, HostKind, HostStruct, HostTy, Repr, Scalar, ShaderBlock};
 use crate::diagnostics::{Diagnostic, Span};
 use crate::front::{Program, Unit};
-use crate::reflect::{std_align, type_name, Rule};
+use crate::ir::type_name;
+use crate::reflect::{std_align, Rule};
 use crate::source::Language;
 
 /// A member of a shader struct.
@@ -1559,7 +1560,7 @@ impl Cmp<'_> {
             .filter(|(_, p)| p.is_none())
             .map(|(m, _)| m.name.as_str())
             .collect();
-        let help = match crate::reflect::did_you_mean(&f.name, unpaired.iter().copied()) {
+        let help = match crate::diagnostics::did_you_mean(&f.name, unpaired.iter().copied()) {
             Some(best) => format!("did you mean `{best}`?"),
             None => {
                 self.fix = Some(Fix::Remove {

@@ -42,7 +42,7 @@ use std::collections::HashMap;
 
 use serde::Serialize;
 
-use crate::diagnostics::{Diagnostic, SourceDb, Span};
+use crate::diagnostics::{did_you_mean, Diagnostic, SourceDb, Span};
 use crate::dialect::DEFAULT_BLOCK;
 use crate::front::Program;
 use crate::reflect::Rule;
@@ -451,7 +451,7 @@ fn no_block(name: &str, blocks: &[ShaderBlock]) -> Diagnostic {
     } else {
         d.with_note(format!("its blocks: {}", names.join(", ")))
     };
-    if let Some(best) = crate::reflect::did_you_mean(name, names.iter().map(String::as_str)) {
+    if let Some(best) = did_you_mean(name, names.iter().map(String::as_str)) {
         d = d.with_help(format!("did you mean `{best}`?"));
     }
     d
@@ -576,7 +576,7 @@ pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry
                     "layout-block",
                     format!("--map names the struct `{}`, which the Rust file does not define (or has generics)", m.rust),
                 );
-                if let Some(best) = crate::reflect::did_you_mean(&m.rust, names.iter().copied()) {
+                if let Some(best) = did_you_mean(&m.rust, names.iter().copied()) {
                     d = d.with_help(format!("did you mean `{best}`?"));
                 }
                 report.diagnostics.push(d);
@@ -747,8 +747,8 @@ pub fn unpaired(program: &Program, structs: &[HostStruct], report: &Report) -> V
             None => d.in_file(program.units[b.unit].file),
         };
         let wanted = b.var_name.clone().unwrap_or_else(|| b.type_name.clone());
-        d = match crate::reflect::did_you_mean(&b.type_name, names.iter().copied())
-            .or_else(|| crate::reflect::did_you_mean(&wanted, names.iter().copied()))
+        d = match did_you_mean(&b.type_name, names.iter().copied())
+            .or_else(|| did_you_mean(&wanted, names.iter().copied()))
         {
             Some(best) => d.with_help(format!(
                 "did you mean `{best}`? pair it with `--map {best}={}`",

@@ -182,7 +182,7 @@ fn too_many_uniform_buffers_in_a_stage() {
         sum.join(" + ")
     ));
     let shaders = Shaders::from_sources(&[("many.wgsl", &src)]).unwrap();
-    let profile = crate::render::Profile::default();
+    let profile = crate::roles::Profile::default();
     let d = binding_checks(&shaders.program, Provider::Profile(&profile));
     let over: Vec<&Diagnostic> = d.iter().filter(|d| d.code == "over-limit").collect();
     assert_eq!(over.len(), 1, "{}", shaders.render(&d));
@@ -196,7 +196,7 @@ fn a_struct_read_whole_counts_every_member() {
         @group(0) @binding(0) var<uniform> material: M;\n\
         @fragment fn fs_main() -> @location(0) vec4<f32> { let m = material; return vec4<f32>(m.a); }\n";
     let shaders = Shaders::from_sources(&[("whole.wgsl", src)]).unwrap();
-    let profile = crate::render::Profile::default();
+    let profile = crate::roles::Profile::default();
     let d = binding_checks(&shaders.program, Provider::Profile(&profile));
     assert!(
         !d.iter().any(|d| d.code == "unused-uniform"),

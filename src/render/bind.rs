@@ -675,11 +675,8 @@ pub fn bind_roles<'p>(
         ) {
             if !reported.contains(&a.path) {
                 reported.push(a.path.clone());
-                let declared = crate::reflect::type_name(
-                    &unit.module,
-                    leaf.ty,
-                    unit.language == Language::Glsl,
-                );
+                let declared =
+                    crate::ir::type_name(&unit.module, leaf.ty, unit.language == Language::Glsl);
                 let d = Diagnostic::error(
                     "uniform-type",
                     format!("uniform `{}` is `{declared}`, but it is bound to the scene's `{}`, a {expected}", a.path, q.name()),
@@ -734,7 +731,7 @@ pub fn bind_roles<'p>(
                 .iter()
                 .find(|v| {
                     v.stage == Stage::Vertex
-                        && v.storage == crate::dialect::scan::Storage::In
+                        && v.storage == crate::dialect::Storage::In
                         && v.location == io.location
                 })
                 .map(|v| v.name.clone())

@@ -26,9 +26,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use crate::diagnostics::did_you_mean;
 use crate::diagnostics::{Diagnostic, Span};
 use crate::front::Program;
-use crate::reflect::did_you_mean;
 pub use profile::{Attribute, Profile, Quantity};
 use vocabulary::{AngleUnit, Field, Guess, Kind, Matrix, Shape};
 
@@ -564,7 +564,7 @@ pub fn infer(program: &Program, profile: &Profile, options: Options) -> Roles {
     }
     let type_of = |l: &Leaf| {
         let u = &program.units[l.unit];
-        crate::reflect::type_name(&u.module, l.ty, u.language == crate::source::Language::Glsl)
+        crate::ir::type_name(&u.module, l.ty, u.language == crate::source::Language::Glsl)
     };
 
     // Pass 1: profile names, then what the words and uses say.

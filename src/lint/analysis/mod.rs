@@ -17,7 +17,7 @@ pub mod interp;
 use std::collections::{BTreeMap, BTreeSet};
 
 use crate::diagnostics::{SourceDb, Span};
-use crate::dialect::scan::Storage;
+use crate::dialect::Storage;
 use crate::front::{EntryRef, Program};
 use crate::roles::profile::{Profile, Quantity, Space};
 use crate::source::Stage;
