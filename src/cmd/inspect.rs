@@ -53,7 +53,7 @@ pub fn run(args: Args, out: Output) -> Result<u8> {
         Err(code) => return Ok(code),
     };
     if let Some(Size(x, y)) = args.pixel {
-        let model = shadecheck::sweep::model_of(&p.name);
+        let model = shadecheck::reference::Model::of_program(&p.name);
         let r = inspect::pixel::pixel_report(&db, p, &scene, &profile, model, x, y)?;
         match out.format() {
             output::Format::Json | output::Format::Sarif => out.json(&r)?,

@@ -27,7 +27,8 @@ use super::{
     GradeError, Job, OutDir, ReferenceKind, Skipped, Status, SubmissionResult, FORMAT,
 };
 use crate::diagnostics::{self, Diagnostic, SourceDb};
-use crate::render::{self, Profile, Renderer};
+use crate::render::{self, Renderer};
+use crate::roles::Profile;
 use crate::source::{self, LoadOptions};
 use crate::{check, front};
 
@@ -155,7 +156,7 @@ pub fn light_kinds(
     let mut kinds: Vec<LightKind> = bound
         .bound
         .iter()
-        .filter(|(_, q)| *q != render::Quantity::FillColor)
+        .filter(|(_, q)| *q != crate::roles::Quantity::FillColor)
         .filter_map(|(_, q)| q.light_kind().and_then(LightKind::from_word))
         .collect();
     kinds.sort();
@@ -212,7 +213,7 @@ pub fn setup(
                     Ok(Ok(s)) => s,
                     _ => unreachable!("applicable() kept only scenes that prepare"),
                 };
-                let chosen = crate::sweep::choose_converged(
+                let chosen = super::budget::choose_converged(
                     renderer,
                     &program.name,
                     &program,

@@ -56,6 +56,7 @@
 //! `timeout` and `crash`. Default thresholds and why: [`Thresholds::default`].
 
 pub mod batch;
+pub mod budget;
 pub mod diagnose;
 pub mod gradescope;
 pub mod one;
@@ -314,11 +315,11 @@ pub struct Skipped {
 
 impl Job {
     /// The binding profile the job's programs are bound with.
-    pub fn binding_profile(&self) -> Result<crate::render::Profile, GradeError> {
+    pub fn binding_profile(&self) -> Result<crate::roles::Profile, GradeError> {
         match &self.profile {
-            None => Ok(crate::render::Profile::default()),
+            None => Ok(crate::roles::Profile::default()),
             Some(text) => {
-                crate::render::Profile::from_toml_str(text).map_err(|message| GradeError::Parse {
+                crate::roles::Profile::from_toml_str(text).map_err(|message| GradeError::Parse {
                     path: PathBuf::from("job.json (profile)"),
                     message,
                 })

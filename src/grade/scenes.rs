@@ -169,7 +169,7 @@ impl LightKind {
             Light::Spot(_) => LightKind::Spot,
         }
     }
-    /// As [`crate::render::Quantity::light_kind`] names it.
+    /// As [`crate::roles::Quantity::light_kind`] names it.
     pub fn from_word(w: &str) -> Option<LightKind> {
         match w {
             "directional" => Some(LightKind::Directional),

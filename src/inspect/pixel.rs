@@ -19,7 +19,8 @@ use super::{rewrite, sites, InspectError, Site};
 use crate::diagnostics::SourceDb;
 use crate::front::Program;
 use crate::reference::{self, Model};
-use crate::render::{self, Frame, Profile, Renderer};
+use crate::render::{self, Frame, Renderer};
+use crate::roles::Profile;
 use crate::scene::Scene;
 
 /// An inspected value drawn for people.

@@ -41,8 +41,8 @@ use super::{Evidence, Finding, ProbeEvidence};
 use crate::diagnostics::{Diagnostic, Span};
 use crate::front::Program;
 use crate::reference::{self, Model};
-use crate::render::{self, Frame, Profile, Quantity, Renderer};
-use crate::roles::Roles;
+use crate::render::{self, Frame, Renderer};
+use crate::roles::{Profile, Quantity, Roles};
 use crate::scene::{DirectionalLight, Light, PointLight, Scene, SpotLight};
 
 const SIZE: u32 = 128;

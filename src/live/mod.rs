@@ -26,10 +26,11 @@ use crate::front::Program;
 use crate::inspect::{self, pixel, InspectError, Site};
 use crate::lint::{self, LintOptions};
 use crate::reference::Model;
-use crate::render::{self, Profile, Renderer};
+use crate::render::{self, Renderer};
+use crate::roles::Profile;
 use crate::scene::{Light, Scene};
 use crate::source::{self, LoadOptions};
-use crate::{check, front, sweep};
+use crate::{check, front};
 
 /// The lecture's `MoveLeft`/`MoveRight`/`MoveUp`/`MoveDown`: `position += moveSpeed * (±0.1, ...)`,
 /// with `lightMoveSpeed` 1.
@@ -388,7 +389,7 @@ impl RenderJob {
         out.split_image = match self.split {
             Split::Off => None,
             s => {
-                let model = sweep::model_of(&program.name);
+                let model = Model::of_program(&program.name);
                 let name = match (s, model) {
                     (Split::Reference, Model::Phong | Model::LearnOpenGl) => "phong",
                     (Split::Reference, Model::BlinnPhong) => "blinn_phong",
@@ -431,7 +432,7 @@ impl PixelJob {
 
     /// One pixel's report, read from `q` (no render).
     pub fn report(&self, q: &pixel::Quantities, x: u32, y: u32) -> pixel::PixelReport {
-        let model = sweep::model_of(&self.built.program.name);
+        let model = Model::of_program(&self.built.program.name);
         pixel::report_at(q, &self.scene, model, x, y)
     }
 }

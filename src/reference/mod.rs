@@ -77,6 +77,15 @@ pub enum Model {
 
 impl Model {
     pub const ALL: [Model; 2] = [Model::Phong, Model::BlinnPhong];
+
+    /// The model a program's name says: Phong unless the name says Blinn.
+    pub fn of_program(name: &str) -> Model {
+        if name.to_ascii_lowercase().contains("blinn") {
+            Model::BlinnPhong
+        } else {
+            Model::Phong
+        }
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -680,15 +689,24 @@ pub struct ErrorStats {
 /// Margin (pixels) dropped along the silhouette by [`error_stats`].
 pub const INTERIOR_MARGIN: u32 = 2;
 
-/// Compares a rendered frame (float target, coverage from depth) with the f64 reference of the
-/// same scene.
+/// A rendered image as [`error_stats`] reads it: linear float pixels and which pixels the object
+/// covers (a GPU render's frame is one: float target, coverage from depth).
+pub trait LinearImage {
+    /// Linear RGBA per pixel as the shader wrote it (unclamped), row 0 at the top.
+    fn linear_rgba(&self) -> &[[f32; 4]];
+    /// Per pixel, whether the object covers it.
+    fn coverage(&self) -> Vec<bool>;
+}
+
+/// Compares a rendered image (float pixels and coverage) with the f64 reference of the same
+/// scene.
 pub fn error_stats(
-    frame: &crate::render::Frame,
+    frame: &impl LinearImage,
     scene: &Scene,
     model: Model,
 ) -> Result<ErrorStats, ReferenceError> {
     let reference = render_reference(scene, model)?;
-    let covered = frame.coverage_mask();
+    let covered = frame.coverage();
     let interior = reference.interior_mask(INTERIOR_MARGIN);
     let coverage_mismatch = covered
         .iter()
@@ -696,7 +714,7 @@ pub fn error_stats(
         .filter(|(a, b)| a != b)
         .count();
     let mut diffs: Vec<f64> = Vec::new();
-    for (i, px) in frame.rgba.iter().enumerate() {
+    for (i, px) in frame.linear_rgba().iter().enumerate() {
         if !(interior[i] && covered[i]) {
             continue;
         }

@@ -63,6 +63,15 @@ pub struct Frame {
     pub draw_time: Duration,
 }
 
+impl crate::reference::LinearImage for Frame {
+    fn linear_rgba(&self) -> &[[f32; 4]] {
+        &self.rgba
+    }
+    fn coverage(&self) -> Vec<bool> {
+        self.coverage_mask()
+    }
+}
+
 impl Frame {
     /// Pixels the object covers (depth test passed somewhere).
     pub fn coverage_mask(&self) -> Vec<bool> {

@@ -11,7 +11,8 @@ pub mod gpu;
 pub mod nan;
 pub mod report;
 
-pub use crate::roles::profile::{self, Profile, Quantity};
+// The binding profile lives in `roles`; these paths are the ones the tests and users name.
+pub use crate::roles::profile::{Profile, Quantity};
 pub use bind::{bind, bind_roles, Bound};
 pub use gpu::{AdapterInfo, Frame, RenderError, Renderer};
 pub use report::RenderReport;

@@ -157,6 +157,18 @@ pub mod defaults {
     pub const MAX_LIGHTS: usize = 64;
 }
 
+/// Sphere tessellations tried by the error budget and swept by `sweep`, coarse to fine (slices x
+/// stacks).
+pub const TESSELLATIONS: &[(u32, u32)] = &[
+    (8, 4),
+    (16, 8),
+    (32, 16),
+    (32, 32),
+    (64, 32),
+    (128, 64),
+    (256, 128),
+];
+
 /// A fully resolved scene: one object, its material, the lights, a camera and a framebuffer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {

@@ -18,20 +18,12 @@ use crate::compare::{self, CompareOptions};
 use crate::diagnostics::Diagnostic;
 use crate::front::Program;
 use crate::reference::{self, Model};
-use crate::render::{self, Profile, RenderError, Renderer};
+use crate::render::{self, RenderError, Renderer};
+use crate::roles::Profile;
 use crate::scene::Scene;
 use crate::source::Stage;
 
-/// Sphere tessellations swept by default, coarse to fine (slices x stacks).
-pub const TESSELLATIONS: &[(u32, u32)] = &[
-    (8, 4),
-    (16, 8),
-    (32, 16),
-    (32, 32),
-    (64, 32),
-    (128, 64),
-    (256, 128),
-];
+pub use crate::scene::TESSELLATIONS;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -72,15 +64,6 @@ pub enum SweepError {
     Compare(#[from] compare::CompareError),
     #[error("cannot write {path}: {message}")]
     Write { path: String, message: String },
-}
-
-/// Phong unless the program's name says Blinn.
-pub fn model_of(name: &str) -> Model {
-    if name.to_ascii_lowercase().contains("blinn") {
-        Model::BlinnPhong
-    } else {
-        Model::Phong
-    }
 }
 
 /// Gouraud when the fragment stage reads no uniform (it only interpolates a colour).
@@ -189,7 +172,7 @@ fn measure(
     };
     Ok(Sample {
         program: name.to_string(),
-        model: model_of(name),
+        model: Model::of_program(name),
         shading: shading_of(program),
         slices,
         stacks,
@@ -220,7 +203,7 @@ pub fn sweep(
         sized.render.height = h;
         let mut truths: Vec<(Model, Truth)> = Vec::new();
         for (name, program) in programs {
-            let model = model_of(name);
+            let model = Model::of_program(name);
             if !truths.iter().any(|(m, _)| *m == model) {
                 truths.push((model, truth(&sized, model)?));
             }
@@ -249,7 +232,7 @@ pub fn choose_tessellation(
     budget: f64,
 ) -> Result<(Option<Sample>, Vec<Sample>), SweepError> {
     let renderer = Renderer::shared()?;
-    let truth = truth(scene, model_of(name))?;
+    let truth = truth(scene, Model::of_program(name))?;
     let mut tried = Vec::new();
     for &(slices, stacks) in TESSELLATIONS {
         let mut s = scene.clone();
@@ -309,63 +292,6 @@ pub fn apply_error_budget(
             ))
         }
     })
-}
-
-/// One tessellation tried by [`choose_converged`]: its mean FLIP against the finest.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Trial {
-    pub slices: u32,
-    pub stacks: u32,
-    pub mean_flip: f64,
-}
-
-/// The error-budget question when the program itself is the truth (grading: the reference
-/// program defines what is right, whatever its model or light kinds): the coarsest of
-/// [`TESSELLATIONS`] whose render is within `budget` mean FLIP of the same program drawn on the
-/// finest one. The finest is returned when nothing coarser meets the budget; a scene whose
-/// object is not a sphere keeps its mesh (`None`).
-pub fn choose_converged(
-    renderer: &Renderer,
-    name: &str,
-    program: &Program,
-    scene: &Scene,
-    budget: f64,
-) -> Result<Option<(Trial, Vec<Trial>)>, SweepError> {
-    if !matches!(scene.object.mesh, crate::scene::MeshSource::Sphere { .. }) {
-        return Ok(None);
-    }
-    let draw = |slices: u32, stacks: u32| -> Result<image::RgbImage, SweepError> {
-        let mut s = scene.clone();
-        s.set_sphere(slices, stacks);
-        let bound =
-            render::bind(program, &s, &Profile::default()).map_err(|d| SweepError::Bind {
-                program: name.to_string(),
-                message: render::bind::messages(&d),
-            })?;
-        Ok(to_rgb(renderer.render(&bound, &s)?.to_rgba8()))
-    };
-    let &(fs, fk) = TESSELLATIONS.last().expect("a tessellation");
-    let finest = draw(fs, fk)?;
-    let mut tried = Vec::new();
-    for &(slices, stacks) in &TESSELLATIONS[..TESSELLATIONS.len() - 1] {
-        let c = compare::compare(&finest, &draw(slices, stacks)?, &CompareOptions::default())?;
-        let t = Trial {
-            slices,
-            stacks,
-            mean_flip: c.metrics.mean_flip,
-        };
-        tried.push(t);
-        if t.mean_flip <= budget {
-            return Ok(Some((t, tried)));
-        }
-    }
-    let t = Trial {
-        slices: fs,
-        stacks: fk,
-        mean_flip: 0.0,
-    };
-    tried.push(t);
-    Ok(Some((t, tried)))
 }
 
 /// Indices of the samples no other sample beats in both time and mean FLIP.
