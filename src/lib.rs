@@ -5,6 +5,9 @@
 //! to the student's files) -> `check`, `reflect`, `transpile`, `render`, `layout` (host structs
 //! and bindings against the program).
 //! The library never prints; findings are `diagnostics::Diagnostic` values.
+//! ARCHITECTURE.md at the repository root has the modules in pipeline order (each uses only those
+//! before it, checked by `tests/architecture.rs`) and where a new lint, scene field, role or command
+//! goes.
 #![warn(clippy::print_stdout, clippy::print_stderr)]
 // Diagnostics are this crate's error values: rich by design and only built on the cold path.
 #![allow(clippy::result_large_err)]
