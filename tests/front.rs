@@ -273,3 +273,61 @@ fn transpile_cli_writes_a_directory() {
     let o = common::run(&["transpile", "fixtures/programs/gouraud_demo", "--to", "spv"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// Pre-2022 WGSL that needs more than GLSL 330 (storage buffers, compute), kept out of
+/// `fixtures/programs/` for that: `check` reads it with a `wgsl-old-syntax` warning (and a
+/// `wgsl-stride` one where a dropped `[[stride(N)]]` differs from current WGSL's stride),
+/// `transpile --to wgsl` writes the file in current WGSL, and that output parses and validates
+/// again without any finding and goes to SPIR-V that spirv-val accepts.
+#[test]
+fn pre_2022_wgsl_is_read_and_rewritten() {
+    for name in ["compute", "shadow"] {
+        let rel = format!("fixtures/wgsl2021/{name}");
+        let mut text = common::transcript(&["check", &rel]);
+        text.push('\n');
+        text.push_str(&common::transcript(&["transpile", &rel, "--to", "wgsl"]));
+        settings().bind(|| insta::assert_snapshot!(format!("wgsl2021@{name}"), text));
+
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(&rel);
+        let (db, program, diags) = build(&[dir.as_path()]);
+        assert!(
+            diags.iter().any(|d| d.code == "wgsl-old-syntax")
+                && !diags.iter().any(|d| d.is_error()),
+            "{name}: {diags:?}"
+        );
+        let program = program.unwrap();
+        let scratch = common::scratch_dir(&format!("wgsl2021-{name}"));
+        let wgsl = transpile::transpile(&db, &program, Target::Wgsl).unwrap();
+        let files = write_all(&scratch, &wgsl);
+        let refs: Vec<&Path> = files.iter().map(|p| p.as_path()).collect();
+        let (db2, again, diags) = build(&refs);
+        assert!(
+            again.is_some() && diags.is_empty(),
+            "{name}: the rewritten WGSL does not validate cleanly: {diags:?}"
+        );
+        // The same entry points, in both.
+        let names = |p: &front::Program| -> Vec<String> {
+            p.entry_points()
+                .into_iter()
+                .map(|e| p.entry_point(e).name.clone())
+                .collect()
+        };
+        let again = again.unwrap();
+        assert_eq!(names(&program), names(&again), "{name}");
+        let spv_dir = scratch.join("spv");
+        std::fs::create_dir_all(&spv_dir).unwrap();
+        let spv = transpile::transpile(&db2, &again, Target::SpirV { flip_y: false }).unwrap();
+        for f in write_all(&spv_dir, &spv) {
+            let o = common::oracle(
+                "spirv-val",
+                &["--target-env", "vulkan1.0", f.to_str().unwrap()],
+            );
+            assert!(
+                o.status.success(),
+                "{name}: spirv-val rejects {}: {}",
+                f.display(),
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+    }
+}

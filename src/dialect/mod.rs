@@ -30,6 +30,7 @@
 
 pub mod consts;
 pub mod scan;
+pub mod wgsl;
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::ops::Range;

@@ -1,7 +1,9 @@
 //! Parsing and validation: source files in, a validated [`Program`] out.
 //!
 //! In: a [`source::Program`] (files in a [`SourceDb`]). GLSL goes through the [`dialect`] pass
-//! first; WGSL and SPIR-V go to naga as they are. Out: a [`Program`] of [`Unit`]s, each a
+//! first; WGSL and SPIR-V go to naga as they are, except a WGSL file naga refuses that has
+//! pre-2022 spellings (`[[group(0), binding(0)]]`): it is read rewritten by [`dialect::wgsl`], with
+//! a `wgsl-old-syntax` warning. Out: a [`Program`] of [`Unit`]s, each a
 //! `naga::Module` with the `ModuleInfo` from naga's validator (all validation flags), and the span
 //! map back to the user's file; or the diagnostics explaining why not. A [`Program`] exists only
 //! when every unit parsed and validated, so later stages (check, reflect, transpile, render) can
@@ -22,9 +24,12 @@ pub struct Unit {
     pub flavor: Option<Flavor>,
     pub module: naga::Module,
     pub info: naga::valid::ModuleInfo,
-    /// The text naga parsed (the rewritten GLSL, or the WGSL as read).
+    /// The text naga parsed (the rewritten GLSL, the WGSL as read, or pre-2022 WGSL rewritten).
     pub text: String,
     pub map: SpanMap,
+    /// A pre-2022 WGSL file read through [`dialect::wgsl::upgrade`]: [`Unit::text`] is the file
+    /// in current WGSL.
+    pub upgraded: bool,
 }
 
 impl Unit {
@@ -551,8 +556,9 @@ fn wgsl_code(message: &str) -> &'static str {
     }
 }
 
-fn parse_wgsl(file: FileId, text: &str) -> Result<naga::Module, Vec<Diagnostic>> {
+fn parse_wgsl(file: FileId, text: &str, map: &SpanMap) -> Result<naga::Module, Vec<Diagnostic>> {
     let result = crate::diagnostics::panics::catch(|| naga::front::wgsl::parse_str(text));
+    let at = |r: std::ops::Range<usize>| map.map(r).unwrap_or_else(|| Span::new(file, 0..0));
     match result {
         Ok(Ok(m)) => Ok(m),
         Ok(Err(e)) => {
@@ -561,10 +567,10 @@ fn parse_wgsl(file: FileId, text: &str) -> Result<naga::Module, Vec<Diagnostic>>
             match labels.next() {
                 Some((sp, label)) => {
                     let r = sp.to_range().unwrap_or(0..0);
-                    d = d.with_span(Span::new(file, r), label);
+                    d = d.with_span(at(r), label);
                     for (sp, label) in labels {
                         if let Some(r) = sp.to_range() {
-                            d = d.with_label(Span::new(file, r), label);
+                            d = d.with_label(at(r), label);
                         }
                     }
                 }
@@ -629,6 +635,7 @@ pub fn build(db: &SourceDb, src: &source::Program) -> (Option<Program>, Vec<Diag
                 info,
                 text: rw.text.clone(),
                 map: rw.map.clone(),
+                upgraded: false,
             }),
             Err(d) => {
                 failed = true;
@@ -637,18 +644,35 @@ pub fn build(db: &SourceDb, src: &source::Program) -> (Option<Program>, Vec<Diag
         }
     }
     for f in &src.files {
-        let (parsed, text) = match f.language {
+        let (parsed, text, map, upgraded) = match f.language {
             Language::Glsl => continue,
             Language::Wgsl => {
                 let text = db.text(f.id).to_string();
-                (parse_wgsl(f.id, &text), text)
+                let map = SpanMap::identity(f.id, text.len());
+                match parse_wgsl(f.id, &text, &map) {
+                    Ok(m) => (Ok(m), text, map, false),
+                    // Pre-2022 WGSL: read it rewritten, with a warning, so the program checks.
+                    Err(d) => match dialect::wgsl::upgrade(db, f.id) {
+                        Some(up) => {
+                            diags.push(up.diagnostic.clone());
+                            let parsed = parse_wgsl(f.id, &up.text, &up.map).map_err(|ds| {
+                                let explain = |d| dialect::wgsl::explain(db, &up, d);
+                                ds.into_iter().map(explain).collect::<Vec<_>>()
+                            });
+                            if let Ok(m) = &parsed {
+                                diags.extend(dialect::wgsl::stride_checks(m, &up.strides));
+                            }
+                            (parsed, up.text, up.map, true)
+                        }
+                        None => (Err(d), text, map, false),
+                    },
+                }
             }
-            Language::SpirV => (
-                parse_spirv(f.id, f.binary.as_deref().unwrap_or_default()),
-                String::new(),
-            ),
+            Language::SpirV => {
+                let parsed = parse_spirv(f.id, f.binary.as_deref().unwrap_or_default());
+                (parsed, String::new(), SpanMap::identity(f.id, 0), false)
+            }
         };
-        let map = SpanMap::identity(f.id, text.len());
         match parsed.and_then(|m| validate_unit(f.id, &m, &map).map(|i| (m, i))) {
             Ok((module, info)) => units.push(Unit {
                 file: f.id,
@@ -658,6 +682,7 @@ pub fn build(db: &SourceDb, src: &source::Program) -> (Option<Program>, Vec<Diag
                 info,
                 text,
                 map,
+                upgraded,
             }),
             Err(d) => {
                 failed = true;

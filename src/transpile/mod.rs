@@ -2,7 +2,8 @@
 //!
 //! In: a [`front::Program`] and a [`Target`]. Out: [`Output`]s, text or SPIR-V words, named after
 //! the source file and stage. Rules:
-//! - WGSL: one module per source unit, all of its entry points;
+//! - WGSL: one module per source unit, all of its entry points; a pre-2022 WGSL file is written as
+//!   the front end rewrote it (its own text in current WGSL, comments kept), not regenerated;
 //! - GLSL: one file per entry point (`.vert`/`.frag`/`.comp`), version 330, 450 or 300 es;
 //! - SPIR-V: one module per unit for Vulkan 1.0. naga's SPIR-V writer can flip `gl_Position.y`
 //!   for Vulkan's y-down clip space; wgpu does not flip it back, so the default target is wgpu
@@ -99,6 +100,11 @@ pub fn transpile(
     for unit in &program.units {
         let stem = stem(db, unit.file);
         match target {
+            Target::Wgsl if unit.upgraded => out.push(Output {
+                file_name: format!("{stem}{}.wgsl", unit_stage_suffix(unit)),
+                stage: single_stage(unit),
+                content: Content::Text(unit.text.clone()),
+            }),
             Target::Wgsl => {
                 let mut text = String::new();
                 let mut w = naga::back::wgsl::Writer::new(
