@@ -331,3 +331,29 @@ fn pre_2022_wgsl_is_read_and_rewritten() {
         }
     }
 }
+
+/// A WGSL file with several pipelines (a shadow pass's vertex-only `vs_bake`, a forward pass,
+/// a sky pass whose entry points pair by their varyings): binding and varying checks are per
+/// pipeline, so resources of two pipelines on one binding and varyings of two pipelines are no
+/// finding, while a real mismatch and a real collision inside one pipeline are. Kept out of
+/// `fixtures/programs/`, whose GLSL round trip reads all of a program's files as one pipeline.
+#[test]
+fn binding_and_varying_checks_are_per_pipeline() {
+    for (name, collisions, mismatches) in [("separate", 0, 0), ("mismatch", 1, 1)] {
+        let rel = format!("fixtures/pipelines/{name}");
+        let text = common::transcript(&["check", &rel]);
+        settings().bind(|| insta::assert_snapshot!(format!("pipelines@{name}"), text));
+        let out = common::run(&["check", "--format", "json", &rel]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("valid JSON");
+        let count = |code: &str| {
+            v["diagnostics"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|d| d["code"] == code)
+                .count()
+        };
+        assert_eq!(count("binding-collision"), collisions, "{name}: {v}");
+        assert_eq!(count("varying-mismatch"), mismatches, "{name}: {v}");
+    }
+}

@@ -4,6 +4,15 @@
 //! creation refuses): every fragment input at a location must be written by a vertex output at
 //! that location, with the same type and the same interpolation and sampling (`varying-mismatch`,
 //! naming both sides). A vertex output nobody reads is fine (GL allows it).
+//!
+//! Stages are linked per pipeline ([`pipelines`]), not across every entry point of a file: a WGSL
+//! file can hold several (a shadow pass's vertex-only `vs_bake` next to the forward pass's
+//! `vs_main`/`fs_main`). A fragment entry point pairs with the one vertex entry point when there is
+//! one; else with those whose names match its own once the stage word is taken off
+//! (`vs_main`/`fs_main`, `vert_sky`/`frag_sky`, `mainVS`/`mainFS`); else with those whose outputs
+//! feed every input it reads (same location and type); else with the one that feeds the most of
+//! them, so a real mismatch is still reported, naming the pair. An entry point that pairs with
+//! none is a pipeline of its own, as is each compute entry point.
 
 use crate::diagnostics::{Diagnostic, Span};
 use crate::dialect::scan::Storage;
@@ -18,6 +27,8 @@ pub struct Io {
     pub ty: naga::Handle<naga::Type>,
     pub interpolation: Option<naga::Interpolation>,
     pub sampling: Option<naga::Sampling>,
+    /// The struct it is a member of, if it is one.
+    pub owner: Option<naga::Handle<naga::Type>>,
 }
 
 fn push_binding(
@@ -25,6 +36,7 @@ fn push_binding(
     name: Option<&String>,
     ty: naga::Handle<naga::Type>,
     binding: &naga::Binding,
+    owner: Option<naga::Handle<naga::Type>>,
 ) {
     if let naga::Binding::Location {
         location,
@@ -39,6 +51,7 @@ fn push_binding(
             ty,
             interpolation: *interpolation,
             sampling: *sampling,
+            owner,
         });
     }
 }
@@ -51,12 +64,12 @@ fn flatten(
     out: &mut Vec<Io>,
 ) {
     match binding {
-        Some(b) => push_binding(out, name, ty, b),
+        Some(b) => push_binding(out, name, ty, b, None),
         None => {
             if let naga::TypeInner::Struct { members, .. } = &module.types[ty].inner {
                 for m in members {
                     if let Some(b) = &m.binding {
-                        push_binding(out, m.name.as_ref(), m.ty, b);
+                        push_binding(out, m.name.as_ref(), m.ty, b, Some(ty));
                     }
                 }
             }
@@ -100,11 +113,42 @@ fn locate(program: &Program, e: EntryRef, storage: Storage, io: &Io) -> (String,
         }
     }
     let needle = format!("@location({})", io.location);
-    let span = unit
+    // Where to look: the struct it is a member of, or the entry point's own signature.
+    let range = match io.owner {
+        Some(ty) => unit.module.types.get_span(ty).to_range(),
+        None => signature(&unit.text, &program.entry_point(e).name),
+    }
+    .unwrap_or(0..unit.text.len());
+    let found = unit
         .text
-        .find(&needle)
-        .and_then(|at| unit.map.map(at..at + needle.len()));
+        .get(range.clone())
+        .and_then(|t| t.find(&needle))
+        .map(|at| range.start + at)
+        .or_else(|| unit.text.find(&needle));
+    // In rewritten pre-2022 WGSL the `@` is synthesized: point at what the user wrote after it.
+    let span = found.and_then(|at| {
+        let s = unit.map.map(at..at + needle.len())?;
+        if s.range.is_empty() {
+            unit.map.map(at + 1..at + needle.len())
+        } else {
+            Some(s)
+        }
+    });
     (io.name.clone(), span)
+}
+
+/// The byte range of WGSL function `name`'s signature (`fn name(...) -> ...`, up to its `{`).
+fn signature(text: &str, name: &str) -> Option<std::ops::Range<usize>> {
+    let ident = |c: char| c.is_alphanumeric() || c == '_';
+    text.match_indices(name).find_map(|(at, _)| {
+        let before = text[..at].trim_end();
+        let after = text[at + name.len()..].trim_start();
+        let is_fn = before.ends_with("fn")
+            && !before[..before.len() - 2].ends_with(ident)
+            && before.len() < at
+            && after.starts_with('(');
+        is_fn.then(|| at..text[at..].find('{').map_or(text.len(), |e| at + e))
+    })
 }
 
 fn interp_word(i: Option<naga::Interpolation>, s: Option<naga::Sampling>) -> String {
@@ -152,18 +196,193 @@ fn attach(d: Diagnostic, span: Option<Span>, msg: String, fallback_file: usize) 
     }
 }
 
-/// Checks every fragment entry point against the program's (first) vertex entry point.
+/// Why a pipeline's entry points were put together.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pairing {
+    /// The program has one vertex entry point.
+    Only,
+    /// The names match but for the stage word (`vs_main`, `fs_main`).
+    Name,
+    /// The vertex outputs feed every fragment input.
+    Interface,
+    /// No vertex entry point feeds every input: the one that feeds the most.
+    Closest,
+    /// An entry point that pairs with no other (a vertex-only pass, a compute shader).
+    Alone,
+}
+
+/// Entry points that run together in one pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Pipeline {
+    pub vertex: Option<EntryRef>,
+    pub fragment: Option<EntryRef>,
+    pub compute: Option<EntryRef>,
+    pub pairing: Pairing,
+}
+
+impl Pipeline {
+    fn alone(e: EntryRef) -> Self {
+        let mut p = Pipeline {
+            vertex: None,
+            fragment: None,
+            compute: None,
+            pairing: Pairing::Alone,
+        };
+        match e.stage {
+            Stage::Vertex => p.vertex = Some(e),
+            Stage::Fragment => p.fragment = Some(e),
+            Stage::Compute => p.compute = Some(e),
+        }
+        p
+    }
+
+    /// Its entry points.
+    pub fn entries(&self) -> impl Iterator<Item = EntryRef> {
+        [self.vertex, self.fragment, self.compute]
+            .into_iter()
+            .flatten()
+    }
+}
+
+/// An entry point's name without its stage word, lower case: `vs_main`, `mainVS` and `vert_main`
+/// give `main`.
+fn name_stem(name: &str, stage: Stage) -> String {
+    let words: &[&str] = match stage {
+        Stage::Vertex => &["vertex", "vert", "vs", "v"],
+        Stage::Fragment => &["fragment", "frag", "fs", "ps", "f"],
+        Stage::Compute => &["compute", "cs"],
+    };
+    let lower = name.to_ascii_lowercase();
+    for w in words {
+        if let Some(rest) = lower.strip_prefix(w) {
+            // `vs_main`, or `vsMain` (a capital after the word).
+            let camel = name[w.len()..].starts_with(|c: char| c.is_ascii_uppercase());
+            if rest.starts_with('_') || (camel && w.len() > 1) {
+                return rest.trim_start_matches('_').to_string();
+            }
+        }
+        if let Some(rest) = lower.strip_suffix(w) {
+            let camel = name[rest.len()..].starts_with(|c: char| c.is_ascii_uppercase());
+            if rest.ends_with('_') || (camel && w.len() > 1) {
+                return rest.trim_end_matches('_').to_string();
+            }
+        }
+    }
+    lower
+}
+
+/// How many of the fragment entry point's inputs the vertex entry point writes at the same
+/// location with the same type, and whether that is all of them.
+fn feeds(program: &Program, vs: EntryRef, fs: EntryRef) -> (usize, bool) {
+    let (vu, fu) = (&program.units[vs.unit], &program.units[fs.unit]);
+    let out = outputs(&vu.module, program.entry_point(vs));
+    let ins = inputs(&fu.module, program.entry_point(fs));
+    let fed = ins
+        .iter()
+        .filter(|i| {
+            out.iter()
+                .any(|o| o.location == i.location && same_type(vu, o.ty, fu, i.ty))
+        })
+        .count();
+    (fed, fed == ins.len())
+}
+
+/// The program's pipelines (see the module doc): each fragment entry point with the vertex
+/// entry points it pairs with, then the vertex entry points no fragment took, then each compute
+/// entry point.
+pub fn pipelines(program: &Program) -> Vec<Pipeline> {
+    let eps = program.entry_points();
+    let of = |s: Stage| eps.iter().copied().filter(move |e| e.stage == s);
+    let vs: Vec<EntryRef> = of(Stage::Vertex).collect();
+    let name = |e: EntryRef| name_stem(&program.entry_point(e).name, e.stage);
+    let mut out = Vec::new();
+    let mut taken = Vec::new();
+    for fs in of(Stage::Fragment) {
+        let (pairing, with): (Pairing, Vec<EntryRef>) = if vs.len() == 1 {
+            (Pairing::Only, vs.clone())
+        } else if vs.is_empty() {
+            (Pairing::Alone, Vec::new())
+        } else {
+            let stem = name(fs);
+            let by_name: Vec<_> = vs.iter().copied().filter(|v| name(*v) == stem).collect();
+            let fit: Vec<_> = vs
+                .iter()
+                .copied()
+                .filter(|v| feeds(program, *v, fs).1)
+                .collect();
+            if !by_name.is_empty() {
+                (Pairing::Name, by_name)
+            } else if !fit.is_empty() {
+                (Pairing::Interface, fit)
+            } else {
+                // The first of those that feed the most inputs.
+                let best = vs
+                    .iter()
+                    .copied()
+                    .rev()
+                    .max_by_key(|v| feeds(program, *v, fs).0);
+                (Pairing::Closest, best.into_iter().collect())
+            }
+        };
+        if with.is_empty() {
+            out.push(Pipeline::alone(fs));
+        }
+        for v in with {
+            taken.push(v);
+            out.push(Pipeline {
+                vertex: Some(v),
+                fragment: Some(fs),
+                compute: None,
+                pairing,
+            });
+        }
+    }
+    for v in vs.iter().filter(|v| !taken.contains(v)) {
+        out.push(Pipeline::alone(*v));
+    }
+    out.extend(of(Stage::Compute).map(Pipeline::alone));
+    out
+}
+
+/// Checks each fragment entry point against the vertex entry point of its pipeline.
 pub fn link(program: &Program) -> Vec<Diagnostic> {
     let mut diags = Vec::new();
-    let Some(vs) = program.entry(Stage::Vertex) else {
-        return diags;
-    };
+    let several = program
+        .entry_points()
+        .iter()
+        .filter(|e| e.stage == Stage::Vertex)
+        .count()
+        > 1;
+    for p in pipelines(program) {
+        let (Some(vs), Some(fs)) = (p.vertex, p.fragment) else {
+            continue;
+        };
+        let mut found = link_pair(program, vs, fs);
+        if several {
+            let why = match p.pairing {
+                Pairing::Name => "their names match",
+                Pairing::Interface => "its outputs feed every input",
+                _ => "no vertex entry point feeds every input and this one feeds the most",
+            };
+            let note = format!(
+                "checked in the pipeline of vertex entry point `{}` and fragment entry point `{}` ({why})",
+                program.entry_point(vs).name,
+                program.entry_point(fs).name
+            );
+            for d in &mut found {
+                d.notes.push(note.clone());
+            }
+        }
+        diags.extend(found);
+    }
+    diags
+}
+
+/// The fragment entry point's inputs against the vertex entry point's outputs.
+fn link_pair(program: &Program, vs: EntryRef, fs: EntryRef) -> Vec<Diagnostic> {
+    let mut diags = Vec::new();
     let vs_unit = &program.units[vs.unit];
     let vs_out = outputs(&vs_unit.module, program.entry_point(vs));
-    for fs in program
-        .entry_points()
-        .into_iter()
-        .filter(|e| e.stage == Stage::Fragment)
     {
         let fs_unit = &program.units[fs.unit];
         for input in inputs(&fs_unit.module, program.entry_point(fs)) {

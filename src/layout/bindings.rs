@@ -17,7 +17,10 @@
 //! - `uniform-type-mismatch`: a block declared with other members in another stage, or a
 //!   uniform whose type differs from the manifest's (loose GL uniforms across stages are checked
 //!   by the dialect pass already).
-//! - `binding-collision`: two resources on one group and binding.
+//! - `binding-collision`: two resources on one group and binding used in one pipeline (entry
+//!   points paired as [`check::pipelines`](crate::check::pipelines) pairs them): a shadow pass's
+//!   `vs_bake` and the forward pass's `vs_main`/`fs_main` can each put their own buffer at group 0,
+//!   binding 0. A resource no entry point uses collides with any other on its binding.
 //! - `over-limit`: over `wgpu::Limits::default()` (a uniform buffer over 64 KiB, more bind groups,
 //!   bindings or buffers per stage than a default device allows).
 //!
@@ -34,7 +37,7 @@ use serde::Deserialize;
 
 use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 use crate::dialect::DEFAULT_BLOCK;
-use crate::front::{Program, Unit};
+use crate::front::{EntryRef, Program, Unit};
 use crate::reflect::did_you_mean;
 use crate::render::Profile;
 use crate::source::{Language, Stage};
@@ -218,6 +221,8 @@ struct Resource {
     span: Option<Span>,
     /// Stages whose entry points use it.
     stages: Vec<Stage>,
+    /// The entry points that use it.
+    entries: Vec<EntryRef>,
     default_block: bool,
     /// A uniform or storage block with members (GLSL block, WGSL struct variable).
     block: bool,
@@ -268,13 +273,25 @@ fn resources(program: &Program) -> Vec<Resource> {
             } else {
                 g.name.clone().unwrap_or_else(|| type_name.clone())
             };
-            let stages: Vec<Stage> = m
+            let entries: Vec<EntryRef> = m
                 .entry_points
                 .iter()
                 .enumerate()
                 .filter(|(i, _)| !unit.info.get_entry_point(*i)[h].is_empty())
-                .filter_map(|(_, ep)| Stage::from_naga(ep.stage))
+                .filter_map(|(index, ep)| {
+                    Stage::from_naga(ep.stage).map(|stage| EntryRef {
+                        unit: ui,
+                        index,
+                        stage,
+                    })
+                })
                 .collect();
+            let mut stages: Vec<Stage> = Vec::new();
+            for e in &entries {
+                if !stages.contains(&e.stage) {
+                    stages.push(e.stage);
+                }
+            }
             let span = if default_block {
                 program
                     .default_block
@@ -303,6 +320,7 @@ fn resources(program: &Program) -> Vec<Resource> {
                         r.stages.push(s);
                     }
                 }
+                r.entries.extend(entries);
                 continue;
             }
             out.push(Resource {
@@ -315,6 +333,7 @@ fn resources(program: &Program) -> Vec<Resource> {
                 size,
                 span,
                 stages,
+                entries,
                 default_block,
                 block,
             });
@@ -815,12 +834,23 @@ fn unused(program: &Program, res: &[Resource]) -> (Vec<Diagnostic>, HashSet<Stri
     (diags, unread)
 }
 
+/// Whether two resources meet in one pipeline (or one of them is used by none).
+fn meet(pipelines: &[crate::check::Pipeline], a: &Resource, b: &Resource) -> bool {
+    if a.entries.is_empty() || b.entries.is_empty() {
+        return true;
+    }
+    pipelines.iter().any(|p| {
+        p.entries().any(|e| a.entries.contains(&e)) && p.entries().any(|e| b.entries.contains(&e))
+    })
+}
+
 fn collisions(program: &Program, res: &[Resource]) -> Vec<Diagnostic> {
     let mut diags = Vec::new();
+    let pipelines = crate::check::pipelines(program);
     for (i, b) in res.iter().enumerate() {
         let Some(a) = res[..i]
             .iter()
-            .find(|a| a.group == b.group && a.binding == b.binding)
+            .find(|a| a.group == b.group && a.binding == b.binding && meet(&pipelines, a, b))
         else {
             continue;
         };

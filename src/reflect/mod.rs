@@ -314,13 +314,21 @@ fn interp(i: Option<naga::Interpolation>, s: Option<naga::Sampling>) -> String {
     }
 }
 
-/// The stages a unit's entry points are.
+/// The stages a unit's entry points are, each once (a file with two vertex entry points lists
+/// `vertex` once).
 fn unit_stages(unit: &crate::front::Unit) -> Vec<Stage> {
-    unit.module
+    let mut out = Vec::new();
+    for s in unit
+        .module
         .entry_points
         .iter()
         .filter_map(|e| Stage::from_naga(e.stage))
-        .collect()
+    {
+        if !out.contains(&s) {
+            out.push(s);
+        }
+    }
+    out
 }
 
 /// Reflects a validated program.
