@@ -460,3 +460,33 @@ fn link_pair(program: &Program, vs: EntryRef, fs: EntryRef) -> Vec<Diagnostic> {
     }
     diags
 }
+
+#[cfg(test)]
+mod tests {
+    use super::name_stem;
+    use crate::source::Stage;
+
+    #[test]
+    fn stage_words_come_off_entry_point_names() {
+        for (v, f) in [
+            ("vs_main", "fs_main"),
+            ("vert_sky", "frag_sky"),
+            ("mainVS", "mainFS"),
+            ("vsMain", "fsMain"),
+            ("shadow_vertex", "shadow_fragment"),
+        ] {
+            assert_eq!(
+                name_stem(v, Stage::Vertex),
+                name_stem(f, Stage::Fragment),
+                "{v} / {f}"
+            );
+        }
+        // A stage word inside a name stays; so does a name that is only the word.
+        assert_eq!(name_stem("canvas", Stage::Vertex), "canvas");
+        assert_ne!(
+            name_stem("vs_bake", Stage::Vertex),
+            name_stem("fs_main", Stage::Fragment)
+        );
+        assert_eq!(name_stem("vertex", Stage::Vertex), "vertex");
+    }
+}

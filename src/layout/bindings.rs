@@ -20,7 +20,7 @@
 //! - `binding-collision`: two resources on one group and binding used in one pipeline (entry
 //!   points paired as [`check::pipelines`](crate::check::pipelines) pairs them): a shadow pass's
 //!   `vs_bake` and the forward pass's `vs_main`/`fs_main` can each put their own buffer at group 0,
-//!   binding 0. A resource no entry point uses collides with any other on its binding.
+//!   binding 0. A resource no entry point uses is in no pipeline, so it collides with none.
 //! - `over-limit`: over `wgpu::Limits::default()` (a uniform buffer over 64 KiB, more bind groups,
 //!   bindings or buffers per stage than a default device allows).
 //!
@@ -834,11 +834,9 @@ fn unused(program: &Program, res: &[Resource]) -> (Vec<Diagnostic>, HashSet<Stri
     (diags, unread)
 }
 
-/// Whether two resources meet in one pipeline (or one of them is used by none).
+/// Whether two resources are both used in one pipeline. One that no entry point uses is in no
+/// pipeline's layout (`unused-uniform` says so), so it collides with nothing.
 fn meet(pipelines: &[crate::check::Pipeline], a: &Resource, b: &Resource) -> bool {
-    if a.entries.is_empty() || b.entries.is_empty() {
-        return true;
-    }
     pipelines.iter().any(|p| {
         p.entries().any(|e| a.entries.contains(&e)) && p.entries().any(|e| b.entries.contains(&e))
     })
