@@ -16,7 +16,14 @@ use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 
 /// The math crates whose types shadecheck lays out, besides glam (the default for a bare
 /// `Vec3`). Each is `#[repr(C)]` over its scalars, aligned as the scalar is.
-pub const MATH_CRATES: [&str; 5] = ["glam", "cgmath", "nalgebra", "mint", "ultraviolet"];
+pub const MATH_CRATES: [&str; 6] = [
+    "glam",
+    "cgmath",
+    "nalgebra",
+    "nalgebra_glm",
+    "mint",
+    "ultraviolet",
+];
 
 /// A generic argument of a math type: a scalar type, or a const (nalgebra's `SVector<f32, 3>`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,10 +105,9 @@ pub fn math_type(
             }
         }
         "mint" => {
-            if name.starts_with("RowMatrix") {
+            if let Some(n) = name.strip_prefix("RowMatrix") {
                 return Some(Err(format!(
-                    "`{written}` is stored row by row, but the shader reads columns: use `mint::ColumnMatrix{}` (or transpose it when uploading)",
-                    &name["RowMatrix".len()..]
+                    "`{written}` is stored row by row, but the shader reads columns: use `mint::ColumnMatrix{n}` (or transpose it when uploading)"
                 )));
             }
             digit("Vector")
@@ -110,7 +116,18 @@ pub fn math_type(
                 .or_else(|| digit("ColumnMatrix").map(|n| (n, n)))
                 .or_else(|| (name == "Quaternion").then_some((1, 4)))
         }
-        "ultraviolet" => {
+        // nalgebra-glm's aliases of nalgebra's packed types (`glm::Vec3` is 12 bytes, aligned
+        // to 4, unlike glam's `Vec4`).
+        "nalgebra_glm" if name.starts_with("TVec") || name.starts_with("TMat") => {
+            let n: u8 = name[4..].parse().ok().filter(|n| (1..=4).contains(n))?;
+            let shape = if name.starts_with("TVec") {
+                (1, n)
+            } else {
+                (n, n)
+            };
+            return Some(scalar().map(|s| packed(s, shape, written)));
+        }
+        "ultraviolet" | "nalgebra_glm" => {
             let (scalar, rest) = match name.as_bytes().first() {
                 Some(b'D') => (Scalar::F64, &name[1..]),
                 Some(b'I') => (Scalar::I32, &name[1..]),
@@ -196,6 +213,19 @@ pub fn builtin(name: &str) -> Option<HostTy> {
         "Mat3" => (36, 4, m(3, 12)),
         "Mat3A" => (48, 16, m(3, 16)),
         "Mat4" => (64, 16, m(4, 16)),
+        "Quat" => (16, 16, v(F32, 4)),
+        "DQuat" => (32, 8, v(F64, 4)),
+        // A `Mat3A` and a `Vec3A` translation: four 16-byte columns of three rows (`mat4x3`).
+        "Affine3A" => (
+            64,
+            16,
+            K::Matrix {
+                scalar: F32,
+                columns: 4,
+                rows: 3,
+                column_stride: 16,
+            },
+        ),
         "DVec2" => (16, 8, v(F64, 2)),
         "DVec3" => (24, 8, v(F64, 3)),
         "DVec4" => (32, 8, v(F64, 4)),
@@ -425,6 +455,13 @@ fn rule_struct(s: &HostStruct, rules: Rules, attrs: &[(Option<u32>, Option<u32>)
     out.align = align;
     out.size = round(offset, align);
     out
+}
+
+/// `#[size(runtime)]` (encase).
+fn runtime_sized(f: &syn::Field) -> bool {
+    f.attrs.iter().any(|a| {
+        a.path().is_ident("size") && a.parse_args::<syn::Ident>().is_ok_and(|i| i == "runtime")
+    })
 }
 
 /// encase's field attributes `#[align(N)]` and `#[size(N)]`.
@@ -691,8 +728,17 @@ impl Reader<'_> {
         let std_root = full
             .first()
             .is_some_and(|f| matches!(f.as_str(), "core" | "std"));
+        if !plain {
+            return unknown(
+                written.clone(),
+                format!(
+                    "`{written}` is generic; shadecheck lays out concrete types and the math types of {}",
+                    MATH_CRATES.join("/")
+                ),
+            );
+        }
         match builtin(&name) {
-            Some(t) if plain && (full.len() == 1 || std_root) => t,
+            Some(t) if full.len() == 1 || std_root => t,
             _ => unknown(
                 written.clone(),
                 format!(
@@ -732,6 +778,11 @@ impl Reader<'_> {
         let mut offset = 0u32;
         let mut align = 1u32;
         for (i, f) in s.fields.iter().enumerate() {
+            // encase's runtime-sized tail (`#[size(runtime)] lights: Vec<Light>`) is the
+            // shader's runtime array: the struct is the part before it.
+            if rules.is_some() && runtime_sized(f) {
+                continue;
+            }
             let ty = self.resolve(&f.ty);
             attrs.push(field_attrs(f));
             let a = match packed {
@@ -1002,4 +1053,60 @@ fn mod_decls(items: &[syn::Item], prefix: &mut Vec<String>, out: &mut Vec<Vec<St
             prefix.pop();
         }
     }
+}
+
+/// Where the files invoke a macro that generates the host structs from the shader itself
+/// (`vulkano_shaders::shader! { .. }`): those structs match the shader by construction and are
+/// not in the source to compare.
+pub fn generated_types(db: &SourceDb, files: &[FileId]) -> Vec<Span> {
+    fn walk(items: &[syn::Item], out: &mut Vec<proc_macro2::Span>) {
+        for item in items {
+            match item {
+                syn::Item::Macro(m)
+                    if m.mac
+                        .path
+                        .segments
+                        .last()
+                        .is_some_and(|s| s.ident == "shader") =>
+                {
+                    out.push(syn::spanned::Spanned::span(&m.mac.path));
+                }
+                syn::Item::Mod(m) => {
+                    if let Some((_, items)) = &m.content {
+                        walk(items, out);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for &file in files {
+        let text = db.text(file);
+        let Ok(ast) = syn::parse_file(text) else {
+            continue;
+        };
+        let mut spans = Vec::new();
+        walk(&ast.items, &mut spans);
+        let mut line_starts = vec![0];
+        line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
+        let r = Reader {
+            files: vec![FileCtx {
+                file,
+                text,
+                line_starts,
+                uses: HashMap::new(),
+                globs: Vec::new(),
+            }],
+            cur: 0,
+            structs: HashMap::new(),
+            aliases: HashMap::new(),
+            consts: HashMap::new(),
+            memo: HashMap::new(),
+            depths: HashMap::new(),
+            stack: Vec::new(),
+        };
+        out.extend(spans.into_iter().map(|s| r.span(s)));
+    }
+    out
 }
