@@ -116,11 +116,9 @@ fn host_styles_corpus_has_no_false_alarm_and_no_miss() {
                 .collect();
             let false_alarms: Vec<_> = found.difference(&expect).cloned().collect();
             let misses: Vec<_> = expect.difference(&found).cloned().collect();
-            let exit_ok = if expect.is_empty() {
-                text.ends_with("exit: 0\n")
-            } else {
-                text.ends_with("exit: 1\n")
-            };
+            // Errors fail the run; warnings (an unchecked block) and notes do not.
+            let errors = expect.iter().any(|c| text.contains(&format!("error[{c}]")));
+            let exit_ok = text.ends_with(if errors { "exit: 1\n" } else { "exit: 0\n" });
             rows.push((rel.clone(), false_alarms, misses, exit_ok, text.clone()));
             insta::assert_snapshot!("hosts", text);
         });

@@ -617,6 +617,9 @@ pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry
             .enumerate()
             .filter(|(si, _)| !pairs.iter().any(|p| p.0 == *si))
             .filter_map(|(si, s)| rank(s).map(|r| (si, r, gpu_ready(s))))
+            // A name that matches only without its suffix (`LightData`) is trusted only on a
+            // struct laid out for the GPU: a CPU-side struct is not the block's host.
+            .filter(|&(_, r, gpu)| gpu || r < keys.len())
             .collect();
         cands.sort_by_key(|&(si, r, gpu)| (!gpu, r, si));
         let Some(&(si, r, gpu)) = cands.first() else {
