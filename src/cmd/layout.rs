@@ -59,7 +59,9 @@ pub fn run(args: Args, out: Output) -> Result<u8> {
             Err(e) => return Err(e.into()),
         }
     }
-    let structs = match layout::rust::read_all(&db, &rust_files) {
+    // Types the named files `use` from elsewhere in their crate resolve too.
+    let used = layout::rust::add_used(&mut db, &rust_files);
+    let structs = match layout::rust::read_crate(&db, &rust_files, &used) {
         Ok(s) => s,
         Err(d) => {
             out.diagnostics(&db, &[d]);

@@ -924,9 +924,20 @@ pub fn read(db: &SourceDb, file: FileId) -> Result<Vec<HostStruct>, Diagnostic> 
 /// Reads every struct of several Rust files of one crate, in file order: types, aliases and
 /// consts resolve across the files, `use`s within each file.
 pub fn read_all(db: &SourceDb, files: &[FileId]) -> Result<Vec<HostStruct>, Diagnostic> {
+    read_crate(db, files, &[])
+}
+
+/// [`read_all`] of `files`, with the types, aliases and consts of `used` (files the crate's
+/// `use` items lead to, [`add_used`]) resolvable too; only `files`' structs are returned (the
+/// ones a block may pair with).
+pub fn read_crate(
+    db: &SourceDb,
+    files: &[FileId],
+    used: &[FileId],
+) -> Result<Vec<HostStruct>, Diagnostic> {
     let mut asts = Vec::new();
     let mut ctxs = Vec::new();
-    for &file in files {
+    for &file in files.iter().chain(used) {
         let text = db.text(file);
         let mut line_starts = vec![0];
         line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
@@ -974,10 +985,79 @@ pub fn read_all(db: &SourceDb, files: &[FileId]) -> Result<Vec<HostStruct>, Diag
     for (i, ast) in asts.iter().enumerate() {
         collect(&ast.items, &mut r, i, &mut order);
     }
-    Ok(order
+    let primary: Vec<String> = order
+        .into_iter()
+        .filter(|name| r.structs.get(name).is_some_and(|(f, _)| *f < files.len()))
+        .collect();
+    Ok(primary
         .iter()
         .filter_map(|name| r.resolve_struct(name))
         .collect())
+}
+
+/// The files of the crate that `use crate::a::b::..` items of `files` lead to (`src/a.rs`,
+/// `src/a/mod.rs`, `src/a/b.rs`, ...), found from the nearest folder above with a `Cargo.toml`,
+/// added to `db` for [`read_crate`]: so a struct's newtypes, aliases and consts defined elsewhere
+/// in the crate resolve when only the struct's file is named. At most [`MAX_RUST_FILES`] in all;
+/// files that cannot be read are skipped (their types then stay unknown).
+pub fn add_used(db: &mut SourceDb, files: &[FileId]) -> Vec<FileId> {
+    let mut seen: std::collections::HashSet<std::path::PathBuf> = files
+        .iter()
+        .map(|&f| {
+            let p = db.path(f).to_path_buf();
+            p.canonicalize().unwrap_or(p)
+        })
+        .collect();
+    let mut wanted = Vec::new();
+    for &f in files {
+        let Ok(ast) = syn::parse_file(db.text(f)) else {
+            continue;
+        };
+        let Some(src) = db
+            .path(f)
+            .ancestors()
+            .skip(1)
+            .find(|d| d.join("Cargo.toml").is_file())
+            .map(|d| d.join("src"))
+        else {
+            continue;
+        };
+        let mut ctx = FileCtx {
+            file: f,
+            text: "",
+            line_starts: Vec::new(),
+            uses: HashMap::new(),
+            globs: Vec::new(),
+        };
+        for item in &ast.items {
+            if let syn::Item::Use(u) = item {
+                uses(&u.tree, &mut Vec::new(), &mut ctx);
+            }
+        }
+        let paths = ctx.uses.into_values().chain(ctx.globs);
+        for path in paths.filter(|p| p.first().is_some_and(|s| s == "crate")) {
+            let mut dir = src.clone();
+            for seg in &path[1..] {
+                wanted.push(dir.join(format!("{seg}.rs")));
+                wanted.push(dir.join(seg).join("mod.rs"));
+                dir = dir.join(seg);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for p in wanted {
+        if files.len() + out.len() >= MAX_RUST_FILES {
+            break;
+        }
+        let canon = p.canonicalize().unwrap_or_else(|_| p.clone());
+        if !p.is_file() || !seen.insert(canon) {
+            continue;
+        }
+        if let Ok(id) = add_file(db, &p) {
+            out.push(id);
+        }
+    }
+    out
 }
 
 /// Files of the crate at most, for [`add_crate`].
