@@ -277,6 +277,35 @@ struct Reader<'a> {
     stack: Vec<String>,
 }
 
+impl<'a> FileCtx<'a> {
+    fn new(file: FileId, text: &'a str) -> Self {
+        let mut line_starts = vec![0];
+        line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
+        FileCtx {
+            file,
+            text,
+            line_starts,
+            uses: HashMap::new(),
+            globs: Vec::new(),
+        }
+    }
+}
+
+impl<'a> Reader<'a> {
+    fn new(files: Vec<FileCtx<'a>>) -> Self {
+        Reader {
+            files,
+            cur: 0,
+            structs: HashMap::new(),
+            aliases: HashMap::new(),
+            consts: HashMap::new(),
+            memo: HashMap::new(),
+            depths: HashMap::new(),
+            stack: Vec::new(),
+        }
+    }
+}
+
 /// How deep a field type nests structs, from the depths of the structs already resolved.
 fn nesting(ty: &HostTy, depths: &HashMap<String, usize>) -> usize {
     match &ty.kind {
@@ -939,29 +968,11 @@ pub fn read_crate(
     let mut ctxs = Vec::new();
     for &file in files.iter().chain(used) {
         let text = db.text(file);
-        let mut line_starts = vec![0];
-        line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
-        let ctx = FileCtx {
-            file,
-            text,
-            line_starts,
-            uses: HashMap::new(),
-            globs: Vec::new(),
-        };
+        let ctx = FileCtx::new(file, text);
         match syn::parse_file(text) {
             Ok(f) => asts.push(f),
             Err(e) => {
-                let r = Reader {
-                    files: vec![ctx],
-                    cur: 0,
-                    structs: HashMap::new(),
-                    aliases: HashMap::new(),
-                    consts: HashMap::new(),
-                    memo: HashMap::new(),
-                    depths: HashMap::new(),
-                    stack: Vec::new(),
-                };
-                let sp = r.span(e.span());
+                let sp = Reader::new(vec![ctx]).span(e.span());
                 return Err(Diagnostic::error(
                     "rust-syntax",
                     format!("cannot parse the Rust file: {e}"),
@@ -971,16 +982,7 @@ pub fn read_crate(
         }
         ctxs.push(ctx);
     }
-    let mut r = Reader {
-        files: ctxs,
-        cur: 0,
-        structs: HashMap::new(),
-        aliases: HashMap::new(),
-        consts: HashMap::new(),
-        memo: HashMap::new(),
-        depths: HashMap::new(),
-        stack: Vec::new(),
-    };
+    let mut r = Reader::new(ctxs);
     let mut order = Vec::new();
     for (i, ast) in asts.iter().enumerate() {
         collect(&ast.items, &mut r, i, &mut order);
@@ -1022,13 +1024,7 @@ pub fn add_used(db: &mut SourceDb, files: &[FileId]) -> Vec<FileId> {
         else {
             continue;
         };
-        let mut ctx = FileCtx {
-            file: f,
-            text: "",
-            line_starts: Vec::new(),
-            uses: HashMap::new(),
-            globs: Vec::new(),
-        };
+        let mut ctx = FileCtx::new(f, db.text(f));
         for item in &ast.items {
             if let syn::Item::Use(u) = item {
                 uses(&u.tree, &mut Vec::new(), &mut ctx);
@@ -1168,24 +1164,7 @@ pub fn generated_types(db: &SourceDb, files: &[FileId]) -> Vec<Span> {
         };
         let mut spans = Vec::new();
         walk(&ast.items, &mut spans);
-        let mut line_starts = vec![0];
-        line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
-        let r = Reader {
-            files: vec![FileCtx {
-                file,
-                text,
-                line_starts,
-                uses: HashMap::new(),
-                globs: Vec::new(),
-            }],
-            cur: 0,
-            structs: HashMap::new(),
-            aliases: HashMap::new(),
-            consts: HashMap::new(),
-            memo: HashMap::new(),
-            depths: HashMap::new(),
-            stack: Vec::new(),
-        };
+        let r = Reader::new(vec![FileCtx::new(file, text)]);
         out.extend(spans.into_iter().map(|s| r.span(s)));
     }
     out
