@@ -22,7 +22,22 @@ pub struct Token {
     pub range: Range<usize>,
 }
 
+/// Whose lexical rules [`lex_as`] follows where GLSL and WGSL differ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Syntax {
+    /// `#` lines are directives, block comments do not nest, a non-ASCII char is a `?` token.
+    Glsl,
+    /// No directives, block comments nest, a non-ASCII char is skipped.
+    Wgsl,
+}
+
+/// GLSL tokens ([`lex_as`] with [`Syntax::Glsl`]).
 pub fn lex(text: &str) -> Vec<Token> {
+    lex_as(text, Syntax::Glsl)
+}
+
+/// Tokens of `text`, comments skipped; every range lies on char boundaries of `text`.
+pub fn lex_as(text: &str, syntax: Syntax) -> Vec<Token> {
     let b = text.as_bytes();
     let mut toks = Vec::new();
     // A UTF-8 byte-order mark is not part of the text (the dialect warns about it).
@@ -45,6 +60,25 @@ pub fn lex(text: &str) -> Vec<Token> {
             }
             continue;
         }
+        if c == b'/' && b.get(i + 1) == Some(&b'*') && syntax == Syntax::Wgsl {
+            // WGSL's block comments nest.
+            let mut depth = 0usize;
+            while i < b.len() {
+                if b[i..].starts_with(b"/*") {
+                    depth += 1;
+                    i += 2;
+                } else if b[i..].starts_with(b"*/") {
+                    depth -= 1;
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    i += 1;
+                }
+            }
+            continue;
+        }
         if c == b'/' && b.get(i + 1) == Some(&b'*') {
             i += 2;
             while i < b.len() && !(b[i] == b'*' && b.get(i + 1) == Some(&b'/')) {
@@ -53,7 +87,7 @@ pub fn lex(text: &str) -> Vec<Token> {
             i = (i + 2).min(b.len());
             continue;
         }
-        if c == b'#' && line_start {
+        if c == b'#' && line_start && syntax == Syntax::Glsl {
             let start = i;
             while i < b.len() && b[i] != b'\n' {
                 if b[i] == b'\\' && b.get(i + 1) == Some(&b'\n') {
@@ -77,11 +111,16 @@ pub fn lex(text: &str) -> Vec<Token> {
                 kind: TokKind::Ident,
                 range: start..i,
             });
-        } else if c.is_ascii_digit() || (c == b'.' && b.get(i + 1).is_some_and(u8::is_ascii_digit))
+        } else if c.is_ascii_digit()
+            || (syntax == Syntax::Glsl && c == b'.' && b.get(i + 1).is_some_and(u8::is_ascii_digit))
         {
+            // In WGSL an `e` in a hex literal is a digit, not an exponent.
+            let hex =
+                syntax == Syntax::Wgsl && (b[i..].starts_with(b"0x") || b[i..].starts_with(b"0X"));
             while i < b.len() {
                 let d = b[i];
-                let exponent_sign = (d == b'+' || d == b'-') && matches!(b[i - 1], b'e' | b'E');
+                let exponent_sign =
+                    (d == b'+' || d == b'-') && !hex && matches!(b[i - 1], b'e' | b'E');
                 if d.is_ascii_alphanumeric() || d == b'.' || d == b'_' || exponent_sign {
                     i += 1;
                 } else {
@@ -93,9 +132,13 @@ pub fn lex(text: &str) -> Vec<Token> {
                 range: start..i,
             });
         } else {
-            // Multi-byte UTF-8 characters are one opaque token.
+            // Multi-byte UTF-8 characters are one opaque token (WGSL: skipped whole; naga says
+            // what it thinks of them).
             let len = text[i..].chars().next().map_or(1, char::len_utf8);
             i += len;
+            if len > 1 && syntax == Syntax::Wgsl {
+                continue;
+            }
             toks.push(Token {
                 kind: TokKind::Punct(if len == 1 { c } else { b'?' }),
                 range: start..i,

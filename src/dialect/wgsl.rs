@@ -18,6 +18,7 @@
 
 use std::ops::Range;
 
+use super::scan::{lex_as, Syntax, TokKind as Kind, Token as Tok};
 use super::{apply, Edit, Piece, SpanMap};
 use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 
@@ -25,91 +26,6 @@ use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 pub const OLD_SYNTAX: &str = "wgsl-old-syntax";
 /// The code of the warning a dropped `[[stride(N)]]` gets when current WGSL's stride differs.
 pub const STRIDE: &str = "wgsl-stride";
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
-    Ident,
-    Number,
-    Punct(u8),
-}
-
-#[derive(Debug, Clone)]
-struct Tok {
-    kind: Kind,
-    range: Range<usize>,
-}
-
-/// WGSL tokens, comments skipped. Every range lies on char boundaries of `text`.
-fn tokens(text: &str) -> Vec<Tok> {
-    let b = text.as_bytes();
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < b.len() {
-        let c = b[i];
-        if c.is_ascii_whitespace() {
-            i += 1;
-        } else if b[i..].starts_with(b"//") {
-            while i < b.len() && b[i] != b'\n' {
-                i += 1;
-            }
-        } else if b[i..].starts_with(b"/*") {
-            let mut depth = 0usize;
-            while i < b.len() {
-                if b[i..].starts_with(b"/*") {
-                    depth += 1;
-                    i += 2;
-                } else if b[i..].starts_with(b"*/") {
-                    depth -= 1;
-                    i += 2;
-                    if depth == 0 {
-                        break;
-                    }
-                } else {
-                    i += 1;
-                }
-            }
-        } else if c.is_ascii_alphabetic() || c == b'_' {
-            let start = i;
-            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
-                i += 1;
-            }
-            out.push(Tok {
-                kind: Kind::Ident,
-                range: start..i,
-            });
-        } else if c.is_ascii_digit() {
-            let start = i;
-            let hex = b[i..].starts_with(b"0x") || b[i..].starts_with(b"0X");
-            while i < b.len() {
-                let d = b[i];
-                let exp_sign = (d == b'+' || d == b'-')
-                    && !hex
-                    && matches!(b[i - 1], b'e' | b'E')
-                    && i > start;
-                if d.is_ascii_alphanumeric() || d == b'.' || d == b'_' || exp_sign {
-                    i += 1;
-                } else {
-                    break;
-                }
-            }
-            out.push(Tok {
-                kind: Kind::Number,
-                range: start..i,
-            });
-        } else if c.is_ascii() {
-            out.push(Tok {
-                kind: Kind::Punct(c),
-                range: i..i + 1,
-            });
-            i += 1;
-        } else {
-            // A non-ASCII char: skip it whole (naga will say what it thinks of it).
-            let len = text[i..].chars().next().map_or(1, char::len_utf8);
-            i += len;
-        }
-    }
-    out
-}
 
 /// One attribute of an old list: `group(0)`, `block`.
 #[derive(Debug, Clone)]
@@ -272,7 +188,7 @@ fn list_message(old: &str, now: &str, list: &List) -> String {
 /// attribute list (or, in a file without one, the first other old spelling).
 pub fn upgrade(db: &SourceDb, file: FileId) -> Option<Upgraded> {
     let text = db.text(file);
-    let toks = tokens(text);
+    let toks = lex_as(text, Syntax::Wgsl);
     let mut edits = Vec::new();
     let mut olds: Vec<Old> = Vec::new();
     let mut strides = Vec::new();
