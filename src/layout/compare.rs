@@ -42,6 +42,8 @@ struct Cmp<'a> {
     /// The edit the next pushed finding's help proposes, parallel to `diags` once pushed.
     fix: Option<Fix>,
     fixes: Vec<Option<Fix>>,
+    /// [`Cmp::shader_leaves`], once.
+    leaves: std::cell::OnceCell<Option<Vec<bytes::ShaderLeaf>>>,
 }
 
 /// An edit of a host struct that a fix-it proposes, so it can be laid out again before it is
@@ -88,6 +90,7 @@ pub(super) fn compare(
         base: 0,
         fix: None,
         fixes: Vec::new(),
+        leaves: std::cell::OnceCell::new(),
     };
     match c.bytes(host) {
         Verdict::Agree { tail } => {
@@ -521,32 +524,48 @@ impl Cmp<'_> {
         }
     }
 
-    /// The byte view of the pair ([`bytes`]).
-    fn bytes(&self, host: &HostStruct) -> Verdict {
+    /// The block's scalars ([`bytes::ShaderSide`]), flattened once per comparison (fix-its are
+    /// laid out against them again and again); `None` over [`bytes::MAX_LEAVES`].
+    fn shader_leaves(&self) -> Option<&[bytes::ShaderLeaf]> {
+        self.leaves.get_or_init(|| self.flatten_block()).as_deref()
+    }
+
+    fn flatten_block(&self) -> Option<Vec<bytes::ShaderLeaf>> {
         let default = if self.block.default_block && self.block.element.is_none() {
             self.program.default_block.as_ref()
         } else {
             None
         };
-        let boolish = |name: &str| {
-            default.is_some_and(|d| {
-                d.members.iter().any(|x| {
-                    x.name == name && {
+        // Looked up once per block, not once per member: default blocks can have thousands.
+        let bools: std::collections::HashSet<&str> = default
+            .map(|d| {
+                d.members
+                    .iter()
+                    .filter(|x| {
                         let t = x.ty.trim_start();
                         t.starts_with("bool") || t.starts_with("bvec")
-                    }
-                })
+                    })
+                    .map(|x| x.name.as_str())
+                    .collect()
             })
-        };
+            .unwrap_or_default();
+        let boolish = |name: &str| bools.contains(name);
         let mut side = bytes::ShaderSide {
             module: self.module(),
             leaves: Vec::new(),
             boolish: &boolish,
         };
         let sty = self.block.ty;
-        if !side.flatten(sty, 0, "", (sty, 0), false, None, "") {
+        side.flatten(sty, 0, "", (sty, 0), false, None, "")
+            .then_some(side.leaves)
+    }
+
+    /// The byte view of the pair ([`bytes`]).
+    fn bytes(&self, host: &HostStruct) -> Verdict {
+        let Some(leaves) = self.shader_leaves() else {
             return Verdict::Unknown;
-        }
+        };
+        let sty = self.block.ty;
         let mut hl = Vec::new();
         if bytes::struct_leaves(host, 0, "", false, &mut hl).is_err() {
             return Verdict::Unknown;
@@ -579,7 +598,7 @@ impl Cmp<'_> {
             }
         }
         self.named(host, sty, true, 0, &mut named);
-        bytes::verdict(&side.leaves, &hl, host_size, shader_size, &named)
+        bytes::verdict(leaves, &hl, host_size, shader_size, &named)
     }
 
     /// Rust fields named as a shader member of the same struct (case and `_` aside) but at
@@ -751,17 +770,9 @@ impl Cmp<'_> {
                 None,
             ),
         };
-        let errors = self
-            .diags
-            .iter()
-            .filter(|d| d.code != "layout-repr")
-            .count();
-        if errors > 0 {
-            if let Some(i) = self.diags.iter().position(|d| d.code != "layout-repr") {
-                let d = std::mem::replace(&mut self.diags[i], Diagnostic::note("", ""));
-                self.diags[i] =
-                    d.with_note(format!("the first byte where the two disagree is {what}"));
-            }
+        if let Some(d) = self.diags.iter_mut().find(|d| d.code != "layout-repr") {
+            d.notes
+                .push(format!("the first byte where the two disagree is {what}"));
             return;
         }
         let code = match first {
@@ -1889,10 +1900,11 @@ impl Cmp<'_> {
         let mut dist = self.distance(host);
         let mut dropped = false;
         for (i, f) in &proposed {
-            match apply(&cur, f, &known) {
-                Some(next) if self.distance(&next) < dist => {
-                    dist = self.distance(&next);
-                    cur = next;
+            let next = apply(&cur, f, &known).map(|n| (self.distance(&n), n));
+            match next {
+                Some((d, n)) if d < dist => {
+                    dist = d;
+                    cur = n;
                 }
                 _ => {
                     self.diags[*i].help = None;
@@ -1916,7 +1928,7 @@ impl Cmp<'_> {
             self.other_side(host, proposed.len());
             return;
         }
-        if let Some(text) = self.rewritten(host, &known) {
+        if let Some((text, changed)) = self.rewritten(host, &known) {
             let help = if dist == 0 {
                 format!("or write it as the shader lays it out: `{text}`")
             } else {
@@ -1933,7 +1945,7 @@ impl Cmp<'_> {
                     None => help,
                 });
             }
-            self.other_side(host, rewrite_lines(host, &text));
+            self.other_side(host, changed);
         }
     }
 
@@ -1961,8 +1973,12 @@ impl Cmp<'_> {
 
     /// The host struct written member by member as the block lays it out (each member's
     /// Rust type, explicit padding where the shader skips bytes), if it lays out to the
-    /// block's bytes.
-    fn rewritten(&self, host: &HostStruct, known: &HashMap<String, HostStruct>) -> Option<String> {
+    /// block's bytes; with the number of lines it changes against `host`.
+    fn rewritten(
+        &self,
+        host: &HostStruct,
+        known: &HashMap<String, HostStruct>,
+    ) -> Option<(String, usize)> {
         let members = self.members(self.block.ty, true);
         let mut fields = Vec::new();
         let mut offset = 0u32;
@@ -2018,15 +2034,18 @@ impl Cmp<'_> {
         if self.distance(&out) != 0 {
             return None;
         }
-        let body: Vec<String> = out
-            .fields
+        let line = |f: &HostField| format!("{}: {}", f.name, f.ty.name);
+        let body: Vec<String> = out.fields.iter().map(line).collect();
+        // The lines it changes: fields not as they were at their place, and those added or gone.
+        let same = body
             .iter()
-            .map(|f| format!("{}: {}", f.name, f.ty.name))
-            .collect();
-        Some(format!(
-            "#[repr(C)] struct {} {{ {} }}",
-            host.name,
-            body.join(", ")
+            .zip(host.fields.iter().map(line))
+            .filter(|(n, o)| **n == *o)
+            .count();
+        let changed = body.len().max(host.fields.len()) - same;
+        Some((
+            format!("#[repr(C)] struct {} {{ {} }}", host.name, body.join(", ")),
+            changed,
         ))
     }
 }
@@ -2049,7 +2068,6 @@ impl Cmp<'_> {
             return None;
         }
         let glsl = self.unit.language == Language::Glsl;
-        let mut leaves = Vec::new();
         let mut lines = Vec::new();
         let mut changed = 0;
         let mut cur = 0u32;
@@ -2094,7 +2112,6 @@ impl Cmp<'_> {
             }
             cur = f.offset + self.size(m.ty);
         }
-        leaves.append(&mut side.leaves);
         if changed == 0 {
             return None;
         }
@@ -2102,7 +2119,7 @@ impl Cmp<'_> {
         bytes::struct_leaves(host, 0, "", false, &mut hl).ok()?;
         let size = cur.div_ceil(align) * align;
         if !matches!(
-            bytes::verdict(&leaves, &hl, host.size, size, &[]),
+            bytes::verdict(&side.leaves, &hl, host.size, size, &[]),
             Verdict::Agree { .. }
         ) {
             return None;
@@ -2142,28 +2159,4 @@ fn glsl_ty(ty: &str) -> &str {
     } else {
         ty
     }
-}
-
-/// How many fields the rewritten struct `text` changes against `host` (moved, added, retyped).
-fn rewrite_lines(host: &HostStruct, text: &str) -> usize {
-    let body = text
-        .split_once('{')
-        .and_then(|(_, b)| b.rsplit_once('}'))
-        .map_or("", |(b, _)| b);
-    let new: Vec<&str> = body
-        .split(", ")
-        .map(str::trim)
-        .filter(|l| !l.is_empty())
-        .collect();
-    let old: Vec<String> = host
-        .fields
-        .iter()
-        .map(|f| format!("{}: {}", f.name, f.ty.name))
-        .collect();
-    let same = new
-        .iter()
-        .zip(&old)
-        .filter(|(n, o)| **n == o.as_str())
-        .count();
-    new.len().max(old.len()) - same
 }
