@@ -9,7 +9,8 @@
 //!    reads and writes) against the sum of its parts run alone in this process, each once as the
 //!    child runs it and with the child's thread budget (one core: `--jobs 1`): check, lint, and
 //!    per scene binding and pipeline creation or retargeting, the draw with readback (llvmpipe
-//!    compiles the pipeline at its first draw), FLIP with the heat map, the NaN explanation. Target: at most
+//!    compiles the pipeline at its first draw), the conversion to 8 bits, FLIP with the heat map
+//!    (failed scenes), the NaN explanation. Target: at most
 //!    1.5x. Also per kind of submission: the child's own wall time (from its result) against
 //!    its parts.
 //! 2. `grade --jobs 1` against `grade --jobs 2` on the same class (two cores here), alternating,
@@ -94,6 +95,7 @@ fn parts_of(dir: &Path, reference_dir: &Path) -> Parts {
     let kinds = [scenes::LightKind::Directional, scenes::LightKind::Point];
     let (set, _) = scenes::applicable(scenes::default_set(), &kinds, None).unwrap();
     let mut ready: Option<render::gpu::Prepared> = None;
+    let thresholds = shadecheck::grade::Thresholds::default();
     for spec in &set {
         let scene = scenes::prepare(spec, &kinds, None).unwrap().unwrap();
         let (t, ()) = once(|| {
@@ -114,7 +116,8 @@ fn parts_of(dir: &Path, reference_dir: &Path) -> Parts {
             let (t, _) = once(|| render::nan::explain(&frame, &scene));
             p.explain = ms(t);
         }
-        let sub = shadecheck::grade::frame_rgb8(&frame).0;
+        let (t, (sub, ..)) = once(|| shadecheck::grade::frame_rgb8(&frame));
+        p.draw += ms(t);
         let reference =
             compare::load_rgb(&reference_dir.join(format!("{}.png", spec.name))).unwrap();
         let mask = Mask::new(sub.width(), sub.height(), frame.coverage_mask()).unwrap();
@@ -128,7 +131,9 @@ fn parts_of(dir: &Path, reference_dir: &Path) -> Parts {
                 },
             )
             .unwrap();
-            compare::heatmap(&c.flip_map)
+            // The child writes a heat map for a failed scene only (the mean decides here:
+            // these submissions fail by their mean where they fail).
+            (c.metrics.mean_flip > thresholds.mean_flip).then(|| compare::heatmap(&c.flip_map))
         });
         p.compare += ms(t);
     }
@@ -271,7 +276,7 @@ fn main() {
     }
     let per = |x: f64| x / n as f64;
     println!(
-        "parts alone, per submission (ms): check {:.1}, lint {:.1}, pipelines {:.1}, draws {:.1}, FLIP + heat maps {:.1}, NaN explanation {:.1}; sum {:.1}",
+        "parts alone, per submission (ms): check {:.1}, lint {:.1}, pipelines {:.1}, draws and 8-bit conversions {:.1}, FLIP + heat maps (failed scenes) {:.1}, NaN explanation {:.1}; sum {:.1}",
         per(total.check),
         per(total.lint),
         per(total.pipeline),

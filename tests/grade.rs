@@ -225,12 +225,18 @@ fn example_class_grades_with_the_expected_statuses_and_diagnoses() {
         .iter()
         .all(|s| s["penalty"] == 0.0));
 
-    // Every finished scene left its render and heat map.
+    // Every finished scene left its render; a failed one its heat map too, a passed one none.
     for s in doc["submissions"].as_array().unwrap() {
         for sc in s["scenes"].as_array().unwrap() {
-            for k in ["image", "diff"] {
-                let p = out.join(sc[k].as_str().unwrap());
-                assert!(p.is_file(), "{}", p.display());
+            let p = out.join(sc["image"].as_str().unwrap());
+            assert!(p.is_file(), "{}", p.display());
+            let heat = out.join(sc["image"].as_str().unwrap().replace(".png", ".diff.png"));
+            if sc["passed"] == true {
+                assert!(sc["diff"].is_null(), "{sc}");
+                assert!(!heat.exists(), "{}", heat.display());
+            } else {
+                assert_eq!(sc["diff"].as_str().map(|d| out.join(d)), Some(heat.clone()));
+                assert!(heat.is_file(), "{}", heat.display());
             }
         }
     }
@@ -705,18 +711,20 @@ fn report_loads_in_headless_chromium_with_every_image() {
         .output()
         .expect("run chromium");
     let dom = String::from_utf8_lossy(&dom.stdout);
-    let scenes: usize = doc["submissions"]
+    let scenes: Vec<&serde_json::Value> = doc["submissions"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|s| s["scenes"].as_array().unwrap().len())
-        .sum();
+        .flat_map(|s| s["scenes"].as_array().unwrap())
+        .collect();
+    let passed = scenes.iter().filter(|s| s["passed"] == true).count();
     let imgs = dom.matches("<img ").count();
     assert_eq!(
         imgs,
-        3 * scenes,
-        "reference, submission and difference per scene"
+        3 * scenes.len() - passed,
+        "reference, submission and (where it failed) difference per scene"
     );
+    assert_eq!(dom.matches("class=\"nodiff\"").count(), passed);
     assert!(
         dom.contains(&format!("data-images=\"{imgs}\"")),
         "the page's load check did not run"
@@ -755,7 +763,11 @@ fn report_loads_in_headless_chromium_with_every_image() {
         .unwrap()
         .count();
     let references = doc["summary"]["scenes"].as_array().map_or(0, |a| a.len());
-    assert_eq!(files, 2 * scenes + references, "one file per source image");
+    assert_eq!(
+        files,
+        2 * scenes.len() - passed + references,
+        "one file per source image"
+    );
     let dom2 = Command::new(browser)
         .args([
             "--headless",

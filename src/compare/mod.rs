@@ -15,7 +15,10 @@
 //!   must select at least one pixel, pixels per degree must be in (0, [`MAX_PIXELS_PER_DEGREE`]];
 //!   anything else is a [`CompareError`], never a panic.
 //! - FLIP is computed on the whole image even with a mask, because its filters look at
-//!   neighbours; the mask only selects which pixels enter the statistics.
+//!   neighbours; the mask only selects which pixels enter the statistics. Two exact shortcuts
+//!   skip work whose result is known: the mask's box plus the filters' support (the map is
+//!   zero further out), and, when few pixels differ, only the tiles near them (`sparse.rs`:
+//!   elsewhere both filters see the same input and the value is 0).
 //! - Our FLIP is a port of NVIDIA's reference LDR-FLIP (see `flip.rs`); the test-suite checks it
 //!   against the `nv-flip` crate (mean FLIP within 1e-3; in practice within 1e-6).
 //! - Results are deterministic for a given machine, whatever the thread count. Across CPUs the
@@ -25,6 +28,7 @@
 mod flip;
 mod kernels;
 mod magma;
+mod sparse;
 
 use std::path::{Path, PathBuf};
 
@@ -164,6 +168,9 @@ pub struct CompareOptions<'a> {
     /// With a mask, compute FLIP only on the mask's bounding box and the filters' support
     /// around it: the metrics are the same, the map is zero further out. On by default.
     pub crop_to_mask: bool,
+    /// Compute FLIP only on tiles near pixels that differ (exact: elsewhere the value is 0),
+    /// when few do, as in a passing render. On by default.
+    pub sparse: bool,
 }
 
 impl Default for CompareOptions<'_> {
@@ -173,6 +180,7 @@ impl Default for CompareOptions<'_> {
             tolerance: DEFAULT_TOLERANCE,
             mask: None,
             crop_to_mask: true,
+            sparse: true,
         }
     }
 }
@@ -320,8 +328,17 @@ pub fn compare(
 
     // Identical images have a FLIP error of exactly 0 everywhere (every filter sees the same
     // input): a correct submission that draws the reference's bytes costs no FLIP pass.
+    let sparse = || {
+        opts.sparse
+            .then(|| {
+                sparse::flip_near_differences(reference, test, opts.pixels_per_degree, opts.mask)
+            })
+            .flatten()
+    };
     let flip_map = if reference.as_raw() == test.as_raw() {
         FlipMap::new(w, h)
+    } else if let Some(map) = sparse() {
+        map
     } else {
         match opts
             .mask

@@ -147,11 +147,11 @@ fn scene_html(r: &SubmissionResult, job: &Job, scene: &str, passed: bool, view: 
             thumb(&out.root.join(&s.image), "your program", false),
             thumb(&out.reference_image(scene), "reference", false)
         );
-        if !passed {
+        if let (false, Some(diff)) = (passed, &s.diff) {
             let _ = write!(
                 h,
                 "<td>{}</td>",
-                thumb(&out.root.join(&s.diff), "difference", true)
+                thumb(&out.root.join(diff), "difference", true)
             );
         }
         h.push_str("</tr></table>");

@@ -34,7 +34,7 @@
 //! OUT/submissions/<name>/result.json    the SubmissionResult; its presence means "finished"
 //! OUT/submissions/<name>/results.json   Gradescope's results.json for this student
 //! OUT/submissions/<name>/<scene>.png    the submission's render
-//! OUT/submissions/<name>/<scene>.diff.png   FLIP's magma heat map against the reference
+//! OUT/submissions/<name>/<scene>.diff.png   FLIP's magma heat map against the reference (failed scenes)
 //! OUT/submissions/<name>/partial.json   progress while running (kept for a timeout's report)
 //! OUT/submissions/<name>/stderr.txt     the child's standard error
 //! OUT/.spares/                          while running: stderr of children started ahead
@@ -357,9 +357,12 @@ pub struct SceneResult {
     pub coverage_mismatch: usize,
     pub nan_pixels: usize,
     pub inf_pixels: usize,
-    /// The submission's render and the FLIP heat map, relative to the output folder.
+    /// The submission's render, relative to the output folder.
     pub image: String,
-    pub diff: String,
+    /// The FLIP heat map, relative to the output folder: written for a failed scene only (a
+    /// passed one's is black where it matters, and encoding it was a sixth of its cost).
+    #[serde(default)]
+    pub diff: Option<String>,
     /// Draw + readback time.
     pub render_ms: f64,
 }
@@ -584,30 +587,44 @@ fn identical_groups(results: &[SubmissionResult]) -> Vec<Vec<String>> {
 /// [`crate::render::Frame::nan_inf`]: in one pass and without `roundf` calls (the conversions
 /// were a tenth of a submission's time).
 pub fn frame_rgb8(frame: &crate::render::Frame) -> (image::RgbImage, usize, usize) {
+    /// One channel as `to_rgba8` writes it: clamped, `* 255`, rounded half away from zero.
     #[inline]
-    fn to8(c: f32) -> u8 {
+    fn to8(c: f32) -> u32 {
         // f32::max returns the other operand for NaN: NaN becomes 0, as in to_rgba8 (clamp
         // would keep the NaN).
         #[allow(clippy::manual_clamp)]
         let x = c.max(0.0).min(1.0) * 255.0;
-        let i = x as u32;
-        // x - i is exact here, so this is round-half-away-from-zero, as f32::round.
-        (i + u32::from(x - i as f32 >= 0.5)) as u8
+        // Adding 1.5 * 2^23 rounds x to an integer (ties to even), held in the low mantissa
+        // bits; `x - r` is exact, and moving the ties it rounded down up gives f32::round.
+        // Plain float and integer operations, so the loop vectorizes (f32::round and the
+        // saturating `as` casts do not, on baseline x86-64).
+        const M: f32 = 12_582_912.0;
+        let y = x + M;
+        let r = y - M;
+        (y.to_bits() & 0x1ff) + u32::from(x - r >= 0.5)
     }
+    const BLOCK: usize = 64;
     let mut data = vec![0u8; frame.rgba.len() * 3];
     let (mut nan, mut inf) = (0, 0);
-    // No short-circuits, so the loop vectorizes.
-    for (o, p) in data.chunks_exact_mut(3).zip(&frame.rgba) {
-        o[0] = to8(p[0]);
-        o[1] = to8(p[1]);
-        o[2] = to8(p[2]);
-        let (mut n, mut f) = (false, false);
-        for c in p {
-            n |= c.is_nan();
-            f |= c.is_infinite();
+    let mut packed = [0u32; BLOCK];
+    for (out, px) in data.chunks_mut(3 * BLOCK).zip(frame.rgba.chunks(BLOCK)) {
+        for (q, p) in packed.iter_mut().zip(px) {
+            *q = to8(p[0]) | to8(p[1]) << 8 | to8(p[2]) << 16;
         }
-        nan += usize::from(n);
-        inf += usize::from(f);
+        for p in px {
+            // Exponent all ones: infinite with a zero mantissa, NaN otherwise.
+            let (mut n, mut f) = (false, false);
+            for c in p {
+                let b = c.to_bits() & 0x7fff_ffff;
+                n |= b > 0x7f80_0000;
+                f |= b == 0x7f80_0000;
+            }
+            nan += usize::from(n);
+            inf += usize::from(f);
+        }
+        for (o, q) in out.chunks_exact_mut(3).zip(&packed) {
+            o.copy_from_slice(&q.to_le_bytes()[..3]);
+        }
     }
     let img =
         image::RgbImage::from_raw(frame.width, frame.height, data).expect("one pixel per value");

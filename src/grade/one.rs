@@ -349,15 +349,12 @@ fn grade_phases(
                     ..Default::default()
                 },
             )?;
-            let heat = compare::heatmap(&c.flip_map);
-            result.timings.compare_ms += ms(t);
             let (image_rel, diff_rel) = OutDir::scene_files(name, &spec.name);
             // A send fails only when the writer stopped on an error, reported at its join.
             let _ = png_tx.send((
                 out.root.join(&image_rel),
                 DynamicImage::ImageRgb8(submission.clone()),
             ));
-            let _ = png_tx.send((out.root.join(&diff_rel), DynamicImage::ImageRgb8(heat)));
             let p = &c.metrics.flip_percentiles;
             let mut sr = SceneResult {
                 scene: spec.name.clone(),
@@ -373,12 +370,22 @@ fn grade_phases(
                 nan_pixels: nan,
                 inf_pixels: inf,
                 image: image_rel,
-                diff: diff_rel,
+                diff: None,
                 render_ms: frame.draw_time.as_secs_f64() * 1e3,
             };
             sr.passed = nan + inf == 0
                 && c.metrics.mean_flip <= thresholds.mean_flip
                 && f64::from(thresholds.percentile.of(&sr)) <= thresholds.percentile_flip;
+            // Only a failed scene's heat map is worth its encoding: it shows where it failed.
+            if !sr.passed {
+                let heat = compare::heatmap(&c.flip_map);
+                let _ = png_tx.send((out.root.join(&diff_rel), DynamicImage::ImageRgb8(heat)));
+                sr.diff = Some(diff_rel);
+            } else {
+                // A regrade (`--force`) must not leave an earlier run's heat map beside a pass.
+                let _ = std::fs::remove_file(out.root.join(&diff_rel));
+            }
+            result.timings.compare_ms += ms(t);
             if spec.role != Role::General {
                 kept.push(Kept {
                     role: spec.role,

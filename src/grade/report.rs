@@ -174,6 +174,7 @@ figure img { width: 256px; height: auto; image-rendering: pixelated; border: 1px
 pre { background: #f4f4f4; padding: 8px; overflow-x: auto; font-size: 12px; }
 ul.terms { margin: 4px 0; } .ok { color: #2e7d32; } .wrong { color: #c62828; } .untested { color: #777; }
 .missing { width: 256px; height: 80px; border: 1px dashed #c62828; color: #c62828; font-size: 12px; }
+.nodiff { width: 256px; height: 80px; border: 1px dashed #9e9e9e; color: #616161; font-size: 12px; }
 .metrics { font-size: 13px; color: #333; margin-bottom: 4px; }
 "#;
 
@@ -320,7 +321,10 @@ pub fn html(
                 nan,
                 img(images, out, &format!("reference/{}.png", s.scene), "reference", false),
                 img(images, out, &s.image, "submission", false),
-                img(images, out, &s.diff, "FLIP difference", true),
+                match &s.diff {
+                    Some(diff) => img(images, out, diff, "FLIP difference", true),
+                    None => "<div class=\"nodiff\">passed: no heat map written</div>".into(),
+                },
             );
         }
         if !r.scenes.is_empty() {

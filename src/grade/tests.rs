@@ -27,7 +27,7 @@ fn scene_result(name: &str, passed: bool) -> SceneResult {
         nan_pixels: 0,
         inf_pixels: 0,
         image: format!("submissions/x/{name}.png"),
-        diff: format!("submissions/x/{name}.diff.png"),
+        diff: Some(format!("submissions/x/{name}.diff.png")),
         render_ms: 1.0,
     }
 }

@@ -815,18 +815,25 @@ impl Renderer {
             // Rows are padded to 256 bytes; copy each row's texels straight out of the mapping.
             for y in 0..h {
                 let row = &data[y * p.color_row as usize..][..w * 16];
-                rgba.extend(
-                    row.chunks_exact(16)
-                        .map(bytemuck::pod_read_unaligned::<[f32; 4]>),
-                );
+                // The mapping is aligned in practice: one copy per row, not per texel.
+                match bytemuck::try_cast_slice::<u8, [f32; 4]>(row) {
+                    Ok(texels) => rgba.extend_from_slice(texels),
+                    Err(_) => rgba.extend(
+                        row.chunks_exact(16)
+                            .map(bytemuck::pod_read_unaligned::<[f32; 4]>),
+                    ),
+                }
             }
             let base = (p.color_row * p.height) as usize;
             for y in 0..h {
                 let row = &data[base + y * p.depth_row as usize..][..w * 4];
-                depth.extend(
-                    row.chunks_exact(4)
-                        .map(|t| f32::from_le_bytes([t[0], t[1], t[2], t[3]])),
-                );
+                match bytemuck::try_cast_slice::<u8, f32>(row) {
+                    Ok(texels) if cfg!(target_endian = "little") => depth.extend_from_slice(texels),
+                    _ => depth.extend(
+                        row.chunks_exact(4)
+                            .map(|t| f32::from_le_bytes([t[0], t[1], t[2], t[3]])),
+                    ),
+                }
             }
         }
         p.readback.unmap();
