@@ -499,6 +499,9 @@ impl Spare {
                 cmd.env(k, v);
             }
         }
+        if let Some(select) = loader_drivers_select() {
+            cmd.env("VK_LOADER_DRIVERS_SELECT", select);
+        }
         // Each child gets its share of the cores (rayon for FLIP, llvmpipe for the draw).
         for var in ["RAYON_NUM_THREADS", "LP_NUM_THREADS"] {
             if std::env::var_os(var).is_none() {
@@ -529,6 +532,24 @@ impl Spare {
 /// The environment variables a grading child inherits: the loader's and the drivers' (Vulkan,
 /// Mesa, EGL, wgpu), thread counts, locale and temporary folder, and shadecheck's own test hooks.
 /// Everything else, secrets included, is dropped.
+/// When this process drew the reference on lavapipe, the children are told to load only
+/// lavapipe's Vulkan driver: by default the loader opens every installed driver (Intel's two,
+/// AMD's, each with its libraries) to list adapters, 7 ms of a child's start-up here, and
+/// with no GPU lavapipe is what each child would choose anyway. Not when the user chose
+/// drivers themselves, nor on a GPU.
+fn loader_drivers_select() -> Option<&'static str> {
+    let chosen = [
+        "VK_LOADER_DRIVERS_SELECT",
+        "VK_DRIVER_FILES",
+        "VK_ICD_FILENAMES",
+    ];
+    if chosen.iter().any(|v| std::env::var_os(v).is_some()) {
+        return None;
+    }
+    let info = &crate::render::Renderer::opened()?.info;
+    (info.backend == "Vulkan" && info.name.starts_with("llvmpipe")).then_some("*lvp*")
+}
+
 pub fn child_keeps(var: &str) -> bool {
     const EXACT: [&str; 10] = [
         "PATH",

@@ -166,6 +166,11 @@ impl Renderer {
         })
     }
 
+    /// The process-wide renderer if something has opened it; never opens one.
+    pub fn opened() -> Option<&'static Renderer> {
+        SHARED.get().and_then(|r| r.as_ref().ok())
+    }
+
     /// The process-wide renderer, opened on first use.
     pub fn shared() -> Result<&'static Renderer, RenderError> {
         SHARED
