@@ -126,6 +126,9 @@ pub struct GradeOneArgs {
     /// input; exit quietly at end of input.
     #[arg(long)]
     wait: bool,
+    /// The batch's process id: this child dies with it (see `batch::die_with_parent`).
+    #[arg(long, value_name = "PID")]
+    parent: Option<u32>,
 }
 
 /// Prints progress: a bar on a terminal, one line per submission otherwise.
@@ -453,6 +456,9 @@ pub fn merge(args: MergeArgs, out: Output) -> Result<u8> {
 
 /// The child: grades one submission and writes `result.json`.
 pub fn grade_one(args: GradeOneArgs) -> Result<u8> {
+    if let Some(parent) = args.parent {
+        batch::die_with_parent(parent);
+    }
     reuse_freed_memory();
     let job_json =
         std::fs::read(&args.job).with_context(|| format!("cannot read {}", args.job.display()))?;

@@ -508,7 +508,7 @@ impl Spare {
                 cmd.env(var, threads.to_string());
             }
         }
-        die_with_parent(&mut cmd);
+        cmd.arg("--parent").arg(std::process::id().to_string());
         let mut child = cmd.spawn().map_err(|source| GradeError::Spawn {
             exe: opts.exe.clone(),
             source,
@@ -683,28 +683,24 @@ fn signal_word(_: &std::process::ExitStatus) -> String {
     "no exit code".into()
 }
 
-/// On Linux the kernel kills the child when the thread that spawned it dies, so a killed batch
-/// leaves no render running.
-#[cfg(target_os = "linux")]
-fn die_with_parent(cmd: &mut Command) {
-    use std::os::unix::process::CommandExt;
-    let parent = std::process::id() as libc::pid_t;
-    // SAFETY: prctl, getppid and _exit are async-signal-safe; nothing is allocated between fork
-    // and exec.
+/// Called first by a child given `--parent PID`: on Linux the kernel kills it when the thread
+/// that spawned it dies, so a killed batch leaves no render running; if the parent is already
+/// gone (it died before this took effect), the child ends at once. Done in the child rather than
+/// between fork and exec, so that spawning needs no `pre_exec` and std can use `posix_spawn`
+/// (a fork of the batch copied its page tables and made its next writes fault, per child).
+pub fn die_with_parent(parent: u32) {
+    #[cfg(target_os = "linux")]
+    // SAFETY: prctl only sets this process's parent-death signal; getppid and _exit have no
+    // preconditions.
     unsafe {
-        cmd.pre_exec(move || {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-            // The parent may have died before prctl took effect.
-            if libc::getppid() != parent {
-                libc::_exit(1);
-            }
-            Ok(())
-        });
+        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+        if libc::getppid() as u32 != parent {
+            libc::_exit(1);
+        }
     }
+    #[cfg(not(target_os = "linux"))]
+    let _ = parent;
 }
-
-#[cfg(not(target_os = "linux"))]
-fn die_with_parent(_: &mut Command) {}
 
 /// Grades `subs` (see the module rules); results come back sorted by name.
 pub fn run(
