@@ -15,6 +15,7 @@
 pub mod autograder;
 pub mod check;
 pub mod compare;
+pub mod compile;
 pub mod diagnostics;
 pub mod dialect;
 pub mod front;

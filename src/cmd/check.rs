@@ -5,8 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 
 use shadecheck::diagnostics::SourceDb;
-use shadecheck::front;
-use shadecheck::layout::{self, Provider};
+use shadecheck::layout::Provider;
 use shadecheck::render::Profile;
 
 use super::{build_all, load_manifest, Format, Inputs};
@@ -35,12 +34,11 @@ pub fn run(args: Args, out: Output) -> Result<u8> {
         }
     };
     let profile = Profile::default();
-    let provider = match &manifest {
+    let mut provider = match &manifest {
         Some(m) => Provider::Manifest(m),
         None => Provider::Profile(&profile),
     };
-    let mut bindings = |p: &front::Program| layout::binding_checks(p, provider);
-    let (_, diags) = build_all(&mut db, &args.inputs, Some(&mut bindings));
+    let (_, diags) = build_all(&mut db, &args.inputs, Some(&mut provider));
     out.diagnostics(&db, &diags);
     Ok(Output::exit_code(&diags))
 }

@@ -7,8 +7,7 @@ use anyhow::Result;
 use clap::ValueEnum;
 
 use shadecheck::diagnostics::SourceDb;
-use shadecheck::front;
-use shadecheck::layout::{self, Provider};
+use shadecheck::layout::Provider;
 use shadecheck::lint;
 
 use super::{build_all, load_profile, Inputs};
@@ -50,7 +49,7 @@ pub fn run(args: Args, out: Output) -> Result<u8> {
     let out = out.with_format(args.format);
     let profile = load_profile(args.profile.as_deref())?;
     let mut db = SourceDb::new();
-    let mut bindings = |p: &front::Program| layout::binding_checks(p, Provider::Profile(&profile));
+    let mut bindings = Provider::Profile(&profile);
     let (programs, diags) = build_all(&mut db, &args.inputs, Some(&mut bindings));
     let opts = lint::LintOptions {
         static_only: args.static_only,

@@ -6,13 +6,14 @@ use std::path::{Path, PathBuf};
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
 
+use shadecheck::compile::{compile, BindingCheck, CompileOptions};
 use shadecheck::diagnostics::{Diagnostic, SourceDb};
 use shadecheck::front;
 use shadecheck::layout::Manifest;
 use shadecheck::reference::Model;
 use shadecheck::render::Profile;
 use shadecheck::scene::Scene;
-use shadecheck::source::{self, LoadOptions, Stage};
+use shadecheck::source::{LoadOptions, Stage};
 
 use crate::output::{self, ColorChoice, Output};
 
@@ -212,33 +213,25 @@ impl std::str::FromStr for Tessellation {
     }
 }
 
-/// Per-program checks after the link check (binding checks for `check` and `layout`).
-pub type Extra<'a> = Option<&'a mut dyn FnMut(&front::Program) -> Vec<Diagnostic>>;
+/// Per-program checks after the link check (binding checks for `check`, `lint` and `layout`).
+pub type Extra<'a> = Option<&'a mut dyn BindingCheck>;
 
-/// Loads and builds every program; returns the valid ones and all diagnostics.
+/// Loads and compiles every program ([`compile`]); returns the ones that built and all
+/// diagnostics.
 pub fn build_all(
     db: &mut SourceDb,
     inputs: &Inputs,
-    mut extra: Extra,
+    bindings: Extra,
 ) -> (Vec<front::Program>, Vec<Diagnostic>) {
-    let opts = LoadOptions {
-        stage: inputs.stage,
-        ..LoadOptions::default()
+    let mut opts = CompileOptions {
+        load: LoadOptions {
+            stage: inputs.stage,
+            ..LoadOptions::default()
+        },
+        bindings,
+        ..CompileOptions::default()
     };
-    let (programs, mut diags) = source::load_programs(db, &inputs.paths, &opts);
-    let mut built = Vec::new();
-    for p in &programs {
-        let (program, d) = front::build(db, p);
-        diags.extend(d);
-        if let Some(program) = program {
-            diags.extend(shadecheck::check::link(&program));
-            if let Some(f) = extra.as_mut() {
-                diags.extend(f(&program));
-            }
-            built.push(program);
-        }
-    }
-    (built, diags)
+    compile(db, &inputs.paths, &mut opts).into_built()
 }
 
 /// A `--profile` file, or the default profile.

@@ -26,11 +26,12 @@ use super::{
     fingerprint, read_result, write_atomic, write_json_atomic, write_png_atomic, Config, Fnv,
     GradeError, Job, OutDir, ReferenceKind, Skipped, Status, SubmissionResult, FORMAT,
 };
+use crate::compile::{compile, CompileOptions, Unit};
 use crate::diagnostics::{self, Diagnostic, SourceDb};
+use crate::front;
 use crate::render::{self, Renderer};
 use crate::roles::Profile;
 use crate::source::{self, LoadOptions};
-use crate::{check, front};
 
 /// One submission: its name (the folder's) and its folder.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -188,21 +189,24 @@ pub fn setup(
     let mut reference_sources = String::new();
     let (kind, kinds, specs, skipped) = if has_shaders(reference) {
         let mut db = SourceDb::new();
-        let (programs, mut diags) =
-            source::load_programs(&mut db, &[reference.to_path_buf()], &LoadOptions::default());
-        let program = programs.first().and_then(|p| {
-            let (built, d) = front::build(&db, p);
-            diags.extend(d);
-            built
-        });
-        if let Some(p) = &program {
-            diags.extend(check::link(p));
-        }
-        let program = match program {
-            Some(p) if !diags.iter().any(Diagnostic::is_error) => p,
+        // Compiled as a submission is (`one::grade`), links read: the reference is the grader's.
+        let mut bindings = crate::layout::Provider::Profile(&profile);
+        let compiled = compile(
+            &mut db,
+            &[reference.to_path_buf()],
+            &mut CompileOptions::with_bindings(&mut bindings),
+        );
+        let diags = compiled.diagnostics();
+        let compiles = compiled.compiles();
+        let (source, program) = match compiled.units.into_iter().next() {
+            Some(Unit {
+                source,
+                program: Some(p),
+                ..
+            }) if compiles => (source, p),
             _ => return Err(SetupError::Reference(db, diags)),
         };
-        reference_sources = super::sources_hash(&db, &programs[0]);
+        reference_sources = super::sources_hash(&db, &source);
         let kinds =
             light_kinds(&program, &profile).map_err(|d| SetupError::Reference(db.clone(), d))?;
         let (mut specs, skipped) = scenes::applicable(set, &kinds, opts.size)?;

@@ -5,7 +5,8 @@
 //! renders and FLIP heat maps, and `partial.json` after the check and after each scene, so a
 //! submission that times out still shows how far it got.
 //!
-//! Order: load, build and link (errors: `error`, nothing rendered), lint (reported, penalised
+//! Order: compile (`crate::compile`: load, build, link, the job profile's binding checks;
+//! errors: `error`, nothing rendered), lint (reported, penalised
 //! per the job's table), then every scene: bind (errors: `error`), draw, NaN/Inf count (with the
 //! likely cause, `render::nan::explain`), FLIP against the reference over the object, pass or
 //! fail per [`super::Thresholds`]; then the per-term diagnosis and the score. Two helper threads
@@ -26,12 +27,12 @@ use super::{
     SubmissionResult, Term,
 };
 use crate::compare::{self, CompareOptions, Mask};
+use crate::compile::{compile, CompileOptions};
 use crate::diagnostics::{self, Diagnostic, SourceDb};
 use crate::lint::{self, LintOptions};
 use crate::render::{self, Renderer};
 use crate::scene::Scene;
 use crate::source::{self, LoadOptions};
-use crate::{check, front};
 
 /// Test hook: lint panics for the submission of this name (no shader makes it panic on demand).
 pub const TEST_LINT_PANIC_ENV: &str = "SHADECHECK_TEST_LINT_PANIC";
@@ -139,30 +140,30 @@ fn grade_phases(
         result.message = first_error("does not compile", &diags);
         return Ok(finish(result, &db, &diags));
     }
-    let load = LoadOptions {
-        links: source::Links::Refuse,
-        ..LoadOptions::default()
+    // The job's binding checks, as `check` and `live` run them: "compiles" means one thing.
+    let profile = job.binding_profile()?;
+    let mut bindings = crate::layout::Provider::Profile(&profile);
+    let mut opts = CompileOptions {
+        load: LoadOptions {
+            links: source::Links::Refuse,
+            ..LoadOptions::default()
+        },
+        bindings: Some(&mut bindings),
+        ..CompileOptions::default()
     };
-    let (programs, d) = source::load_programs(&mut db, &[dir.to_path_buf()], &load);
-    diags.extend(d);
+    let compiled = compile(&mut db, &[dir.to_path_buf()], &mut opts);
+    diags.extend(compiled.diagnostics());
     // Only whole submissions are compared: one with a refused file would match on what is left.
-    if let (Some(p), false) = (programs.first(), diags.iter().any(Diagnostic::is_error)) {
-        result.sources = super::sources_hash(&db, p);
-    }
-    let program = match programs.first() {
-        Some(p) if programs.len() == 1 => {
-            let (built, d) = front::build(&db, p);
-            diags.extend(d);
-            built
-        }
-        _ => None,
-    };
-    if let Some(p) = &program {
-        diags.extend(check::link(p));
+    if let (Some(u), false) = (
+        compiled.units.first(),
+        compiled.load_diagnostics.iter().any(Diagnostic::is_error),
+    ) {
+        result.sources = super::sources_hash(&db, &u.source);
     }
     result.timings.check_ms = ms(t);
-    let program = match program {
-        Some(p) if !diags.iter().any(Diagnostic::is_error) => p,
+    let compiles = compiled.compiles();
+    let program = match compiled.units.into_iter().next().and_then(|u| u.program) {
+        Some(p) if compiles => p,
         _ => {
             if !diags.iter().any(Diagnostic::is_error) {
                 diags.push(Diagnostic::error("io", "no program to grade").at_path(dir));
@@ -173,7 +174,6 @@ fn grade_phases(
     };
 
     // Lint: reported, penalised by the job's table. A lint bug must not cost a student a grade.
-    let profile = job.binding_profile()?;
     result.phase = "linting".into();
     on_progress(&finish(result.clone(), &db, &diags));
     let t = Instant::now();

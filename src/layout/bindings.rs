@@ -1082,6 +1082,13 @@ pub fn binding_checks(program: &Program, provider: Provider) -> Vec<Diagnostic> 
     binding_checks_except(program, provider, &[])
 }
 
+/// The binding checks as the compile pipeline's last stage (`check`, `lint`, `grade`, `live`).
+impl crate::compile::BindingCheck for Provider<'_> {
+    fn check(&mut self, program: &Program) -> Vec<Diagnostic> {
+        binding_checks(program, *self)
+    }
+}
+
 /// [`binding_checks`], where the blocks in `provided` are known to be provided whole (a Rust
 /// struct pairs with them), so their members are not looked up by name.
 pub fn binding_checks_except(

@@ -804,32 +804,40 @@ impl Shaders {
             name: sources.first().map_or(String::new(), |s| s.0.to_string()),
             files,
         };
-        Self::build(db, &src, Vec::new())
+        Self::build(db, src)
     }
 
-    /// Loads and builds one program from files or a folder, as `shadecheck check` does.
+    /// Loads and builds one program from files or a folder, as `shadecheck check` does
+    /// ([`compile`](crate::compile::compile), link check included; the binding checks are left to
+    /// the caller, being among the layout checks a `Shaders` is the input of).
     pub fn load(paths: &[impl AsRef<Path>]) -> Result<Shaders, String> {
         let mut db = SourceDb::new();
         let paths: Vec<_> = paths.iter().map(|p| p.as_ref().to_path_buf()).collect();
-        let (programs, diags) =
-            crate::source::load_programs(&mut db, &paths, &crate::source::LoadOptions::default());
-        match programs.as_slice() {
-            [p] => Self::build(db, p, diags),
-            _ => Err(format!(
+        let compiled = crate::compile::compile(&mut db, &paths, &mut Default::default());
+        match compiled.units.as_slice() {
+            [_] => {
+                let diags = compiled.diagnostics();
+                let unit = compiled.units.into_iter().next().expect("one unit");
+                Self::built(db, unit.program, diags)
+            }
+            units => Err(format!(
                 "expected one program, found {}\n{}",
-                programs.len(),
-                crate::diagnostics::render_human(&db, &diags, false)
+                units.len(),
+                crate::diagnostics::render_human(&db, &compiled.diagnostics(), false)
             )),
         }
     }
 
-    fn build(
+    fn build(db: SourceDb, src: crate::source::Program) -> Result<Shaders, String> {
+        let unit = crate::compile::compile_program(&db, src, &mut Default::default());
+        Self::built(db, unit.program, unit.diagnostics)
+    }
+
+    fn built(
         db: SourceDb,
-        src: &crate::source::Program,
-        mut diags: Vec<Diagnostic>,
+        program: Option<Program>,
+        diags: Vec<Diagnostic>,
     ) -> Result<Shaders, String> {
-        let (program, d) = crate::front::build(&db, src);
-        diags.extend(d);
         match program {
             Some(program) if !diags.iter().any(Diagnostic::is_error) => Ok(Shaders { db, program }),
             _ => Err(crate::diagnostics::render_human(&db, &diags, false)),

@@ -21,6 +21,7 @@ use std::time::Instant;
 use glam::Vec3;
 use serde::Serialize;
 
+use crate::compile::{compile, compile_program, CompileOptions};
 use crate::diagnostics::{self, SourceDb};
 use crate::front::Program;
 use crate::inspect::{self, pixel, InspectError, Site};
@@ -29,8 +30,7 @@ use crate::reference::Model;
 use crate::render::{self, Renderer};
 use crate::roles::Profile;
 use crate::scene::{Light, Scene};
-use crate::source::{self, LoadOptions};
-use crate::{check, front};
+use crate::source;
 
 /// The lecture's `MoveLeft`/`MoveRight`/`MoveUp`/`MoveDown`: `position += moveSpeed * (±0.1, ...)`,
 /// with `lightMoveSpeed` 1.
@@ -220,29 +220,24 @@ pub struct Compiler {
 impl Compiler {
     /// Reads the program's files: load, check, static lint (no render).
     pub fn compile(&self) -> Compiled {
-        let t = Instant::now();
         let mut db = SourceDb::new();
-        let (programs, mut diags) = source::load_programs(
+        let mut bindings = crate::layout::Provider::Profile(&self.profile);
+        let compiled = compile(
             &mut db,
             std::slice::from_ref(&self.path),
-            &LoadOptions::default(),
+            &mut CompileOptions::with_bindings(&mut bindings),
         );
-        let load_ms = ms(t);
-        let t = Instant::now();
-        let mut built = None;
-        if let Some(p) = programs.first() {
-            let (program, d) = front::build(&db, p);
-            diags.extend(d);
-            if let Some(program) = program {
-                diags.extend(check::link(&program));
-                diags.extend(crate::layout::binding_checks(
-                    &program,
-                    crate::layout::Provider::Profile(&self.profile),
-                ));
-                built = Some(program);
-            }
-        }
-        let check_ms = ms(t);
+        let (load_ms, check_ms) = (
+            compiled.load_time.as_secs_f64() * 1e3,
+            compiled.check_time.as_secs_f64() * 1e3,
+        );
+        let diags = compiled.diagnostics();
+        let (programs, built): (Vec<_>, Vec<_>) = compiled
+            .units
+            .into_iter()
+            .map(|u| (u.source, u.program))
+            .unzip();
+        let built = built.into_iter().next().flatten();
         let t = Instant::now();
         let errors = diags.iter().filter(|d| d.is_error()).count();
         let findings = match (&built, errors) {
@@ -515,7 +510,7 @@ fn shipped(name: &str) -> Option<Program> {
         name: name.to_string(),
         files,
     };
-    front::build(&db, &src).0
+    compile_program(&db, src, &mut CompileOptions::default()).program
 }
 
 impl Session {
