@@ -8,6 +8,10 @@
 //! map back to the user's file; or the diagnostics explaining why not. A [`Program`] exists only
 //! when every unit parsed and validated, so later stages (check, reflect, transpile, render) can
 //! rely on valid IR. A panic inside naga is caught and reported as `internal`.
+//!
+//! The span locator every later stage uses to point at a name naga gave no span of its own
+//! (a struct member, a block's name): [`Unit::word_span`], the first whole word ([`find_word`])
+//! inside a range of the text naga read, mapped back through the unit's [`SpanMap`].
 
 use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 use crate::dialect::{self, DefaultBlock, Flavor, SpanMap, VaryingDecl};
@@ -37,6 +41,26 @@ impl Unit {
     pub fn span(&self, span: naga::Span) -> Option<Span> {
         span.to_range().and_then(|r| self.map.map(r))
     }
+
+    /// The span locator: where `name` is first written as a whole word inside `within` (a byte
+    /// range of [`Unit::text`], e.g. a declaration's naga span), mapped back to the user's file.
+    /// `None` when `within` is not in the text, the name is not there, or it does not map.
+    pub fn word_span(&self, within: std::ops::Range<usize>, name: &str) -> Option<Span> {
+        let at = within.start + find_word(self.text.get(within)?, name)?;
+        self.map.map(at..at + name.len())
+    }
+}
+
+/// The offset of the first whole-word `name` in `text`: not preceded nor followed by a letter,
+/// digit or `_` (any script's letters, as identifiers in WGSL may be).
+pub fn find_word(text: &str, name: &str) -> Option<usize> {
+    let ident = |c: char| c.is_alphanumeric() || c == '_';
+    text.match_indices(name)
+        .find(|(i, _)| {
+            !text[..*i].chars().next_back().is_some_and(ident)
+                && !text[i + name.len()..].chars().next().is_some_and(ident)
+        })
+        .map(|(i, _)| i)
 }
 
 /// A validated program: the units that link together.
@@ -718,4 +742,66 @@ pub fn build(db: &SourceDb, src: &source::Program) -> (Option<Program>, Vec<Diag
         sampler_names: rewrite.sampler_names,
     };
     (Some(program), diags)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn find_word_skips_names_inside_longer_words() {
+        assert_eq!(find_word("uLightPos; uLight;", "uLight"), Some(11));
+        assert_eq!(find_word("a_b ab b", "b"), Some(7));
+        assert_eq!(find_word("lighté light", "light"), Some(8));
+        assert_eq!(find_word("light2 _light", "light"), None);
+        assert_eq!(find_word("light", "light"), Some(0));
+    }
+
+    /// The word is found in the rewritten text naga read and lands on the user's bytes, which
+    /// differ: GL 3.3's loose uniforms are moved into a synthesized block.
+    #[test]
+    fn word_span_maps_the_rewritten_text_back_to_the_file() {
+        let vs = "#version 330 core\nlayout(location = 0) in vec3 aPos;\nuniform mat4 uMVP;\nuniform vec3 uColorX;\nvoid main() { gl_Position = uMVP * vec4(aPos, 1.0); }\n";
+        let fs = "#version 330 core\nuniform vec3 uColorX;\nuniform vec3 uColor;\nout vec4 FragColor;\nvoid main() { FragColor = vec4(uColor + uColorX, 1.0); }\n";
+        let mut db = SourceDb::new();
+        let files = [
+            ("a.vert", vs, Stage::Vertex),
+            ("a.frag", fs, Stage::Fragment),
+        ]
+        .map(|(path, text, stage)| source::SourceFile {
+            id: db.add(std::path::Path::new(path), text.to_string()),
+            language: Language::Glsl,
+            stage: Some(stage),
+            binary: None,
+        });
+        let src = source::Program {
+            name: "a".into(),
+            files: files.to_vec(),
+        };
+        let (program, diags) = build(&db, &src);
+        let program = program.unwrap_or_else(|| panic!("{diags:?}"));
+        let fs_unit = program
+            .units
+            .iter()
+            .find(|u| u.file == files[1].id)
+            .expect("the fragment unit");
+        assert_ne!(fs_unit.text, fs, "the test needs rewritten text");
+        let whole = 0..fs_unit.text.len();
+        let sp = fs_unit.word_span(whole.clone(), "uColor").expect("found");
+        assert_eq!(sp.file, files[1].id);
+        assert_eq!(&fs[sp.range.clone()], "uColor");
+        assert_eq!(sp.range.start, fs.find("uColor;").unwrap());
+        assert_eq!(fs_unit.word_span(whole.clone(), "uCol"), None);
+        assert_eq!(fs_unit.word_span(0..fs_unit.text.len() + 1, "uColor"), None);
+        let at = fs_unit.text.find("FragColor").unwrap();
+        assert_eq!(
+            fs_unit
+                .word_span(at..fs_unit.text.len(), "uColor")
+                .map(|s| s.range),
+            {
+                let user = fs.rfind("uColor +").unwrap();
+                Some(user..user + 6)
+            }
+        );
+    }
 }

@@ -228,19 +228,6 @@ struct Resource {
     block: bool,
 }
 
-fn word_span(unit: &Unit, r: std::ops::Range<usize>, name: &str) -> Option<Span> {
-    let text = unit.text.get(r.clone())?;
-    let ident = |c: char| c.is_alphanumeric() || c == '_';
-    let at = text
-        .match_indices(name)
-        .find(|(i, _)| {
-            !text[..*i].chars().next_back().is_some_and(ident)
-                && !text[i + name.len()..].chars().next().is_some_and(ident)
-        })?
-        .0;
-    unit.map.map(r.start + at..r.start + at + name.len())
-}
-
 fn resources(program: &Program) -> Vec<Resource> {
     let mut out: Vec<Resource> = Vec::new();
     for (ui, unit) in program.units.iter().enumerate() {
@@ -305,7 +292,7 @@ fn resources(program: &Program) -> Vec<Resource> {
                 ]
                 .into_iter()
                 .flatten()
-                .find_map(|r| word_span(unit, r, &name))
+                .find_map(|r| unit.word_span(r, &name))
                 .or_else(|| unit.span(m.global_variables.get_span(h)))
             };
             let size = match kind {
@@ -1055,7 +1042,7 @@ fn block_mismatch(program: &Program) -> Vec<Diagnostic> {
                         ]
                         .into_iter()
                         .flatten()
-                        .find_map(|r| word_span(u, r, name))
+                        .find_map(|r| u.word_span(r, name))
                     };
                     let d = Diagnostic::error(
                         "uniform-type-mismatch",

@@ -133,7 +133,7 @@ fn region(
         .or_else(|| {
             let name = unit.module.types[ty].name.as_deref()?;
             let mut from = 0;
-            while let Some(at) = find_word(&unit.text[from..], "struct") {
+            while let Some(at) = crate::front::find_word(&unit.text[from..], "struct") {
                 let after = from + at + "struct".len();
                 if unit.text[after..].trim_start().starts_with(name) {
                     return Some(from + at);
@@ -167,11 +167,9 @@ pub(super) fn member_span(
     name: &str,
 ) -> Option<Span> {
     let r = region(unit, ty, global)?;
-    let text = unit.text.get(r.clone())?;
     // Skip the declaration's own name (`Light` in `struct Light {`).
-    let body = text.find('{').unwrap_or(0);
-    let at = body + find_word(&text[body..], name)?;
-    unit.map.map(r.start + at..r.start + at + name.len())
+    let body = unit.text.get(r.clone())?.find('{').unwrap_or(0);
+    unit.word_span(r.start + body..r.end, name)
 }
 
 /// [`member_span`] of every word in the struct's body at once (the first place each is written).
@@ -212,25 +210,11 @@ fn member_spans(
     out
 }
 
-fn find_word(text: &str, name: &str) -> Option<usize> {
-    let ident = |c: char| c.is_alphanumeric() || c == '_';
-    text.match_indices(name)
-        .find(|(i, _)| {
-            !text[..*i].chars().next_back().is_some_and(ident)
-                && !text[i + name.len()..].chars().next().is_some_and(ident)
-        })
-        .map(|(i, _)| i)
-}
-
 /// The block's name where it is declared (GL's loose uniforms: the first one).
 pub(super) fn block_span(program: &Program, block: &ShaderBlock) -> Option<Span> {
     if block.element.is_some() {
         let unit = &program.units[block.unit];
-        let r = region(unit, block.ty, None)?;
-        let at = find_word(unit.text.get(r.clone())?, &block.type_name)?;
-        return unit
-            .map
-            .map(r.start + at..r.start + at + block.type_name.len());
+        return unit.word_span(region(unit, block.ty, None)?, &block.type_name);
     }
     if block.default_block {
         return program
@@ -250,17 +234,12 @@ pub(super) fn block_span(program: &Program, block: &ShaderBlock) -> Option<Span>
     .into_iter()
     .flatten()
     {
-        let Some(text) = unit.text.get(r.clone()) else {
-            continue;
-        };
         for name in [Some(&block.type_name), block.var_name.as_ref()]
             .into_iter()
             .flatten()
         {
-            if let Some(at) = find_word(text, name) {
-                if let Some(sp) = unit.map.map(r.start + at..r.start + at + name.len()) {
-                    return Some(sp);
-                }
+            if let Some(sp) = unit.word_span(r.clone(), name) {
+                return Some(sp);
             }
         }
     }
@@ -464,9 +443,7 @@ impl Cmp<'_> {
             return block_span(self.program, self.block);
         }
         let name = self.module().types[sty].name.clone()?;
-        let r = region(self.unit, sty, None)?;
-        let at = find_word(self.unit.text.get(r.clone())?, &name)?;
-        self.unit.map.map(r.start + at..r.start + at + name.len())
+        self.unit.word_span(region(self.unit, sty, None)?, &name)
     }
 
     fn next_pad(&mut self, host: &HostStruct) -> String {

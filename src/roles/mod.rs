@@ -423,18 +423,7 @@ pub fn member_span(
     name: &str,
 ) -> Option<Span> {
     let u = &program.units[unit];
-    let r = u.module.types.get_span(ty).to_range()?;
-    let text = u.text.get(r.clone())?;
-    let at = text
-        .match_indices(name)
-        .find(|(i, _)| {
-            let before = text[..*i].chars().next_back();
-            let after = text[i + name.len()..].chars().next();
-            !before.is_some_and(|c| c.is_alphanumeric() || c == '_')
-                && !after.is_some_and(|c| c.is_alphanumeric() || c == '_')
-        })?
-        .0;
-    u.map.map(r.start + at..r.start + at + name.len())
+    u.word_span(u.module.types.get_span(ty).to_range()?, name)
 }
 
 /// Where a leaf is declared: the loose uniform's declaration, else its member in the struct.
