@@ -28,6 +28,7 @@ use naga::{
 
 use crate::diagnostics::SourceDb;
 use crate::front::Program;
+use crate::ir;
 use crate::source::Stage;
 
 /// What an inspected line holds.
@@ -695,40 +696,13 @@ fn calls(block: &Block, out: &mut Vec<Handle<Function>>) {
     });
 }
 
-/// Pre-order over every statement, nested blocks included.
+/// Pre-order over every statement, nested blocks included ([`ir::for_each_statement`]),
+/// numbered from `n` on: the ordinals [`insert_at`] finds statements by.
 fn walk(block: &Block, n: &mut usize, f: &mut dyn FnMut(usize, &Statement, &NagaSpan)) {
-    for (stmt, span) in block.span_iter() {
-        let me = *n;
+    ir::for_each_statement(block, &mut |stmt, span| {
+        f(*n, stmt, span);
         *n += 1;
-        f(me, stmt, span);
-        for b in children(stmt) {
-            walk(b, n, f);
-        }
-    }
-}
-
-fn children(stmt: &Statement) -> Vec<&Block> {
-    match stmt {
-        Statement::Block(b) => vec![b],
-        Statement::If { accept, reject, .. } => vec![accept, reject],
-        Statement::Switch { cases, .. } => cases.iter().map(|c| &c.body).collect(),
-        Statement::Loop {
-            body, continuing, ..
-        } => vec![body, continuing],
-        _ => Vec::new(),
-    }
-}
-
-fn children_mut(stmt: &mut Statement) -> Vec<&mut Block> {
-    match stmt {
-        Statement::Block(b) => vec![b],
-        Statement::If { accept, reject, .. } => vec![accept, reject],
-        Statement::Switch { cases, .. } => cases.iter_mut().map(|c| &mut c.body).collect(),
-        Statement::Loop {
-            body, continuing, ..
-        } => vec![body, continuing],
-        _ => Vec::new(),
-    }
+    });
 }
 
 /// Inserts `new` after (or before) the statement with pre-order index `target`; true once done.
@@ -756,7 +730,7 @@ fn insert_at(block: &mut Block, target: usize, n: &mut usize, new: Statement, af
             return true;
         }
         let stmt = &mut block[i];
-        for b in children_mut(stmt) {
+        for b in ir::child_blocks_mut(stmt) {
             if let Some(s) = new.take() {
                 if insert_at(b, target, n, s.clone(), after) {
                     return true;
@@ -796,7 +770,7 @@ fn replace_returns(block: &mut Block, reps: &mut Vec<Replacement>, k: &mut usize
             rebuilt.push(Statement::Return { value: Some(out) }, sp);
             continue;
         }
-        for b in children_mut(&mut s) {
+        for b in ir::child_blocks_mut(&mut s) {
             replace_returns(b, reps, k);
         }
         rebuilt.push(s, sp);

@@ -3,8 +3,13 @@
 //!
 //! In: a `naga::Module` and a type handle (and whether the stage is GLSL). Out: the type's name
 //! as GLSL (`vec3`, `mat4`, `sampler2DShadow`, `float[4]`) or WGSL (`vec3<f32>`,
-//! `texture_depth_2d`, `array<f32, 4>`) writes it, for diagnostics and reflection. Depends on
-//! naga only, so every stage from the dialect on can name a type.
+//! `texture_depth_2d`, `array<f32, 4>`) writes it, for diagnostics and reflection; and the one
+//! statement walker ([`walk`]: every statement of a function in pre-order, nested blocks
+//! included). Depends on naga only, so every stage from the dialect on can use it.
+
+pub mod walk;
+
+pub use walk::{child_blocks, child_blocks_mut, for_each_statement};
 
 fn scalar_prefix(s: naga::Scalar) -> &'static str {
     match (s.kind, s.width) {

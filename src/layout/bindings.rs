@@ -336,29 +336,6 @@ fn attach(d: Diagnostic, span: Option<Span>, msg: impl Into<String>, file: FileI
     }
 }
 
-/// Calls `f` on every statement of a block, nested ones included.
-fn walk(block: &naga::Block, f: &mut impl FnMut(&naga::Statement)) {
-    use naga::Statement as S;
-    for s in block.iter() {
-        f(s);
-        match s {
-            S::Block(b) => walk(b, f),
-            S::If { accept, reject, .. } => {
-                walk(accept, f);
-                walk(reject, f);
-            }
-            S::Switch { cases, .. } => cases.iter().for_each(|c| walk(&c.body, f)),
-            S::Loop {
-                body, continuing, ..
-            } => {
-                walk(body, f);
-                walk(continuing, f);
-            }
-            _ => {}
-        }
-    }
-}
-
 /// The members of struct global `g` that the unit's entry points read: `None` when the struct
 /// is used whole (loaded, passed by pointer), so every member counts as read. naga's GLSL reader
 /// puts a member pointer for every member of a block into every function; a member is read when
@@ -394,7 +371,7 @@ fn member_reads(unit: &Unit, g: Handle<naga::GlobalVariable>) -> Option<HashSet<
             }
         }
         let mut whole = false;
-        walk(&fun.body, &mut |s| {
+        crate::ir::for_each_statement(&fun.body, &mut |s, _| {
             if let naga::Statement::Call {
                 function,
                 arguments,
