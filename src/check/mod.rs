@@ -13,6 +13,10 @@
 //! feed every input it reads (same location and type); else with the one that feeds the most of
 //! them, so a real mismatch is still reported, naming the pair. An entry point that pairs with
 //! none is a pipeline of its own, as is each compute entry point.
+//!
+//! It also owns the one entry-point interface walker: [`arguments`] and [`result`] give each
+//! argument and the result as a [`Slot`] (bound, a struct member by member, or unbound), which
+//! [`inputs`]/[`outputs`] (varyings for link, reflect and render) and lint's dataflow read.
 
 use crate::diagnostics::{Diagnostic, Span};
 use crate::dialect::Storage;
@@ -31,68 +35,120 @@ pub struct Io {
     pub owner: Option<naga::Handle<naga::Type>>,
 }
 
-fn push_binding(
-    out: &mut Vec<Io>,
-    name: Option<&String>,
-    ty: naga::Handle<naga::Type>,
-    binding: &naga::Binding,
-    owner: Option<naga::Handle<naga::Type>>,
-) {
-    if let naga::Binding::Location {
-        location,
-        interpolation,
-        sampling,
-        ..
-    } = binding
-    {
-        out.push(Io {
-            name: name.cloned().unwrap_or_default(),
-            location: *location,
-            ty,
-            interpolation: *interpolation,
-            sampling: *sampling,
-            owner,
-        });
+/// A value an entry point's interface binds: an argument (or the result) with a binding, or a
+/// member with a binding of a struct argument (or result).
+#[derive(Debug, Clone, Copy)]
+pub struct Bound<'m> {
+    /// The argument's or member's name; empty for the result and unnamed arguments.
+    pub name: &'m str,
+    pub ty: naga::Handle<naga::Type>,
+    pub binding: &'m naga::Binding,
+    /// The struct it is a member of, if it is one.
+    pub owner: Option<naga::Handle<naga::Type>>,
+}
+
+/// An entry point's argument or result, as its bindings make it.
+#[derive(Debug, Clone)]
+pub enum Slot<'m> {
+    /// Bound itself.
+    Bound(Bound<'m>),
+    /// An unbound struct: its members in order, `None` for one without a binding.
+    Struct(Vec<Option<Bound<'m>>>),
+    /// No binding, and not a struct.
+    Unbound,
+}
+
+impl<'m> Slot<'m> {
+    fn of(
+        module: &'m naga::Module,
+        name: Option<&'m String>,
+        ty: naga::Handle<naga::Type>,
+        binding: Option<&'m naga::Binding>,
+    ) -> Slot<'m> {
+        if let Some(binding) = binding {
+            return Slot::Bound(Bound {
+                name: name.map_or("", String::as_str),
+                ty,
+                binding,
+                owner: None,
+            });
+        }
+        match &module.types[ty].inner {
+            naga::TypeInner::Struct { members, .. } => Slot::Struct(
+                members
+                    .iter()
+                    .map(|m| {
+                        Some(Bound {
+                            name: m.name.as_deref().unwrap_or(""),
+                            ty: m.ty,
+                            binding: m.binding.as_ref()?,
+                            owner: Some(ty),
+                        })
+                    })
+                    .collect(),
+            ),
+            _ => Slot::Unbound,
+        }
+    }
+
+    /// Every bound value in it, in order.
+    pub fn bound(&self) -> impl Iterator<Item = Bound<'m>> + '_ {
+        let (one, members) = match self {
+            Slot::Bound(b) => (Some(*b), &[][..]),
+            Slot::Struct(m) => (None, &m[..]),
+            Slot::Unbound => (None, &[][..]),
+        };
+        one.into_iter().chain(members.iter().flatten().copied())
     }
 }
 
-fn flatten(
-    module: &naga::Module,
-    name: Option<&String>,
-    ty: naga::Handle<naga::Type>,
-    binding: Option<&naga::Binding>,
-    out: &mut Vec<Io>,
-) {
-    match binding {
-        Some(b) => push_binding(out, name, ty, b, None),
-        None => {
-            if let naga::TypeInner::Struct { members, .. } = &module.types[ty].inner {
-                for m in members {
-                    if let Some(b) = &m.binding {
-                        push_binding(out, m.name.as_ref(), m.ty, b, Some(ty));
-                    }
-                }
-            }
-        }
-    }
+/// The entry point's arguments, in order.
+pub fn arguments<'m>(module: &'m naga::Module, ep: &'m naga::EntryPoint) -> Vec<Slot<'m>> {
+    ep.function
+        .arguments
+        .iter()
+        .map(|a| Slot::of(module, a.name.as_ref(), a.ty, a.binding.as_ref()))
+        .collect()
+}
+
+/// The entry point's result, if it returns one.
+pub fn result<'m>(module: &'m naga::Module, ep: &'m naga::EntryPoint) -> Option<Slot<'m>> {
+    let r = ep.function.result.as_ref()?;
+    Some(Slot::of(module, None, r.ty, r.binding.as_ref()))
+}
+
+/// The location-bound ones of `bound`, as varyings.
+fn varyings<'m>(bound: impl Iterator<Item = Bound<'m>>) -> Vec<Io> {
+    bound
+        .filter_map(|b| match *b.binding {
+            naga::Binding::Location {
+                location,
+                interpolation,
+                sampling,
+                ..
+            } => Some(Io {
+                name: b.name.to_string(),
+                location,
+                ty: b.ty,
+                interpolation,
+                sampling,
+                owner: b.owner,
+            }),
+            _ => None,
+        })
+        .collect()
 }
 
 /// Location-bound inputs of an entry point.
 pub fn inputs(module: &naga::Module, ep: &naga::EntryPoint) -> Vec<Io> {
-    let mut out = Vec::new();
-    for a in &ep.function.arguments {
-        flatten(module, a.name.as_ref(), a.ty, a.binding.as_ref(), &mut out);
-    }
-    out
+    let args = arguments(module, ep);
+    varyings(args.iter().flat_map(Slot::bound))
 }
 
 /// Location-bound outputs of an entry point.
 pub fn outputs(module: &naga::Module, ep: &naga::EntryPoint) -> Vec<Io> {
-    let mut out = Vec::new();
-    if let Some(r) = &ep.function.result {
-        flatten(module, None, r.ty, r.binding.as_ref(), &mut out);
-    }
-    out
+    let result = result(module, ep);
+    varyings(result.iter().flat_map(Slot::bound))
 }
 
 /// The type as the stage's own language writes it.
@@ -463,7 +519,7 @@ fn link_pair(program: &Program, vs: EntryRef, fs: EntryRef) -> Vec<Diagnostic> {
 
 #[cfg(test)]
 mod tests {
-    use super::name_stem;
+    use super::{arguments, inputs, name_stem, outputs, Slot};
     use crate::source::Stage;
 
     #[test]
@@ -488,5 +544,43 @@ mod tests {
             name_stem("fs_main", Stage::Fragment)
         );
         assert_eq!(name_stem("vertex", Stage::Vertex), "vertex");
+    }
+
+    /// Bound arguments, struct arguments member by member (unbound members kept as `None`),
+    /// and the result; `inputs`/`outputs` keep the location-bound ones.
+    #[test]
+    fn slots_follow_the_entry_points_interface() {
+        let wgsl = "struct In { @location(1) n: vec3<f32>, @builtin(front_facing) ff: bool }\n\
+                    struct Out { @location(0) c: vec4<f32>, @location(2) @interpolate(flat) k: u32 }\n\
+                    @fragment fn fs_main(@location(0) uv: vec2<f32>, i: In, @builtin(position) p: vec4<f32>) -> Out {\n\
+                    var o: Out; o.c = vec4<f32>(i.n, uv.x + p.x); o.k = 1u; return o; }\n";
+        let module = naga::front::wgsl::parse_str(wgsl).expect("valid WGSL");
+        let ep = &module.entry_points[0];
+        let args = arguments(&module, ep);
+        let shape: Vec<String> = args
+            .iter()
+            .map(|a| match a {
+                Slot::Bound(b) => format!("{}:{:?}", b.name, b.owner.is_some()),
+                Slot::Struct(m) => format!(
+                    "struct[{}]",
+                    m.iter()
+                        .map(|b| b.map_or("-".to_string(), |b| b.name.to_string()))
+                        .collect::<Vec<_>>()
+                        .join(",")
+                ),
+                Slot::Unbound => "unbound".into(),
+            })
+            .collect();
+        assert_eq!(shape, ["uv:false", "struct[n,ff]", "p:false"]);
+        let ins: Vec<(String, u32)> = inputs(&module, ep)
+            .into_iter()
+            .map(|io| (io.name, io.location))
+            .collect();
+        assert_eq!(ins, [("uv".to_string(), 0), ("n".to_string(), 1)]);
+        let outs = outputs(&module, ep);
+        assert_eq!(outs.len(), 2);
+        assert_eq!((outs[1].name.as_str(), outs[1].location), ("k", 2));
+        assert_eq!(outs[1].interpolation, Some(naga::Interpolation::Flat));
+        assert!(outs.iter().all(|o| o.owner.is_some()));
     }
 }

@@ -16,6 +16,7 @@ pub mod interp;
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use crate::check::{self, Bound, Slot};
 use crate::diagnostics::{SourceDb, Span};
 use crate::dialect::Storage;
 use crate::front::{EntryRef, Program};
@@ -152,26 +153,45 @@ fn declared(program: &Program, profile: &Profile) -> Vec<(Quantity, String, Opti
 /// Flattens an entry point's result into (binding, name, value).
 fn outputs(
     module: &naga::Module,
-    result: Option<&naga::FunctionResult>,
+    ep: &naga::EntryPoint,
     value: &Av,
 ) -> Vec<(naga::Binding, String, Val)> {
-    let Some(r) = result else { return Vec::new() };
-    if let Some(b) = &r.binding {
-        return vec![(b.clone(), String::new(), value.val())];
+    match check::result(module, ep) {
+        Some(Slot::Bound(b)) => vec![(b.binding.clone(), String::new(), value.val())],
+        Some(Slot::Struct(members)) => members
+            .iter()
+            .enumerate()
+            .filter_map(|(i, m)| {
+                let b = (*m)?;
+                let v = match value {
+                    Av::S(parts) => parts.get(i).map(Av::val).unwrap_or_else(Val::top),
+                    other => other.val(),
+                };
+                Some((b.binding.clone(), b.name.to_string(), v))
+            })
+            .collect(),
+        Some(Slot::Unbound) | None => Vec::new(),
     }
-    let naga::TypeInner::Struct { members, .. } = &module.types[r.ty].inner else {
-        return Vec::new();
-    };
-    members
-        .iter()
-        .enumerate()
-        .filter_map(|(i, m)| {
-            let b = m.binding.clone()?;
-            let v = match value {
-                Av::S(parts) => parts.get(i).map(Av::val).unwrap_or_else(Val::top),
-                other => other.val(),
-            };
-            Some((b, m.name.clone().unwrap_or_default(), v))
+}
+
+/// An entry point's argument values: `one` for each bound argument or member, the unknown value
+/// for the rest.
+fn argument_values(
+    module: &naga::Module,
+    ep: &naga::EntryPoint,
+    mut one: impl FnMut(Bound<'_>) -> Av,
+) -> Vec<Av> {
+    check::arguments(module, ep)
+        .into_iter()
+        .map(|a| match a {
+            Slot::Bound(b) => one(b),
+            Slot::Struct(members) => Av::S(
+                members
+                    .into_iter()
+                    .map(|m| m.map_or_else(|| Av::V(Val::top()), &mut one))
+                    .collect(),
+            ),
+            Slot::Unbound => Av::V(Val::top()),
         })
         .collect()
 }
@@ -205,25 +225,7 @@ fn vertex_inputs(ctx: &Ctx<'_>, module: &naga::Module, ep: &naga::EntryPoint) ->
             }
         }
     };
-    ep.function
-        .arguments
-        .iter()
-        .map(|a| match &a.binding {
-            Some(b) => one(a.name.as_deref().unwrap_or(""), a.ty, b),
-            None => match &module.types[a.ty].inner {
-                naga::TypeInner::Struct { members, .. } => Av::S(
-                    members
-                        .iter()
-                        .map(|m| match &m.binding {
-                            Some(b) => one(m.name.as_deref().unwrap_or(""), m.ty, b),
-                            None => Av::V(Val::top()),
-                        })
-                        .collect(),
-                ),
-                _ => Av::V(Val::top()),
-            },
-        })
-        .collect()
+    argument_values(module, ep, |b| one(b.name, b.ty, b.binding))
 }
 
 /// Where a fragment input is declared in the student's file.
@@ -288,25 +290,10 @@ fn fragment_inputs(program: &Program, e: EntryRef, vs: &BTreeMap<u32, Val>) -> V
             }
         }
     };
-    ep.function
-        .arguments
-        .iter()
-        .map(|a| match &a.binding {
-            Some(b) => one(a.name.as_deref().unwrap_or(""), a.ty, b),
-            None => match &module.types[a.ty].inner {
-                naga::TypeInner::Struct { members, .. } => Av::S(
-                    members
-                        .iter()
-                        .map(|m| match &m.binding {
-                            Some(b) => one(m.name.as_deref().unwrap_or(""), a.ty, b),
-                            None => Av::V(Val::top()),
-                        })
-                        .collect(),
-                ),
-                _ => Av::V(Val::top()),
-            },
-        })
-        .collect()
+    // A member is found in its struct's declaration: the struct's type is where to look.
+    argument_values(module, ep, |b| {
+        one(b.name, b.owner.unwrap_or(b.ty), b.binding)
+    })
 }
 
 fn output_name(program: &Program, stage: Stage, location: u32, fallback: &str) -> String {
@@ -332,7 +319,7 @@ pub fn analyze(db: &SourceDb, program: &Program, profile: &Profile) -> Analysis 
         let ep = program.entry_point(e);
         let inputs = vertex_inputs(&ctx, module, ep);
         let out = ctx.run_entry(e.index, inputs);
-        for (b, name, v) in outputs(module, ep.function.result.as_ref(), &out) {
+        for (b, name, v) in outputs(module, ep, &out) {
             if let naga::Binding::Location { location, .. } = b {
                 vs_names.insert(
                     location,
@@ -350,7 +337,7 @@ pub fn analyze(db: &SourceDb, program: &Program, profile: &Profile) -> Analysis 
         let ep = program.entry_point(e);
         let inputs = fragment_inputs(program, e, &vs_out);
         let out = ctx.run_entry(e.index, inputs);
-        for (b, name, v) in outputs(module, ep.function.result.as_ref(), &out) {
+        for (b, name, v) in outputs(module, ep, &out) {
             if let naga::Binding::Location { location, .. } = b {
                 sinks.push(Sink {
                     name: output_name(program, Stage::Fragment, location, &name),
