@@ -38,18 +38,18 @@ pub struct Io {
 /// A value an entry point's interface binds: an argument (or the result) with a binding, or a
 /// member with a binding of a struct argument (or result).
 #[derive(Debug, Clone, Copy)]
-pub struct Bound<'m> {
+pub(crate) struct Bound<'m> {
     /// The argument's or member's name; empty for the result and unnamed arguments.
-    pub name: &'m str,
-    pub ty: naga::Handle<naga::Type>,
-    pub binding: &'m naga::Binding,
+    pub(crate) name: &'m str,
+    pub(crate) ty: naga::Handle<naga::Type>,
+    pub(crate) binding: &'m naga::Binding,
     /// The struct it is a member of, if it is one.
-    pub owner: Option<naga::Handle<naga::Type>>,
+    pub(crate) owner: Option<naga::Handle<naga::Type>>,
 }
 
 /// An entry point's argument or result, as its bindings make it.
 #[derive(Debug, Clone)]
-pub enum Slot<'m> {
+pub(crate) enum Slot<'m> {
     /// Bound itself.
     Bound(Bound<'m>),
     /// An unbound struct: its members in order, `None` for one without a binding.
@@ -92,7 +92,7 @@ impl<'m> Slot<'m> {
     }
 
     /// Every bound value in it, in order.
-    pub fn bound(&self) -> impl Iterator<Item = Bound<'m>> + '_ {
+    pub(crate) fn bound(&self) -> impl Iterator<Item = Bound<'m>> + '_ {
         let (one, members) = match self {
             Slot::Bound(b) => (Some(*b), &[][..]),
             Slot::Struct(m) => (None, &m[..]),
@@ -103,7 +103,7 @@ impl<'m> Slot<'m> {
 }
 
 /// The entry point's arguments, in order.
-pub fn arguments<'m>(module: &'m naga::Module, ep: &'m naga::EntryPoint) -> Vec<Slot<'m>> {
+pub(crate) fn arguments<'m>(module: &'m naga::Module, ep: &'m naga::EntryPoint) -> Vec<Slot<'m>> {
     ep.function
         .arguments
         .iter()
@@ -112,7 +112,7 @@ pub fn arguments<'m>(module: &'m naga::Module, ep: &'m naga::EntryPoint) -> Vec<
 }
 
 /// The entry point's result, if it returns one.
-pub fn result<'m>(module: &'m naga::Module, ep: &'m naga::EntryPoint) -> Option<Slot<'m>> {
+pub(crate) fn result<'m>(module: &'m naga::Module, ep: &'m naga::EntryPoint) -> Option<Slot<'m>> {
     let r = ep.function.result.as_ref()?;
     Some(Slot::of(module, None, r.ty, r.binding.as_ref()))
 }

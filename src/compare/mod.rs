@@ -124,15 +124,6 @@ impl Mask {
         }
     }
 
-    /// A mask from a grey image: non-zero pixels are compared.
-    pub fn from_luma(image: &image::GrayImage) -> Mask {
-        Mask {
-            width: image.width(),
-            height: image.height(),
-            pixels: image.as_raw().iter().map(|&v| v != 0).collect(),
-        }
-    }
-
     pub fn width(&self) -> u32 {
         self.width
     }

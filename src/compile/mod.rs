@@ -12,8 +12,8 @@
 //! program that did not build). A program that does not build still reports its diagnostics and
 //! is not linked. The options choose how files are read (stage override, links leading out of a
 //! folder), whether to link, and which binding checks to run; they never change what a stage
-//! reports. A program *compiles* ([`Unit::compiles`], [`Compiled::compiles`]) when it built and no
-//! stage reported an error. The binding checks themselves live in `layout` (which implements
+//! reports. What the paths named *compiles* ([`Compiled::compiles`]) when it is one program, it
+//! built, and no stage reported an error. The binding checks themselves live in `layout` (which implements
 //! [`BindingCheck`] for its `Provider`), after this module in the pipeline order.
 
 use std::path::PathBuf;
@@ -77,13 +77,6 @@ pub struct Unit {
     pub program: Option<front::Program>,
     /// What the build, the link and the binding checks reported, in that order.
     pub diagnostics: Vec<Diagnostic>,
-}
-
-impl Unit {
-    /// Built, and no stage reported an error for it.
-    pub fn compiles(&self) -> bool {
-        self.program.is_some() && !self.diagnostics.iter().any(Diagnostic::is_error)
-    }
 }
 
 /// Every program the paths named, through the pipeline.

@@ -45,7 +45,7 @@ impl Unit {
     /// The span locator: where `name` is first written as a whole word inside `within` (a byte
     /// range of [`Unit::text`], e.g. a declaration's naga span), mapped back to the user's file.
     /// `None` when `within` is not in the text, the name is not there, or it does not map.
-    pub fn word_span(&self, within: std::ops::Range<usize>, name: &str) -> Option<Span> {
+    pub(crate) fn word_span(&self, within: std::ops::Range<usize>, name: &str) -> Option<Span> {
         let at = within.start + find_word(self.text.get(within)?, name)?;
         self.map.map(at..at + name.len())
     }
@@ -53,7 +53,7 @@ impl Unit {
 
 /// The offset of the first whole-word `name` in `text`: not preceded nor followed by a letter,
 /// digit or `_` (any script's letters, as identifiers in WGSL may be).
-pub fn find_word(text: &str, name: &str) -> Option<usize> {
+pub(crate) fn find_word(text: &str, name: &str) -> Option<usize> {
     let ident = |c: char| c.is_alphanumeric() || c == '_';
     text.match_indices(name)
         .find(|(i, _)| {

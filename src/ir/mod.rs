@@ -7,9 +7,9 @@
 //! statement walker ([`walk`]: every statement of a function in pre-order, nested blocks
 //! included). Depends on naga only, so every stage from the dialect on can use it.
 
-pub mod walk;
+pub(crate) mod walk;
 
-pub use walk::{child_blocks, child_blocks_mut, for_each_statement};
+pub(crate) use walk::{child_blocks_mut, for_each_statement};
 
 fn scalar_prefix(s: naga::Scalar) -> &'static str {
     match (s.kind, s.width) {

@@ -10,7 +10,7 @@
 use naga::{Block, Span, Statement, SwitchCase};
 
 /// The blocks `stmt` holds directly, in the order they are walked.
-pub fn child_blocks(stmt: &Statement) -> impl Iterator<Item = &Block> {
+pub(crate) fn child_blocks(stmt: &Statement) -> impl Iterator<Item = &Block> {
     let (a, b, cases): (Option<&Block>, Option<&Block>, &[SwitchCase]) = match stmt {
         Statement::Block(b) => (Some(b), None, &[]),
         Statement::If { accept, reject, .. } => (Some(accept), Some(reject), &[]),
@@ -24,7 +24,7 @@ pub fn child_blocks(stmt: &Statement) -> impl Iterator<Item = &Block> {
 }
 
 /// [`child_blocks`], to change them.
-pub fn child_blocks_mut(stmt: &mut Statement) -> impl Iterator<Item = &mut Block> {
+pub(crate) fn child_blocks_mut(stmt: &mut Statement) -> impl Iterator<Item = &mut Block> {
     let (a, b, cases): (Option<&mut Block>, Option<&mut Block>, &mut [SwitchCase]) = match stmt {
         Statement::Block(b) => (Some(b), None, &mut []),
         Statement::If { accept, reject, .. } => (Some(accept), Some(reject), &mut []),
@@ -41,7 +41,7 @@ pub fn child_blocks_mut(stmt: &mut Statement) -> impl Iterator<Item = &mut Block
 
 /// Calls `f` on every statement of `block` and of the blocks nested in it, in pre-order, with
 /// the statement's span.
-pub fn for_each_statement(block: &Block, f: &mut dyn FnMut(&Statement, &Span)) {
+pub(crate) fn for_each_statement(block: &Block, f: &mut dyn FnMut(&Statement, &Span)) {
     for (stmt, span) in block.span_iter() {
         f(stmt, span);
         for b in child_blocks(stmt) {

@@ -20,7 +20,7 @@ use crate::check::{self, Bound, Slot};
 use crate::diagnostics::{SourceDb, Span};
 use crate::dialect::Storage;
 use crate::front::{EntryRef, Program};
-use crate::roles::profile::{Profile, Quantity, Space};
+use crate::roles::profile::{Profile, Quantity};
 use crate::source::Stage;
 use domain::{hash_of, Av, Site, Sp, Unitness, Val};
 use events::{Event, Log};
@@ -365,9 +365,4 @@ pub fn analyze(db: &SourceDb, program: &Program, profile: &Profile) -> Analysis 
         log: ctx.log,
         sinks,
     }
-}
-
-/// The space a value is in, in words.
-pub fn space_words(s: Space) -> &'static str {
-    s.name()
 }
