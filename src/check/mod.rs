@@ -25,7 +25,7 @@ use crate::source::{Language, Stage};
 
 /// A user-defined varying of an entry point.
 #[derive(Debug, Clone)]
-pub struct Io {
+pub(crate) struct Io {
     pub name: String,
     pub location: u32,
     pub ty: naga::Handle<naga::Type>,
@@ -140,19 +140,19 @@ fn varyings<'m>(bound: impl Iterator<Item = Bound<'m>>) -> Vec<Io> {
 }
 
 /// Location-bound inputs of an entry point.
-pub fn inputs(module: &naga::Module, ep: &naga::EntryPoint) -> Vec<Io> {
+pub(crate) fn inputs(module: &naga::Module, ep: &naga::EntryPoint) -> Vec<Io> {
     let args = arguments(module, ep);
     varyings(args.iter().flat_map(Slot::bound))
 }
 
 /// Location-bound outputs of an entry point.
-pub fn outputs(module: &naga::Module, ep: &naga::EntryPoint) -> Vec<Io> {
+pub(crate) fn outputs(module: &naga::Module, ep: &naga::EntryPoint) -> Vec<Io> {
     let result = result(module, ep);
     varyings(result.iter().flat_map(Slot::bound))
 }
 
 /// The type as the stage's own language writes it.
-pub fn type_name(unit: &Unit, ty: naga::Handle<naga::Type>) -> String {
+pub(crate) fn type_name(unit: &Unit, ty: naga::Handle<naga::Type>) -> String {
     crate::ir::type_name(&unit.module, ty, unit.language == Language::Glsl)
 }
 
@@ -254,7 +254,7 @@ fn attach(d: Diagnostic, span: Option<Span>, msg: String, fallback_file: usize) 
 
 /// Why a pipeline's entry points were put together.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Pairing {
+pub(crate) enum Pairing {
     /// The program has one vertex entry point.
     Only,
     /// The names match but for the stage word (`vs_main`, `fs_main`).
@@ -269,7 +269,7 @@ pub enum Pairing {
 
 /// Entry points that run together in one pipeline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Pipeline {
+pub(crate) struct Pipeline {
     pub vertex: Option<EntryRef>,
     pub fragment: Option<EntryRef>,
     pub compute: Option<EntryRef>,
@@ -346,7 +346,7 @@ fn feeds(program: &Program, vs: EntryRef, fs: EntryRef) -> (usize, bool) {
 /// The program's pipelines (see the module doc): each fragment entry point with the vertex
 /// entry points it pairs with, then the vertex entry points no fragment took, then each compute
 /// entry point.
-pub fn pipelines(program: &Program) -> Vec<Pipeline> {
+pub(crate) fn pipelines(program: &Program) -> Vec<Pipeline> {
     let eps = program.entry_points();
     let of = |s: Stage| eps.iter().copied().filter(move |e| e.stage == s);
     let vs: Vec<EntryRef> = of(Stage::Vertex).collect();

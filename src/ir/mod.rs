@@ -44,7 +44,7 @@ pub(crate) fn vec_len(s: naga::VectorSize) -> u8 {
 }
 
 /// The type as GLSL (`glsl`) or WGSL writes it.
-pub fn type_name(module: &naga::Module, ty: naga::Handle<naga::Type>, glsl: bool) -> String {
+pub(crate) fn type_name(module: &naga::Module, ty: naga::Handle<naga::Type>, glsl: bool) -> String {
     use naga::TypeInner as T;
     let t = &module.types[ty];
     match &t.inner {
@@ -155,7 +155,7 @@ fn image_name(
 /// A GLSL opaque type of an image: `word` is `texture` (naga's separate texture: `texture2D`,
 /// a depth one `texture2D (depth)`) or `sampler` (GL's combined sampler: `sampler2D`,
 /// `sampler2DShadow`, `isamplerCube`).
-pub fn gl_image_name(
+pub(crate) fn gl_image_name(
     word: &str,
     dim: naga::ImageDimension,
     arrayed: bool,
