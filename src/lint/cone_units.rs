@@ -36,33 +36,13 @@ fn strip(f: &Function, mut e: Handle<E>) -> Handle<E> {
 
 fn single_store(f: &Function, l: Handle<naga::LocalVariable>) -> Option<Handle<E>> {
     let mut found = f.local_variables[l].init.into_iter().collect::<Vec<_>>();
-    fn walk(
-        b: &naga::Block,
-        f: &Function,
-        l: Handle<naga::LocalVariable>,
-        out: &mut Vec<Handle<E>>,
-    ) {
-        for s in b.iter() {
-            match s {
-                naga::Statement::Store { pointer, value } if matches!(f.expressions[*pointer], E::LocalVariable(x) if x == l) => {
-                    out.push(*value)
-                }
-                naga::Statement::Block(b) => walk(b, f, l, out),
-                naga::Statement::If { accept, reject, .. } => {
-                    walk(accept, f, l, out);
-                    walk(reject, f, l, out);
-                }
-                naga::Statement::Loop {
-                    body, continuing, ..
-                } => {
-                    walk(body, f, l, out);
-                    walk(continuing, f, l, out);
-                }
-                _ => {}
+    crate::ir::for_each_statement(&f.body, &mut |s, _| {
+        if let naga::Statement::Store { pointer, value } = s {
+            if matches!(f.expressions[*pointer], E::LocalVariable(x) if x == l) {
+                found.push(*value);
             }
         }
-    }
-    walk(&f.body, f, l, &mut found);
+    });
     match found.as_slice() {
         [one] => Some(*one),
         _ => None,
