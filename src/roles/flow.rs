@@ -46,35 +46,19 @@ struct Walker<'f> {
 }
 
 impl Walker<'_> {
+    /// Every store of the function, nested blocks included, in statement order.
     fn collect(&mut self, block: &naga::Block) {
-        for s in block.iter() {
-            match s {
-                Statement::Store { pointer, value } => match self.f.expressions[*pointer] {
+        crate::ir::for_each_statement(block, &mut |s, _| {
+            if let Statement::Store { pointer, value } = s {
+                match self.f.expressions[*pointer] {
                     Expression::LocalVariable(l) => self.stores.entry(l).or_default().push(*value),
                     Expression::GlobalVariable(g) => {
                         self.global_stores.entry(g).or_default().push(*value)
                     }
                     _ => {}
-                },
-                Statement::Block(b) => self.collect(b),
-                Statement::If { accept, reject, .. } => {
-                    self.collect(accept);
-                    self.collect(reject);
                 }
-                Statement::Loop {
-                    body, continuing, ..
-                } => {
-                    self.collect(body);
-                    self.collect(continuing);
-                }
-                Statement::Switch { cases, .. } => {
-                    for c in cases {
-                        self.collect(&c.body);
-                    }
-                }
-                _ => {}
             }
-        }
+        });
     }
 
     fn value(&self, e: Handle<Expression>, depth: u32, out: &mut Vec<Read>) {

@@ -1603,8 +1603,8 @@ fn unknown_like(v: &Av) -> Av {
     }
 }
 
-/// Collects the slots `block` may store to, from the statements alone (called functions
-/// included). `everything`: a store through a pointer whose slot the statements do not tell.
+/// Collects the slots `block` may store to, from the statements alone (nested blocks and called
+/// functions included). `everything`: a store through a pointer whose slot the statements do not tell.
 fn stored_slots(
     f: &Frame<'_>,
     module: &naga::Module,
@@ -1629,7 +1629,7 @@ fn stored_slots(
         Some(s) => out.push(s),
         None => *everything = true,
     };
-    for stmt in block.iter() {
+    crate::ir::for_each_statement(block, &mut |stmt, _| {
         match stmt {
             S::Store { pointer, .. } => push(*pointer, out, everything),
             S::Call {
@@ -1652,25 +1652,9 @@ fn stored_slots(
                 callee_globals(module, *function, &mut Vec::new(), &mut globals);
                 out.extend(globals.into_iter().map(Slot::Global));
             }
-            S::Block(b) => stored_slots(f, module, b, out, everything),
-            S::If { accept, reject, .. } => {
-                stored_slots(f, module, accept, out, everything);
-                stored_slots(f, module, reject, out, everything);
-            }
-            S::Switch { cases, .. } => {
-                for c in cases {
-                    stored_slots(f, module, &c.body, out, everything);
-                }
-            }
-            S::Loop {
-                body, continuing, ..
-            } => {
-                stored_slots(f, module, body, out, everything);
-                stored_slots(f, module, continuing, out, everything);
-            }
             _ => {}
         }
-    }
+    });
 }
 
 /// The globals `function` and the functions it calls store to (each function visited once).
