@@ -3,8 +3,13 @@
 //!
 //! In: a `naga::Module` and a type handle (and whether the stage is GLSL). Out: the type's name
 //! as GLSL (`vec3`, `mat4`, `sampler2DShadow`, `float[4]`) or WGSL (`vec3<f32>`,
-//! `texture_depth_2d`, `array<f32, 4>`) writes it, for diagnostics and reflection. Depends on
-//! naga only, so every stage from the dialect on can name a type.
+//! `texture_depth_2d`, `array<f32, 4>`) writes it, for diagnostics and reflection; and the one
+//! statement walker ([`walk`]: every statement of a function in pre-order, nested blocks
+//! included). Depends on naga only, so every stage from the dialect on can use it.
+
+pub(crate) mod walk;
+
+pub(crate) use walk::{child_blocks_mut, for_each_statement};
 
 fn scalar_prefix(s: naga::Scalar) -> &'static str {
     match (s.kind, s.width) {
@@ -39,7 +44,7 @@ pub(crate) fn vec_len(s: naga::VectorSize) -> u8 {
 }
 
 /// The type as GLSL (`glsl`) or WGSL writes it.
-pub fn type_name(module: &naga::Module, ty: naga::Handle<naga::Type>, glsl: bool) -> String {
+pub(crate) fn type_name(module: &naga::Module, ty: naga::Handle<naga::Type>, glsl: bool) -> String {
     use naga::TypeInner as T;
     let t = &module.types[ty];
     match &t.inner {
@@ -150,7 +155,7 @@ fn image_name(
 /// A GLSL opaque type of an image: `word` is `texture` (naga's separate texture: `texture2D`,
 /// a depth one `texture2D (depth)`) or `sampler` (GL's combined sampler: `sampler2D`,
 /// `sampler2DShadow`, `isamplerCube`).
-pub fn gl_image_name(
+pub(crate) fn gl_image_name(
     word: &str,
     dim: naga::ImageDimension,
     arrayed: bool,

@@ -228,19 +228,6 @@ struct Resource {
     block: bool,
 }
 
-fn word_span(unit: &Unit, r: std::ops::Range<usize>, name: &str) -> Option<Span> {
-    let text = unit.text.get(r.clone())?;
-    let ident = |c: char| c.is_alphanumeric() || c == '_';
-    let at = text
-        .match_indices(name)
-        .find(|(i, _)| {
-            !text[..*i].chars().next_back().is_some_and(ident)
-                && !text[i + name.len()..].chars().next().is_some_and(ident)
-        })?
-        .0;
-    unit.map.map(r.start + at..r.start + at + name.len())
-}
-
 fn resources(program: &Program) -> Vec<Resource> {
     let mut out: Vec<Resource> = Vec::new();
     for (ui, unit) in program.units.iter().enumerate() {
@@ -305,7 +292,7 @@ fn resources(program: &Program) -> Vec<Resource> {
                 ]
                 .into_iter()
                 .flatten()
-                .find_map(|r| word_span(unit, r, &name))
+                .find_map(|r| unit.word_span(r, &name))
                 .or_else(|| unit.span(m.global_variables.get_span(h)))
             };
             let size = match kind {
@@ -349,29 +336,6 @@ fn attach(d: Diagnostic, span: Option<Span>, msg: impl Into<String>, file: FileI
     }
 }
 
-/// Calls `f` on every statement of a block, nested ones included.
-fn walk(block: &naga::Block, f: &mut impl FnMut(&naga::Statement)) {
-    use naga::Statement as S;
-    for s in block.iter() {
-        f(s);
-        match s {
-            S::Block(b) => walk(b, f),
-            S::If { accept, reject, .. } => {
-                walk(accept, f);
-                walk(reject, f);
-            }
-            S::Switch { cases, .. } => cases.iter().for_each(|c| walk(&c.body, f)),
-            S::Loop {
-                body, continuing, ..
-            } => {
-                walk(body, f);
-                walk(continuing, f);
-            }
-            _ => {}
-        }
-    }
-}
-
 /// The members of struct global `g` that the unit's entry points read: `None` when the struct
 /// is used whole (loaded, passed by pointer), so every member counts as read. naga's GLSL reader
 /// puts a member pointer for every member of a block into every function; a member is read when
@@ -407,7 +371,7 @@ fn member_reads(unit: &Unit, g: Handle<naga::GlobalVariable>) -> Option<HashSet<
             }
         }
         let mut whole = false;
-        walk(&fun.body, &mut |s| {
+        crate::ir::for_each_statement(&fun.body, &mut |s, _| {
             if let naga::Statement::Call {
                 function,
                 arguments,
@@ -1055,7 +1019,7 @@ fn block_mismatch(program: &Program) -> Vec<Diagnostic> {
                         ]
                         .into_iter()
                         .flatten()
-                        .find_map(|r| word_span(u, r, name))
+                        .find_map(|r| u.word_span(r, name))
                     };
                     let d = Diagnostic::error(
                         "uniform-type-mismatch",
@@ -1080,6 +1044,13 @@ fn block_mismatch(program: &Program) -> Vec<Diagnostic> {
 /// Every binding check of the program against the provider (see the module doc).
 pub fn binding_checks(program: &Program, provider: Provider) -> Vec<Diagnostic> {
     binding_checks_except(program, provider, &[])
+}
+
+/// The binding checks as the compile pipeline's last stage (`check`, `lint`, `grade`, `live`).
+impl crate::compile::BindingCheck for Provider<'_> {
+    fn check(&mut self, program: &Program) -> Vec<Diagnostic> {
+        binding_checks(program, *self)
+    }
 }
 
 /// [`binding_checks`], where the blocks in `provided` are known to be provided whole (a Rust
