@@ -533,9 +533,23 @@ fn spot_reference_diagnoses_the_cone() {
     assert!(m.contains("light outside the spot cone"), "{m}");
 }
 
-/// A textured reference (the texture homework's `mapKd` and `hadMapKd`): every scene samples
-/// the built-in checker in the reference and the submissions alike; a correct copy passes, an
-/// unclamped N·L fails.
+/// The result of scene `name` in a submission's results.
+fn scene_of<'a>(s: &'a Value, name: &str) -> &'a Value {
+    s["scenes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["scene"] == name)
+        .unwrap_or_else(|| panic!("no scene {name} in {s}"))
+}
+
+/// A textured reference (the texture homework's `mapKd` and `hadMapKd`): the shipped scenes
+/// gain `textured`, whose maps sample the shipped image, while every other scene samples the
+/// built-in checker, in the reference and the submissions alike. A correct copy passes
+/// everything; an unclamped N·L fails; a program that ignores its map
+/// (`fixtures/grade-textured/ignores_map`) or samples it with u and v swapped
+/// (`fixtures/grade-textured/swaps_uv`: the checker is the same swapped, the shipped map is not)
+/// fails the textured scene.
 #[test]
 fn textured_reference_grades_textured_submissions() {
     let _t = turn();
@@ -550,13 +564,41 @@ fn textured_reference_grades_textured_submissions() {
     let lint = root().join("fixtures/lint/unclamped_diffuse_textured");
     std::fs::copy(lint.join("shader.vs"), bad.join("phong.vert")).unwrap();
     std::fs::copy(lint.join("shader.fs"), bad.join("phong.frag")).unwrap();
+    for n in ["ignores_map", "swaps_uv"] {
+        common::copy_tree(&root().join("fixtures/grade-textured").join(n), &class.join(n));
+    }
     let out = common::scratch_dir("grade-textured");
     let doc = json_of(&run(class_cmd(&class, &reference, &out)));
+    let scenes: Vec<&str> = doc["summary"]["scenes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap())
+        .collect();
+    assert_eq!(scenes.last(), Some(&"textured"), "{scenes:?}");
     let ok = submission(&doc, "textured_ok");
     assert_eq!(ok["status"], "pass", "{ok}");
     assert_eq!(ok["score"], 1.0);
+    assert_eq!(ok["scenes"].as_array().unwrap().len(), scenes.len());
     let bad = submission(&doc, "textured_unclamped");
     assert_eq!(bad["status"], "fail", "{bad}");
+    for n in ["ignores_map", "swaps_uv"] {
+        let s = submission(&doc, n);
+        assert_eq!(s["status"], "fail", "{s}");
+        assert_eq!(scene_of(s, "textured")["passed"], false, "{n}: {s}");
+    }
+    // Swapped u and v: the checker scenes cannot tell, the shipped map can.
+    let swapped = submission(&doc, "swaps_uv");
+    let failed: Vec<&str> = swapped["scenes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["passed"] == false)
+        .map(|r| r["scene"].as_str().unwrap())
+        .collect();
+    assert_eq!(failed, ["textured"], "{swapped}");
+    let m = swapped["message"].as_str().unwrap();
+    assert!(m.contains("textured (the texture map"), "{m}");
 }
 
 #[test]

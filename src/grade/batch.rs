@@ -164,6 +164,26 @@ pub fn light_kinds(
     Ok(kinds)
 }
 
+/// Whether a program samples a 2D float texture (then the shipped `textured` scene applies).
+pub fn samples_texture(program: &front::Program) -> bool {
+    use naga::{ImageClass, ImageDimension, TypeInner};
+    program.units.iter().any(|u| {
+        u.module.global_variables.iter().any(|(_, g)| {
+            matches!(
+                u.module.types[g.ty].inner,
+                TypeInner::Image {
+                    dim: ImageDimension::D2,
+                    arrayed: false,
+                    class: ImageClass::Sampled {
+                        kind: naga::ScalarKind::Float,
+                        multi: false,
+                    },
+                }
+            )
+        })
+    })
+}
+
 /// Builds the reference, chooses the scenes that apply, renders (or copies) the reference
 /// images into `out/reference/` and writes `out/job.json`. Returns the job and its JSON.
 pub fn setup(
@@ -171,9 +191,15 @@ pub fn setup(
     opts: &SetupOptions,
     out: &OutDir,
 ) -> Result<(Job, Vec<u8>), SetupError> {
-    let set = match &opts.scenes {
-        Some(dir) => scenes::load_dir(dir)?,
-        None => scenes::default_set(),
+    // A folder of scenes is read first, so its errors come before the reference's.
+    let own_set = match &opts.scenes {
+        Some(dir) => Some(scenes::load_dir(dir)?),
+        None => None,
+    };
+    let set_for = |textured: bool| {
+        own_set
+            .clone()
+            .unwrap_or_else(|| scenes::default_set_for(textured))
     };
     let ref_dir = out.reference_dir();
     std::fs::create_dir_all(&ref_dir).map_err(|source| GradeError::Write {
@@ -205,6 +231,7 @@ pub fn setup(
         reference_sources = super::sources_hash(&db, &programs[0]);
         let kinds =
             light_kinds(&program, &profile).map_err(|d| SetupError::Reference(db.clone(), d))?;
+        let set = set_for(samples_texture(&program));
         let (mut specs, skipped) = scenes::applicable(set, &kinds, opts.size)?;
         let renderer = Renderer::shared().map_err(GradeError::from)?;
         if let Some(budget) = opts.error_budget {
@@ -274,7 +301,7 @@ pub fn setup(
         let kinds = LightKind::ALL.to_vec();
         let mut with_image = Vec::new();
         let mut skipped = Vec::new();
-        for spec in set {
+        for spec in set_for(reference.join("textured.png").is_file()) {
             if reference.join(format!("{}.png", spec.name)).is_file() {
                 with_image.push(spec);
             } else {

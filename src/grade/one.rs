@@ -45,6 +45,7 @@ fn exposes(scene: &str) -> Option<&'static str> {
         "colored-material" => "Ka, Kd and Ks",
         "high-ns" | "low-ns" => "the specular exponent",
         "grazing" => "grazing light, max(0, ...)",
+        "textured" => "the texture map and its coordinates",
         _ => return None,
     })
 }

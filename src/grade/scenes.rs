@@ -18,13 +18,19 @@
 //! - Every scene gets a switched-off light of each kind it lacks, at the skeleton's default
 //!   place: a host that does not use a light sets it to black, not to a zero direction, so a
 //!   correct `normalize(dirLightDir)` never sees the zero vector.
+//! - The `textured` scene ([`TEXTURED_SCENE`]) joins the default set only for a reference that
+//!   samples a texture ([`default_set_for`]): its spec carries `shipped_map`, and [`prepare`]
+//!   gives the shipped map ([`shipped_map`]) to every Ka, Kd and Ks map the scene does not give
+//!   itself, so the reference and every submission sample that image.
 
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, OnceLock};
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use super::{GradeError, Skipped};
+use crate::scene::texture::{MapKind, Sampling, SceneTexture, TextureImage};
 use crate::scene::{self, Light, Scene, SceneError};
 
 /// The default scene set, as shipped in `fixtures/grade-scenes/`.
@@ -82,6 +88,32 @@ pub const DEFAULT_SET: &[(&str, &str)] = &[
         include_str!("../../fixtures/grade-scenes/term-spot.toml"),
     ),
 ];
+
+/// The scene graded only when the reference samples a texture.
+pub const TEXTURED_SCENE: (&str, &str) = (
+    "textured",
+    include_str!("../../fixtures/grade-scenes/textured.toml"),
+);
+
+/// The image the `textured` scene's maps sample (a 256 x 256 PNG, made by the generator in
+/// `src/grade/tests.rs`).
+pub const SHIPPED_MAP_PNG: &[u8] = include_bytes!("../../fixtures/grade-scenes/textured.png");
+
+/// The shipped map, decoded once (one `Arc`, so a batch of scenes uploads it once).
+pub fn shipped_map() -> Arc<TextureImage> {
+    static MAP: OnceLock<Arc<TextureImage>> = OnceLock::new();
+    MAP.get_or_init(|| {
+        let img = image::load_from_memory_with_format(SHIPPED_MAP_PNG, image::ImageFormat::Png)
+            .expect("the shipped map is a PNG this build decodes (tested)")
+            .to_rgba8();
+        Arc::new(TextureImage {
+            width: img.width(),
+            height: img.height(),
+            rgba: img.into_raw(),
+        })
+    })
+    .clone()
+}
 
 /// A term of the lecture's formula that a scene isolates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -199,6 +231,10 @@ pub struct SceneSpec {
     /// Sphere tessellation (slices, stacks) chosen by `--error-budget`; the scene's own when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sphere: Option<[u32; 2]>,
+    /// The shipped map goes to the Ka, Kd and Ks maps the scene does not give (the built-in
+    /// `textured` scene; absent from the job's JSON when false, so untextured jobs are as before).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub shipped_map: bool,
 }
 
 impl SceneSpec {
@@ -209,6 +245,7 @@ impl SceneSpec {
             toml: toml.to_string(),
             base_dir: base_dir.to_path_buf(),
             sphere: None,
+            shipped_map: false,
         }
     }
 }
@@ -219,6 +256,19 @@ pub fn default_set() -> Vec<SceneSpec> {
         .iter()
         .map(|(name, text)| SceneSpec::new(name, text, Path::new("")))
         .collect()
+}
+
+/// The shipped default set for a reference that does (`textured`) or does not sample a
+/// texture: the `textured` scene is added only for the first.
+pub fn default_set_for(textured: bool) -> Vec<SceneSpec> {
+    let mut set = default_set();
+    if textured {
+        let (name, text) = TEXTURED_SCENE;
+        let mut spec = SceneSpec::new(name, text, Path::new(""));
+        spec.shipped_map = true;
+        set.push(spec);
+    }
+    set
 }
 
 /// Every `*.toml` in `dir`, by name; a file that does not parse is an error naming it.
@@ -261,11 +311,27 @@ pub fn load_dir(dir: &Path) -> Result<Vec<SceneSpec>, GradeError> {
 }
 
 fn parse(spec: &SceneSpec) -> Result<Scene, SceneError> {
-    if spec.base_dir.as_os_str().is_empty() {
+    let mut scene = if spec.base_dir.as_os_str().is_empty() {
         Scene::from_toml_str(&spec.toml)
     } else {
         Scene::from_toml_str_in(&spec.toml, &spec.base_dir)
+    }?;
+    if spec.shipped_map {
+        let image = shipped_map();
+        for map in [MapKind::Kd, MapKind::Ka, MapKind::Ks] {
+            if !scene.textures.iter().any(|t| t.map == map) {
+                // No uniform: it goes to the sampler whose name means `map`, as an .mtl map.
+                scene.textures.push(SceneTexture {
+                    uniform: String::new(),
+                    image: image.clone(),
+                    sampling: Sampling::default(),
+                    map,
+                    origin: "the shipped map (fixtures/grade-scenes/textured.png)".into(),
+                });
+            }
+        }
     }
+    Ok(scene)
 }
 
 fn switch_off(light: &mut Light) {

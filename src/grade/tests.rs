@@ -159,6 +159,57 @@ fn the_default_set_parses_and_covers_what_the_issue_asks() {
     assert_eq!(get("term-diffuse").material.ks.length(), 0.0);
 }
 
+/// The generator of the shipped map (`fixtures/grade-scenes/textured.png`), integers only: red
+/// along u, green along v, blue falling along both, and a dark dot of radius 8 in each
+/// 32-texel square (detail the mip levels average away).
+fn shipped_map_texel(x: u32, y: u32) -> [u8; 3] {
+    let (dx, dy) = (2 * (x % 32) as i32 - 31, 2 * (y % 32) as i32 - 31);
+    let base = [x as u8, y as u8, (255 - (x + y) / 2) as u8];
+    if dx * dx + dy * dy < 16 * 16 {
+        base.map(|c| c / 4)
+    } else {
+        base
+    }
+}
+
+/// The shipped map is what its generator makes (`SHADECHECK_UPDATE_IMAGES=1` rewrites it), small,
+/// and the `textured` scene gives it to the diffuse, ambient and specular maps only.
+#[test]
+fn the_shipped_map_is_its_generators_and_reaches_the_maps() {
+    let made = RgbImage::from_fn(256, 256, |x, y| Rgb(shipped_map_texel(x, y)));
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/grade-scenes/textured.png");
+    if std::env::var_os("SHADECHECK_UPDATE_IMAGES").is_some() {
+        made.save(&path).unwrap();
+    }
+    assert!(scenes::SHIPPED_MAP_PNG.len() < 100_000);
+    let shipped = scenes::shipped_map();
+    assert_eq!((shipped.width, shipped.height), (256, 256));
+    let want: Vec<u8> = made.pixels().flat_map(|p| [p[0], p[1], p[2], 255]).collect();
+    assert!(shipped.rgba == want, "textured.png differs from its generator");
+    // Only a textured reference gets the scene; its maps are the shipped image.
+    let plain = scenes::default_set_for(false);
+    assert!(plain.iter().all(|s| !s.shipped_map && s.name != "textured"));
+    assert_eq!(plain, scenes::default_set());
+    let set = scenes::default_set_for(true);
+    assert_eq!(set.len(), plain.len() + 1);
+    let spec = set.iter().find(|s| s.name == "textured").unwrap();
+    let scene = scenes::prepare(spec, &LightKind::ALL, None).unwrap().unwrap();
+    let maps: Vec<_> = scene.textures.iter().map(|t| t.map).collect();
+    use crate::scene::texture::MapKind;
+    assert_eq!(maps, [MapKind::Kd, MapKind::Ka, MapKind::Ks]);
+    assert!(scene
+        .textures
+        .iter()
+        .all(|t| t.uniform.is_empty() && std::sync::Arc::ptr_eq(&t.image, &shipped)));
+    // Without the flag, the same text has no texture.
+    let bare = scenes::SceneSpec::new("textured", &spec.toml, Path::new(""));
+    assert!(scenes::prepare(&bare, &LightKind::ALL, None)
+        .unwrap()
+        .unwrap()
+        .textures
+        .is_empty());
+}
+
 fn intensity(l: &Light) -> f32 {
     match l {
         Light::Directional(d) => d.radiance.length(),
