@@ -701,12 +701,42 @@ pub struct Terms {
     pub color: DVec3,
 }
 
-/// [`shade`], term by term, at a world-space point with unit normal `normal` (the material's
-/// own coefficients: see [`terms_at_pixel`] for a textured scene).
+/// [`shade`], term by term, at a world-space point with unit normal `normal`, the scene's maps
+/// sampled at level 0 at the point's texture coordinate ([`sphere_uv`]: the sphere's `(u, v)`
+/// in the direction of the point from its centre); the material's own coefficients where the
+/// object has no such coordinate (an OBJ mesh). [`terms_at_uv`] takes the coordinate;
+/// [`terms_at_pixel`] samples at the mip level a pixel's footprint picks.
 pub fn terms(scene: &Scene, model: Model, position: DVec3, normal: DVec3) -> Terms {
+    terms_at_uv(scene, model, position, normal, sphere_uv(scene, position))
+}
+
+/// [`terms`] with the texture coordinate given: the maps sampled there at level 0, or the
+/// material's own coefficients for `None`.
+pub fn terms_at_uv(
+    scene: &Scene,
+    model: Model,
+    position: DVec3,
+    normal: DVec3,
+    uv: Option<[f64; 2]>,
+) -> Terms {
     let shader = Shader::new(scene, model);
-    let k = shader.coeffs();
+    let k = match uv {
+        Some(uv) => Maps::of(scene).at(&shader, uv, None),
+        None => shader.coeffs(),
+    };
     terms_with(scene, &shader, position, normal, &k)
+}
+
+/// The sphere's texture coordinate at a world-space point (the mesh's convention, exact:
+/// `u = θ / 2π` from +Z towards +X, `v = φ / π` from the +Y pole, of the point's direction
+/// from the centre in object space); `None` for an OBJ mesh or the centre itself.
+pub fn sphere_uv(scene: &Scene, position: DVec3) -> Option<[f64; 2]> {
+    if !matches!(scene.object.mesh, MeshSource::Sphere { .. }) {
+        return None;
+    }
+    let p = scene.world_matrix_f64().inverse().transform_point3(position);
+    let unit = p.try_normalize()?;
+    Some(Tracer::uv_of(unit))
 }
 
 /// The terms at the point pixel `(x, y)` sees, with the scene's maps sampled there as

@@ -448,14 +448,41 @@ fn terms_at_a_pixel_sample_the_maps_as_the_image_does() {
         checked += 1;
     }
     assert!(checked >= 3, "the sphere is in view");
+    // At a point + normal, the maps are read at the point's own texture coordinate, level 0.
+    let hit = trace_pixel(&scene, 48, 48).unwrap().unwrap();
+    let at_point = terms(&scene, Model::Phong, hit.position, hit.normal).color;
+    let at_uv = terms_at_uv(&scene, Model::Phong, hit.position, hit.normal, Some(hit.uv));
+    assert_close(at_point, at_uv.color, 1e-12);
     // The material's own Kd differs from the map's texels: the terms did read the map.
-    let plain = {
-        let hit = trace_pixel(&scene, 48, 48).unwrap().unwrap();
-        terms(&scene, Model::Phong, hit.position, hit.normal).color
-    };
-    let mapped = terms_at_pixel(&scene, Model::Phong, 48, 48)
-        .unwrap()
-        .unwrap()
-        .color;
-    assert!((plain - mapped).length() > 1e-3, "{plain} vs {mapped}");
+    let plain = terms_at_uv(&scene, Model::Phong, hit.position, hit.normal, None).color;
+    assert!((plain - at_point).length() > 1e-3, "{plain} vs {at_point}");
+}
+
+/// `terms` at a point + normal samples the maps at level 0 at the sphere point's (u, v): on a
+/// scene without mipmaps (`textured_course`) it is exactly what the pixel seeing that point gets.
+#[test]
+fn terms_at_a_point_read_the_maps_at_its_texture_coordinate() {
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/roles/textured_course");
+    let mut scene = Scene::load(dir.join("scene.toml")).expect("scene");
+    scene.render.width = 96;
+    scene.render.height = 96;
+    scene.object.rotate_deg = Vec3::new(10.0, 40.0, 0.0);
+    let (mut checked, mut differs) = (0, 0);
+    for (x, y) in [(48, 48), (30, 50), (60, 40), (47, 70)] {
+        let Some(hit) = trace_pixel(&scene, x, y).unwrap() else {
+            continue;
+        };
+        let uv = sphere_uv(&scene, hit.position).expect("a sphere point");
+        assert!((uv[0] - hit.uv[0]).abs() < 1e-9 && (uv[1] - hit.uv[1]).abs() < 1e-9);
+        let pixel = terms_at_pixel(&scene, Model::Phong, x, y).unwrap().unwrap();
+        let point = terms(&scene, Model::Phong, hit.position, hit.normal);
+        assert_close(point.color, pixel.color, 1e-9);
+        // Where the light reaches (the map replaces Kd), the material's own Kd differs.
+        let plain = terms_at_uv(&scene, Model::Phong, hit.position, hit.normal, None);
+        differs += usize::from((plain.color - point.color).length() > 1e-3);
+        checked += 1;
+    }
+    assert!(checked >= 3, "the sphere is in view");
+    assert!(differs >= 2, "the terms read the map at {differs} of {checked} points");
 }
