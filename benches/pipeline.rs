@@ -130,7 +130,35 @@ fn benches(c: &mut Criterion) {
     let (big, tiny) = (with_texture(512), with_texture(1));
     let bound_big = render::bind_roles(&textured, &big, &roles, &profile).unwrap();
     let bound_tiny = render::bind_roles(&textured, &tiny, &roles, &profile).unwrap();
+    // The first upload of an image: each iteration's map differs from every one uploaded before
+    // (its first texel counts up), so the renderer's kept textures never match.
+    let mut n = 0u32;
     c.bench_function("prepare textured, 512x512 map + mip chain", |b| {
+        b.iter_batched(
+            || {
+                n += 1;
+                let mut s = big.clone();
+                let mut img = (*s.textures[0].image).clone();
+                img.rgba[..4].copy_from_slice(&n.to_le_bytes());
+                s.textures[0].image = Arc::new(img);
+                s
+            },
+            |s| {
+                let bound = render::bind_roles(&textured, &s, &roles, &profile).unwrap();
+                renderer.prepare(&bound, &s).unwrap()
+            },
+            criterion::BatchSize::SmallInput,
+        )
+    });
+    // The same for the 1x1 map: the difference of the two is the upload and the mipmaps.
+    c.bench_function("prepare textured, 1x1 map (bound each time)", |b| {
+        b.iter(|| {
+            let bound = render::bind_roles(&textured, &tiny, &roles, &profile).unwrap();
+            renderer.prepare(&bound, &tiny).unwrap()
+        })
+    });
+    // An image the renderer uploaded before (a batch of scenes reading one map).
+    c.bench_function("prepare textured, 512x512 map uploaded before", |b| {
         b.iter(|| renderer.prepare(&bound_big, &big).unwrap())
     });
     c.bench_function("prepare textured, 1x1 map", |b| {
@@ -144,6 +172,10 @@ fn benches(c: &mut Criterion) {
     c.bench_function("mip chain of a 512x512 map (CPU)", |b| {
         b.iter(|| image.mip_chain())
     });
+    c.bench_function(
+        "mip levels below a 512x512 map (CPU, what the upload builds)",
+        |b| b.iter(|| image.mip_levels()),
+    );
 }
 
 criterion_group! {

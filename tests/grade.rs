@@ -565,7 +565,10 @@ fn textured_reference_grades_textured_submissions() {
     std::fs::copy(lint.join("shader.vs"), bad.join("phong.vert")).unwrap();
     std::fs::copy(lint.join("shader.fs"), bad.join("phong.frag")).unwrap();
     for n in ["ignores_map", "swaps_uv"] {
-        common::copy_tree(&root().join("fixtures/grade-textured").join(n), &class.join(n));
+        common::copy_tree(
+            &root().join("fixtures/grade-textured").join(n),
+            &class.join(n),
+        );
     }
     let out = common::scratch_dir("grade-textured");
     let doc = json_of(&run(class_cmd(&class, &reference, &out)));

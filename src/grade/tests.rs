@@ -184,8 +184,14 @@ fn the_shipped_map_is_its_generators_and_reaches_the_maps() {
     assert!(scenes::SHIPPED_MAP_PNG.len() < 100_000);
     let shipped = scenes::shipped_map();
     assert_eq!((shipped.width, shipped.height), (256, 256));
-    let want: Vec<u8> = made.pixels().flat_map(|p| [p[0], p[1], p[2], 255]).collect();
-    assert!(shipped.rgba == want, "textured.png differs from its generator");
+    let want: Vec<u8> = made
+        .pixels()
+        .flat_map(|p| [p[0], p[1], p[2], 255])
+        .collect();
+    assert!(
+        shipped.rgba == want,
+        "textured.png differs from its generator"
+    );
     // Only a textured reference gets the scene; its maps are the shipped image.
     let plain = scenes::default_set_for(false);
     assert!(plain.iter().all(|s| !s.shipped_map && s.name != "textured"));
@@ -193,7 +199,9 @@ fn the_shipped_map_is_its_generators_and_reaches_the_maps() {
     let set = scenes::default_set_for(true);
     assert_eq!(set.len(), plain.len() + 1);
     let spec = set.iter().find(|s| s.name == "textured").unwrap();
-    let scene = scenes::prepare(spec, &LightKind::ALL, None).unwrap().unwrap();
+    let scene = scenes::prepare(spec, &LightKind::ALL, None)
+        .unwrap()
+        .unwrap();
     let maps: Vec<_> = scene.textures.iter().map(|t| t.map).collect();
     use crate::scene::texture::MapKind;
     assert_eq!(maps, [MapKind::Kd, MapKind::Ka, MapKind::Ks]);

@@ -734,7 +734,10 @@ pub fn sphere_uv(scene: &Scene, position: DVec3) -> Option<[f64; 2]> {
     if !matches!(scene.object.mesh, MeshSource::Sphere { .. }) {
         return None;
     }
-    let p = scene.world_matrix_f64().inverse().transform_point3(position);
+    let p = scene
+        .world_matrix_f64()
+        .inverse()
+        .transform_point3(position);
     let unit = p.try_normalize()?;
     Some(Tracer::uv_of(unit))
 }

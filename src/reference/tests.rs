@@ -484,5 +484,8 @@ fn terms_at_a_point_read_the_maps_at_its_texture_coordinate() {
         checked += 1;
     }
     assert!(checked >= 3, "the sphere is in view");
-    assert!(differs >= 2, "the terms read the map at {differs} of {checked} points");
+    assert!(
+        differs >= 2,
+        "the terms read the map at {differs} of {checked} points"
+    );
 }

@@ -48,7 +48,20 @@ pub struct Renderer {
     /// wgpu's error scopes go wrong when threads interleave them on one device; lavapipe uses
     /// every core for one draw anyway, so renders take turns.
     gate: Mutex<()>,
+    /// The textures uploaded last (see [`Renderer::upload`]), most recent last.
+    textures: Mutex<Vec<Uploaded>>,
 }
+
+/// An image on the device, with its mip chain when `mipmaps`.
+struct Uploaded {
+    image: Arc<crate::scene::texture::TextureImage>,
+    mipmaps: bool,
+    view: wgpu::TextureView,
+}
+
+/// Uploaded textures kept for reuse: a batch of scenes (grade's, a sweep's) that reads the same
+/// images, from one `Arc` or loaded again per scene, uploads and mipmaps each once.
+const KEPT_TEXTURES: usize = 8;
 
 /// What a render produced.
 #[derive(Debug, Clone)]
@@ -163,6 +176,7 @@ impl Renderer {
             info,
             errors,
             gate: Mutex::new(()),
+            textures: Mutex::new(Vec::new()),
         })
     }
 
@@ -539,16 +553,28 @@ impl Renderer {
         })
     }
 
-    /// A 2D texture of an image, with its mip chain when `mipmaps`.
+    /// A 2D texture of an image, with its mip chain when `mipmaps`: the one uploaded before when
+    /// one of the last [`KEPT_TEXTURES`] had the same texels (the same `Arc` or an equal image),
+    /// else level 0 written from the image itself and each level below from the one above.
     fn upload(
         &self,
-        image: &crate::scene::texture::TextureImage,
+        image: &Arc<crate::scene::texture::TextureImage>,
         mipmaps: bool,
     ) -> wgpu::TextureView {
-        let levels = if mipmaps {
-            image.mip_chain()
+        let mut kept = self.textures.lock().unwrap_or_else(|e| e.into_inner());
+        let same = |u: &Uploaded| {
+            u.mipmaps == mipmaps && (Arc::ptr_eq(&u.image, image) || *u.image == **image)
+        };
+        if let Some(i) = kept.iter().position(same) {
+            let u = kept.remove(i);
+            let view = u.view.clone();
+            kept.push(u);
+            return view;
+        }
+        let below = if mipmaps {
+            image.mip_levels()
         } else {
-            vec![image.clone()]
+            Vec::new()
         };
         let texture = self.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("scene texture"),
@@ -557,14 +583,14 @@ impl Renderer {
                 height: image.height,
                 depth_or_array_layers: 1,
             },
-            mip_level_count: levels.len() as u32,
+            mip_level_count: 1 + below.len() as u32,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: wgpu::TextureFormat::Rgba8Unorm,
             usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
-        for (level, l) in levels.iter().enumerate() {
+        for (level, l) in std::iter::once(&**image).chain(&below).enumerate() {
             self.queue.write_texture(
                 wgpu::TexelCopyTextureInfo {
                     texture: &texture,
@@ -585,7 +611,37 @@ impl Renderer {
                 },
             );
         }
-        texture.create_view(&wgpu::TextureViewDescriptor::default())
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        if kept.len() >= KEPT_TEXTURES {
+            kept.remove(0);
+        }
+        kept.push(Uploaded {
+            image: image.clone(),
+            mipmaps,
+            view: view.clone(),
+        });
+        view
+    }
+
+    /// Uploads an image (with its mip chain when `mipmaps`) now and waits until the device has
+    /// it, as the first render reading it would: what a texture costs, measured alone
+    /// (`examples/texture_cost.rs`).
+    pub fn upload_texture(
+        &self,
+        image: &Arc<crate::scene::texture::TextureImage>,
+        mipmaps: bool,
+    ) -> Result<(), RenderError> {
+        let _turn = self.gate.lock().unwrap_or_else(|e| e.into_inner());
+        let view = self.upload(image, mipmaps);
+        self.queue.submit([]);
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| RenderError::Draw(e.to_string()))?;
+        drop(view);
+        Ok(())
     }
 
     /// A 1x1 texture of one texel (six layers for a cube) to stand in for an image the

@@ -253,40 +253,62 @@ impl TextureImage {
     }
 
     /// Level 0 and each half-size level down to 1x1, each a 2x2 box filter of the one above
-    /// (an odd edge repeats its last texel).
+    /// (an odd edge repeats its last texel), rounded to nearest.
     pub fn mip_chain(&self) -> Vec<TextureImage> {
         let mut levels = vec![self.clone()];
-        while let Some(last) = levels.last() {
+        levels.extend(self.mip_levels());
+        levels
+    }
+
+    /// The levels below level 0 of [`TextureImage::mip_chain`], without copying level 0 (what
+    /// the renderer uploads after the image itself).
+    pub fn mip_levels(&self) -> Vec<TextureImage> {
+        let mut out: Vec<TextureImage> = Vec::new();
+        loop {
+            let last = out.last().unwrap_or(self);
             if last.width == 1 && last.height == 1 {
-                break;
+                return out;
             }
-            let (w, h) = ((last.width / 2).max(1), (last.height / 2).max(1));
-            let (w0, h0) = (last.width as usize, last.height as usize);
-            let src = &last.rgba;
-            let mut rgba = Vec::with_capacity((w * h * 4) as usize);
-            for y in 0..h as usize {
-                let (y0, y1) = ((2 * y).min(h0 - 1), (2 * y + 1).min(h0 - 1));
-                for x in 0..w as usize {
-                    let (x0, x1) = ((2 * x).min(w0 - 1), (2 * x + 1).min(w0 - 1));
-                    let at = [
-                        (y0 * w0 + x0) * 4,
-                        (y0 * w0 + x1) * 4,
-                        (y1 * w0 + x0) * 4,
-                        (y1 * w0 + x1) * 4,
-                    ];
-                    for c in 0..4 {
-                        let sum: u32 = at.iter().map(|&i| u32::from(src[i + c])).sum();
-                        rgba.push(((sum + 2) / 4) as u8);
-                    }
+            let next = last.half();
+            out.push(next);
+        }
+    }
+
+    /// The next level: each texel the rounded mean of the 2x2 texels above it, in integers (an
+    /// odd last row or column of a level is left out, as `2x + 1 < width` always holds; a side
+    /// of 1 uses its one texel twice).
+    fn half(&self) -> TextureImage {
+        let (w0, h0) = (self.width as usize, self.height as usize);
+        let (w, h) = ((w0 / 2).max(1), (h0 / 2).max(1));
+        let row = 4 * w0;
+        let mut rgba = vec![0u8; 4 * w * h];
+        for (y, out) in rgba.chunks_exact_mut(4 * w).enumerate() {
+            let r0 = &self.rgba[(2 * y).min(h0 - 1) * row..][..row];
+            let r1 = &self.rgba[(2 * y + 1).min(h0 - 1) * row..][..row];
+            let mean = |a: u8, b: u8, c: u8, d: u8| {
+                ((u16::from(a) + u16::from(b) + u16::from(c) + u16::from(d) + 2) >> 2) as u8
+            };
+            if w0 == 1 {
+                for c in 0..4 {
+                    out[c] = mean(r0[c], r0[c], r1[c], r1[c]);
+                }
+                continue;
+            }
+            for ((o, a), b) in out
+                .chunks_exact_mut(4)
+                .zip(r0.chunks_exact(8))
+                .zip(r1.chunks_exact(8))
+            {
+                for c in 0..4 {
+                    o[c] = mean(a[c], a[c + 4], b[c], b[c + 4]);
                 }
             }
-            levels.push(TextureImage {
-                width: w,
-                height: h,
-                rgba,
-            });
         }
-        levels
+        TextureImage {
+            width: w as u32,
+            height: h as u32,
+            rgba,
+        }
     }
 }
 
@@ -497,6 +519,70 @@ mod tests {
             ..Sampling::default()
         };
         assert_eq!(sample(&c, [-3.0, -3.0], clamp), [1.0, 0.0, 0.0, 1.0]);
+    }
+
+    /// The box filter as defined, texel by texel (what `mip_chain` computed before it was made
+    /// quick): the chain must be the same, byte for byte, or the reference and the GPU part.
+    fn naive_half(img: &TextureImage) -> TextureImage {
+        let (w, h) = ((img.width / 2).max(1), (img.height / 2).max(1));
+        let mut rgba = Vec::new();
+        for y in 0..h {
+            let (y0, y1) = ((2 * y).min(img.height - 1), (2 * y + 1).min(img.height - 1));
+            for x in 0..w {
+                let (x0, x1) = ((2 * x).min(img.width - 1), (2 * x + 1).min(img.width - 1));
+                let t = [
+                    img.texel(x0, y0),
+                    img.texel(x1, y0),
+                    img.texel(x0, y1),
+                    img.texel(x1, y1),
+                ];
+                for c in 0..4 {
+                    let sum: u32 = t.iter().map(|t| u32::from(t[c])).sum();
+                    rgba.push(((sum + 2) / 4) as u8);
+                }
+            }
+        }
+        TextureImage {
+            width: w,
+            height: h,
+            rgba,
+        }
+    }
+
+    #[test]
+    fn the_box_filter_is_the_definition_on_every_shape() {
+        for (w, h) in [
+            (1, 1),
+            (1, 7),
+            (7, 1),
+            (2, 2),
+            (3, 5),
+            (6, 4),
+            (17, 9),
+            (64, 33),
+        ] {
+            let img = TextureImage {
+                width: w,
+                height: h,
+                rgba: (0..w * h * 4).map(|i| (i * 37 % 256) as u8).collect(),
+            };
+            let chain = img.mip_chain();
+            assert_eq!(chain[0], img);
+            let mut want = img.clone();
+            for level in &chain[1..] {
+                want = naive_half(&want);
+                assert_eq!(
+                    *level, want,
+                    "{w}x{h}, level {}x{}",
+                    level.width, level.height
+                );
+            }
+            assert_eq!(
+                (chain.last().unwrap().width, chain.last().unwrap().height),
+                (1, 1)
+            );
+            assert_eq!(img.mip_levels(), chain[1..]);
+        }
     }
 
     #[test]
