@@ -124,6 +124,7 @@ fn benches(c: &mut Criterion) {
             sampling: Sampling::default(),
             map: MapKind::Kd,
             origin: "bench".into(),
+            cube: false,
         });
         s
     };

@@ -54,6 +54,7 @@ fn main() {
         sampling: Sampling::default(),
         map: MapKind::Kd,
         origin: "texture_cost".into(),
+        cube: false,
     });
     let bound = render::bind_roles(&program, &scene, &roles, &profile).unwrap();
     let warm = renderer.prepare(&bound, &scene).unwrap();

@@ -599,3 +599,52 @@ fn nan_pixels_are_explained() {
     );
     assert!(d["help"].as_str().unwrap().contains("unclamped-pow"), "{d}");
 }
+
+/// A cube map given six faces (`fixtures/render/cube_map`) renders as the f64 lookup samples
+/// it: at each pixel the texel `sample_cube` gives along the exact sphere normal there (the face
+/// Vulkan selects by the major axis, its s and t), within 1/255, but for pixels on a texel edge
+/// where the tessellated normal falls on the other side.
+#[test]
+fn a_cube_map_renders_as_the_f64_lookup_samples_it() {
+    use shadecheck::scene::texture::{cube_face, sample_cube};
+    let dir = "fixtures/render/cube_map";
+    let s = scene(Some(&format!("{dir}/scene.toml")), |s| {
+        s.render.width = 128;
+        s.render.height = 128;
+        fine_sphere(s);
+    });
+    let (_, p) = program(dir);
+    let bound = render::bind(&p, &s, &Profile::default()).expect("binds");
+    assert!(
+        bound.notes.iter().all(|n| n.code != "neutral-texture"),
+        "{:?}",
+        bound.notes
+    );
+    let frame = Renderer::shared()
+        .unwrap()
+        .render(&bound, &s)
+        .expect("render");
+    let cube = &s.textures[0];
+    assert!(cube.cube && cube.image.height == 6 * cube.image.width);
+    let (rgba, covered) = (frame.to_rgba8(), frame.coverage_mask());
+    let (mut same, mut total, mut faces) = (0, 0, [0usize; 6]);
+    for y in 0..128 {
+        for x in 0..128 {
+            let Some(hit) = reference::trace_pixel(&s, x, y).unwrap() else {
+                continue;
+            };
+            if !covered[(y * 128 + x) as usize] {
+                continue;
+            }
+            let n = hit.normal.to_array();
+            let want = sample_cube(&cube.image, n, cube.sampling);
+            let got = rgba.get_pixel(x, y);
+            total += 1;
+            same += usize::from((0..3).all(|c| (f64::from(got[c]) - want[c] * 255.0).abs() <= 1.0));
+            faces[cube_face(n).0] += 1;
+        }
+    }
+    println!("cube map: {same} of {total} pixels as the f64 lookup; pixels per face {faces:?}");
+    assert!(faces.iter().filter(|&&n| n > 100).count() >= 3, "{faces:?}");
+    assert!(same as f64 >= 0.98 * total as f64, "{same} of {total}");
+}

@@ -327,6 +327,7 @@ fn parse(spec: &SceneSpec) -> Result<Scene, SceneError> {
                     sampling: Sampling::default(),
                     map,
                     origin: "the shipped map (fixtures/grade-scenes/textured.png)".into(),
+                    cube: false,
                 });
             }
         }

@@ -259,7 +259,9 @@ impl<'a> Maps<'a> {
     fn of(scene: &'a Scene) -> Maps<'a> {
         use crate::scene::texture::MapKind;
         let find = |k: MapKind| {
-            scene.textures.iter().find(|t| t.map == k).map(|t| Map {
+            // A cube map is looked up by direction, not at the surface's (u, v).
+            let flat = |t: &&crate::scene::texture::SceneTexture| t.map == k && !t.cube;
+            scene.textures.iter().find(flat).map(|t| Map {
                 texture: t,
                 levels: if t.sampling.mipmaps {
                     t.image.mip_chain()

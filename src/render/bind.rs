@@ -48,8 +48,10 @@ pub enum ResourceKind {
         image: std::sync::Arc<TextureImage>,
         mipmaps: bool,
     },
-    /// A 1x1 cube texture of one texel.
+    /// A 1x1 cube texture of one texel (a cube sampler the scene gives no faces).
     TextureCube([u8; 4]),
+    /// A cube map from the scene: its six faces stacked in GL order ([`SceneTexture::cube`]).
+    CubeMap(std::sync::Arc<TextureImage>),
     /// A sampler, with the settings of the texture it samples (by the dialect's
     /// `X_sampler` name), else the course sample's defaults.
     Sampler(Sampling),
@@ -266,6 +268,7 @@ fn default_texture(gl_name: &str, (texel, means): ([u8; 4], &str)) -> (SceneText
             sampling: Sampling::default(),
             map,
             origin: "checker".into(),
+            cube: false,
         },
         what,
     )
@@ -502,7 +505,7 @@ pub fn bind_roles<'p>(
                                     multi: false,
                                 },
                         } => {
-                            let t = match given(&gl).or_else(|| given(&name)) {
+                            let t = match given(&gl).or_else(|| given(&name)).filter(|t| !t.cube) {
                                 Some(t) => t.clone(),
                                 None => {
                                     let (t, what) = default_texture(&gl, (texel, means));
@@ -526,7 +529,12 @@ pub fn bind_roles<'p>(
                                     kind: naga::ScalarKind::Float,
                                     multi: false,
                                 },
-                        } => Some(ResourceKind::TextureCube(texel)),
+                        } => Some(
+                            match given(&gl).or_else(|| given(&name)).filter(|t| t.cube) {
+                                Some(t) => ResourceKind::CubeMap(t.image.clone()),
+                                None => ResourceKind::TextureCube(texel),
+                            },
+                        ),
                         T::Sampler { comparison: false } => {
                             // The dialect names a combined sampler's half `X_sampler`.
                             let of = gl.strip_suffix("_sampler").unwrap_or(&gl);
@@ -578,9 +586,10 @@ pub fn bind_roles<'p>(
                             notes.push(
                                 Diagnostic::warning(
                                     "neutral-texture",
-                                    format!("`{gl}` samples a 1x1 cube texture of {means}: the renderer has no cube images"),
+                                    format!("`{gl}` samples a 1x1 cube texture of {means}: the scene gives it no faces"),
                                 )
-                                .in_file(unit.file),
+                                .in_file(unit.file)
+                                .with_help(format!("give it six in the scene: [[texture]] uniform = \"{gl}\" faces = [\"px.png\", \"nx.png\", \"py.png\", \"ny.png\", \"pz.png\", \"nz.png\"]")),
                             );
                         }
                     }

@@ -279,6 +279,9 @@ impl Renderer {
                 ResourceKind::TextureCube(texel) => {
                     (r.group, r.binding, Some(self.stand_in(true, *texel)), None)
                 }
+                ResourceKind::CubeMap(faces) => {
+                    (r.group, r.binding, Some(self.upload_cube(faces)), None)
+                }
             })
             .collect();
         if let Some(max_group) = max_group {
@@ -308,7 +311,10 @@ impl Renderer {
                             }
                             kind => wgpu::BindingType::Texture {
                                 sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                                view_dimension: if matches!(kind, ResourceKind::TextureCube(_)) {
+                                view_dimension: if matches!(
+                                    kind,
+                                    ResourceKind::TextureCube(_) | ResourceKind::CubeMap(_)
+                                ) {
                                     wgpu::TextureViewDimension::Cube
                                 } else {
                                     wgpu::TextureViewDimension::D2
@@ -642,6 +648,47 @@ impl Renderer {
             .map_err(|e| RenderError::Draw(e.to_string()))?;
         drop(view);
         Ok(())
+    }
+
+    /// A cube texture of six square faces stacked top to bottom in GL order (+X, −X, +Y, −Y,
+    /// +Z, −Z: the array layers Vulkan's cube views take in that order), level 0 only, in one
+    /// write.
+    fn upload_cube(&self, faces: &crate::scene::texture::TextureImage) -> wgpu::TextureView {
+        let side = faces.width;
+        let size = wgpu::Extent3d {
+            width: side,
+            height: side,
+            depth_or_array_layers: 6,
+        };
+        let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("scene cube map"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8Unorm,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        self.queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            &faces.rgba,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(4 * side),
+                rows_per_image: Some(side),
+            },
+            size,
+        );
+        texture.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::Cube),
+            ..Default::default()
+        })
     }
 
     /// A 1x1 texture of one texel (six layers for a cube) to stand in for an image the

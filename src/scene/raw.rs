@@ -2,7 +2,7 @@
 //! rules of the module documentation checked, each failure pointing at the offending value.
 
 use std::ops::Range;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 use serde::Deserialize;
@@ -51,7 +51,8 @@ struct RawScene {
 #[serde(deny_unknown_fields)]
 struct RawTexture {
     uniform: Spanned<String>,
-    file: Spanned<String>,
+    file: Field<String>,
+    faces: Field<Vec<String>>,
     filter: Field<String>,
     wrap: Field<String>,
     mipmaps: Field<bool>,
@@ -65,7 +66,7 @@ fn resolve_texture(
     t: &Spanned<RawTexture>,
     base_dir: Option<&Path>,
 ) -> Result<super::texture::SceneTexture, SceneError> {
-    use super::texture::{Filter, Sampling, TextureError, TextureImage, Wrap};
+    use super::texture::{Filter, Sampling, Wrap};
     let t_ref = t.get_ref();
     let uniform = t_ref.uniform.get_ref().trim().to_string();
     if uniform.is_empty() {
@@ -102,29 +103,22 @@ fn resolve_texture(
     if let Some(m) = &t_ref.mipmaps {
         sampling.mipmaps = *m.get_ref();
     }
-    let rel = Path::new(t_ref.file.get_ref());
-    let path = match base_dir {
-        Some(d) if rel.is_relative() => d.join(rel),
-        _ => rel.to_path_buf(),
-    };
-    let span = Some(t_ref.file.span());
-    let image = TextureImage::load(&path).map_err(|e| match e {
-        TextureError::Io { path, source } => SceneError::Texture {
-            message: format!("cannot read texture {}: {source}", path.display()),
-            span: span.clone(),
-            missing: true,
-        },
-        TextureError::Refused(message) => SceneError::Texture {
-            message,
-            span: span.clone(),
-            missing: true,
-        },
-        other => SceneError::Texture {
-            message: other.to_string(),
-            span: span.clone(),
-            missing: false,
-        },
-    })?;
+    let (image, path, cube) =
+        match (&t_ref.file, &t_ref.faces) {
+            (Some(file), None) => {
+                let (image, path) = load_texture(file.get_ref(), Some(file.span()), base_dir)?;
+                (image, path, false)
+            }
+            (None, Some(faces)) => {
+                let image = load_faces(faces, base_dir)?;
+                let path = PathBuf::from(faces.get_ref().first().cloned().unwrap_or_default());
+                (image, path, true)
+            }
+            _ => return Err(invalid(
+                Some(t.span()),
+                "a texture has either `file` (a 2D image) or `faces` (a cube map's six), not both",
+            )),
+        };
     let map = match &t_ref.map {
         None => super::texture::MapKind::from_name(&uniform),
         Some(m) => super::texture::MapKind::parse(m.get_ref()).ok_or_else(|| {
@@ -143,7 +137,81 @@ fn resolve_texture(
         image: std::sync::Arc::new(image),
         sampling,
         origin: path.display().to_string(),
+        cube,
     })
+}
+
+/// A texture file, relative to the scene's folder.
+fn load_texture(
+    file: &str,
+    span: Option<std::ops::Range<usize>>,
+    base_dir: Option<&Path>,
+) -> Result<(super::texture::TextureImage, PathBuf), SceneError> {
+    use super::texture::{TextureError, TextureImage};
+    let rel = Path::new(file);
+    let path = match base_dir {
+        Some(d) if rel.is_relative() => d.join(rel),
+        _ => rel.to_path_buf(),
+    };
+    let image = TextureImage::load(&path).map_err(|e| match e {
+        TextureError::Io { path, source } => SceneError::Texture {
+            message: format!("cannot read texture {}: {source}", path.display()),
+            span: span.clone(),
+            missing: true,
+        },
+        TextureError::Refused(message) => SceneError::Texture {
+            message,
+            span: span.clone(),
+            missing: true,
+        },
+        other => SceneError::Texture {
+            message: other.to_string(),
+            span: span.clone(),
+            missing: false,
+        },
+    })?;
+    Ok((image, path))
+}
+
+/// A cube map's six faces (GL order), square and of one size, stacked into one strip.
+fn load_faces(
+    faces: &Spanned<Vec<String>>,
+    base_dir: Option<&Path>,
+) -> Result<super::texture::TextureImage, SceneError> {
+    let span = Some(faces.span());
+    if faces.get_ref().len() != 6 {
+        return Err(invalid(
+            span,
+            format!(
+                "`faces` lists a cube map's six images (+X, -X, +Y, -Y, +Z, -Z), got {}",
+                faces.get_ref().len()
+            ),
+        ));
+    }
+    let mut strip: Option<super::texture::TextureImage> = None;
+    for f in faces.get_ref() {
+        let (img, path) = load_texture(f, span.clone(), base_dir)?;
+        let side = strip.as_ref().map_or(img.width, |s| s.width);
+        if img.width != img.height || img.width != side {
+            return Err(invalid(
+                span,
+                format!(
+                    "cube map faces are square and of one size: {} is {}x{}, the first {side}x{side}",
+                    path.display(),
+                    img.width,
+                    img.height
+                ),
+            ));
+        }
+        match &mut strip {
+            None => strip = Some(img),
+            Some(s) => {
+                s.height += img.height;
+                s.rgba.extend_from_slice(&img.rgba);
+            }
+        }
+    }
+    Ok(strip.expect("six faces"))
 }
 
 #[derive(Deserialize, Default)]
@@ -346,6 +414,7 @@ fn resolve(raw: RawScene, base_dir: Option<&Path>) -> Result<Scene, SceneError> 
                 sampling: super::texture::Sampling::default(),
                 map,
                 origin: p.display().to_string(),
+                cube: false,
             });
         }
     }

@@ -339,6 +339,34 @@ fn textures_from_the_scene_and_the_mtl() {
     assert!(!e.is_missing_file(), "{e:?}");
     assert!(e.to_string().contains("not a PNG"), "{e}");
 
+    // A cube map: six faces stacked in GL order; five faces, or two of different sizes, are
+    // errors pointing at the list; `file` and `faces` together too.
+    let cube = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/render/cube_map");
+    let s = Scene::load(cube.join("scene.toml")).unwrap();
+    let t = &s.textures[0];
+    assert!(t.cube);
+    assert_eq!((t.image.width, t.image.height), (16, 96));
+    let nz = texture::TextureImage::load(&cube.join("nz.png")).unwrap();
+    assert_eq!(t.image.rgba[5 * 16 * 16 * 4..], nz.rgba[..]);
+    let five = "[[texture]]\nuniform = \"env\"\nfaces = [\"px.png\", \"nx.png\", \"py.png\", \"ny.png\", \"pz.png\"]\n";
+    let e = Scene::from_toml_str_in(five, &cube).unwrap_err();
+    assert!(e.to_string().contains("six"), "{e}");
+    assert!(five[e.span().unwrap()].starts_with("[\"px.png\""));
+    let mixed = "[[texture]]\nuniform = \"env\"\nfaces = [\"px.png\", \"nx.png\", \"py.png\", \"ny.png\", \"pz.png\", \"bricks.png\"]\n";
+    let tmp = std::env::temp_dir().join(format!("shadecheck-cube-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    std::fs::copy(fixture("bricks.png"), tmp.join("bricks.png")).unwrap();
+    for f in ["px", "nx", "py", "ny", "pz"] {
+        let name = format!("{f}.png");
+        std::fs::copy(cube.join(&name), tmp.join(&name)).unwrap();
+    }
+    let e = Scene::from_toml_str_in(mixed, &tmp).unwrap_err();
+    let _ = std::fs::remove_dir_all(&tmp);
+    assert!(e.to_string().contains("square and of one size"), "{e}");
+    let both = "[[texture]]\nuniform = \"env\"\nfile = \"px.png\"\nfaces = []\n";
+    let e = Scene::from_toml_str_in(both, &cube).unwrap_err();
+    assert!(e.to_string().contains("not both"), "{e}");
+
     // JPEG, colour and grey, decode to the PNG's picture (within JPEG's loss).
     let png = texture::TextureImage::load(&fixture("bricks.png")).unwrap();
     for (file, grey) in [("bricks.jpg", false), ("bricks_grey.jpg", true)] {

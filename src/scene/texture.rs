@@ -136,6 +136,9 @@ pub struct SceneTexture {
     pub map: MapKind,
     /// Where the image came from, for messages (`checker` for the built-in one).
     pub origin: String,
+    /// A cube map: `image` holds its six square faces stacked top to bottom in GL order
+    /// (+X, −X, +Y, −Y, +Z, −Z), uploaded as a cube texture, level 0 only.
+    pub cube: bool,
 }
 
 /// Why a texture file could not be used.
@@ -416,6 +419,55 @@ pub fn sample_lod(levels: &[TextureImage], uv: [f64; 2], s: Sampling, lod: f64) 
     }
 }
 
+/// The face (GL order: +X, −X, +Y, −Y, +Z, −Z) and the `(s, t)` in it that a cube map
+/// lookup in direction `dir` addresses, as Vulkan selects them: the major axis (ties go to
+/// z, then y, as the spec's table orders them), `s = (sc / |ma| + 1) / 2`, `t = (tc / |ma| + 1) / 2`.
+pub fn cube_face(dir: [f64; 3]) -> (usize, [f64; 2]) {
+    let [x, y, z] = dir;
+    let (ax, ay, az) = (x.abs(), y.abs(), z.abs());
+    let (face, sc, tc, ma) = if az >= ax && az >= ay {
+        if z >= 0.0 {
+            (4, x, -y, az)
+        } else {
+            (5, -x, -y, az)
+        }
+    } else if ay >= ax {
+        if y >= 0.0 {
+            (2, x, z, ay)
+        } else {
+            (3, x, -z, ay)
+        }
+    } else if x >= 0.0 {
+        (0, -z, -y, ax)
+    } else {
+        (1, z, -y, ax)
+    };
+    (face, [(sc / ma + 1.0) / 2.0, (tc / ma + 1.0) / 2.0])
+}
+
+/// The texel a cube map lookup in direction `dir` returns from a face strip (see
+/// [`SceneTexture::cube`]), level 0, the face sampled with clamp-to-edge addressing (a linear
+/// filter at a face's edge does not reach into the next face, as Vulkan's seamless filtering
+/// does: exact for `nearest`).
+pub fn sample_cube(strip: &TextureImage, dir: [f64; 3], s: Sampling) -> [f64; 4] {
+    let side = strip.width;
+    let (face, st) = cube_face(dir);
+    let bytes = (side * side * 4) as usize;
+    let img = TextureImage {
+        width: side,
+        height: side,
+        rgba: strip.rgba[face * bytes..][..bytes].to_vec(),
+    };
+    sample(
+        &img,
+        st,
+        Sampling {
+            wrap: Wrap::Clamp,
+            ..s
+        },
+    )
+}
+
 /// The texel `texture(s, uv)` returns at level 0, as unorm RGBA in [0, 1].
 pub fn sample(img: &TextureImage, uv: [f64; 2], s: Sampling) -> [f64; 4] {
     let (w, h) = (f64::from(img.width), f64::from(img.height));
@@ -583,6 +635,32 @@ mod tests {
             );
             assert_eq!(img.mip_levels(), chain[1..]);
         }
+    }
+
+    /// Vulkan's cube face table: the major axis picks the face, (sc, tc) as the spec lists them.
+    #[test]
+    fn cube_lookups_select_faces_as_vulkan_does() {
+        let cases: [([f64; 3], usize, [f64; 2]); 7] = [
+            ([1.0, 0.5, -0.5], 0, [0.75, 0.25]),  // +X: sc = -z, tc = -y
+            ([-1.0, 0.5, -0.5], 1, [0.25, 0.25]), // -X: sc = +z, tc = -y
+            ([0.5, 1.0, -0.5], 2, [0.75, 0.25]),  // +Y: sc = +x, tc = +z
+            ([0.5, -1.0, -0.5], 3, [0.75, 0.75]), // -Y: sc = +x, tc = -z
+            ([0.5, -0.5, 1.0], 4, [0.75, 0.75]),  // +Z: sc = +x, tc = -y
+            ([0.5, -0.5, -1.0], 5, [0.25, 0.75]), // -Z: sc = -x, tc = -y
+            ([0.0, 0.0, 2.0], 4, [0.5, 0.5]),
+        ];
+        for (dir, face, st) in cases {
+            assert_eq!(cube_face(dir), (face, st), "{dir:?}");
+        }
+        // A strip of six one-texel faces: each direction returns its face's texel.
+        let strip = TextureImage {
+            width: 1,
+            height: 6,
+            rgba: (0..6u8).flat_map(|f| [f * 40, 0, 0, 255]).collect(),
+        };
+        let s = Sampling::default();
+        assert_eq!(sample_cube(&strip, [0.0, -3.0, 1.0], s)[0], 120.0 / 255.0);
+        assert_eq!(sample_cube(&strip, [-0.2, 0.1, -0.9], s)[0], 200.0 / 255.0);
     }
 
     #[test]
