@@ -660,13 +660,33 @@ impl Renderer {
     /// write.
     fn upload_cube(&self, faces: &crate::scene::texture::TextureImage) -> wgpu::TextureView {
         let side = faces.width;
+        self.layers("scene cube map", (side, side, 6), &faces.rgba, true)
+    }
+
+    /// A 1x1 texture of one texel (six layers for a cube) to stand in for an image the
+    /// renderer lacks.
+    fn stand_in(&self, cube: bool, texel: [u8; 4]) -> wgpu::TextureView {
+        let layers = if cube { 6 } else { 1 };
+        let texels = texel.repeat(layers as usize);
+        self.layers("neutral", (1, 1, layers), &texels, cube)
+    }
+
+    /// An RGBA8 texture of `layers` images of `w` x `h`, one level, written in one copy from
+    /// `rgba` (the layers one after the other); viewed as a cube when `cube`, else as 2D.
+    fn layers(
+        &self,
+        label: &str,
+        (w, h, layers): (u32, u32, u32),
+        rgba: &[u8],
+        cube: bool,
+    ) -> wgpu::TextureView {
         let size = wgpu::Extent3d {
-            width: side,
-            height: side,
-            depth_or_array_layers: 6,
+            width: w,
+            height: h,
+            depth_or_array_layers: layers,
         };
         let texture = self.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("scene cube map"),
+            label: Some(label),
             size,
             mip_level_count: 1,
             sample_count: 1,
@@ -676,69 +696,15 @@ impl Renderer {
             view_formats: &[],
         });
         self.queue.write_texture(
-            wgpu::TexelCopyTextureInfo {
-                texture: &texture,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            &faces.rgba,
+            texture.as_image_copy(),
+            rgba,
             wgpu::TexelCopyBufferLayout {
                 offset: 0,
-                bytes_per_row: Some(4 * side),
-                rows_per_image: Some(side),
+                bytes_per_row: Some(4 * w),
+                rows_per_image: Some(h),
             },
             size,
         );
-        texture.create_view(&wgpu::TextureViewDescriptor {
-            dimension: Some(wgpu::TextureViewDimension::Cube),
-            ..Default::default()
-        })
-    }
-
-    /// A 1x1 texture of one texel (six layers for a cube) to stand in for an image the
-    /// renderer lacks.
-    fn stand_in(&self, cube: bool, texel: [u8; 4]) -> wgpu::TextureView {
-        let layers = if cube { 6 } else { 1 };
-        let texture = self.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("neutral"),
-            size: wgpu::Extent3d {
-                width: 1,
-                height: 1,
-                depth_or_array_layers: layers,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba8Unorm,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        for layer in 0..layers {
-            self.queue.write_texture(
-                wgpu::TexelCopyTextureInfo {
-                    texture: &texture,
-                    mip_level: 0,
-                    origin: wgpu::Origin3d {
-                        x: 0,
-                        y: 0,
-                        z: layer,
-                    },
-                    aspect: wgpu::TextureAspect::All,
-                },
-                &texel,
-                wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(4),
-                    rows_per_image: Some(1),
-                },
-                wgpu::Extent3d {
-                    width: 1,
-                    height: 1,
-                    depth_or_array_layers: 1,
-                },
-            );
-        }
         texture.create_view(&wgpu::TextureViewDescriptor {
             dimension: Some(if cube {
                 wgpu::TextureViewDimension::Cube
