@@ -12,29 +12,39 @@
 // Diagnostics are this crate's error values: rich by design and only built on the cold path.
 #![allow(clippy::result_large_err)]
 
+#[cfg(feature = "grade")]
 pub mod autograder;
 pub mod check;
+#[cfg(feature = "scene")]
 pub mod compare;
 pub mod compile;
 pub mod diagnostics;
 pub mod dialect;
 pub mod front;
+#[cfg(feature = "grade")]
 pub mod grade;
+#[cfg(feature = "render")]
 pub mod inspect;
 pub mod ir;
 pub mod layout;
+#[cfg(feature = "render")]
 pub mod lint;
+#[cfg(feature = "live")]
 pub mod live;
+#[cfg(feature = "scene")]
 pub mod reference;
 pub mod reflect;
+#[cfg(feature = "render")]
 pub mod render;
 pub mod roles;
+#[cfg(feature = "scene")]
 pub mod scene;
 pub mod source;
+#[cfg(feature = "sweep")]
 pub mod sweep;
 pub mod transpile;
 
 /// The README's Rust examples run as doc tests.
-#[cfg(doctest)]
+#[cfg(all(doctest, feature = "cli"))]
 #[doc = include_str!("../README.md")]
 pub struct ReadmeDoctests;

@@ -9,6 +9,8 @@
 
 pub(crate) mod walk;
 
+// `inspect` (under the `render` feature) is the one user of `child_blocks_mut`.
+#[cfg_attr(not(feature = "render"), allow(unused_imports))]
 pub(crate) use walk::{child_blocks_mut, for_each_statement};
 
 fn scalar_prefix(s: naga::Scalar) -> &'static str {

@@ -24,6 +24,7 @@ pub(crate) fn child_blocks(stmt: &Statement) -> impl Iterator<Item = &Block> {
 }
 
 /// [`child_blocks`], to change them.
+#[cfg_attr(not(feature = "render"), allow(dead_code))]
 pub(crate) fn child_blocks_mut(stmt: &mut Statement) -> impl Iterator<Item = &mut Block> {
     let (a, b, cases): (Option<&mut Block>, Option<&mut Block>, &mut [SwitchCase]) = match stmt {
         Statement::Block(b) => (Some(b), None, &mut []),

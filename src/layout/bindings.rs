@@ -22,7 +22,9 @@
 //!   `vs_bake` and the forward pass's `vs_main`/`fs_main` can each put their own buffer at group 0,
 //!   binding 0. A resource no entry point uses is in no pipeline, so it collides with none.
 //! - `over-limit`: over `wgpu::Limits::default()` (a uniform buffer over 64 KiB, more bind groups,
-//!   bindings or buffers per stage than a default device allows).
+//!   bindings or buffers per stage than a default device allows). The limits are copied into
+//!   [`DEFAULT_LIMITS`] so that this check builds without wgpu; a test under the `render` feature
+//!   compares the copy with wgpu's.
 //!
 //! Manifest format: `blocks = ["Material"]` (first: TOML keys after a table header belong to the
 //! table) lists the uniform and storage blocks (or WGSL struct variables) the host binds a buffer
@@ -852,8 +854,35 @@ fn collisions(program: &Program, res: &[Resource]) -> Vec<Diagnostic> {
     diags
 }
 
+/// The fields of `wgpu::Limits` the `over-limit` check reads, with wgpu 30.0.2's defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    pub max_bind_groups: u32,
+    pub max_bindings_per_bind_group: u32,
+    pub max_uniform_buffer_binding_size: u64,
+    pub max_storage_buffer_binding_size: u64,
+    pub max_uniform_buffers_per_shader_stage: u32,
+    pub max_storage_buffers_per_shader_stage: u32,
+    pub max_sampled_textures_per_shader_stage: u32,
+    pub max_samplers_per_shader_stage: u32,
+    pub max_storage_textures_per_shader_stage: u32,
+}
+
+/// `wgpu::Limits::default()` (wgpu 30.0.2), the fields [`Limits`] has.
+pub const DEFAULT_LIMITS: Limits = Limits {
+    max_bind_groups: 4,
+    max_bindings_per_bind_group: 1000,
+    max_uniform_buffer_binding_size: 64 << 10,
+    max_storage_buffer_binding_size: 128 << 20,
+    max_uniform_buffers_per_shader_stage: 12,
+    max_storage_buffers_per_shader_stage: 8,
+    max_sampled_textures_per_shader_stage: 16,
+    max_samplers_per_shader_stage: 16,
+    max_storage_textures_per_shader_stage: 4,
+};
+
 fn limits(program: &Program, res: &[Resource]) -> Vec<Diagnostic> {
-    let l = wgpu::Limits::default();
+    let l = DEFAULT_LIMITS;
     let mut diags = Vec::new();
     let over = |r: &Resource, msg: String, label: String, note: String| {
         attach(

@@ -346,3 +346,23 @@ fn encase_runtime_tail_is_left_out() {
     assert_eq!(lights.fields.len(), 1, "the runtime tail is not a field");
     assert_eq!((lights.size, lights.align), (4, 4));
 }
+
+/// The copy of wgpu's default limits the `over-limit` check reads is wgpu's own.
+#[cfg(feature = "render")]
+#[test]
+fn default_limits_are_wgpus() {
+    use super::bindings::{Limits, DEFAULT_LIMITS};
+    let l = wgpu::Limits::default();
+    let ours = Limits {
+        max_bind_groups: l.max_bind_groups,
+        max_bindings_per_bind_group: l.max_bindings_per_bind_group,
+        max_uniform_buffer_binding_size: l.max_uniform_buffer_binding_size,
+        max_storage_buffer_binding_size: l.max_storage_buffer_binding_size,
+        max_uniform_buffers_per_shader_stage: l.max_uniform_buffers_per_shader_stage,
+        max_storage_buffers_per_shader_stage: l.max_storage_buffers_per_shader_stage,
+        max_sampled_textures_per_shader_stage: l.max_sampled_textures_per_shader_stage,
+        max_samplers_per_shader_stage: l.max_samplers_per_shader_stage,
+        max_storage_textures_per_shader_stage: l.max_storage_textures_per_shader_stage,
+    };
+    assert_eq!(ours, DEFAULT_LIMITS);
+}
