@@ -354,7 +354,6 @@ const KNOWN_LONG: &[(&str, &str)] = &[
     ("src/lint/analysis/interp.rs", "eval"),
     ("src/lint/analysis/interp.rs", "exec_block"),
     ("src/lint/analysis/interp/ops.rs", "math"),
-    ("src/lint/probe.rs", "probe_all"),
     ("src/reflect/mod.rs", "reflect"),
     ("src/render/bind.rs", "bind_roles"),
     ("src/render/gpu.rs", "prepare"),

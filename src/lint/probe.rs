@@ -34,6 +34,11 @@
 //!
 //! A probe whose baseline already disagrees with the reference (other conventions, other bugs)
 //! claims nothing. A probe that contradicts a static finding adds evidence saying so.
+//!
+//! The probes are two tables, run in order: `SCENE_PROBES` on the probe scene with every light
+//! the program reads (NaN, `Ns = 0`, `Ks -> 0`), then `LIGHT_PROBES` on each light alone,
+//! diffuse only. Each entry names the codes it gives evidence for ([`probed_codes`]) and its
+//! function; a new probe is a function and an entry.
 
 use glam::Vec3;
 
@@ -427,6 +432,168 @@ pub(crate) fn run(
     }
 }
 
+/// What a probe says about the probes after it: go on, or stop probing this light (its frames
+/// are not finite, so they say nothing about the rest).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Flow {
+    Next,
+    NextLight,
+}
+
+/// One probe: the lint codes it gives evidence for (confirmed or contradicted) and the function
+/// that renders and judges, on the baseline `B` it shares with the others of its table.
+struct Probe<B> {
+    codes: &'static [&'static str],
+    run: fn(&mut Prober<'_>, &Setup<'_>, &B, &mut Outcomes) -> Result<Flow, String>,
+}
+
+/// The probes of the probe scene with every light the program reads, in order.
+const SCENE_PROBES: &[Probe<Baseline>] = &[
+    Probe {
+        // The codes `render::nan::likely_lint` names.
+        codes: &["zero-normalize", "pow-zero-exponent", "unclamped-pow"],
+        run: probe_nan,
+    },
+    Probe {
+        codes: &["pow-zero-exponent"],
+        run: probe_pow_zero,
+    },
+    Probe {
+        codes: &[
+            "missing-specular",
+            "unnormalized-normal",
+            "mixed-spaces",
+            "normal-matrix",
+            "zero-normalize",
+        ],
+        run: probe_specular,
+    },
+];
+
+/// The probes of each light alone, diffuse only, in order.
+const LIGHT_PROBES: &[Probe<LightBase>] = &[
+    Probe {
+        codes: &["unclamped-diffuse"],
+        run: probe_unclamped,
+    },
+    Probe {
+        codes: &["missing-attenuation"],
+        run: probe_attenuation,
+    },
+    Probe {
+        codes: &["diffuse-cosine"],
+        run: probe_diffuse_cosine,
+    },
+    Probe {
+        codes: &["light-position-as-direction"],
+        run: probe_position_as_direction,
+    },
+    Probe {
+        codes: &["light-direction-sign"],
+        run: probe_direction_sign,
+    },
+    Probe {
+        codes: &["mixed-spaces", "normal-matrix"],
+        run: probe_spaces,
+    },
+];
+
+/// The lint codes the render probes give evidence for (confirmed or contradicted), each once,
+/// in the order the probes run.
+pub fn probed_codes() -> Vec<&'static str> {
+    let scene = SCENE_PROBES.iter().flat_map(|p| p.codes);
+    let light = LIGHT_PROBES.iter().flat_map(|p| p.codes);
+    let mut codes: Vec<&'static str> = Vec::new();
+    for c in scene.chain(light) {
+        if !codes.contains(c) {
+            codes.push(c);
+        }
+    }
+    codes
+}
+
+/// What every probe reads: the quantities the program binds, its declarations and the static
+/// findings' codes.
+struct Setup<'a> {
+    program: &'a Program,
+    reads: Vec<Quantity>,
+    declared: &'a [(Quantity, String, Option<Span>)],
+    static_codes: &'a [&'static str],
+}
+
+impl Setup<'_> {
+    fn reads(&self, q: Quantity) -> bool {
+        self.reads.contains(&q)
+    }
+
+    /// The name the program declares for `q`, else the quantity's own.
+    fn name_of(&self, q: Quantity) -> String {
+        self.declared
+            .iter()
+            .find(|(d, _, _)| *d == q)
+            .map_or(q.name().to_string(), |(_, n, _)| n.clone())
+    }
+
+    /// `d` at the declaration of the first of `qs` with a span, else in the fragment stage's file.
+    fn at(&self, d: Diagnostic, qs: &[Quantity], label: &str) -> Diagnostic {
+        let span = qs.iter().find_map(|q| {
+            self.declared
+                .iter()
+                .find(|(d, _, s)| d == q && s.is_some())
+                .and_then(|(_, _, s)| s.clone())
+        });
+        match span {
+            Some(s) => d.with_span(s, label),
+            None => match self.program.entry(crate::source::Stage::Fragment) {
+                Some(fs) => d.in_file(self.program.units[fs.unit].file),
+                None => d,
+            },
+        }
+    }
+
+    /// The light kinds the program reads, in the order they are probed.
+    fn kinds(&self) -> Vec<Kind> {
+        let mut kinds = Vec::new();
+        if self.reads(Quantity::DirLightDir)
+            || self.reads(Quantity::DirLightToLight)
+            || self.reads(Quantity::DirLightRadiance)
+        {
+            kinds.push(Kind::Directional);
+        }
+        if self.reads(Quantity::PointLightPos) || self.reads(Quantity::PointLightIntensity) {
+            kinds.push(Kind::Point);
+        }
+        if self.reads(Quantity::SpotLightPos) || self.reads(Quantity::SpotLightIntensity) {
+            kinds.push(Kind::Spot);
+        }
+        kinds
+    }
+}
+
+/// The probe scene with every light the program reads, drawn once.
+struct Baseline {
+    scene: Scene,
+    frame: Frame,
+    nan: usize,
+    inf: usize,
+}
+
+/// One light alone, diffuse only: its scene, the exact reference, the program's (finite) frame
+/// and the mean error between them.
+struct LightBase {
+    kind: Kind,
+    near: Scene,
+    t_near: Vec<[f64; 3]>,
+    tc_near: Vec<bool>,
+    f_near: Frame,
+    base_err: f64,
+}
+
+/// No NaN or Inf pixel.
+fn finite(f: &Frame) -> bool {
+    f.nan_inf() == (0, 0)
+}
+
 fn probe_all(
     p: &mut Prober<'_>,
     declared: &[(Quantity, String, Option<Span>)],
@@ -441,50 +608,66 @@ fn probe_all(
         return Err(format!("{} (a probe would render a guess)", n.message));
     }
     p.textures = bound.defaulted.clone();
-    let reads = |q: Quantity| bound.bound.iter().any(|(_, b)| *b == q);
-    let name_of = |q: Quantity| {
-        declared
-            .iter()
-            .find(|(d, _, _)| *d == q)
-            .map_or(q.name().to_string(), |(_, n, _)| n.clone())
+    let s = Setup {
+        program: p.program,
+        reads: bound.bound.iter().map(|(_, q)| *q).collect(),
+        declared,
+        static_codes,
     };
-    let at = |d: Diagnostic, qs: &[Quantity], label: &str| -> Diagnostic {
-        let span = qs.iter().find_map(|q| {
-            declared
-                .iter()
-                .find(|(d, _, s)| d == q && s.is_some())
-                .and_then(|(_, _, s)| s.clone())
-        });
-        match span {
-            Some(s) => d.with_span(s, label),
-            None => match p.program.entry(crate::source::Stage::Fragment) {
-                Some(fs) => d.in_file(p.program.units[fs.unit].file),
-                None => d,
-            },
-        }
-    };
-    let mut kinds = Vec::new();
-    if reads(Quantity::DirLightDir)
-        || reads(Quantity::DirLightToLight)
-        || reads(Quantity::DirLightRadiance)
-    {
-        kinds.push(Kind::Directional);
-    }
-    if reads(Quantity::PointLightPos) || reads(Quantity::PointLightIntensity) {
-        kinds.push(Kind::Point);
-    }
-    if reads(Quantity::SpotLightPos) || reads(Quantity::SpotLightIntensity) {
-        kinds.push(Kind::Spot);
-    }
+    let kinds = s.kinds();
     if kinds.is_empty() {
         return Err("the program reads no light, so nothing to probe".into());
     }
 
-    // NaN / Inf in the baseline, then with Ns = 0.
-    let base = base_scene(&kinds);
-    let base_frame = p.draw(&base)?;
-    let (nan, inf) = base_frame.nan_inf();
-    if let Some((code, share)) = render::nan::likely_lint(&base_frame, &base) {
+    let scene = base_scene(&kinds);
+    let frame = p.draw(&scene)?;
+    let (nan, inf) = frame.nan_inf();
+    let baseline = Baseline {
+        scene,
+        frame,
+        nan,
+        inf,
+    };
+    for probe in SCENE_PROBES {
+        (probe.run)(p, &s, &baseline, out)?;
+    }
+
+    // Per light kind, diffuse only: distance, camera orbit, non-uniform scale.
+    for &kind in &kinds {
+        let near = diffuse_scene(kind);
+        let (t_near, tc_near) = p.truth(&near)?;
+        let f_near = p.draw(&near)?;
+        let (base_err, _) = diff(&f_near, &t_near, &tc_near);
+        // NaN survives `Ks = 0` (0 * NaN): such a frame says nothing about spaces or distance.
+        if !finite(&f_near) {
+            continue;
+        }
+        let light = LightBase {
+            kind,
+            near,
+            t_near,
+            tc_near,
+            f_near,
+            base_err,
+        };
+        for probe in LIGHT_PROBES {
+            if (probe.run)(p, &s, &light, out)? == Flow::NextLight {
+                break;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// NaN / Inf in the baseline: the lint the NaN tracer names (`render::nan::likely_lint`).
+fn probe_nan(
+    _p: &mut Prober<'_>,
+    s: &Setup<'_>,
+    b: &Baseline,
+    out: &mut Outcomes,
+) -> Result<Flow, String> {
+    let (base, base_frame, nan, inf) = (&b.scene, &b.frame, b.nan, b.inf);
+    if let Some((code, share)) = render::nan::likely_lint(base_frame, base) {
         let e = ProbeEvidence {
             perturbation: "none (the probe scene as is)".into(),
             change: share,
@@ -493,7 +676,7 @@ fn probe_all(
             ),
         };
         out.confirm(code, e, {
-            at(
+            s.at(
                 Diagnostic::warning(
                     code,
                     format!("the program renders {nan} NaN and {inf} Inf pixels"),
@@ -503,7 +686,18 @@ fn probe_all(
             )
         });
     }
-    if reads(Quantity::Ns) {
+    Ok(Flow::Next)
+}
+
+/// `Ns = 0`: more NaN / Inf than the baseline is `pow-zero-exponent`.
+fn probe_pow_zero(
+    p: &mut Prober<'_>,
+    s: &Setup<'_>,
+    b: &Baseline,
+    out: &mut Outcomes,
+) -> Result<Flow, String> {
+    let (base, nan, inf) = (&b.scene, b.nan, b.inf);
+    if s.reads(Quantity::Ns) {
         let mut zero = base.clone();
         zero.material.ns = 0.0;
         let f = p.draw(&zero)?;
@@ -516,9 +710,9 @@ fn probe_all(
                     "probe: with Ns = 0 the probe scene renders {zn} NaN and {zi} Inf pixels (pow(0, 0))"
                 ),
             };
-            let ns = name_of(Quantity::Ns);
+            let ns = s.name_of(Quantity::Ns);
             out.confirm("pow-zero-exponent", e, {
-                at(
+                s.at(
                     Diagnostic::warning(
                         "pow-zero-exponent",
                         format!("`pow(0, {ns})` is reached when `{ns}` is 0: NaN pixels"),
@@ -530,9 +724,19 @@ fn probe_all(
             });
         }
     }
+    Ok(Flow::Next)
+}
 
+/// `Ks -> 0`: a specular term that reaches the output changes the image.
+fn probe_specular(
+    p: &mut Prober<'_>,
+    s: &Setup<'_>,
+    b: &Baseline,
+    out: &mut Outcomes,
+) -> Result<Flow, String> {
+    let (base, nan, inf) = (&b.scene, b.nan, b.inf);
     // Ks -> 0: a specular term that reaches the output changes the image.
-    if reads(Quantity::Ks) && nan + inf == 0 {
+    if s.reads(Quantity::Ks) && nan + inf == 0 {
         // A low exponent, so a highlight that is there but slightly off (an unnormalized normal
         // shrinks dot(R, V)) still shows; "missing" must mean missing.
         let mut shiny = base.clone();
@@ -543,7 +747,7 @@ fn probe_all(
         let f = p.draw(&matte)?;
         let (a, ca) = frame_rgb(&with);
         let (_, max) = diff(&f, &a, &ca);
-        let ks = name_of(Quantity::Ks);
+        let ks = s.name_of(Quantity::Ks);
         let perturbation = format!("{ks} {} -> 0 (Ns 8)", base.material.ks.x);
         if max < 1e-3 {
             let e = ProbeEvidence {
@@ -563,8 +767,8 @@ fn probe_all(
                 "zero-normalize",
             ]
             .into_iter()
-            .find(|c| static_codes.contains(c));
-            if let (Some(c), false) = (cause, static_codes.contains(&"missing-specular")) {
+            .find(|c| s.static_codes.contains(c));
+            if let (Some(c), false) = (cause, s.static_codes.contains(&"missing-specular")) {
                 out.confirm(
                     c,
                     ProbeEvidence {
@@ -578,7 +782,7 @@ fn probe_all(
                 );
             } else {
                 out.confirm("missing-specular", e, {
-                at(
+                s.at(
                     Diagnostic::warning(
                         "missing-specular",
                         format!("no specular term reaches the output: `{ks}` has no effect on the image"),
@@ -602,294 +806,360 @@ fn probe_all(
             );
         }
     }
+    Ok(Flow::Next)
+}
 
-    // Per light kind, diffuse only: distance, camera orbit, non-uniform scale.
-    for &kind in &kinds {
-        let near = diffuse_scene(kind);
-        let (t_near, tc_near) = p.truth(&near)?;
-        let f_near = p.draw(&near)?;
-        let (base_err, _) = diff(&f_near, &t_near, &tc_near);
-        let finite = |f: &Frame| f.nan_inf() == (0, 0);
-        // NaN survives `Ks = 0` (0 * NaN): such a frame says nothing about spaces or distance.
-        if !finite(&f_near) {
-            continue;
+/// Diffuse only: negative pixels in the float target are light subtracted (`unclamped-diffuse`).
+fn probe_unclamped(
+    _p: &mut Prober<'_>,
+    s: &Setup<'_>,
+    l: &LightBase,
+    out: &mut Outcomes,
+) -> Result<Flow, String> {
+    let (kind, f_near) = (l.kind, &l.f_near);
+    // The float target keeps negative values a framebuffer would clamp.
+    let covered = f_near.coverage_mask();
+    let (neg, lowest) = f_near
+        .rgba
+        .iter()
+        .zip(&covered)
+        .filter(|(_, c)| **c)
+        .map(|(px, _)| px[0].min(px[1]).min(px[2]))
+        .fold((0usize, 0.0f32), |(n, lo), v| {
+            (n + usize::from(v < -1e-3), lo.min(v))
+        });
+    let e = ProbeEvidence {
+        perturbation: format!("the {} light alone, diffuse only", kind.word()),
+        change: f64::from(lowest),
+        summary: format!(
+            "probe: with the {} light alone and no ambient or specular term, {neg} pixels are negative (down to {lowest:.3}): light is subtracted where the surface faces away",
+            kind.word()
+        ),
+    };
+    if neg > 0 {
+        let kd = s.name_of(Quantity::Kd);
+        out.confirm("unclamped-diffuse", e, {
+            s.at(
+                Diagnostic::warning(
+                    "unclamped-diffuse",
+                    format!("the diffuse term goes negative where the surface faces away from the {} light", kind.word()),
+                ),
+                &[Quantity::Kd],
+                &format!("`{kd}` times a negative N·L"),
+            )
+            .with_help("use max(dot(N, L), 0.0)")
+        });
+    } else {
+        out.contradict("unclamped-diffuse", e);
+    }
+    Ok(Flow::Next)
+}
+
+/// The light twice as far does not dim the object: `missing-attenuation`. A far frame with NaN
+/// or Inf ends this light's probes.
+fn probe_attenuation(
+    p: &mut Prober<'_>,
+    s: &Setup<'_>,
+    l: &LightBase,
+    out: &mut Outcomes,
+) -> Result<Flow, String> {
+    let (kind, near, f_near) = (l.kind, &l.near, &l.f_near);
+    let (t_near, tc_near) = (&l.t_near, &l.tc_near);
+    // Moving the scene's light says something only if the program reads its position as
+    // the host's light (the analysis gives no role to a uniform the shader initializes
+    // itself, SuperBible's `uniform vec3 light_pos = ...`: a light of its own).
+    let role_of = |q: Quantity| s.reads(q) && s.declared.iter().any(|(d, _, _)| *d == q);
+    let position_bound = match kind {
+        Kind::Point => role_of(Quantity::PointLightPos) || role_of(Quantity::PointLightPosView),
+        Kind::Spot => role_of(Quantity::SpotLightPos) || role_of(Quantity::SpotLightPosView),
+        Kind::Directional => false,
+    };
+    if position_bound {
+        let far = farther(near.clone());
+        let (t_far, tc_far) = p.truth(&far)?;
+        let f_far = p.draw(&far)?;
+        if !finite(&f_far) {
+            return Ok(Flow::NextLight);
         }
-        // The float target keeps negative values a framebuffer would clamp.
-        let covered = f_near.coverage_mask();
-        let (neg, lowest) = f_near
-            .rgba
-            .iter()
-            .zip(&covered)
-            .filter(|(_, c)| **c)
-            .map(|(px, _)| px[0].min(px[1]).min(px[2]))
-            .fold((0usize, 0.0f32), |(n, lo), v| {
-                (n + usize::from(v < -1e-3), lo.min(v))
-            });
+        let ref_ratio = brightness(t_near, tc_near) / brightness(&t_far, &tc_far).max(1e-9);
+        let (a, ca) = frame_rgb(f_near);
+        let (b, cb) = frame_rgb(&f_far);
+        let ratio = brightness(&a, &ca) / brightness(&b, &cb).max(1e-9);
+        let perturbation = format!("the {} light moved twice as far", kind.word());
         let e = ProbeEvidence {
-            perturbation: format!("the {} light alone, diffuse only", kind.word()),
-            change: f64::from(lowest),
+            perturbation: perturbation.clone(),
+            change: ratio,
             summary: format!(
-                "probe: with the {} light alone and no ambient or specular term, {neg} pixels are negative (down to {lowest:.3}): light is subtracted where the surface faces away",
+                "probe: moving the {} light twice as far dims the object {ratio:.2}x, diffuse only (the exact reference: {ref_ratio:.2}x)",
                 kind.word()
             ),
         };
-        if neg > 0 {
-            let kd = name_of(Quantity::Kd);
-            out.confirm("unclamped-diffuse", e, {
-                at(
+        if brightness(&a, &ca) < 0.005 {
+            // The light does not reach the object in this program: nothing to measure.
+        } else if ratio < 1.0 {
+            let q = if kind == Kind::Point {
+                Quantity::PointLightIntensity
+            } else {
+                Quantity::SpotLightIntensity
+            };
+            out.confirm("missing-attenuation", e, {
+                s.at(
                     Diagnostic::warning(
-                        "unclamped-diffuse",
-                        format!("the diffuse term goes negative where the surface faces away from the {} light", kind.word()),
+                        "missing-attenuation",
+                        format!(
+                            "the {} light's contribution does not fall off with distance",
+                            kind.word()
+                        ),
                     ),
-                    &[Quantity::Kd],
-                    &format!("`{kd}` times a negative N·L"),
+                    &[q],
+                    "this intensity reaches the output without a 1/d² factor",
                 )
-                .with_help("use max(dot(N, L), 0.0)")
+                .with_help("divide the light's intensity by the squared distance: I / (d * d)")
             });
         } else {
-            out.contradict("unclamped-diffuse", e);
+            out.contradict("missing-attenuation", e);
         }
-        // Moving the scene's light says something only if the program reads its position as
-        // the host's light (the analysis gives no role to a uniform the shader initializes
-        // itself, SuperBible's `uniform vec3 light_pos = ...`: a light of its own).
-        let role_of = |q: Quantity| reads(q) && declared.iter().any(|(d, _, _)| *d == q);
-        let position_bound = match kind {
-            Kind::Point => role_of(Quantity::PointLightPos) || role_of(Quantity::PointLightPosView),
-            Kind::Spot => role_of(Quantity::SpotLightPos) || role_of(Quantity::SpotLightPosView),
-            Kind::Directional => false,
-        };
-        if position_bound {
-            let far = farther(near.clone());
-            let (t_far, tc_far) = p.truth(&far)?;
-            let f_far = p.draw(&far)?;
-            if !finite(&f_far) {
-                continue;
-            }
-            let ref_ratio = brightness(&t_near, &tc_near) / brightness(&t_far, &tc_far).max(1e-9);
-            let (a, ca) = frame_rgb(&f_near);
-            let (b, cb) = frame_rgb(&f_far);
-            let ratio = brightness(&a, &ca) / brightness(&b, &cb).max(1e-9);
-            let perturbation = format!("the {} light moved twice as far", kind.word());
+    }
+    Ok(Flow::Next)
+}
+
+/// The camera orbits: the diffuse term moves with it (`diffuse-cosine`, evidence only).
+fn probe_diffuse_cosine(
+    p: &mut Prober<'_>,
+    s: &Setup<'_>,
+    l: &LightBase,
+    out: &mut Outcomes,
+) -> Result<Flow, String> {
+    let (kind, near, f_near) = (l.kind, &l.near, &l.f_near);
+    // A diffuse term of other vectors than N and L changes with the camera: the same surface
+    // points, seen from the orbit, are shaded differently.
+    if s.static_codes.contains(&"diffuse-cosine") && finite(f_near) {
+        let moved = orbit(near.clone());
+        let f_moved = p.draw(&moved)?;
+        if finite(&f_moved) {
+            let program_change = frame_change(near, f_near, &moved, &f_moved, false)?;
+            let (ta, _) = p.truth(near)?;
+            let (tb, _) = p.truth(&moved)?;
+            let reference_change = reference_change(near, &ta, &moved, &tb, false)?;
             let e = ProbeEvidence {
-                perturbation: perturbation.clone(),
-                change: ratio,
+                perturbation: "the camera orbited the object (diffuse only)".into(),
+                change: program_change,
                 summary: format!(
-                    "probe: moving the {} light twice as far dims the object {ratio:.2}x, diffuse only (the exact reference: {ref_ratio:.2}x)",
+                    "probe: with the {} light alone, diffuse only, the same surface points seen after the camera orbits are shaded {program_change:.3} differently on average (the exact reference: {reference_change:.3})",
                     kind.word()
                 ),
             };
-            if brightness(&a, &ca) < 0.005 {
-                // The light does not reach the object in this program: nothing to measure.
-            } else if ratio < 1.0 {
-                let q = if kind == Kind::Point {
-                    Quantity::PointLightIntensity
-                } else {
-                    Quantity::SpotLightIntensity
-                };
-                out.confirm("missing-attenuation", e, {
-                    at(
-                        Diagnostic::warning(
-                            "missing-attenuation",
-                            format!(
-                                "the {} light's contribution does not fall off with distance",
-                                kind.word()
-                            ),
-                        ),
-                        &[q],
-                        "this intensity reaches the output without a 1/d² factor",
-                    )
-                    .with_help("divide the light's intensity by the squared distance: I / (d * d)")
-                });
+            if program_change > 0.03 && program_change > 3.0 * reference_change + 0.01 {
+                out.confirm(
+                    "diffuse-cosine",
+                    ProbeEvidence {
+                        summary: format!("{}: the diffuse term moves with the camera", e.summary),
+                        ..e
+                    },
+                    Diagnostic::note("diffuse-cosine", "unused: the finding exists"),
+                );
             } else {
-                out.contradict("missing-attenuation", e);
-            }
-        }
-        // A diffuse term of other vectors than N and L changes with the camera: the same surface
-        // points, seen from the orbit, are shaded differently.
-        if static_codes.contains(&"diffuse-cosine") && finite(&f_near) {
-            let moved = orbit(near.clone());
-            let f_moved = p.draw(&moved)?;
-            if finite(&f_moved) {
-                let program_change = frame_change(&near, &f_near, &moved, &f_moved, false)?;
-                let (ta, _) = p.truth(&near)?;
-                let (tb, _) = p.truth(&moved)?;
-                let reference_change = reference_change(&near, &ta, &moved, &tb, false)?;
-                let e = ProbeEvidence {
-                    perturbation: "the camera orbited the object (diffuse only)".into(),
-                    change: program_change,
-                    summary: format!(
-                        "probe: with the {} light alone, diffuse only, the same surface points seen after the camera orbits are shaded {program_change:.3} differently on average (the exact reference: {reference_change:.3})",
-                        kind.word()
-                    ),
-                };
-                if program_change > 0.03 && program_change > 3.0 * reference_change + 0.01 {
-                    out.confirm(
-                        "diffuse-cosine",
-                        ProbeEvidence {
-                            summary: format!(
-                                "{}: the diffuse term moves with the camera",
-                                e.summary
-                            ),
-                            ..e
-                        },
-                        Diagnostic::note("diffuse-cosine", "unused: the finding exists"),
-                    );
-                } else {
-                    out.contradict("diffuse-cosine", e);
-                }
-            }
-        }
-        // A light's position used as the direction towards it gives every point the same
-        // direction wherever the object is: moving the object leaves its shading pattern as it
-        // was, where the reference's changes.
-        if kind != Kind::Directional
-            && static_codes.contains(&"light-position-as-direction")
-            && finite(&f_near)
-        {
-            let mut moved = near.clone();
-            moved.object.translate += Vec3::new(0.6, -0.5, 0.0);
-            let f_moved = p.draw(&moved)?;
-            if finite(&f_moved) {
-                let program_change = frame_change(&near, &f_near, &moved, &f_moved, true)?;
-                let (ta, _) = p.truth(&near)?;
-                let (tb, _) = p.truth(&moved)?;
-                let reference_change = reference_change(&near, &ta, &moved, &tb, true)?;
-                let e = ProbeEvidence {
-                    perturbation: "the object moved, the light kept still (diffuse only)".into(),
-                    change: program_change,
-                    summary: format!(
-                        "probe: with the {} light alone, diffuse only, moving the object changes its shading pattern by {program_change:.3} (the exact reference: {reference_change:.3})",
-                        kind.word()
-                    ),
-                };
-                if reference_change > 0.1 && program_change < 0.25 * reference_change {
-                    out.confirm(
-                        "light-position-as-direction",
-                        ProbeEvidence {
-                            summary: format!(
-                                "{}: the shading does not follow the light's position",
-                                e.summary
-                            ),
-                            ..e
-                        },
-                        Diagnostic::note(
-                            "light-position-as-direction",
-                            "unused: the finding exists",
-                        ),
-                    );
-                } else {
-                    out.contradict("light-position-as-direction", e);
-                }
-            }
-        }
-        // A directional light used with the wrong sign lights the object as the reference does
-        // with the light reversed.
-        // The light comes from the side, so the lit half and the reversed lit half are both in
-        // view; a program that ignores the light renders neither.
-        if kind == Kind::Directional {
-            let side = |dir: Vec3| {
-                let mut s = near.clone();
-                for l in &mut s.lights {
-                    if let Light::Directional(d) = l {
-                        d.direction = dir.normalize();
-                    }
-                }
-                s
-            };
-            let dir = Vec3::new(-1.0, -0.3, -0.2);
-            let lit = side(dir);
-            let (t_lit, tc_lit) = p.truth(&lit)?;
-            let (t_rev, tc_rev) = p.truth(&side(-dir))?;
-            let f_lit = p.draw(&lit)?;
-            let (lit_err, _) = diff(&f_lit, &t_lit, &tc_lit);
-            let (rev_err, _) = diff(&f_lit, &t_rev, &tc_rev);
-            let (rgb, cov) = frame_rgb(&f_lit);
-            let shown = brightness(&rgb, &cov) > 0.02;
-            let e = ProbeEvidence {
-                perturbation: "the directional light reversed in the reference".into(),
-                change: rev_err,
-                summary: format!(
-                    "probe: diffuse only, lit from the side, the image is off the exact reference by {lit_err:.3} on average, and by {rev_err:.3} from the reference lit from the opposite side"
-                ),
-            };
-            if !finite(&f_lit) || !shown {
-                // The light does not reach the image: nothing to compare.
-            } else if lit_err > MATCH && rev_err <= MATCH {
-                out.confirm("light-direction-sign", e, {
-                    at(
-                        Diagnostic::warning(
-                            "light-direction-sign",
-                            "the directional light lights the side of the object that faces away from it",
-                        ),
-                        &[Quantity::DirLightDir],
-                        "the direction the light travels, used as the direction towards it",
-                    )
-                    .with_help("negate it: `vec3 L = normalize(-lightDirection);`")
-                });
-            } else {
-                out.contradict("light-direction-sign", e);
-            }
-        }
-        // The space probes need a baseline that agrees with the reference (other conventions
-        // or other bugs leave nothing to compare against); the distance probe compares the
-        // program with itself, so it runs before this.
-        if base_err > MATCH {
-            continue;
-        }
-        for (code, moved, what, qs) in [
-            (
-                "mixed-spaces",
-                orbit(near.clone()),
-                "the camera orbited the object",
-                match kind {
-                    Kind::Directional => vec![Quantity::DirLightDir, Quantity::DirLightToLight],
-                    Kind::Point => vec![Quantity::PointLightPos],
-                    Kind::Spot => vec![Quantity::SpotLightPos, Quantity::SpotLightDir],
-                },
-            ),
-            (
-                "normal-matrix",
-                squash(near.clone()),
-                "a 2.2 : 0.9 : 1.2 non-uniform scale",
-                vec![
-                    Quantity::NormalMatrix,
-                    Quantity::WorldNormalMatrix,
-                    Quantity::World,
-                ],
-            ),
-        ] {
-            let (t, tc) = p.truth(&moved)?;
-            let f = p.draw(&moved)?;
-            if !finite(&f) {
-                continue;
-            }
-            let (err, _) = diff(&f, &t, &tc);
-            let e = ProbeEvidence {
-                perturbation: what.to_string(),
-                change: err,
-                summary: format!(
-                    "probe: with {what} ({} light, diffuse only) the image is off the exact reference by {err:.3} on average, against {base_err:.3} before",
-                    kind.word()
-                ),
-            };
-            if err > MATCH && err > 3.0 * base_err + 0.01 {
-                let message = if code == "mixed-spaces" {
-                    format!("the {} light's diffuse term changes with the view: vectors from different coordinate spaces are combined", kind.word())
-                } else {
-                    "the lighting is wrong under a non-uniform scale: the normal is not transformed by the normal matrix".to_string()
-                };
-                out.confirm(code, e, {
-                    at(Diagnostic::warning(code, message), &qs, "this value's space does not match the others")
-                        .with_help(if code == "mixed-spaces" {
-                            "bring every vector to one space: viewMatrix * vec4(p, 1.0) for points, vec4(d, 0.0) for directions"
-                        } else {
-                            "use normalMatrix, or transpose(inverse(mat3(worldMatrix))) for world space"
-                        })
-                });
-            } else {
-                out.contradict(code, e);
+                out.contradict("diffuse-cosine", e);
             }
         }
     }
-    Ok(())
+    Ok(Flow::Next)
+}
+
+/// The object moves, the light stays: the pattern stays too (`light-position-as-direction`).
+fn probe_position_as_direction(
+    p: &mut Prober<'_>,
+    s: &Setup<'_>,
+    l: &LightBase,
+    out: &mut Outcomes,
+) -> Result<Flow, String> {
+    let (kind, near, f_near) = (l.kind, &l.near, &l.f_near);
+    // A light's position used as the direction towards it gives every point the same
+    // direction wherever the object is: moving the object leaves its shading pattern as it
+    // was, where the reference's changes.
+    if kind != Kind::Directional
+        && s.static_codes.contains(&"light-position-as-direction")
+        && finite(f_near)
+    {
+        let mut moved = near.clone();
+        moved.object.translate += Vec3::new(0.6, -0.5, 0.0);
+        let f_moved = p.draw(&moved)?;
+        if finite(&f_moved) {
+            let program_change = frame_change(near, f_near, &moved, &f_moved, true)?;
+            let (ta, _) = p.truth(near)?;
+            let (tb, _) = p.truth(&moved)?;
+            let reference_change = reference_change(near, &ta, &moved, &tb, true)?;
+            let e = ProbeEvidence {
+                perturbation: "the object moved, the light kept still (diffuse only)".into(),
+                change: program_change,
+                summary: format!(
+                    "probe: with the {} light alone, diffuse only, moving the object changes its shading pattern by {program_change:.3} (the exact reference: {reference_change:.3})",
+                    kind.word()
+                ),
+            };
+            if reference_change > 0.1 && program_change < 0.25 * reference_change {
+                out.confirm(
+                    "light-position-as-direction",
+                    ProbeEvidence {
+                        summary: format!(
+                            "{}: the shading does not follow the light's position",
+                            e.summary
+                        ),
+                        ..e
+                    },
+                    Diagnostic::note("light-position-as-direction", "unused: the finding exists"),
+                );
+            } else {
+                out.contradict("light-position-as-direction", e);
+            }
+        }
+    }
+    Ok(Flow::Next)
+}
+
+/// The directional light from the side matches the reference lit from the other side.
+fn probe_direction_sign(
+    p: &mut Prober<'_>,
+    s: &Setup<'_>,
+    l: &LightBase,
+    out: &mut Outcomes,
+) -> Result<Flow, String> {
+    let (kind, near) = (l.kind, &l.near);
+    // A directional light used with the wrong sign lights the object as the reference does
+    // with the light reversed.
+    // The light comes from the side, so the lit half and the reversed lit half are both in
+    // view; a program that ignores the light renders neither.
+    if kind == Kind::Directional {
+        let side = |dir: Vec3| {
+            let mut s = near.clone();
+            for l in &mut s.lights {
+                if let Light::Directional(d) = l {
+                    d.direction = dir.normalize();
+                }
+            }
+            s
+        };
+        let dir = Vec3::new(-1.0, -0.3, -0.2);
+        let lit = side(dir);
+        let (t_lit, tc_lit) = p.truth(&lit)?;
+        let (t_rev, tc_rev) = p.truth(&side(-dir))?;
+        let f_lit = p.draw(&lit)?;
+        let (lit_err, _) = diff(&f_lit, &t_lit, &tc_lit);
+        let (rev_err, _) = diff(&f_lit, &t_rev, &tc_rev);
+        let (rgb, cov) = frame_rgb(&f_lit);
+        let shown = brightness(&rgb, &cov) > 0.02;
+        let e = ProbeEvidence {
+            perturbation: "the directional light reversed in the reference".into(),
+            change: rev_err,
+            summary: format!(
+                "probe: diffuse only, lit from the side, the image is off the exact reference by {lit_err:.3} on average, and by {rev_err:.3} from the reference lit from the opposite side"
+            ),
+        };
+        if !finite(&f_lit) || !shown {
+            // The light does not reach the image: nothing to compare.
+        } else if lit_err > MATCH && rev_err <= MATCH {
+            out.confirm("light-direction-sign", e, {
+                s.at(
+                    Diagnostic::warning(
+                        "light-direction-sign",
+                        "the directional light lights the side of the object that faces away from it",
+                    ),
+                    &[Quantity::DirLightDir],
+                    "the direction the light travels, used as the direction towards it",
+                )
+                .with_help("negate it: `vec3 L = normalize(-lightDirection);`")
+            });
+        } else {
+            out.contradict("light-direction-sign", e);
+        }
+    }
+    Ok(Flow::Next)
+}
+
+/// The camera orbits, or the object is squashed: off the reference although the baseline matched
+/// (`mixed-spaces`, `normal-matrix`).
+fn probe_spaces(
+    p: &mut Prober<'_>,
+    s: &Setup<'_>,
+    l: &LightBase,
+    out: &mut Outcomes,
+) -> Result<Flow, String> {
+    let (kind, near, base_err) = (l.kind, &l.near, l.base_err);
+    // The space probes need a baseline that agrees with the reference (other conventions
+    // or other bugs leave nothing to compare against); the distance probe compares the
+    // program with itself, so it runs before this.
+    if base_err > MATCH {
+        return Ok(Flow::Next);
+    }
+    for (code, moved, what, qs) in [
+        (
+            "mixed-spaces",
+            orbit(near.clone()),
+            "the camera orbited the object",
+            match kind {
+                Kind::Directional => vec![Quantity::DirLightDir, Quantity::DirLightToLight],
+                Kind::Point => vec![Quantity::PointLightPos],
+                Kind::Spot => vec![Quantity::SpotLightPos, Quantity::SpotLightDir],
+            },
+        ),
+        (
+            "normal-matrix",
+            squash(near.clone()),
+            "a 2.2 : 0.9 : 1.2 non-uniform scale",
+            vec![
+                Quantity::NormalMatrix,
+                Quantity::WorldNormalMatrix,
+                Quantity::World,
+            ],
+        ),
+    ] {
+        let (t, tc) = p.truth(&moved)?;
+        let f = p.draw(&moved)?;
+        if !finite(&f) {
+            continue;
+        }
+        let (err, _) = diff(&f, &t, &tc);
+        let e = ProbeEvidence {
+            perturbation: what.to_string(),
+            change: err,
+            summary: format!(
+                "probe: with {what} ({} light, diffuse only) the image is off the exact reference by {err:.3} on average, against {base_err:.3} before",
+                kind.word()
+            ),
+        };
+        if err > MATCH && err > 3.0 * base_err + 0.01 {
+            let message = if code == "mixed-spaces" {
+                format!("the {} light's diffuse term changes with the view: vectors from different coordinate spaces are combined", kind.word())
+            } else {
+                "the lighting is wrong under a non-uniform scale: the normal is not transformed by the normal matrix".to_string()
+            };
+            out.confirm(code, e, {
+                s.at(Diagnostic::warning(code, message), &qs, "this value's space does not match the others")
+                    .with_help(if code == "mixed-spaces" {
+                        "bring every vector to one space: viewMatrix * vec4(p, 1.0) for points, vec4(d, 0.0) for directions"
+                    } else {
+                        "use normalMatrix, or transpose(inverse(mat3(worldMatrix))) for world space"
+                    })
+            });
+        } else {
+            out.contradict(code, e);
+        }
+    }
+    Ok(Flow::Next)
+}
+
+#[cfg(test)]
+mod tests {
+    /// Every code a probe names is a lint rule's.
+    #[test]
+    fn probed_codes_are_rules() {
+        let codes = super::probed_codes();
+        assert!(codes.len() >= 10, "{codes:?}");
+        for c in codes {
+            assert!(
+                super::super::RULES.iter().any(|r| r.code == c),
+                "`{c}` is no lint rule"
+            );
+        }
+    }
 }
