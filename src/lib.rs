@@ -45,6 +45,6 @@ pub mod sweep;
 pub mod transpile;
 
 /// The README's Rust examples run as doc tests.
-#[cfg(all(doctest, feature = "cli"))]
+#[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 pub struct ReadmeDoctests;
