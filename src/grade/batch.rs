@@ -166,7 +166,7 @@ pub fn light_kinds(
 }
 
 /// Whether a program samples a 2D float texture (then the shipped `textured` scene applies).
-pub fn samples_texture(program: &front::Program) -> bool {
+pub(crate) fn samples_texture(program: &front::Program) -> bool {
     use naga::{ImageClass, ImageDimension, TypeInner};
     program.units.iter().any(|u| {
         u.module.global_variables.iter().any(|(_, g)| {
@@ -581,7 +581,7 @@ fn loader_drivers_select() -> Option<&'static str> {
     (info.backend == "Vulkan" && info.name.starts_with("llvmpipe")).then_some("*lvp*")
 }
 
-pub fn child_keeps(var: &str) -> bool {
+pub(crate) fn child_keeps(var: &str) -> bool {
     const EXACT: [&str; 10] = [
         "PATH",
         "HOME",

@@ -47,7 +47,7 @@ pub struct View<'a> {
 
 /// `text` with the submission folder's path taken out: `DIR/shader.fs` becomes `shader.fs`,
 /// `DIR` alone "the submission". Both the path as given and its canonical form are removed.
-pub fn strip_dir(text: &str, dir: Option<&Path>) -> String {
+pub(crate) fn strip_dir(text: &str, dir: Option<&Path>) -> String {
     let Some(dir) = dir else {
         return text.to_string();
     };

@@ -315,7 +315,7 @@ pub struct Skipped {
 
 impl Job {
     /// The binding profile the job's programs are bound with.
-    pub fn binding_profile(&self) -> Result<crate::roles::Profile, GradeError> {
+    pub(crate) fn binding_profile(&self) -> Result<crate::roles::Profile, GradeError> {
         match &self.profile {
             None => Ok(crate::roles::Profile::default()),
             Some(text) => {
@@ -632,12 +632,12 @@ pub fn frame_rgb8(frame: &crate::render::Frame) -> (image::RgbImage, usize, usiz
 }
 
 /// Rounded to 4 decimals, so JSON stays readable and stable.
-pub fn round4(x: f64) -> f64 {
+pub(crate) fn round4(x: f64) -> f64 {
     (x * 1e4).round() / 1e4
 }
 
 /// Rounded to 6 decimals (FLIP values differ by ~1e-5 across CPUs anyway).
-pub fn round6(x: f64) -> f64 {
+pub(crate) fn round6(x: f64) -> f64 {
     (x * 1e6).round() / 1e6
 }
 
@@ -705,7 +705,7 @@ pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<(), Gra
 /// Encodes a PNG and writes it atomically. The "up" filter alone: half the time of the adaptive
 /// filter to encode and decode (a tenth of a submission's time went to PNGs), files a third
 /// larger.
-pub fn write_png_atomic(path: &Path, img: &image::DynamicImage) -> Result<(), GradeError> {
+pub(crate) fn write_png_atomic(path: &Path, img: &image::DynamicImage) -> Result<(), GradeError> {
     use image::codecs::png::{CompressionType, FilterType, PngEncoder};
     use image::ImageEncoder as _;
     let mut bytes = Vec::new();
@@ -800,10 +800,10 @@ impl OutDir {
     pub fn reference_dir(&self) -> PathBuf {
         self.root.join("reference")
     }
-    pub fn reference_image(&self, scene: &str) -> PathBuf {
+    pub(crate) fn reference_image(&self, scene: &str) -> PathBuf {
         self.reference_dir().join(format!("{scene}.png"))
     }
-    pub fn reference_mask(&self, scene: &str) -> PathBuf {
+    pub(crate) fn reference_mask(&self, scene: &str) -> PathBuf {
         self.reference_dir().join(format!("{scene}.mask.png"))
     }
     pub fn submission(&self, name: &str) -> PathBuf {
@@ -822,7 +822,7 @@ impl OutDir {
         self.submission(name).join("stderr.txt")
     }
     /// Relative paths (as stored in [`SceneResult`]) of a scene's render and heat map.
-    pub fn scene_files(name: &str, scene: &str) -> (String, String) {
+    pub(crate) fn scene_files(name: &str, scene: &str) -> (String, String) {
         (
             format!("submissions/{name}/{scene}.png"),
             format!("submissions/{name}/{scene}.diff.png"),

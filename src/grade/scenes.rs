@@ -160,7 +160,7 @@ pub enum Role {
 
 impl Role {
     /// From a scene's name (see the module documentation).
-    pub fn of_name(name: &str) -> Role {
+    pub(crate) fn of_name(name: &str) -> Role {
         match name {
             "term-ambient" => Role::Ambient,
             "term-diffuse" => Role::Diffuse,
@@ -202,7 +202,7 @@ impl LightKind {
         }
     }
     /// As [`crate::roles::Quantity::light_kind`] names it.
-    pub fn from_word(w: &str) -> Option<LightKind> {
+    pub(crate) fn from_word(w: &str) -> Option<LightKind> {
         match w {
             "directional" => Some(LightKind::Directional),
             "point" => Some(LightKind::Point),
@@ -272,7 +272,7 @@ pub fn default_set_for(textured: bool) -> Vec<SceneSpec> {
 }
 
 /// Every `*.toml` in `dir`, by name; a file that does not parse is an error naming it.
-pub fn load_dir(dir: &Path) -> Result<Vec<SceneSpec>, GradeError> {
+pub(crate) fn load_dir(dir: &Path) -> Result<Vec<SceneSpec>, GradeError> {
     let read_err = |source| GradeError::Read {
         path: dir.to_path_buf(),
         source,

@@ -106,7 +106,7 @@ pub fn visualize(frame: &Frame, components: u8, background: [u8; 3]) -> ValueIma
 }
 
 /// The first `components` channels at a pixel, if it is on the object.
-pub fn value_at(frame: &Frame, x: u32, y: u32, components: u8) -> Option<Vec<f32>> {
+pub(crate) fn value_at(frame: &Frame, x: u32, y: u32, components: u8) -> Option<Vec<f32>> {
     if x >= frame.width || y >= frame.height {
         return None;
     }
@@ -256,7 +256,7 @@ pub struct Quantities {
 }
 
 /// Renders every named quantity of the fragment stage (the last assignment of each variable).
-pub fn render_quantities(
+pub(crate) fn render_quantities(
     db: &SourceDb,
     program: &Program,
     scene: &Scene,

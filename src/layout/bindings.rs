@@ -138,7 +138,7 @@ impl Manifest {
 
 /// One spelling for GLSL and WGSL types: `vec3<f32>`, `vec3f` and `vec3` are `vec3`;
 /// `mat4x4<f32>` is `mat4`; `array<f32, 4>` is `float[4]`.
-pub fn canonical_type(t: &str) -> String {
+pub(crate) fn canonical_type(t: &str) -> String {
     let t: String = t.split_whitespace().collect();
     if let Some(inner) = t.strip_prefix("array<").and_then(|r| r.strip_suffix('>')) {
         return match inner.rsplit_once(',') {

@@ -68,7 +68,7 @@ pub enum Scalar {
 }
 
 impl Scalar {
-    pub fn rust_name(self) -> &'static str {
+    pub(crate) fn rust_name(self) -> &'static str {
         match self {
             Scalar::F32 => "f32",
             Scalar::F64 => "f64",
@@ -226,7 +226,7 @@ impl ShaderBlock {
     }
 
     /// "the std140 block `Material`", for messages.
-    pub fn describe(&self) -> String {
+    pub(crate) fn describe(&self) -> String {
         if let Some(e) = &self.element {
             let n = e.count.map_or(String::new(), |n| format!(", {n}"));
             let array = format!("array<{}{n}>", self.type_name);
@@ -412,7 +412,7 @@ fn struct_elements(
 
 /// Finds a block by its type or instance name (case and `_` insensitive); `default` or
 /// `_DefaultUniforms` names GL's loose uniforms.
-pub fn find_block<'b>(blocks: &'b [ShaderBlock], name: &str) -> Option<&'b ShaderBlock> {
+pub(crate) fn find_block<'b>(blocks: &'b [ShaderBlock], name: &str) -> Option<&'b ShaderBlock> {
     if let Some(array) = name.strip_suffix("[]") {
         let n = norm(array);
         return blocks.iter().filter(|b| b.element.is_some()).find(|b| {

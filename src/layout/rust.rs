@@ -56,7 +56,7 @@ fn packed(scalar: Scalar, shape: (u8, u8), name: &str) -> HostTy {
 
 /// A type of one of [`MATH_CRATES`] by its crate, name and generic arguments (`cgmath`,
 /// `Vector3`, `[f32]`), as that crate lays it out; `Err` says why a known name has no layout.
-pub fn math_type(
+pub(crate) fn math_type(
     krate: &str,
     name: &str,
     args: &[Generic],

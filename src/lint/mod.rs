@@ -105,11 +105,11 @@ impl Finding {
     pub fn code(&self) -> &'static str {
         self.diagnostic.code
     }
-    pub fn add_evidence(&mut self, e: Evidence) {
+    pub(crate) fn add_evidence(&mut self, e: Evidence) {
         self.evidence.push(e);
     }
     /// The diagnostic with one note per piece of evidence.
-    pub fn to_diagnostic(&self) -> Diagnostic {
+    pub(crate) fn to_diagnostic(&self) -> Diagnostic {
         let mut d = self.diagnostic.clone();
         for e in &self.evidence {
             d = d.with_note(format!("evidence ({}): {}", e.kind(), e.summary()));

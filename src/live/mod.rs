@@ -190,7 +190,7 @@ impl Compiled {
 
     /// A build that failed inside shadecheck (a panic), shown as one error; the last good image
     /// is kept as for any failed build.
-    pub fn internal_error(message: &str) -> Compiled {
+    pub(crate) fn internal_error(message: &str) -> Compiled {
         Compiled {
             built: None,
             sites: Vec::new(),
@@ -331,7 +331,7 @@ pub struct Rendered {
 
 impl Rendered {
     /// A render that failed inside shadecheck (a panic): the image is kept, the error shown.
-    pub fn internal_error(message: &str) -> Rendered {
+    pub(crate) fn internal_error(message: &str) -> Rendered {
         Rendered {
             main: Some(Err(format!("internal error while rendering: {message}"))),
             ..Rendered::default()
@@ -566,7 +566,7 @@ impl Session {
     pub fn image(&self) -> Option<&[u8]> {
         self.image.as_deref()
     }
-    pub fn split_image(&self) -> Option<&[u8]> {
+    pub(crate) fn split_image(&self) -> Option<&[u8]> {
         self.split_image.as_deref()
     }
     pub fn files(&self) -> &[FileView] {
@@ -600,7 +600,7 @@ impl Session {
         s
     }
     /// The light kinds the scene has (what the toggles can switch).
-    pub fn scene_lights(&self) -> Vec<&'static str> {
+    pub(crate) fn scene_lights(&self) -> Vec<&'static str> {
         let mut k: Vec<&'static str> = self.base_scene.lights.iter().map(Light::kind).collect();
         k.dedup();
         k
@@ -627,7 +627,7 @@ impl Session {
 
     /// What rendering now reads: `next`'s program when it built (it is about to be installed),
     /// else the current one (a build with errors keeps the last good program).
-    pub fn render_job(&self, next: Option<&Compiled>) -> RenderJob {
+    pub(crate) fn render_job(&self, next: Option<&Compiled>) -> RenderJob {
         let built = match next {
             Some(c) if c.ok => c.built.clone(),
             _ => self.current.clone(),
@@ -686,7 +686,7 @@ impl Session {
     }
 
     /// Applies a control without rendering. Unknown keys and kinds are a usage error.
-    pub fn set_control(&mut self, c: Control) -> Result<(), LiveError> {
+    pub(crate) fn set_control(&mut self, c: Control) -> Result<(), LiveError> {
         let k = &mut self.controls;
         match c {
             Control::Key(key) => {
@@ -727,7 +727,7 @@ impl Session {
     }
 
     /// What the pixel inspector reads now (the renders it made for this version, if any).
-    pub fn pixel_job(&self) -> Result<PixelJob, pixel::PixelError> {
+    pub(crate) fn pixel_job(&self) -> Result<PixelJob, pixel::PixelError> {
         let built = self
             .current
             .clone()
@@ -747,7 +747,7 @@ impl Session {
     }
 
     /// Keeps the pixel inspector's renders, if they are for the version shown now.
-    pub fn keep_quantities(&mut self, version: u64, q: Arc<pixel::Quantities>) {
+    pub(crate) fn keep_quantities(&mut self, version: u64, q: Arc<pixel::Quantities>) {
         if version == self.build.version {
             self.quantities = Some((version, q));
         }

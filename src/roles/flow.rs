@@ -299,7 +299,7 @@ fn is_position_store(f: &Function, module: &naga::Module, pointer: Handle<Expres
 
 /// The products stored as the clip-space position (`gl_Position`, a WGSL output's
 /// `@builtin(position)` member, or a vertex entry point's returned position), as factors.
-pub fn position_products(module: &naga::Module) -> Vec<Vec<Factor>> {
+pub(crate) fn position_products(module: &naga::Module) -> Vec<Vec<Factor>> {
     let mut out = Vec::new();
     let fns = module.functions.iter().map(|(_, f)| (f, false)).chain(
         module
@@ -383,7 +383,7 @@ pub fn position_products(module: &naga::Module) -> Vec<Vec<Factor>> {
 
 /// Every product in a module's vertex-stage code (functions and vertex entry points), as
 /// factors, for finding which input a normal matrix multiplies.
-pub fn vertex_products(module: &naga::Module) -> Vec<Vec<Factor>> {
+pub(crate) fn vertex_products(module: &naga::Module) -> Vec<Vec<Factor>> {
     let mut out = Vec::new();
     let fns = module.functions.iter().map(|(_, f)| f).chain(
         module
@@ -418,7 +418,7 @@ pub fn vertex_products(module: &naga::Module) -> Vec<Vec<Factor>> {
 
 /// The location of the vertex input a factor reads: a GLSL input's private copy (stored from
 /// the entry point's argument), or a WGSL argument (or member).
-pub fn input_location(module: &naga::Module, factor: &Factor) -> Option<u32> {
+pub(crate) fn input_location(module: &naga::Module, factor: &Factor) -> Option<u32> {
     let ep = module
         .entry_points
         .iter()

@@ -35,7 +35,7 @@ pub fn split(name: &str) -> Vec<String> {
 
 /// The words that carry meaning: prefixes and type words dropped, runs of single letters
 /// joined (`k_d` → `kd`, `L_a` → `la`).
-pub fn meaningful(name: &str) -> Vec<String> {
+pub(crate) fn meaningful(name: &str) -> Vec<String> {
     let mut w = split(name);
     // `u_`/`u`/`a_`/`in`/`m` prefixes, only when something follows them.
     while w.len() > 1 && matches!(w[0].as_str(), "u" | "a" | "in" | "m" | "g" | "uni" | "var") {

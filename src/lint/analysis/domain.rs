@@ -68,19 +68,19 @@ impl Iv {
             hi: fix_hi(hi.max(lo)),
         }
     }
-    pub fn pt(c: f64) -> Iv {
+    pub(crate) fn pt(c: f64) -> Iv {
         Iv::new(c, c)
     }
-    pub fn is_zero(self) -> bool {
+    pub(crate) fn is_zero(self) -> bool {
         self.lo == 0.0 && self.hi == 0.0
     }
-    pub fn is_const(self) -> bool {
+    pub(crate) fn is_const(self) -> bool {
         self.lo == self.hi
     }
-    pub fn can_neg(self) -> bool {
+    pub(crate) fn can_neg(self) -> bool {
         self.lo < 0.0
     }
-    pub fn has_zero(self) -> bool {
+    pub(crate) fn has_zero(self) -> bool {
         self.lo <= 0.0 && self.hi >= 0.0
     }
     pub fn positive(self) -> bool {
@@ -100,7 +100,7 @@ impl Iv {
         }
     }
 
-    pub fn recip(self) -> Iv {
+    pub(crate) fn recip(self) -> Iv {
         // 1 / inf is approached, never reached: keep the result off zero.
         let inv = |x: f64, toward: f64| {
             if x.is_infinite() {
@@ -142,7 +142,7 @@ impl Iv {
         self * Iv::pt(c)
     }
     /// Bounds that grew become infinite (loop widening).
-    pub fn widen(self, next: Iv) -> Iv {
+    pub(crate) fn widen(self, next: Iv) -> Iv {
         Iv::new(
             if next.lo < self.lo {
                 f64::NEG_INFINITY
@@ -328,7 +328,7 @@ pub struct Term {
 }
 
 impl Lin {
-    pub fn atom(a: Atom, c: f64) -> Lin {
+    pub(crate) fn atom(a: Atom, c: f64) -> Lin {
         Lin {
             terms: vec![(a, c)],
             scaled: false,
@@ -372,11 +372,11 @@ impl Lin {
             scaled: true,
         }
     }
-    pub fn is_zero(&self) -> bool {
+    pub(crate) fn is_zero(&self) -> bool {
         self.terms.is_empty()
     }
     /// Unit atoms become atoms of unknown length (a non-rigid map, an interpolation).
-    pub fn lose_unit(&self) -> Lin {
+    pub(crate) fn lose_unit(&self) -> Lin {
         Lin {
             terms: self
                 .terms
@@ -391,14 +391,14 @@ impl Lin {
         .norm()
     }
     /// Mass of the point atoms: 1 for a point, 0 for a direction.
-    pub fn mass(&self) -> f64 {
+    pub(crate) fn mass(&self) -> f64 {
         self.terms
             .iter()
             .filter(|(a, _)| a.is_point())
             .map(|(_, c)| c)
             .sum()
     }
-    pub fn is_point(&self) -> bool {
+    pub(crate) fn is_point(&self) -> bool {
         (self.mass() - 1.0).abs() < 1e-9 && !self.scaled
     }
     /// The vector as a sum of senses from the surface point: `lightPos - P` is `ToLight` of
@@ -498,7 +498,7 @@ pub struct Effect {
 }
 
 impl Mat {
-    pub fn of_role(q: Quantity) -> Option<Mat> {
+    pub(crate) fn of_role(q: Quantity) -> Option<Mat> {
         use crate::roles::profile::SpaceRole;
         let Some(SpaceRole::Maps { from, to, normals }) = q.space() else {
             return None;
@@ -585,7 +585,7 @@ impl Mat {
     }
     /// `self * inner` (inner applied first). The second value is true when the spaces do not
     /// chain (`worldMatrix * viewMatrix`).
-    pub fn then_after(&self, inner: &Mat) -> (Mat, bool) {
+    pub(crate) fn then_after(&self, inner: &Mat) -> (Mat, bool) {
         let (a, b) = (self.effect(), inner.effect());
         let broken = matches!((a.from, b.to), (Some(x), Some(y)) if x != y);
         let m = Mat {
@@ -642,7 +642,7 @@ impl Unitness {
             (x, _) => x.clone(),
         }
     }
-    pub fn not_unit(&self) -> Option<&Site> {
+    pub(crate) fn not_unit(&self) -> Option<&Site> {
         match self {
             Unitness::Interpolated(s) | Unitness::Transformed(s) => Some(s),
             _ => None,
@@ -707,7 +707,7 @@ pub mod dep {
             .map(|(x, _)| q(*x))
             .fold(0, |a, b| a | b)
     }
-    pub fn light_geometry() -> u64 {
+    pub(crate) fn light_geometry() -> u64 {
         q(Quantity::PointLightPos)
             | q(Quantity::SpotLightPos)
             | q(Quantity::DirLightDir)
@@ -760,7 +760,7 @@ pub struct Val {
     pub key: u64,
 }
 
-pub fn hash_of<T: Hash>(t: T) -> u64 {
+pub(crate) fn hash_of<T: Hash>(t: T) -> u64 {
     let mut h = std::collections::hash_map::DefaultHasher::new();
     t.hash(&mut h);
     h.finish()
@@ -809,13 +809,13 @@ impl Val {
             ..Val::top()
         }
     }
-    pub fn is_zero(&self) -> bool {
+    pub(crate) fn is_zero(&self) -> bool {
         self.lax.is_zero() && self.strict.is_zero() && self.mat.is_none()
     }
-    pub fn is_const(&self) -> bool {
+    pub(crate) fn is_const(&self) -> bool {
         self.lax.is_const() && self.mat.is_none()
     }
-    pub fn set_range(&mut self, iv: Iv) {
+    pub(crate) fn set_range(&mut self, iv: Iv) {
         self.lax = iv;
         self.strict = iv;
     }
@@ -875,7 +875,7 @@ fn join_lin(a: Option<&Lin>, b: Option<&Lin>) -> Option<Lin> {
     }
 }
 
-pub fn join_tags(a: &[Tag], b: &[Tag]) -> Vec<Tag> {
+pub(crate) fn join_tags(a: &[Tag], b: &[Tag]) -> Vec<Tag> {
     let mut out: Vec<Tag> = a.to_vec();
     for t in b {
         match out.iter_mut().find(|x| x.event == t.event) {
@@ -887,7 +887,7 @@ pub fn join_tags(a: &[Tag], b: &[Tag]) -> Vec<Tag> {
     out
 }
 
-pub fn join_lights(a: &[LightUse], b: &[LightUse]) -> Vec<LightUse> {
+pub(crate) fn join_lights(a: &[LightUse], b: &[LightUse]) -> Vec<LightUse> {
     let mut out = a.to_vec();
     for l in b {
         match out.iter_mut().find(|x| x.light == l.light) {

@@ -304,7 +304,7 @@ impl<'a> Ctx<'a> {
 
     /// Runs entry point `index` of the current unit with `inputs` (one per argument) and
     /// returns its result.
-    pub fn run_entry(&mut self, index: usize, inputs: Vec<Av>) -> Av {
+    pub(crate) fn run_entry(&mut self, index: usize, inputs: Vec<Av>) -> Av {
         let module = self.module();
         let ep = &module.entry_points[index];
         let info = self.u().info.get_entry_point(index);
@@ -631,11 +631,6 @@ impl<'a> Ctx<'a> {
         }
         // A loop without a reachable exit (`for (;;)` without break) ends the path.
         exits
-    }
-
-    /// True when the step budget ran out, so the findings may be incomplete.
-    pub fn exhausted(&self) -> bool {
-        self.steps > MAX_STEPS
     }
 
     fn call(
@@ -1333,7 +1328,7 @@ impl<'a> Ctx<'a> {
     }
 
     /// The value of a vertex input from its binding profile attribute.
-    pub fn attribute_val(&self, name: &str, location: u32, components: usize) -> Val {
+    pub(crate) fn attribute_val(&self, name: &str, location: u32, components: usize) -> Val {
         let attr = self
             .profile
             .attribute(name)

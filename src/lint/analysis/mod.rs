@@ -70,7 +70,7 @@ impl Analysis {
             .collect()
     }
     /// Everything the outputs depend on.
-    pub fn sink_deps(&self) -> u64 {
+    pub(crate) fn sink_deps(&self) -> u64 {
         self.sinks.iter().fold(0, |a, s| a | s.val.deps)
     }
 }
@@ -78,7 +78,7 @@ impl Analysis {
 pub use crate::roles::member_span;
 
 /// Where a uniform is declared: the GL default block's record, or the member of its block.
-pub fn uniform_decl(
+pub(crate) fn uniform_decl(
     program: &Program,
     unit: usize,
     block_ty: naga::Handle<naga::Type>,
@@ -306,7 +306,7 @@ fn output_name(program: &Program, stage: Stage, location: u32, fallback: &str) -
 }
 
 /// Runs the vertex stage, then the fragment stage on its outputs.
-pub fn analyze(db: &SourceDb, program: &Program, profile: &Profile) -> Analysis {
+pub(crate) fn analyze(db: &SourceDb, program: &Program, profile: &Profile) -> Analysis {
     let mut ctx = Ctx::new(db, program, profile);
     ctx.log.declared = declared(program, profile);
     let mut vs_out: BTreeMap<u32, Val> = BTreeMap::new();
