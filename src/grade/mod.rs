@@ -587,22 +587,7 @@ fn identical_groups(results: &[SubmissionResult]) -> Vec<Vec<String>> {
 /// [`crate::render::Frame::nan_inf`]: in one pass and without `roundf` calls (the conversions
 /// were a tenth of a submission's time).
 pub fn frame_rgb8(frame: &crate::render::Frame) -> (image::RgbImage, usize, usize) {
-    /// One channel as `to_rgba8` writes it: clamped, `* 255`, rounded half away from zero.
-    #[inline]
-    fn to8(c: f32) -> u32 {
-        // f32::max returns the other operand for NaN: NaN becomes 0, as in to_rgba8 (clamp
-        // would keep the NaN).
-        #[allow(clippy::manual_clamp)]
-        let x = c.max(0.0).min(1.0) * 255.0;
-        // Adding 1.5 * 2^23 rounds x to an integer (ties to even), held in the low mantissa
-        // bits; `x - r` is exact, and moving the ties it rounded down up gives f32::round.
-        // Plain float and integer operations, so the loop vectorizes (f32::round and the
-        // saturating `as` casts do not, on baseline x86-64).
-        const M: f32 = 12_582_912.0;
-        let y = x + M;
-        let r = y - M;
-        (y.to_bits() & 0x1ff) + u32::from(x - r >= 0.5)
-    }
+    use crate::render::gpu::unorm8 as to8;
     const BLOCK: usize = 64;
     let mut data = vec![0u8; frame.rgba.len() * 3];
     let (mut nan, mut inf) = (0, 0);

@@ -538,18 +538,17 @@ fn compare_scene(
 ) -> Result<(SceneResult, Kept), GradeError> {
     let thresholds = job.config.thresholds;
     let covered = frame.coverage_mask();
+    // One pass: the union of both coverages, and where they disagree.
+    let mut coverage_mismatch = 0;
     let mut mask: Vec<bool> = shot
         .reference_mask
         .iter()
         .zip(&covered)
-        .map(|(a, b)| *a || *b)
+        .map(|(a, b)| {
+            coverage_mismatch += usize::from(a != b);
+            *a || *b
+        })
         .collect();
-    let coverage_mismatch = shot
-        .reference_mask
-        .iter()
-        .zip(&covered)
-        .filter(|(a, b)| a != b)
-        .count();
     if !mask.iter().any(|m| *m) {
         // Nothing drawn in either: compare the whole frame.
         mask.iter_mut().for_each(|m| *m = true);

@@ -582,4 +582,14 @@ fn frame_rgb8_rounds_exactly_as_to_rgba8() {
     for (i, (p, q)) in a.pixels().zip(b.pixels()).enumerate() {
         assert_eq!(p.0, [q.0[0], q.0[1], q.0[2]], "value {}", values[i]);
     }
+    // Both share `render::gpu::unorm8`: hold it to the rule it stands for, f32::round of the
+    // clamped value, NaN as 0.
+    for (v, p) in values.iter().zip(a.pixels()) {
+        let want = if v.is_nan() {
+            0
+        } else {
+            (v.clamp(0.0, 1.0) * 255.0).round() as u8
+        };
+        assert_eq!(p.0[0], want, "value {v}");
+    }
 }

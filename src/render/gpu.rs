@@ -113,15 +113,7 @@ impl Frame {
         let data = self
             .rgba
             .iter()
-            .flat_map(|p| {
-                p.map(|c| {
-                    if c.is_nan() {
-                        0
-                    } else {
-                        (c.clamp(0.0, 1.0) * 255.0).round() as u8
-                    }
-                })
-            })
+            .flat_map(|p| p.map(|c| unorm8(c) as u8))
             .collect();
         image::RgbaImage::from_raw(self.width, self.height, data).expect("size matches")
     }
@@ -129,6 +121,23 @@ impl Frame {
         let data = self.rgba.iter().flat_map(|p| [p[0], p[1], p[2]]).collect();
         image::Rgb32FImage::from_raw(self.width, self.height, data).expect("size matches")
     }
+}
+
+/// One channel as GL's default framebuffer stores it: clamped to [0, 1], `* 255`, rounded half
+/// away from zero (`f32::round`), NaN as 0; in 0..=255.
+#[inline]
+pub fn unorm8(c: f32) -> u32 {
+    // f32::max returns the other operand for NaN: NaN becomes 0 (clamp would keep the NaN).
+    #[allow(clippy::manual_clamp)]
+    let x = c.max(0.0).min(1.0) * 255.0;
+    // Adding 1.5 * 2^23 rounds x to an integer (ties to even), held in the low mantissa bits;
+    // `x - r` is exact, and moving the ties it rounded down up gives f32::round. Plain float
+    // and integer operations, so loops over it vectorize (f32::round and the saturating `as`
+    // casts do not, on baseline x86-64).
+    const M: f32 = 12_582_912.0;
+    let y = x + M;
+    let r = y - M;
+    (y.to_bits() & 0x1ff) + u32::from(x - r >= 0.5)
 }
 
 static SHARED: OnceLock<Result<Renderer, String>> = OnceLock::new();
