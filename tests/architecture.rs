@@ -357,7 +357,6 @@ const KNOWN_LONG: &[(&str, &str)] = &[
     ("src/reflect/mod.rs", "reflect"),
     ("src/render/bind.rs", "bind_roles"),
     ("src/render/gpu.rs", "prepare"),
-    ("src/roles/mod.rs", "infer"),
     ("src/roles/vocabulary.rs", "guess"),
 ];
 
