@@ -447,206 +447,298 @@ pub fn bind_roles<'p>(
     roles: &Roles,
     profile: &Profile,
 ) -> Result<Bound<'p>, Vec<Diagnostic>> {
-    let mut errors: Vec<Diagnostic> = roles
+    let (errors, notes) = roles
         .diagnostics
         .iter()
-        .filter(|d| d.is_error())
         .cloned()
-        .collect();
-    let mut notes: Vec<Diagnostic> = roles
-        .diagnostics
-        .iter()
-        .filter(|d| !d.is_error())
-        .cloned()
-        .collect();
-    let mut buffers: Vec<UniformBuffer> = Vec::new();
-    let mut resources: Vec<Resource> = Vec::new();
-    let mut defaulted: Vec<SceneTexture> = Vec::new();
-    let lenient = roles.by == roles::Binding::Roles;
-    let mut bound: Vec<(String, Quantity)> = Vec::new();
-    let mut missing_lights: Vec<&'static str> = Vec::new();
-    let mut lit: Vec<usize> = Vec::new();
-    let mut reported: Vec<String> = Vec::new();
-
+        .partition(Diagnostic::is_error);
+    let mut b = Binder {
+        program,
+        scene,
+        errors,
+        notes,
+        buffers: Vec::new(),
+        resources: Vec::new(),
+        defaulted: Vec::new(),
+        bound: Vec::new(),
+        missing_lights: Vec::new(),
+        lit: Vec::new(),
+        reported: Vec::new(),
+    };
     for unit in program.units.iter() {
         for (_, g) in unit.module.global_variables.iter() {
             let Some(rb) = &g.binding else { continue };
             match g.space {
-                naga::AddressSpace::Uniform => {}
-                // Textures bind in every mode: the scene's image, an .mtl map or the built-in
-                // checker (a GL host binds its textures too; the reference samples the same).
-                naga::AddressSpace::Handle => {
-                    let name = g.name.clone().unwrap_or_default();
-                    use naga::{ImageClass, ImageDimension as D, TypeInner as T};
-                    let gl = program
-                        .sampler_names
-                        .iter()
-                        .find(|(n, _)| *n == name)
-                        .map_or(name.clone(), |(_, gl)| gl.clone());
-                    let (texel, means) = stand_in(&gl, scene);
-                    // The scene's texture by the GL name (`material.diffuse`) or the global's.
-                    let given = |n: &str| {
-                        scene.textures.iter().find(|t| t.uniform == n).or_else(|| {
-                            let map = MapKind::from_name(n);
-                            scene
-                                .textures
-                                .iter()
-                                .find(|t| t.uniform.is_empty() && t.map == map)
-                        })
-                    };
-                    let mut default_note = None;
-                    let kind = match &unit.module.types[g.ty].inner {
-                        T::Image {
-                            dim: D::D2,
-                            arrayed: false,
-                            class:
-                                ImageClass::Sampled {
-                                    kind: naga::ScalarKind::Float,
-                                    multi: false,
-                                },
-                        } => {
-                            let t = match given(&gl).or_else(|| given(&name)).filter(|t| !t.cube) {
-                                Some(t) => t.clone(),
-                                None => {
-                                    let (t, what) = default_texture(&gl, (texel, means));
-                                    default_note = Some(what);
-                                    if !defaulted.iter().any(|d: &SceneTexture| d.uniform == gl) {
-                                        defaulted.push(t.clone());
-                                    }
-                                    t
-                                }
-                            };
-                            Some(ResourceKind::Texture2d {
-                                image: t.image.clone(),
-                                mipmaps: t.sampling.mipmaps,
-                            })
-                        }
-                        T::Image {
-                            dim: D::Cube,
-                            arrayed: false,
-                            class:
-                                ImageClass::Sampled {
-                                    kind: naga::ScalarKind::Float,
-                                    multi: false,
-                                },
-                        } => Some(
-                            match given(&gl).or_else(|| given(&name)).filter(|t| t.cube) {
-                                Some(t) => ResourceKind::CubeMap(t.image.clone()),
-                                None => ResourceKind::TextureCube(texel),
-                            },
-                        ),
-                        T::Sampler { comparison: false } => {
-                            // The dialect names a combined sampler's half `X_sampler`.
-                            let of = gl.strip_suffix("_sampler").unwrap_or(&gl);
-                            let tex = name.strip_suffix("_sampler").unwrap_or(&name);
-                            let sampling = given(of)
-                                .or_else(|| given(tex))
-                                .or_else(|| {
-                                    program
-                                        .sampler_names
-                                        .iter()
-                                        .find(|(n, _)| n == tex)
-                                        .and_then(|(_, gl)| given(gl))
-                                })
-                                .map_or(Sampling::default(), |t| t.sampling);
-                            Some(ResourceKind::Sampler(sampling))
-                        }
-                        _ => None,
-                    };
-                    let Some(kind) = kind else {
-                        if !reported.contains(&name) {
-                            reported.push(name.clone());
-                            errors.push(Diagnostic::error(
-                                "unsupported-resource",
-                                format!("`{name}` is a texture or sampler of a kind the renderer cannot stand in for (2D and cube float textures and filtering samplers only)"),
-                            ).in_file(unit.file));
-                        }
-                        continue;
-                    };
-                    if !resources
-                        .iter()
-                        .any(|r: &Resource| r.group == rb.group && r.binding == rb.binding)
-                    {
-                        let cube = matches!(kind, ResourceKind::TextureCube(_));
-                        resources.push(Resource {
-                            group: rb.group,
-                            binding: rb.binding,
-                            kind,
-                        });
-                        if let Some(what) = default_note {
-                            notes.push(
-                                Diagnostic::warning(
-                                    "neutral-texture",
-                                    format!("`{gl}` samples {what}: the scene gives no image for it"),
-                                )
-                                .in_file(unit.file)
-                                .with_help(format!("give it one in the scene: [[texture]] uniform = \"{gl}\" file = \"image.png\"")),
-                            );
-                        } else if cube {
-                            notes.push(
-                                Diagnostic::warning(
-                                    "neutral-texture",
-                                    format!("`{gl}` samples a 1x1 cube texture of {means}: the scene gives it no faces"),
-                                )
-                                .in_file(unit.file)
-                                .with_help(format!("give it six in the scene: [[texture]] uniform = \"{gl}\" faces = [\"px.png\", \"nx.png\", \"py.png\", \"ny.png\", \"pz.png\", \"nz.png\"]")),
-                            );
-                        }
-                    }
-                    continue;
-                }
-                naga::AddressSpace::Storage { .. } => {
-                    let name = g.name.clone().unwrap_or_default();
-                    if !reported.contains(&name) {
-                        reported.push(name.clone());
-                        errors.push(
-                            Diagnostic::error(
-                                "unsupported-resource",
-                                format!("`{name}` is a storage buffer; the renderer binds uniforms, textures and samplers only"),
-                            )
-                            .with_note("the course's lighting shaders use uniforms only"),
-                        );
-                    }
-                    continue;
-                }
-                _ => continue,
-            }
-            let size = unit.module.types[g.ty].inner.size(unit.module.to_ctx()) as usize;
-            if !buffers
-                .iter()
-                .any(|b| b.group == rb.group && b.binding == rb.binding)
-            {
-                buffers.push(UniformBuffer {
-                    group: rb.group,
-                    binding: rb.binding,
-                    data: vec![0; size.div_ceil(16) * 16],
-                });
+                naga::AddressSpace::Uniform => b.uniform_buffer(unit, g, rb),
+                naga::AddressSpace::Handle => b.texture_or_sampler(unit, g, rb),
+                naga::AddressSpace::Storage { .. } => b.storage_buffer(g),
+                _ => {}
             }
         }
     }
+    let lenient = roles.by == roles::Binding::Roles;
     for leaf in &roles.leaves {
-        let Some(a) = roles.get(&leaf.path) else {
-            continue;
+        if let Some(a) = roles.get(&leaf.path) {
+            b.fill_leaf(leaf, a, lenient);
+        }
+    }
+    b.unseen_lights();
+    let vertex_inputs = b.vertex_inputs(roles, profile);
+    let Binder {
+        errors,
+        notes,
+        buffers,
+        resources,
+        defaulted,
+        bound,
+        ..
+    } = b;
+    if errors.is_empty() {
+        Ok(Bound {
+            program,
+            buffers,
+            resources,
+            defaulted,
+            vertex_inputs,
+            bound,
+            notes,
+        })
+    } else {
+        Err(errors)
+    }
+}
+
+/// What [`bind_roles`] builds up, global by global and leaf by leaf.
+struct Binder<'p, 's> {
+    program: &'p Program,
+    scene: &'s Scene,
+    errors: Vec<Diagnostic>,
+    notes: Vec<Diagnostic>,
+    buffers: Vec<UniformBuffer>,
+    resources: Vec<Resource>,
+    /// The stand-in textures given to maps the scene has no image for.
+    defaulted: Vec<SceneTexture>,
+    /// Every leaf path bound to a quantity.
+    bound: Vec<(String, Quantity)>,
+    /// The light kinds the shader reads and the scene lacks, noted once each.
+    missing_lights: Vec<&'static str>,
+    /// The scene lights some uniform reads (indices into `scene.lights`).
+    lit: Vec<usize>,
+    /// Names already reported as an error, so each is reported once.
+    reported: Vec<String>,
+}
+
+impl Binder<'_, '_> {
+    /// A zeroed buffer for a uniform block (or loose uniform), once per binding; stages share.
+    fn uniform_buffer(
+        &mut self,
+        unit: &crate::front::Unit,
+        g: &naga::GlobalVariable,
+        rb: &naga::ResourceBinding,
+    ) {
+        let size = unit.module.types[g.ty].inner.size(unit.module.to_ctx()) as usize;
+        if !self
+            .buffers
+            .iter()
+            .any(|b| b.group == rb.group && b.binding == rb.binding)
+        {
+            self.buffers.push(UniformBuffer {
+                group: rb.group,
+                binding: rb.binding,
+                data: vec![0; size.div_ceil(16) * 16],
+            });
+        }
+    }
+
+    /// The course's lighting shaders use uniforms only: a storage buffer is an error.
+    fn storage_buffer(&mut self, g: &naga::GlobalVariable) {
+        let name = g.name.clone().unwrap_or_default();
+        if !self.reported.contains(&name) {
+            self.reported.push(name.clone());
+            self.errors.push(
+                Diagnostic::error(
+                    "unsupported-resource",
+                    format!("`{name}` is a storage buffer; the renderer binds uniforms, textures and samplers only"),
+                )
+                .with_note("the course's lighting shaders use uniforms only"),
+            );
+        }
+    }
+
+    /// Textures bind in every mode: the scene's image, an .mtl map or the built-in checker (a
+    /// GL host binds its textures too; the reference samples the same). A stand-in is warned of.
+    fn texture_or_sampler(
+        &mut self,
+        unit: &crate::front::Unit,
+        g: &naga::GlobalVariable,
+        rb: &naga::ResourceBinding,
+    ) {
+        let name = g.name.clone().unwrap_or_default();
+        let gl = self
+            .program
+            .sampler_names
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or(name.clone(), |(_, gl)| gl.clone());
+        let (texel, means) = stand_in(&gl, self.scene);
+        let Some((kind, default_note)) =
+            self.resource_kind(&unit.module.types[g.ty].inner, &name, &gl, (texel, means))
+        else {
+            if !self.reported.contains(&name) {
+                self.reported.push(name.clone());
+                self.errors.push(Diagnostic::error(
+                    "unsupported-resource",
+                    format!("`{name}` is a texture or sampler of a kind the renderer cannot stand in for (2D and cube float textures and filtering samplers only)"),
+                ).in_file(unit.file));
+            }
+            return;
         };
-        let unit = &program.units[leaf.unit];
-        let Some(idx) = buffers
+        if self
+            .resources
+            .iter()
+            .any(|r| r.group == rb.group && r.binding == rb.binding)
+        {
+            return;
+        }
+        let cube = matches!(kind, ResourceKind::TextureCube(_));
+        self.resources.push(Resource {
+            group: rb.group,
+            binding: rb.binding,
+            kind,
+        });
+        if let Some(what) = default_note {
+            self.notes.push(
+                Diagnostic::warning(
+                    "neutral-texture",
+                    format!("`{gl}` samples {what}: the scene gives no image for it"),
+                )
+                .in_file(unit.file)
+                .with_help(format!(
+                    "give it one in the scene: [[texture]] uniform = \"{gl}\" file = \"image.png\""
+                )),
+            );
+        } else if cube {
+            self.notes.push(
+                Diagnostic::warning(
+                    "neutral-texture",
+                    format!("`{gl}` samples a 1x1 cube texture of {means}: the scene gives it no faces"),
+                )
+                .in_file(unit.file)
+                .with_help(format!("give it six in the scene: [[texture]] uniform = \"{gl}\" faces = [\"px.png\", \"nx.png\", \"py.png\", \"ny.png\", \"pz.png\", \"nz.png\"]")),
+            );
+        }
+    }
+
+    /// The scene's texture by the GL name (`material.diffuse`) or, for an unnamed one, by the
+    /// map its name says.
+    fn given(&self, n: &str) -> Option<&SceneTexture> {
+        let textures = &self.scene.textures;
+        textures.iter().find(|t| t.uniform == n).or_else(|| {
+            let map = MapKind::from_name(n);
+            textures
+                .iter()
+                .find(|t| t.uniform.is_empty() && t.map == map)
+        })
+    }
+
+    /// What a texture or sampler global binds (`None`: a kind the renderer cannot stand in
+    /// for), and what its stand-in samples where the scene gives no 2D image.
+    fn resource_kind(
+        &mut self,
+        ty: &naga::TypeInner,
+        name: &str,
+        gl: &str,
+        (texel, means): ([u8; 4], &'static str),
+    ) -> Option<(ResourceKind, Option<String>)> {
+        use naga::{ImageClass, ImageDimension as D, TypeInner as T};
+        let float = ImageClass::Sampled {
+            kind: naga::ScalarKind::Float,
+            multi: false,
+        };
+        Some(match ty {
+            T::Image {
+                dim: D::D2,
+                arrayed: false,
+                class,
+            } if *class == float => {
+                let mut default_note = None;
+                let given = self
+                    .given(gl)
+                    .or_else(|| self.given(name))
+                    .filter(|t| !t.cube);
+                let t = match given {
+                    Some(t) => t.clone(),
+                    None => {
+                        let (t, what) = default_texture(gl, (texel, means));
+                        default_note = Some(what);
+                        if !self.defaulted.iter().any(|d| d.uniform == gl) {
+                            self.defaulted.push(t.clone());
+                        }
+                        t
+                    }
+                };
+                let kind = ResourceKind::Texture2d {
+                    image: t.image.clone(),
+                    mipmaps: t.sampling.mipmaps,
+                };
+                (kind, default_note)
+            }
+            T::Image {
+                dim: D::Cube,
+                arrayed: false,
+                class,
+            } if *class == float => {
+                let kind = match self
+                    .given(gl)
+                    .or_else(|| self.given(name))
+                    .filter(|t| t.cube)
+                {
+                    Some(t) => ResourceKind::CubeMap(t.image.clone()),
+                    None => ResourceKind::TextureCube(texel),
+                };
+                (kind, None)
+            }
+            T::Sampler { comparison: false } => {
+                // The dialect names a combined sampler's half `X_sampler`.
+                let of = gl.strip_suffix("_sampler").unwrap_or(gl);
+                let tex = name.strip_suffix("_sampler").unwrap_or(name);
+                let sampling = self
+                    .given(of)
+                    .or_else(|| self.given(tex))
+                    .or_else(|| {
+                        self.program
+                            .sampler_names
+                            .iter()
+                            .find(|(n, _)| n == tex)
+                            .and_then(|(_, gl)| self.given(gl))
+                    })
+                    .map_or(Sampling::default(), |t| t.sampling);
+                (ResourceKind::Sampler(sampling), None)
+            }
+            _ => return None,
+        })
+    }
+
+    /// Writes one leaf's value into its buffer: the scene's quantity (zeros where the scene
+    /// lacks the light, noted once per kind), or a neutral value where nothing explains it. A
+    /// type the quantity cannot be written as is an error.
+    fn fill_leaf(&mut self, leaf: &roles::Leaf, a: &roles::Assigned, lenient: bool) {
+        let scene = self.scene;
+        let unit = &self.program.units[leaf.unit];
+        let Some(idx) = self
+            .buffers
             .iter()
             .position(|b| b.group == leaf.group && b.binding == leaf.binding)
         else {
-            continue;
+            return;
         };
         let inner = &unit.module.types[leaf.ty].inner;
+        let data = &mut self.buffers[idx].data;
         let Some(q) = a.quantity else {
             if let Some(v) = neutral(inner) {
-                let _ = write(
-                    &mut buffers[idx].data,
-                    leaf.offset as usize,
-                    inner,
-                    v,
-                    lenient,
-                );
+                let _ = write(data, leaf.offset as usize, inner, v, lenient);
             }
-            continue;
+            return;
         };
         // A light's own ambient colour is the scene's only where the scene has that light.
         let absent = q == Quantity::LightAmbient
@@ -657,17 +749,17 @@ pub fn bind_roles<'p>(
             Some(Value::Mat4(m)) if a.transposed => Value::Mat4(m.transpose()),
             Some(v) => {
                 if let Some((i, _)) = q.light_kind().and_then(|k| nth_light(scene, k, a.light)) {
-                    if !lit.contains(&i) && q != Quantity::FillColor {
-                        lit.push(i);
+                    if !self.lit.contains(&i) && q != Quantity::FillColor {
+                        self.lit.push(i);
                     }
                 }
                 v
             }
             None => {
                 let kind = q.light_kind().unwrap_or("light");
-                if !missing_lights.contains(&kind) {
-                    missing_lights.push(kind);
-                    notes.push(Diagnostic::note(
+                if !self.missing_lights.contains(&kind) {
+                    self.missing_lights.push(kind);
+                    self.notes.push(Diagnostic::note(
                         "missing-light",
                         format!("the shader reads a {kind} light (`{}`) but the scene has no such light: its uniforms are zero", a.path),
                     ));
@@ -675,64 +767,75 @@ pub fn bind_roles<'p>(
                 zero_of(q)
             }
         };
-        if let Err(expected) = write(
-            &mut buffers[idx].data,
-            leaf.offset as usize,
-            inner,
-            v,
-            lenient,
-        ) {
-            if !reported.contains(&a.path) {
-                reported.push(a.path.clone());
+        let data = &mut self.buffers[idx].data;
+        if let Err(expected) = write(data, leaf.offset as usize, inner, v, lenient) {
+            if !self.reported.contains(&a.path) {
+                self.reported.push(a.path.clone());
                 let declared =
                     crate::ir::type_name(&unit.module, leaf.ty, unit.language == Language::Glsl);
                 let d = Diagnostic::error(
                     "uniform-type",
                     format!("uniform `{}` is `{declared}`, but it is bound to the scene's `{}`, a {expected}", a.path, q.name()),
                 );
-                errors.push(match &a.decl {
+                self.errors.push(match &a.decl {
                     Some(s) => d.with_span(s.clone(), format!("declared `{declared}`")),
                     None => d.in_file(unit.file),
                 });
             }
-            continue;
+            return;
         }
-        if !bound.iter().any(|(n, _)| *n == a.path) {
-            bound.push((a.path.clone(), q));
+        if !self.bound.iter().any(|(n, _)| *n == a.path) {
+            self.bound.push((a.path.clone(), q));
         }
     }
 
-    // Scene lights the shader cannot see.
-    for kind in ["directional", "point", "spot"] {
-        let present = scene.lights.iter().any(|l| l.kind() == kind);
-        let read = bound
+    /// Notes the scene lights the shader cannot see: a kind no uniform reads, and lights
+    /// beyond the ones the program's uniforms hold.
+    fn unseen_lights(&mut self) {
+        let scene = self.scene;
+        for kind in ["directional", "point", "spot"] {
+            let present = scene.lights.iter().any(|l| l.kind() == kind);
+            let read = self
+                .bound
+                .iter()
+                .any(|(_, q)| q.light_kind() == Some(kind) && *q != Quantity::FillColor);
+            if present && !read {
+                self.notes.push(Diagnostic::note(
+                    "unseen-light",
+                    format!("the scene has a {kind} light that no uniform of the program reads"),
+                ));
+            }
+        }
+        let read_kinds: Vec<&str> = self
+            .bound
             .iter()
-            .any(|(_, q)| q.light_kind() == Some(kind) && *q != Quantity::FillColor);
-        if present && !read {
-            notes.push(Diagnostic::note(
+            .filter_map(|(_, q)| q.light_kind())
+            .collect();
+        let extra = scene
+            .lights
+            .iter()
+            .enumerate()
+            .filter(|(i, l)| !self.lit.contains(i) && read_kinds.contains(&l.kind()))
+            .count();
+        if extra > 0 {
+            self.notes.push(Diagnostic::note(
                 "unseen-light",
-                format!("the scene has a {kind} light that no uniform of the program reads"),
+                format!(
+                    "{extra} scene light(s) beyond the ones the program's uniforms hold are not bound"
+                ),
             ));
         }
     }
-    let read_kinds: Vec<&str> = bound.iter().filter_map(|(_, q)| q.light_kind()).collect();
-    let extra = scene
-        .lights
-        .iter()
-        .enumerate()
-        .filter(|(i, l)| !lit.contains(i) && read_kinds.contains(&l.kind()))
-        .count();
-    if extra > 0 {
-        notes.push(Diagnostic::note(
-            "unseen-light",
-            format!(
-                "{extra} scene light(s) beyond the ones the program's uniforms hold are not bound"
-            ),
-        ));
-    }
 
-    let mut vertex_inputs = Vec::new();
-    if let Some(vs) = program.entry(Stage::Vertex) {
+    /// The vertex stage's inputs, each bound to a mesh attribute: by the profile's name, the
+    /// use roles found, the name's words, then the lecture's locations (0, 1, and a `vec2` at
+    /// 2); an unknown one reads zeros (white for a colour) where roles are lenient.
+    fn vertex_inputs(&mut self, roles: &Roles, profile: &Profile) -> Vec<VertexInput> {
+        let program = self.program;
+        let mut vertex_inputs = Vec::new();
+        let Some(vs) = program.entry(Stage::Vertex) else {
+            return vertex_inputs;
+        };
         let unit = &program.units[vs.unit];
         for io in crate::check::inputs(&unit.module, program.entry_point(vs)) {
             let name = program
@@ -784,7 +887,7 @@ pub fn bind_roles<'p>(
                         .iter()
                         .any(|x| matches!(x.as_str(), "color" | "colour" | "col" | "rgb" | "rgba"));
                     let reads = if white { "white (a vertex colour)" } else { "zeros" };
-                    notes.push(
+                    self.notes.push(
                         Diagnostic::warning(
                             "neutral-attribute",
                             format!("vertex input `{name}` (location {}) is neither a position, a normal nor a texture coordinate: every vertex reads {reads}", io.location),
@@ -799,7 +902,7 @@ pub fn bind_roles<'p>(
                         white,
                     });
                 }
-                _ => errors.push(
+                _ => self.errors.push(
                     Diagnostic::error(
                         "unbound-attribute",
                         format!("vertex input `{name}` (location {}) is not a position or normal the mesh provides", io.location),
@@ -809,19 +912,6 @@ pub fn bind_roles<'p>(
                 ),
             }
         }
-    }
-
-    if errors.is_empty() {
-        Ok(Bound {
-            program,
-            buffers,
-            resources,
-            defaulted,
-            vertex_inputs,
-            bound,
-            notes,
-        })
-    } else {
-        Err(errors)
+        vertex_inputs
     }
 }

@@ -351,16 +351,27 @@ fn is_exponent(w: &[String]) -> bool {
 }
 
 /// What a uniform leaf is, from its name and the names above it. `context` holds the member
-/// names and struct type names from the root down to the leaf's parent.
+/// names and struct type names from the root down to the leaf's parent. The rules are tried in
+/// order: a light word in the name, a light struct around it, a spot or cone named without
+/// `light`, integer and flag uniforms, the textbook's light symbols, then material and scene.
 pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
     let w = meaningful(leaf);
     let ctx: Vec<String> = context.iter().flat_map(|c| meaningful(c)).collect();
     if shape == Shape::Matrix {
         return matrix(&w);
     }
-    let j: String = w.concat();
-    let light_ctx = has(&ctx, LIGHT) || kind_of(&ctx).is_some();
     let material_ctx = has(&ctx, &["material", "mtl", "materials", "surface", "mat"]);
+    light_in_name(&w, &ctx, shape, material_ctx)
+        .or_else(|| light_member(&w, &ctx, shape, material_ctx))
+        .or_else(|| spot_without_light(&w, shape))
+        .or_else(|| integer_or_flag(&w, shape))
+        .or_else(|| textbook_light(&w.concat()))
+        .unwrap_or_else(|| surface_or_scene(&w, shape, material_ctx))
+}
+
+/// A name with a light word (`dirLightDir`, `light_2_color`) or a kind word standing for one
+/// (`sunDirection`, `lampColor`): the words before it say the kind, those after the field.
+fn light_in_name(w: &[String], ctx: &[String], shape: Shape, material_ctx: bool) -> Option<Guess> {
     // The light word's place in a loose name: `dirLightDir` = `dir` + light + `dir`; without
     // one, a kind word stands for it (`sunDirection`, `lampColor`).
     let at = w
@@ -378,9 +389,9 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
         let named_kind = kind_of(&w[i..=i]);
         let (before, after) = (&w[..i], &w[i + 1..]);
         if has(before, &["ambient", "amb"]) {
-            return Guess::Ambient;
+            return Some(Guess::Ambient);
         }
-        let mut kind = kind_of(before).or(named_kind).or_else(|| kind_of(&ctx));
+        let mut kind = kind_of(before).or(named_kind).or_else(|| kind_of(ctx));
         let mut f = field(after, shape);
         // `dirToLight`: the field's words come before `light`.
         if after.is_empty() && has(before, &["dir", "direction"]) {
@@ -400,90 +411,106 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
         if f == Field::Count || has(before, &["num", "n", "count", "nr", "number"]) {
             f = Field::Count;
         }
-        return Guess::Light {
+        return Some(Guess::Light {
             kind,
             field: f,
             family: before.concat(),
-        };
-    }
-    let in_light = light_ctx && !material_ctx && {
-        let f = field(&w, shape);
-        f != Field::Unknown || shape != Shape::Float || !is_exponent(&w)
-    };
-    if in_light {
-        let f = field(&w, shape);
-        let kind = kind_of(&ctx).or(if matches!(f, Field::Cone { .. }) {
-            Some(Kind::Spot)
-        } else {
-            None
         });
-        return Guess::Light {
-            kind,
-            field: f,
-            family: ctx.concat(),
-        };
     }
-    // A spot light named without `light`: `spotAngle`, `spotDir`, `spotCutoff`.
+    None
+}
+
+/// A member of a light struct (`lights[i].position`, `Light.color`), unless it is a float the
+/// words call an exponent with no field word (`light.shininess` is the material's).
+fn light_member(w: &[String], ctx: &[String], shape: Shape, material_ctx: bool) -> Option<Guess> {
+    let light_ctx = has(ctx, LIGHT) || kind_of(ctx).is_some();
+    let in_light = light_ctx && !material_ctx && {
+        let f = field(w, shape);
+        f != Field::Unknown || shape != Shape::Float || !is_exponent(w)
+    };
+    if !in_light {
+        return None;
+    }
+    let f = field(w, shape);
+    let kind = kind_of(ctx).or(if matches!(f, Field::Cone { .. }) {
+        Some(Kind::Spot)
+    } else {
+        None
+    });
+    Some(Guess::Light {
+        kind,
+        field: f,
+        family: ctx.concat(),
+    })
+}
+
+/// A spot light or cone angle named without `light`: `spotAngle`, `spotDir`, `spotCutoff`, and
+/// the course's students' `cutoffStart`, `totalWidth`.
+fn spot_without_light(w: &[String], shape: Shape) -> Option<Guess> {
     if w.first().is_some_and(|x| x == "spot") && w.len() > 1 {
-        return Guess::Light {
+        return Some(Guess::Light {
             kind: Some(Kind::Spot),
             field: field(&w[1..], shape),
             family: "spot".into(),
-        };
+        });
     }
-    // A cone angle named without `light`: the course's students' `cutoffStart`, `totalWidth`.
     if shape == Shape::Float {
-        if let f @ Field::Cone { .. } = field(&w, shape) {
-            return Guess::Light {
+        if let f @ Field::Cone { .. } = field(w, shape) {
+            return Some(Guess::Light {
                 kind: Some(Kind::Spot),
                 field: f,
                 family: "spot".into(),
-            };
+            });
         }
     }
-    if shape == Shape::Int && is_exponent(&w) {
-        return Guess::Ns;
+    None
+}
+
+/// Integer and boolean uniforms: an integer exponent, a "has a texture map" flag, or nothing.
+fn integer_or_flag(w: &[String], shape: Shape) -> Option<Guess> {
+    if shape == Shape::Int && is_exponent(w) {
+        return Some(Guess::Ns);
     }
     // A `uniform bool` reaches here as the `uint` the GL dialect gives it.
     if matches!(shape, Shape::Bool | Shape::Int)
+        && has(w, &["map", "maps", "texture", "tex", "textured", "sampler"])
         && has(
-            &w,
-            &["map", "maps", "texture", "tex", "textured", "sampler"],
-        )
-        && has(
-            &w,
+            w,
             &[
                 "has", "had", "use", "uses", "using", "enable", "enabled", "with", "is",
             ],
         )
     {
-        return Guess::TextureFlag;
+        return Some(Guess::TextureFlag);
     }
     if shape == Shape::Int || shape == Shape::Bool {
-        return Guess::Unknown;
+        return Some(Guess::Unknown);
     }
-    // Light intensities written the textbook way: Ia/Id/Is, La/Ld/Ls/Le.
-    match j.as_str() {
-        "ia" | "la" => {
-            return Guess::Light {
-                kind: None,
-                field: Field::Ambient,
-                family: String::new(),
-            }
-        }
-        "id" | "is" | "ld" | "ls" | "le" | "li" | "ie" => {
-            return Guess::Light {
-                kind: None,
-                field: Field::Colour,
-                family: String::new(),
-            }
-        }
-        _ => {}
-    }
-    if has(&w, &["camera", "eye", "view", "viewer", "cam"])
+    None
+}
+
+/// Light intensities written the textbook way: Ia/Id/Is, La/Ld/Ls/Le (`j`: the words joined).
+fn textbook_light(j: &str) -> Option<Guess> {
+    let field = match j {
+        "ia" | "la" => Field::Ambient,
+        "id" | "is" | "ld" | "ls" | "le" | "li" | "ie" => Field::Colour,
+        _ => return None,
+    };
+    Some(Guess::Light {
+        kind: None,
+        field,
+        family: String::new(),
+    })
+}
+
+/// The camera, the light marker's colour, the material's coefficients and exponent, the
+/// ambient light; an ambient or colour word alone is ambiguous.
+fn surface_or_scene(w: &[String], shape: Shape, material_ctx: bool) -> Guess {
+    let j: String = w.concat();
+    if has(w, &["camera", "eye", "view", "viewer", "cam"])
         && (w.len() == 1
             || has(
-                &w,
+                w,
                 &["pos", "position", "location", "loc", "point", "world", "ws"],
             ))
         || j == "eyepos"
@@ -494,12 +521,12 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
     if j == "fillcolor" || j == "fillcolour" {
         return Guess::FillColor;
     }
-    let ambient = has(&w, &["ambient", "amb"]);
-    if has(&w, &["ka"])
+    let ambient = has(w, &["ambient", "amb"]);
+    if has(w, &["ka"])
         || material_ctx && ambient
         || ambient
             && has(
-                &w,
+                w,
                 &[
                     "albedo",
                     "reflectance",
@@ -509,21 +536,21 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
                     "colour",
                 ],
             )
-            && !has(&w, &["light"])
+            && !has(w, &["light"])
     {
         return Guess::Ka;
     }
-    if ambient && has(&w, &["light", "intensity", "color", "colour"]) {
+    if ambient && has(w, &["light", "intensity", "color", "colour"]) {
         return Guess::Ambient;
     }
-    if has(&w, &["ks"])
-        || has(&w, &["specular", "spec"]) && !has(&w, &["power", "exponent", "shininess"])
+    if has(w, &["ks"])
+        || has(w, &["specular", "spec"]) && !has(w, &["power", "exponent", "shininess"])
     {
         return Guess::Ks;
     }
-    if has(&w, &["kd"])
+    if has(w, &["kd"])
         || has(
-            &w,
+            w,
             &[
                 "diffuse",
                 "albedo",
@@ -533,18 +560,18 @@ pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
                 "obj",
                 "surface",
             ],
-        ) && !has(&w, &["intensity", "power"])
-        || material_ctx && has(&w, &["color", "colour"])
+        ) && !has(w, &["intensity", "power"])
+        || material_ctx && has(w, &["color", "colour"])
     {
         return Guess::Kd;
     }
-    if is_exponent(&w) && shape == Shape::Float {
+    if is_exponent(w) && shape == Shape::Float {
         return Guess::Ns;
     }
     if ambient {
         return Guess::Ambiguous(vec!["ambient", "ka"], Box::new(Guess::Ambient));
     }
-    if has(&w, &["color", "colour"]) && shape == Shape::Vector {
+    if has(w, &["color", "colour"]) && shape == Shape::Vector {
         return Guess::Ambiguous(vec!["kd", "light colour"], Box::new(Guess::Kd));
     }
     Guess::Unknown
