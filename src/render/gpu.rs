@@ -243,151 +243,8 @@ impl Renderer {
             module_of(fs.unit)
         };
 
-        // Bind groups: one per group index, uniform buffers (and neutral textures and
-        // samplers) visible to both stages.
-        let max_group = bound
-            .buffers
-            .iter()
-            .map(|b| b.group)
-            .chain(bound.resources.iter().map(|r| r.group))
-            .max();
-        let mut layouts = Vec::new();
-        let mut groups = Vec::new();
-        let mut uniforms = Vec::new();
-        let views: Vec<(u32, u32, Option<wgpu::TextureView>, Option<wgpu::Sampler>)> = bound
-            .resources
-            .iter()
-            .map(|r| match &r.kind {
-                ResourceKind::Sampler(s) => {
-                    use crate::scene::texture::{Filter, Wrap};
-                    let address = match s.wrap {
-                        Wrap::Repeat => wgpu::AddressMode::Repeat,
-                        Wrap::Clamp => wgpu::AddressMode::ClampToEdge,
-                    };
-                    let filter = match s.filter {
-                        Filter::Linear => wgpu::FilterMode::Linear,
-                        Filter::Nearest => wgpu::FilterMode::Nearest,
-                    };
-                    (
-                        r.group,
-                        r.binding,
-                        None,
-                        Some(device.create_sampler(&wgpu::SamplerDescriptor {
-                            address_mode_u: address,
-                            address_mode_v: address,
-                            mag_filter: filter,
-                            min_filter: filter,
-                            // GL_LINEAR_MIPMAP_LINEAR (or NEAREST_MIPMAP_NEAREST); a texture
-                            // without mipmaps has level 0 alone, so this is level 0 there.
-                            mipmap_filter: match s.filter {
-                                Filter::Linear => wgpu::MipmapFilterMode::Linear,
-                                Filter::Nearest => wgpu::MipmapFilterMode::Nearest,
-                            },
-                            ..Default::default()
-                        })),
-                    )
-                }
-                ResourceKind::Texture2d { image, mipmaps } => {
-                    (r.group, r.binding, Some(self.upload(image, *mipmaps)), None)
-                }
-                ResourceKind::TextureCube(texel) => {
-                    (r.group, r.binding, Some(self.stand_in(true, *texel)), None)
-                }
-                ResourceKind::CubeMap(faces) => {
-                    (r.group, r.binding, Some(self.upload_cube(faces)), None)
-                }
-            })
-            .collect();
-        if let Some(max_group) = max_group {
-            for g in 0..=max_group {
-                let mut entries: Vec<_> = bound
-                    .buffers
-                    .iter()
-                    .filter(|b| b.group == g)
-                    .map(|b| wgpu::BindGroupLayoutEntry {
-                        binding: b.binding,
-                        visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Buffer {
-                            ty: wgpu::BufferBindingType::Uniform,
-                            has_dynamic_offset: false,
-                            min_binding_size: None,
-                        },
-                        count: None,
-                    })
-                    .collect();
-                entries.extend(bound.resources.iter().filter(|r| r.group == g).map(|r| {
-                    wgpu::BindGroupLayoutEntry {
-                        binding: r.binding,
-                        visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-                        ty: match &r.kind {
-                            ResourceKind::Sampler(_) => {
-                                wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering)
-                            }
-                            kind => wgpu::BindingType::Texture {
-                                sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                                view_dimension: if matches!(
-                                    kind,
-                                    ResourceKind::TextureCube(_) | ResourceKind::CubeMap(_)
-                                ) {
-                                    wgpu::TextureViewDimension::Cube
-                                } else {
-                                    wgpu::TextureViewDimension::D2
-                                },
-                                multisampled: false,
-                            },
-                        },
-                        count: None,
-                    }
-                }));
-                let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                    label: None,
-                    entries: &entries,
-                });
-                let buffers: Vec<(u32, wgpu::Buffer)> = bound
-                    .buffers
-                    .iter()
-                    .filter(|b| b.group == g)
-                    .map(|b| {
-                        let buf = device.create_buffer(&wgpu::BufferDescriptor {
-                            label: None,
-                            size: b.data.len().max(16) as u64,
-                            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                            mapped_at_creation: false,
-                        });
-                        self.queue.write_buffer(&buf, 0, &b.data);
-                        (b.binding, buf)
-                    })
-                    .collect();
-                let mut group_entries: Vec<_> = buffers
-                    .iter()
-                    .map(|(binding, buf)| wgpu::BindGroupEntry {
-                        binding: *binding,
-                        resource: buf.as_entire_binding(),
-                    })
-                    .collect();
-                for (rg, binding, view, sampler) in &views {
-                    if *rg != g {
-                        continue;
-                    }
-                    let resource = match (view, sampler) {
-                        (Some(v), _) => wgpu::BindingResource::TextureView(v),
-                        (_, Some(s)) => wgpu::BindingResource::Sampler(s),
-                        _ => continue,
-                    };
-                    group_entries.push(wgpu::BindGroupEntry {
-                        binding: *binding,
-                        resource,
-                    });
-                }
-                uniforms.extend(buffers.iter().map(|(b, buf)| (g, *b, buf.clone())));
-                groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: None,
-                    layout: &layout,
-                    entries: &group_entries,
-                }));
-                layouts.push(layout);
-            }
-        }
+        let views = self.resource_views(bound);
+        let (layouts, groups, uniforms) = self.bind_groups(bound, &views);
         let layout_refs: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(Some).collect();
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: None,
@@ -396,39 +253,7 @@ impl Renderer {
         });
 
         let mesh = &scene.mesh;
-        let attributes: Vec<wgpu::VertexAttribute> = bound
-            .vertex_inputs
-            .iter()
-            .filter(|vi| vi.attribute != Attribute::Neutral)
-            .map(|vi| wgpu::VertexAttribute {
-                format: match vi.attribute {
-                    Attribute::TexCoord => wgpu::VertexFormat::Float32x2,
-                    _ => wgpu::VertexFormat::Float32x3,
-                },
-                offset: match vi.attribute {
-                    Attribute::Normal => 12,
-                    Attribute::TexCoord => 24,
-                    _ => 0,
-                },
-                shader_location: vi.location,
-            })
-            .collect();
-        // Inputs the mesh has no data for read one zero vertex (stride 0).
-        let neutral_attributes: Vec<wgpu::VertexAttribute> = bound
-            .vertex_inputs
-            .iter()
-            .filter(|vi| vi.attribute == Attribute::Neutral)
-            .map(|vi| wgpu::VertexAttribute {
-                format: match vi.components {
-                    2 => wgpu::VertexFormat::Float32x2,
-                    3 => wgpu::VertexFormat::Float32x3,
-                    _ => wgpu::VertexFormat::Float32x4,
-                },
-                // Zeros at 0, ones (white, for a vertex colour) at 16.
-                offset: if vi.white { 16 } else { 0 },
-                shader_location: vi.location,
-            })
-            .collect();
+        let (attributes, neutral_attributes) = vertex_attributes(bound);
         let neutral_buffer = (!neutral_attributes.is_empty()).then(|| {
             let mut data = [0u8; 32];
             for c in data[16..].chunks_exact_mut(4) {
@@ -505,47 +330,7 @@ impl Renderer {
             cache: None,
         });
         let (w, h) = (scene.render.width, scene.render.height);
-        let color_count = color_targets.len();
-        let colors: Vec<wgpu::Texture> = (0..color_count)
-            .map(|_| {
-                device.create_texture(&wgpu::TextureDescriptor {
-                    label: Some("color"),
-                    size: wgpu::Extent3d {
-                        width: w,
-                        height: h,
-                        depth_or_array_layers: 1,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format: wgpu::TextureFormat::Rgba32Float,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-                    view_formats: &[],
-                })
-            })
-            .collect();
-        let depth = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("depth"),
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Depth32Float,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
-        let color_row = padded_row(w * 16);
-        let depth_row = padded_row(w * 4);
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: (color_row * h + depth_row * h) as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
+        let targets = Targets::new(device, w, h, color_targets.len());
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(RenderError::Pipeline(e.to_string()));
         }
@@ -563,14 +348,106 @@ impl Renderer {
             neutral_buffer,
             index_buffer,
             index_count: mesh.indices.len() as u32,
-            colors,
-            depth,
-            readback,
-            color_row,
-            depth_row,
+            colors: targets.colors,
+            depth: targets.depth,
+            readback: targets.readback,
+            color_row: targets.color_row,
+            depth_row: targets.depth_row,
             width: w,
             height: h,
         })
+    }
+
+    /// The texture view or sampler of each of `bound`'s resources, by (group, binding).
+    fn resource_views(&self, bound: &Bound) -> Vec<ResourceView> {
+        bound
+            .resources
+            .iter()
+            .map(|r| match &r.kind {
+                ResourceKind::Sampler(s) => {
+                    (r.group, r.binding, None, Some(sampler(&self.device, s)))
+                }
+                ResourceKind::Texture2d { image, mipmaps } => {
+                    (r.group, r.binding, Some(self.upload(image, *mipmaps)), None)
+                }
+                ResourceKind::TextureCube(texel) => {
+                    (r.group, r.binding, Some(self.stand_in(true, *texel)), None)
+                }
+                ResourceKind::CubeMap(faces) => {
+                    (r.group, r.binding, Some(self.upload_cube(faces)), None)
+                }
+            })
+            .collect()
+    }
+
+    /// Bind groups: one per group index up to the highest used, uniform buffers (written with
+    /// `bound`'s bytes) and textures and samplers visible to both stages. Gives the layouts,
+    /// the groups and the uniform buffers as (group, binding, buffer).
+    fn bind_groups(&self, bound: &Bound, views: &[ResourceView]) -> BindGroups {
+        let device = &self.device;
+        let max_group = bound
+            .buffers
+            .iter()
+            .map(|b| b.group)
+            .chain(bound.resources.iter().map(|r| r.group))
+            .max();
+        let mut layouts = Vec::new();
+        let mut groups = Vec::new();
+        let mut uniforms = Vec::new();
+        let Some(max_group) = max_group else {
+            return (layouts, groups, uniforms);
+        };
+        for g in 0..=max_group {
+            let entries = layout_entries(bound, g);
+            let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: None,
+                entries: &entries,
+            });
+            let buffers: Vec<(u32, wgpu::Buffer)> = bound
+                .buffers
+                .iter()
+                .filter(|b| b.group == g)
+                .map(|b| {
+                    let buf = device.create_buffer(&wgpu::BufferDescriptor {
+                        label: None,
+                        size: b.data.len().max(16) as u64,
+                        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                        mapped_at_creation: false,
+                    });
+                    self.queue.write_buffer(&buf, 0, &b.data);
+                    (b.binding, buf)
+                })
+                .collect();
+            let mut group_entries: Vec<_> = buffers
+                .iter()
+                .map(|(binding, buf)| wgpu::BindGroupEntry {
+                    binding: *binding,
+                    resource: buf.as_entire_binding(),
+                })
+                .collect();
+            for (rg, binding, view, sampler) in views {
+                if *rg != g {
+                    continue;
+                }
+                let resource = match (view, sampler) {
+                    (Some(v), _) => wgpu::BindingResource::TextureView(v),
+                    (_, Some(s)) => wgpu::BindingResource::Sampler(s),
+                    _ => continue,
+                };
+                group_entries.push(wgpu::BindGroupEntry {
+                    binding: *binding,
+                    resource,
+                });
+            }
+            uniforms.extend(buffers.iter().map(|(b, buf)| (g, *b, buf.clone())));
+            groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout: &layout,
+                entries: &group_entries,
+            }));
+            layouts.push(layout);
+        }
+        (layouts, groups, uniforms)
     }
 
     /// A 2D texture of an image, with its mip chain when `mipmaps`: the one uploaded before when
@@ -955,6 +832,186 @@ pub struct Prepared {
     depth_row: u32,
     width: u32,
     height: u32,
+}
+
+/// A texture view or a sampler at (group, binding).
+type ResourceView = (u32, u32, Option<wgpu::TextureView>, Option<wgpu::Sampler>);
+
+/// Bind group layouts, bind groups, and the uniform buffers as (group, binding, buffer).
+type BindGroups = (
+    Vec<wgpu::BindGroupLayout>,
+    Vec<wgpu::BindGroup>,
+    Vec<(u32, u32, wgpu::Buffer)>,
+);
+
+/// A scene sampler as wgpu's: GL_LINEAR_MIPMAP_LINEAR (or NEAREST_MIPMAP_NEAREST); a texture
+/// without mipmaps has level 0 alone, so this is level 0 there.
+fn sampler(device: &wgpu::Device, s: &crate::scene::texture::Sampling) -> wgpu::Sampler {
+    use crate::scene::texture::{Filter, Wrap};
+    let address = match s.wrap {
+        Wrap::Repeat => wgpu::AddressMode::Repeat,
+        Wrap::Clamp => wgpu::AddressMode::ClampToEdge,
+    };
+    let filter = match s.filter {
+        Filter::Linear => wgpu::FilterMode::Linear,
+        Filter::Nearest => wgpu::FilterMode::Nearest,
+    };
+    device.create_sampler(&wgpu::SamplerDescriptor {
+        address_mode_u: address,
+        address_mode_v: address,
+        mag_filter: filter,
+        min_filter: filter,
+        mipmap_filter: match s.filter {
+            Filter::Linear => wgpu::MipmapFilterMode::Linear,
+            Filter::Nearest => wgpu::MipmapFilterMode::Nearest,
+        },
+        ..Default::default()
+    })
+}
+
+/// The layout entries of bind group `g`: its uniform buffers, then its textures and samplers.
+fn layout_entries(bound: &Bound, g: u32) -> Vec<wgpu::BindGroupLayoutEntry> {
+    let mut entries: Vec<_> = bound
+        .buffers
+        .iter()
+        .filter(|b| b.group == g)
+        .map(|b| wgpu::BindGroupLayoutEntry {
+            binding: b.binding,
+            visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect();
+    entries.extend(bound.resources.iter().filter(|r| r.group == g).map(|r| {
+        wgpu::BindGroupLayoutEntry {
+            binding: r.binding,
+            visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+            ty: match &r.kind {
+                ResourceKind::Sampler(_) => {
+                    wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering)
+                }
+                kind => wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                    view_dimension: if matches!(
+                        kind,
+                        ResourceKind::TextureCube(_) | ResourceKind::CubeMap(_)
+                    ) {
+                        wgpu::TextureViewDimension::Cube
+                    } else {
+                        wgpu::TextureViewDimension::D2
+                    },
+                    multisampled: false,
+                },
+            },
+            count: None,
+        }
+    }));
+    entries
+}
+
+/// The vertex attributes `bound`'s inputs read from the mesh's interleaved buffer, and those
+/// the mesh has no data for, which read one zero (or white) vertex with stride 0.
+fn vertex_attributes(bound: &Bound) -> (Vec<wgpu::VertexAttribute>, Vec<wgpu::VertexAttribute>) {
+    let attributes: Vec<wgpu::VertexAttribute> = bound
+        .vertex_inputs
+        .iter()
+        .filter(|vi| vi.attribute != Attribute::Neutral)
+        .map(|vi| wgpu::VertexAttribute {
+            format: match vi.attribute {
+                Attribute::TexCoord => wgpu::VertexFormat::Float32x2,
+                _ => wgpu::VertexFormat::Float32x3,
+            },
+            offset: match vi.attribute {
+                Attribute::Normal => 12,
+                Attribute::TexCoord => 24,
+                _ => 0,
+            },
+            shader_location: vi.location,
+        })
+        .collect();
+    // Inputs the mesh has no data for read one zero vertex (stride 0).
+    let neutral_attributes: Vec<wgpu::VertexAttribute> = bound
+        .vertex_inputs
+        .iter()
+        .filter(|vi| vi.attribute == Attribute::Neutral)
+        .map(|vi| wgpu::VertexAttribute {
+            format: match vi.components {
+                2 => wgpu::VertexFormat::Float32x2,
+                3 => wgpu::VertexFormat::Float32x3,
+                _ => wgpu::VertexFormat::Float32x4,
+            },
+            // Zeros at 0, ones (white, for a vertex colour) at 16.
+            offset: if vi.white { 16 } else { 0 },
+            shader_location: vi.location,
+        })
+        .collect();
+    (attributes, neutral_attributes)
+}
+
+/// The frame's render targets (one RGBA32F colour texture per fragment output and a depth
+/// texture) and the buffer they are read back into, rows padded to wgpu's alignment.
+struct Targets {
+    colors: Vec<wgpu::Texture>,
+    depth: wgpu::Texture,
+    readback: wgpu::Buffer,
+    color_row: u32,
+    depth_row: u32,
+}
+
+impl Targets {
+    fn new(device: &wgpu::Device, w: u32, h: u32, color_count: usize) -> Targets {
+        let colors: Vec<wgpu::Texture> = (0..color_count)
+            .map(|_| {
+                device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("color"),
+                    size: wgpu::Extent3d {
+                        width: w,
+                        height: h,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: wgpu::TextureFormat::Rgba32Float,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                    view_formats: &[],
+                })
+            })
+            .collect();
+        let depth = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("depth"),
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Depth32Float,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let color_row = padded_row(w * 16);
+        let depth_row = padded_row(w * 4);
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: (color_row * h + depth_row * h) as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        Targets {
+            colors,
+            depth,
+            readback,
+            color_row,
+            depth_row,
+        }
+    }
 }
 
 /// One interleaved vertex buffer's contents: position and normal (3 floats each), then the
