@@ -316,32 +316,15 @@ pub(crate) fn position_products(module: &naga::Module) -> Vec<Vec<Factor>> {
         };
         w.collect(&f.body);
         let mut values = Vec::new();
-        fn stores_in(
-            block: &naga::Block,
-            f: &Function,
-            module: &naga::Module,
-            values: &mut Vec<Handle<Expression>>,
-            returns: &mut Vec<Handle<Expression>>,
-        ) {
-            for s in block.iter() {
-                match s {
-                    Statement::Store { pointer, value }
-                        if is_position_store(f, module, *pointer) =>
-                    {
-                        values.push(*value)
-                    }
-                    Statement::Return { value: Some(v) } => returns.push(*v),
-                    Statement::Block(b) => stores_in(b, f, module, values, returns),
-                    Statement::If { accept, reject, .. } => {
-                        stores_in(accept, f, module, values, returns);
-                        stores_in(reject, f, module, values, returns);
-                    }
-                    _ => {}
-                }
-            }
-        }
+        // Stores and returns anywhere in the body: loops and switch cases too.
         let mut returns = Vec::new();
-        stores_in(&f.body, f, module, &mut values, &mut returns);
+        crate::ir::for_each_statement(&f.body, &mut |s, _| match s {
+            Statement::Store { pointer, value } if is_position_store(f, module, *pointer) => {
+                values.push(*value)
+            }
+            Statement::Return { value: Some(v) } => returns.push(*v),
+            _ => {}
+        });
         if entry {
             if let Some(result) = &f.result {
                 for r in returns {
