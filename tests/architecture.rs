@@ -345,7 +345,6 @@ const KNOWN_LONG: &[(&str, &str)] = &[
     ("src/dialect/mod.rs", "rewrite_uniforms"),
     ("src/dialect/mod.rs", "rewrite_varyings"),
     ("src/front/mod.rs", "explain_glsl"),
-    ("src/grade/batch.rs", "setup"),
     ("src/layout/bindings.rs", "unbound"),
     ("src/layout/compare.rs", "field"),
     ("src/layout/compare.rs", "offset"),
@@ -355,9 +354,6 @@ const KNOWN_LONG: &[(&str, &str)] = &[
     ("src/lint/analysis/interp.rs", "exec_block"),
     ("src/lint/analysis/interp/ops.rs", "math"),
     ("src/reflect/mod.rs", "reflect"),
-    ("src/render/bind.rs", "bind_roles"),
-    ("src/render/gpu.rs", "prepare"),
-    ("src/roles/vocabulary.rs", "guess"),
 ];
 
 const MAX_FN_LINES: usize = 150;
