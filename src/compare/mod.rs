@@ -45,7 +45,7 @@ pub const DEFAULT_PIXELS_PER_DEGREE: f32 = 67.0213;
 
 /// Largest accepted pixels per degree (a 0.7 m wide 4K monitor seen from 10 m is ~960); bounds the filter
 /// sizes and so time and memory.
-pub const MAX_PIXELS_PER_DEGREE: f32 = 1000.0;
+pub(crate) const MAX_PIXELS_PER_DEGREE: f32 = 1000.0;
 
 /// Default [`CompareOptions::tolerance`]: GPU rasterisers legitimately differ from a reference by
 /// a rounding step or two per channel.
@@ -88,7 +88,7 @@ pub enum CompareError {
 }
 
 /// Images with more pixels than this (4096 x 4096) are refused before they are decoded.
-pub const MAX_IMAGE_PIXELS: u64 = 4096 * 4096;
+pub(crate) const MAX_IMAGE_PIXELS: u64 = 4096 * 4096;
 
 /// Which pixels enter the statistics (`true` = compared).
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -60,7 +60,8 @@ impl Default for CompileOptions<'_> {
 
 impl<'a> CompileOptions<'a> {
     /// The default options with these binding checks.
-    pub fn with_bindings(bindings: &'a mut dyn BindingCheck) -> Self {
+    #[cfg_attr(not(feature = "render"), allow(dead_code))]
+    pub(crate) fn with_bindings(bindings: &'a mut dyn BindingCheck) -> Self {
         CompileOptions {
             bindings: Some(bindings),
             ..CompileOptions::default()
@@ -140,7 +141,11 @@ pub fn compile(db: &mut SourceDb, paths: &[PathBuf], opts: &mut CompileOptions) 
 }
 
 /// Compiles one program whose files are already in `db` (`opts.load` is not used).
-pub fn compile_program(db: &SourceDb, source: source::Program, opts: &mut CompileOptions) -> Unit {
+pub(crate) fn compile_program(
+    db: &SourceDb,
+    source: source::Program,
+    opts: &mut CompileOptions,
+) -> Unit {
     let (program, mut diagnostics) = front::build(db, &source);
     if let Some(p) = &program {
         if opts.link {

@@ -17,7 +17,7 @@ use serde::Serialize;
 pub mod panics;
 
 /// Index of a file in a [`SourceDb`].
-pub type FileId = usize;
+pub(crate) type FileId = usize;
 
 /// How bad a finding is. `Error` makes the CLI exit with 1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
@@ -96,27 +96,27 @@ impl Diagnostic {
         self
     }
     /// A finding about a whole file (no bytes to point at).
-    pub fn in_file(mut self, file: FileId) -> Self {
+    pub(crate) fn in_file(mut self, file: FileId) -> Self {
         self.file = Some(file);
         self
     }
     /// A finding about a path that could not be read into the database.
-    pub fn at_path(mut self, path: &Path) -> Self {
+    pub(crate) fn at_path(mut self, path: &Path) -> Self {
         self.path = Some(path.to_path_buf());
         self
     }
-    pub fn with_label(mut self, span: Span, message: impl Into<String>) -> Self {
+    pub(crate) fn with_label(mut self, span: Span, message: impl Into<String>) -> Self {
         self.labels.push(Label {
             span,
             message: message.into(),
         });
         self
     }
-    pub fn with_note(mut self, note: impl Into<String>) -> Self {
+    pub(crate) fn with_note(mut self, note: impl Into<String>) -> Self {
         self.notes.push(note.into());
         self
     }
-    pub fn with_help(mut self, help: impl Into<String>) -> Self {
+    pub(crate) fn with_help(mut self, help: impl Into<String>) -> Self {
         self.help = Some(help.into());
         self
     }
@@ -205,7 +205,7 @@ impl SourceDb {
         self.paths.is_empty()
     }
     /// 1-based (line, column) of a byte offset; columns count characters.
-    pub fn line_col(&self, id: FileId, offset: usize) -> (usize, usize) {
+    pub(crate) fn line_col(&self, id: FileId, offset: usize) -> (usize, usize) {
         let text = self.text(id);
         let offset = clamp_to_char_boundary(text, offset);
         let line = self.files.line_index(id, offset).unwrap_or(0);
@@ -383,7 +383,7 @@ pub fn to_json(db: &SourceDb, diagnostics: &[Diagnostic]) -> String {
 }
 
 /// The message a panic carried (`panic!("...")` gives a `&str` or a `String`), if any.
-pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> Option<String> {
+pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> Option<String> {
     payload
         .downcast_ref::<&str>()
         .map(|s| s.to_string())

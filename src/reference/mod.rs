@@ -58,7 +58,7 @@ use crate::scene::texture::Derivatives;
 use crate::scene::{Light, MeshSource, Scene};
 
 /// The floor on the squared light distance, see the module documentation.
-pub const MIN_DISTANCE_SQUARED: f64 = 1e-12;
+pub(crate) const MIN_DISTANCE_SQUARED: f64 = 1e-12;
 
 /// Which specular term the lecture's formula uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
@@ -78,7 +78,9 @@ pub enum Model {
 }
 
 impl Model {
-    pub const ALL: [Model; 2] = [Model::Phong, Model::BlinnPhong];
+    // Only the tests call it.
+    #[cfg(test)]
+    pub(crate) const ALL: [Model; 2] = [Model::Phong, Model::BlinnPhong];
 
     /// The model a program's name says: Phong unless the name says Blinn.
     pub fn of_program(name: &str) -> Model {
@@ -132,20 +134,22 @@ impl ReferenceImage {
         image::RgbaImage::from_raw(self.width, self.height, data).expect("buffer size matches")
     }
 
+    // Only the tests call it.
+    #[cfg(test)]
     /// The unclamped linear values as f32.
-    pub fn to_rgb32f(&self) -> image::Rgb32FImage {
+    pub(crate) fn to_rgb32f(&self) -> image::Rgb32FImage {
         let data = self.rgb.iter().flat_map(|c| c.map(|v| v as f32)).collect();
         image::Rgb32FImage::from_raw(self.width, self.height, data).expect("buffer size matches")
     }
 
     /// [`interior_mask`] of this image's coverage.
-    pub fn interior_mask(&self, k: u32) -> Vec<bool> {
+    pub(crate) fn interior_mask(&self, k: u32) -> Vec<bool> {
         interior_mask(&self.mask, self.width, self.height, k)
     }
 }
 
 /// A linear value as an 8-bit unorm: clamp to [0, 1], `round(v * 255)`.
-pub fn to_unorm8(v: f64) -> u8 {
+pub(crate) fn to_unorm8(v: f64) -> u8 {
     (v.clamp(0.0, 1.0) * 255.0).round() as u8
 }
 
@@ -154,7 +158,7 @@ pub fn to_unorm8(v: f64) -> u8 {
 /// image do not count as uncovered (the image border is no silhouette). `k = 0` returns
 /// `mask` unchanged. Used to compare a shader with the reference away from the silhouette,
 /// where the tessellated and the analytic sphere disagree about coverage.
-pub fn interior_mask(mask: &[bool], width: u32, height: u32, k: u32) -> Vec<bool> {
+pub(crate) fn interior_mask(mask: &[bool], width: u32, height: u32, k: u32) -> Vec<bool> {
     let (w, h, k) = (width as usize, height as usize, k as usize);
     assert_eq!(mask.len(), w * h, "mask size is width * height");
     // Separable erosion: a row pass then a column pass, each a sliding window over a prefix
@@ -306,7 +310,7 @@ impl<'a> Maps<'a> {
 }
 
 /// The hit of every pixel's ray, row-major (top-left origin).
-pub fn trace_all(scene: &Scene) -> Result<Vec<Option<Hit>>, ReferenceError> {
+pub(crate) fn trace_all(scene: &Scene) -> Result<Vec<Option<Hit>>, ReferenceError> {
     let tracer = Tracer::new(scene)?;
     let (w, h) = (scene.render.width, scene.render.height);
     Ok((0..w * h)
@@ -317,7 +321,7 @@ pub fn trace_all(scene: &Scene) -> Result<Vec<Option<Hit>>, ReferenceError> {
 
 /// Where a world-space point lands in the scene's image, in pixels (top-left origin; pixel
 /// `(x, y)` covers `[x, x + 1)`).
-pub fn pixel_of(scene: &Scene, p: DVec3) -> (f64, f64) {
+pub(crate) fn pixel_of(scene: &Scene, p: DVec3) -> (f64, f64) {
     project_to_pixel(scene, p)
 }
 
@@ -831,7 +835,7 @@ pub struct ErrorStats {
 }
 
 /// Margin (pixels) dropped along the silhouette by [`error_stats`].
-pub const INTERIOR_MARGIN: u32 = 2;
+pub(crate) const INTERIOR_MARGIN: u32 = 2;
 
 /// A rendered image as [`error_stats`] reads it: linear float pixels and which pixels the object
 /// covers (a GPU render's frame is one: float target, coverage from depth).

@@ -97,7 +97,7 @@ impl Bound<'_> {
 }
 
 /// wgpu's clip space from GL's: `z' = 0.5 z + 0.5 w`.
-pub fn gl_to_wgpu_depth() -> Mat4 {
+pub(crate) fn gl_to_wgpu_depth() -> Mat4 {
     Mat4::from_cols_array(&[
         1.0, 0.0, 0.0, 0.0, //
         0.0, 1.0, 0.0, 0.0, //

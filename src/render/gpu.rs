@@ -117,16 +117,12 @@ impl Frame {
             .collect();
         image::RgbaImage::from_raw(self.width, self.height, data).expect("size matches")
     }
-    pub fn to_rgb32f(&self) -> image::Rgb32FImage {
-        let data = self.rgba.iter().flat_map(|p| [p[0], p[1], p[2]]).collect();
-        image::Rgb32FImage::from_raw(self.width, self.height, data).expect("size matches")
-    }
 }
 
 /// One channel as GL's default framebuffer stores it: clamped to [0, 1], `* 255`, rounded half
 /// away from zero (`f32::round`), NaN as 0; in 0..=255.
 #[inline]
-pub fn unorm8(c: f32) -> u32 {
+pub(crate) fn unorm8(c: f32) -> u32 {
     // f32::max returns the other operand for NaN: NaN becomes 0 (clamp would keep the NaN).
     #[allow(clippy::manual_clamp)]
     let x = c.max(0.0).min(1.0) * 255.0;

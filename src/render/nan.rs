@@ -85,7 +85,7 @@ fn classify(scene: &Scene, p: DVec3, n: DVec3) -> Cause {
 
 /// The lint code of the most common cause of the frame's NaN/Inf pixels, with the share of the
 /// bad pixels it explains; `None` when there are none or no cause explains them.
-pub fn likely_lint(frame: &Frame, scene: &Scene) -> Option<(&'static str, f64)> {
+pub(crate) fn likely_lint(frame: &Frame, scene: &Scene) -> Option<(&'static str, f64)> {
     let (counts, total) = tally(frame, scene)?;
     let top = top_cause(&counts);
     let (_, lint) = top.words();

@@ -181,7 +181,7 @@ pub fn uses(module: &naga::Module) -> Vec<(Read, Use)> {
 
 /// A factor of the product that makes the clip-space position.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Factor {
+pub(crate) enum Factor {
     /// A uniform read (the stage keeps the matrices).
     Uniform(Read),
     /// A value made from a vertex input (the position attribute).

@@ -69,7 +69,8 @@ impl Options {
         unexplained: Unexplained::Neutral,
     };
     /// Inferred roles; what nothing explains is an error.
-    pub const ROLES_STRICT: Options = Options {
+    #[cfg_attr(not(feature = "grade"), allow(dead_code))]
+    pub(crate) const ROLES_STRICT: Options = Options {
         by: Binding::Roles,
         unexplained: Unexplained::Error,
     };
@@ -183,7 +184,8 @@ impl Roles {
     /// `profile` extended by every inferred role (leaf path = quantity), for the stages that
     /// look roles up by name (lint's analysis and probes). A uniform with an initializer in the
     /// shader keeps no inferred role there: it is the shader's constant, in the shader's space.
-    pub fn as_profile(&self, profile: &Profile) -> Profile {
+    #[cfg_attr(not(feature = "render"), allow(dead_code))]
+    pub(crate) fn as_profile(&self, profile: &Profile) -> Profile {
         let mut p = profile.clone();
         for a in &self.assigned {
             if a.shader_default && a.source != Source::Profile {

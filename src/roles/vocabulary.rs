@@ -9,7 +9,7 @@ use super::words::meaningful;
 
 /// What the shader declares, as far as naming rules care.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Shape {
+pub(crate) enum Shape {
     Matrix,
     Vector,
     Float,
@@ -18,7 +18,7 @@ pub enum Shape {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Kind {
+pub(crate) enum Kind {
     Directional,
     Point,
     Spot,
@@ -36,7 +36,7 @@ impl Kind {
 
 /// The unit a spot angle is in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum AngleUnit {
+pub(crate) enum AngleUnit {
     Degrees,
     Radians,
     Cosine,
@@ -44,7 +44,7 @@ pub enum AngleUnit {
 
 /// A field of a light.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Field {
+pub(crate) enum Field {
     Position {
         view_space: bool,
     },
@@ -77,7 +77,7 @@ pub enum Field {
 
 /// What the words say.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Guess {
+pub(crate) enum Guess {
     Matrix(Matrix),
     Light {
         kind: Option<Kind>,
@@ -354,7 +354,7 @@ fn is_exponent(w: &[String]) -> bool {
 /// names and struct type names from the root down to the leaf's parent. The rules are tried in
 /// order: a light word in the name, a light struct around it, a spot or cone named without
 /// `light`, integer and flag uniforms, the textbook's light symbols, then material and scene.
-pub fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
+pub(crate) fn guess(leaf: &str, context: &[String], shape: Shape) -> Guess {
     let w = meaningful(leaf);
     let ctx: Vec<String> = context.iter().flat_map(|c| meaningful(c)).collect();
     if shape == Shape::Matrix {

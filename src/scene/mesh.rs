@@ -82,11 +82,15 @@ impl Mesh {
         }
     }
 
-    pub fn vertex_count(&self) -> usize {
+    // Only the tests call it.
+    #[cfg(test)]
+    pub(crate) fn vertex_count(&self) -> usize {
         self.positions.len()
     }
 
-    pub fn triangle_count(&self) -> usize {
+    // Only the tests call it.
+    #[cfg(test)]
+    pub(crate) fn triangle_count(&self) -> usize {
         self.indices.len() / 3
     }
 }
@@ -113,9 +117,9 @@ pub(crate) enum ObjLoadError {
 }
 
 /// OBJ and MTL files larger than this are refused unread (the course's models are a few MiB).
-pub const MAX_OBJ_BYTES: u64 = 64 << 20;
+pub(crate) const MAX_OBJ_BYTES: u64 = 64 << 20;
 /// Triangles an OBJ may have after triangulation (each face of n vertices gives n - 2).
-pub const MAX_TRIANGLES: u64 = 4_000_000;
+pub(crate) const MAX_TRIANGLES: u64 = 4_000_000;
 
 /// Refuses what is not a regular file of at most [`MAX_OBJ_BYTES`] (`/dev/zero` reports
 /// length 0 and never ends).

@@ -111,50 +111,50 @@ pub use mesh::Mesh;
 
 /// Default values, in one place so the documentation, tests and callers agree.
 pub mod defaults {
-    pub const AMBIENT: [f32; 3] = [0.2, 0.2, 0.2];
+    pub(crate) const AMBIENT: [f32; 3] = [0.2, 0.2, 0.2];
 
-    pub const CAMERA_POSITION: [f32; 3] = [0.0, 1.0, 5.0];
-    pub const CAMERA_TARGET: [f32; 3] = [0.0, 0.0, 0.0];
-    pub const CAMERA_UP: [f32; 3] = [0.0, 1.0, 0.0];
-    pub const FOVY_DEG: f32 = 30.0;
-    pub const NEAR: f32 = 0.1;
-    pub const FAR: f32 = 1000.0;
+    pub(crate) const CAMERA_POSITION: [f32; 3] = [0.0, 1.0, 5.0];
+    pub(crate) const CAMERA_TARGET: [f32; 3] = [0.0, 0.0, 0.0];
+    pub(crate) const CAMERA_UP: [f32; 3] = [0.0, 1.0, 0.0];
+    pub(crate) const FOVY_DEG: f32 = 30.0;
+    pub(crate) const NEAR: f32 = 0.1;
+    pub(crate) const FAR: f32 = 1000.0;
 
-    pub const SPHERE_SLICES: u32 = 32;
-    pub const SPHERE_STACKS: u32 = 32;
-    pub const SPHERE_RADIUS: f32 = 0.5;
-    pub const SCALE: [f32; 3] = [1.5, 1.5, 1.5];
-    pub const ROTATE_DEG: [f32; 3] = [0.0, 0.0, 0.0];
-    pub const TRANSLATE: [f32; 3] = [0.0, 0.0, 0.0];
+    pub(crate) const SPHERE_SLICES: u32 = 32;
+    pub(crate) const SPHERE_STACKS: u32 = 32;
+    pub(crate) const SPHERE_RADIUS: f32 = 0.5;
+    pub(crate) const SCALE: [f32; 3] = [1.5, 1.5, 1.5];
+    pub(crate) const ROTATE_DEG: [f32; 3] = [0.0, 0.0, 0.0];
+    pub(crate) const TRANSLATE: [f32; 3] = [0.0, 0.0, 0.0];
 
-    pub const KA: [f32; 3] = [0.5, 0.5, 0.5];
-    pub const KD: [f32; 3] = [0.8, 0.8, 0.8];
-    pub const KS: [f32; 3] = [0.6, 0.6, 0.6];
-    pub const NS: f32 = 50.0;
+    pub(crate) const KA: [f32; 3] = [0.5, 0.5, 0.5];
+    pub(crate) const KD: [f32; 3] = [0.8, 0.8, 0.8];
+    pub(crate) const KS: [f32; 3] = [0.6, 0.6, 0.6];
+    pub(crate) const NS: f32 = 50.0;
 
-    pub const DIR_LIGHT_DIRECTION: [f32; 3] = [0.0, 0.0, -1.0];
-    pub const DIR_LIGHT_RADIANCE: [f32; 3] = [0.6, 0.6, 0.6];
-    pub const POINT_LIGHT_POSITION: [f32; 3] = [0.8, 0.0, 0.8];
-    pub const POINT_LIGHT_INTENSITY: [f32; 3] = [0.5, 0.1, 0.1];
-    pub const SPOT_LIGHT_POSITION: [f32; 3] = [0.0, 1.0, 0.0];
-    pub const SPOT_LIGHT_DIRECTION: [f32; 3] = [0.0, -1.0, 0.0];
-    pub const SPOT_LIGHT_INTENSITY: [f32; 3] = [0.5, 0.5, 0.1];
-    pub const SPOT_TOTAL_WIDTH_DEG: f32 = 45.0;
-    pub const SPOT_FALLOFF_START_DEG: f32 = 30.0;
+    pub(crate) const DIR_LIGHT_DIRECTION: [f32; 3] = [0.0, 0.0, -1.0];
+    pub(crate) const DIR_LIGHT_RADIANCE: [f32; 3] = [0.6, 0.6, 0.6];
+    pub(crate) const POINT_LIGHT_POSITION: [f32; 3] = [0.8, 0.0, 0.8];
+    pub(crate) const POINT_LIGHT_INTENSITY: [f32; 3] = [0.5, 0.1, 0.1];
+    pub(crate) const SPOT_LIGHT_POSITION: [f32; 3] = [0.0, 1.0, 0.0];
+    pub(crate) const SPOT_LIGHT_DIRECTION: [f32; 3] = [0.0, -1.0, 0.0];
+    pub(crate) const SPOT_LIGHT_INTENSITY: [f32; 3] = [0.5, 0.5, 0.1];
+    pub(crate) const SPOT_TOTAL_WIDTH_DEG: f32 = 45.0;
+    pub(crate) const SPOT_FALLOFF_START_DEG: f32 = 30.0;
 
-    pub const WIDTH: u32 = 512;
-    pub const HEIGHT: u32 = 512;
+    pub(crate) const WIDTH: u32 = 512;
+    pub(crate) const HEIGHT: u32 = 512;
     /// The lecture's `glClearColor(0.44, 0.57, 0.75, 1.0)`.
     pub const BACKGROUND: [f32; 3] = [0.44, 0.57, 0.75];
-    pub const DEPTH_TEST: bool = true;
+    pub(crate) const DEPTH_TEST: bool = true;
 
     /// Largest accepted magnitude of any number in a scene file.
-    pub const MAX_MAGNITUDE: f32 = 1.0e6;
+    pub(crate) const MAX_MAGNITUDE: f32 = 1.0e6;
     /// Largest accepted framebuffer width or height.
-    pub const MAX_SIZE: u32 = 8192;
+    pub(crate) const MAX_SIZE: u32 = 8192;
     /// `[[light]]` tables a scene may have (a program is given the first of each kind, see
     /// [`super::Scene::bound_lights`]; the cap bounds what a scene file can make the loader hold).
-    pub const MAX_LIGHTS: usize = 64;
+    pub(crate) const MAX_LIGHTS: usize = 64;
 }
 
 /// Sphere tessellations tried by the error budget and swept by `sweep`, coarse to fine (slices x
@@ -349,7 +349,7 @@ impl SceneError {
     /// The scene file, its OBJ or its material library could not be opened (missing, a
     /// folder, no permission) or was refused unread (over a size cap): an I/O error, not a
     /// mistake in the scene's contents.
-    pub fn is_missing_file(&self) -> bool {
+    pub(crate) fn is_missing_file(&self) -> bool {
         match self {
             SceneError::Io { .. } | SceneError::Refused { .. } => true,
             SceneError::Texture { missing, .. } => *missing,
@@ -374,8 +374,10 @@ impl SceneError {
         }
     }
 
+    // Only the tests call it.
+    #[cfg(test)]
     /// 1-based (line, column) of the start of [`SceneError::span`] in `text` (column in chars).
-    pub fn line_col(&self, text: &str) -> Option<(usize, usize)> {
+    pub(crate) fn line_col(&self, text: &str) -> Option<(usize, usize)> {
         let start = self.span()?.start.min(text.len());
         let before = text.get(..start)?;
         let line = before.matches('\n').count() + 1;
@@ -430,7 +432,7 @@ impl Default for Scene {
 
 /// The lights used when a scene file has no `light` key: the HW2 skeleton's directional and
 /// point lights.
-pub fn default_lights() -> Vec<Light> {
+pub(crate) fn default_lights() -> Vec<Light> {
     use defaults::*;
     vec![
         Light::Directional(DirectionalLight {
@@ -458,7 +460,7 @@ pub fn default_spot() -> Light {
 }
 
 /// Scene files larger than this are refused unread (a scene is a few hundred bytes).
-pub const MAX_SCENE_BYTES: u64 = 1 << 20;
+pub(crate) const MAX_SCENE_BYTES: u64 = 1 << 20;
 
 impl Scene {
     /// The lights a program is given: the first of each kind, in scene order (the binding model
@@ -486,7 +488,7 @@ impl Scene {
     }
 
     /// Parses a scene; a relative OBJ path resolves against `base_dir`.
-    pub fn from_toml_str_in(text: &str, base_dir: &Path) -> Result<Scene, SceneError> {
+    pub(crate) fn from_toml_str_in(text: &str, base_dir: &Path) -> Result<Scene, SceneError> {
         raw::parse(text, Some(base_dir))
     }
 
@@ -554,7 +556,7 @@ impl Scene {
     }
 
     /// `width / height`, the aspect ratio the projection uses.
-    pub fn aspect(&self) -> f32 {
+    pub(crate) fn aspect(&self) -> f32 {
         self.render.width as f32 / self.render.height as f32
     }
 
@@ -570,7 +572,7 @@ impl Scene {
     }
 
     /// `T * Rz * Ry * Rx * S`, in f64.
-    pub fn world_matrix_f64(&self) -> DMat4 {
+    pub(crate) fn world_matrix_f64(&self) -> DMat4 {
         let o = &self.object;
         let r = o.rotate_deg.as_dvec3();
         DMat4::from_translation(o.translate.as_dvec3())
@@ -581,25 +583,25 @@ impl Scene {
     }
 
     /// `glm::lookAt(position, target, up)`, in f32.
-    pub fn view_matrix(&self) -> Mat4 {
+    pub(crate) fn view_matrix(&self) -> Mat4 {
         let c = &self.camera;
         Mat4::look_at_rh(c.position, c.target, c.up)
     }
 
     /// `glm::lookAt(position, target, up)`, in f64.
-    pub fn view_matrix_f64(&self) -> DMat4 {
+    pub(crate) fn view_matrix_f64(&self) -> DMat4 {
         let c = &self.camera;
         DMat4::look_at_rh(c.position.as_dvec3(), c.target.as_dvec3(), c.up.as_dvec3())
     }
 
     /// `glm::perspective(radians(fovy), width / height, near, far)`, in f32.
-    pub fn proj_matrix(&self) -> Mat4 {
+    pub(crate) fn proj_matrix(&self) -> Mat4 {
         let c = &self.camera;
         Mat4::perspective_rh_gl(c.fovy_deg.to_radians(), self.aspect(), c.near, c.far)
     }
 
     /// `glm::perspective(radians(fovy), width / height, near, far)`, in f64.
-    pub fn proj_matrix_f64(&self) -> DMat4 {
+    pub(crate) fn proj_matrix_f64(&self) -> DMat4 {
         let c = &self.camera;
         let aspect = f64::from(self.render.width) / f64::from(self.render.height);
         DMat4::perspective_rh_gl(
@@ -610,13 +612,17 @@ impl Scene {
         )
     }
 
+    // Only the tests call it.
+    #[cfg(test)]
     /// `proj * view * world`, in f32 (multiplied in that order, as the lecture does).
-    pub fn mvp(&self) -> Mat4 {
+    pub(crate) fn mvp(&self) -> Mat4 {
         self.proj_matrix() * self.view_matrix() * self.world_matrix()
     }
 
+    // Only the tests call it.
+    #[cfg(test)]
     /// `proj * view * world`, in f64.
-    pub fn mvp_f64(&self) -> DMat4 {
+    pub(crate) fn mvp_f64(&self) -> DMat4 {
         self.proj_matrix_f64() * self.view_matrix_f64() * self.world_matrix_f64()
     }
 
@@ -627,20 +633,24 @@ impl Scene {
             .transpose()
     }
 
+    // Only the tests call it.
+    #[cfg(test)]
     /// `transpose(inverse(view * world))`, in f64.
-    pub fn normal_matrix_f64(&self) -> DMat4 {
+    pub(crate) fn normal_matrix_f64(&self) -> DMat4 {
         (self.view_matrix_f64() * self.world_matrix_f64())
             .inverse()
             .transpose()
     }
 
     /// `transpose(inverse(world))`: the world-space normal matrix (HW2 skeleton), in f32.
-    pub fn world_normal_matrix(&self) -> Mat4 {
+    pub(crate) fn world_normal_matrix(&self) -> Mat4 {
         self.world_matrix().inverse().transpose()
     }
 
+    // Only the tests call it.
+    #[cfg(test)]
     /// `transpose(inverse(world))`, in f64.
-    pub fn world_normal_matrix_f64(&self) -> DMat4 {
+    pub(crate) fn world_normal_matrix_f64(&self) -> DMat4 {
         self.world_matrix_f64().inverse().transpose()
     }
 
@@ -658,7 +668,7 @@ impl Scene {
     }
 
     /// The camera position in f64 (the eye for `V = normalize(eye - P)`).
-    pub fn eye_f64(&self) -> DVec3 {
+    pub(crate) fn eye_f64(&self) -> DVec3 {
         self.camera.position.as_dvec3()
     }
 }

@@ -60,7 +60,7 @@ struct RawTexture {
 }
 
 /// Textures a scene may name.
-pub const MAX_TEXTURES: usize = 16;
+pub(crate) const MAX_TEXTURES: usize = 16;
 
 fn resolve_texture(
     t: &Spanned<RawTexture>,

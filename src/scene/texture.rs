@@ -18,9 +18,9 @@ use std::path::Path;
 use std::sync::Arc;
 
 /// Texels a side at most (what `compare` accepts, and far above a homework texture).
-pub const MAX_SIZE: u32 = 4096;
+pub(crate) const MAX_SIZE: u32 = 4096;
 /// Bytes a texture file may have on disk.
-pub const MAX_BYTES: u64 = 64 << 20;
+pub(crate) const MAX_BYTES: u64 = 64 << 20;
 
 /// How a sampler filters at level 0 (and between levels when mipmapped).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -160,12 +160,12 @@ pub enum TextureError {
 }
 
 /// Squares a side of the built-in checker, and its size in texels.
-pub const CHECKER_SQUARES: u32 = 8;
-pub const CHECKER_SIZE: u32 = 64;
+pub(crate) const CHECKER_SQUARES: u32 = 8;
+pub(crate) const CHECKER_SIZE: u32 = 64;
 
 impl TextureImage {
     /// One colour everywhere.
-    pub fn solid(width: u32, height: u32, texel: [u8; 4]) -> TextureImage {
+    pub(crate) fn solid(width: u32, height: u32, texel: [u8; 4]) -> TextureImage {
         TextureImage {
             width,
             height,
@@ -380,11 +380,11 @@ fn wrap_index(i: i64, n: u32, wrap: Wrap) -> u32 {
 }
 
 /// Texture-coordinate derivatives across a pixel: (du/dx, dv/dx, du/dy, dv/dy).
-pub type Derivatives = [f64; 4];
+pub(crate) type Derivatives = [f64; 4];
 
 /// The level of detail a GPU picks for a `width` x `height` level 0 with these derivatives:
 /// log2 of the larger of the two screen axes' texel footprints (Vulkan's isotropic rule).
-pub fn lod(width: u32, height: u32, d: Derivatives) -> f64 {
+pub(crate) fn lod(width: u32, height: u32, d: Derivatives) -> f64 {
     let (w, h) = (f64::from(width), f64::from(height));
     let rx = (d[0] * w).hypot(d[1] * h);
     let ry = (d[2] * w).hypot(d[3] * h);
@@ -395,7 +395,7 @@ pub fn lod(width: u32, height: u32, d: Derivatives) -> f64 {
 /// detail `lod`, as Vulkan samples: level 0 with the magnification filter when `lod <= 0` (or
 /// the sampler has no mipmaps), else the two levels around `lod` blended (linear) or the
 /// nearest level (nearest, rounding half up), `lod` clamped to the last level.
-pub fn sample_lod(levels: &[TextureImage], uv: [f64; 2], s: Sampling, lod: f64) -> [f64; 4] {
+pub(crate) fn sample_lod(levels: &[TextureImage], uv: [f64; 2], s: Sampling, lod: f64) -> [f64; 4] {
     let Some(first) = levels.first() else {
         return [0.0; 4];
     };

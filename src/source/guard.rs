@@ -15,9 +15,9 @@
 use crate::diagnostics::{Diagnostic, FileId, Span};
 
 /// Brackets open at once, of all kinds together.
-pub const MAX_NESTING: usize = 10_000;
+pub(crate) const MAX_NESTING: usize = 10_000;
 /// Binary or unary operators in one statement (`;`, `{` and `}` end a statement).
-pub const MAX_CHAIN: usize = 60_000;
+pub(crate) const MAX_CHAIN: usize = 60_000;
 /// The stack that the pipeline's thread gets, so inputs within the limits never overflow it
 /// (reserved address space; only the pages a deep input touches are used).
 pub const STACK_BYTES: usize = 1 << 30;
@@ -29,7 +29,7 @@ pub fn check(file: FileId, text: &str) -> Result<(), Diagnostic> {
 
 /// The same limits for a Rust file (read by syn for `layout`): string literals are skipped and
 /// `<` `>` count as brackets too, since syn recurses once per generic argument level.
-pub fn check_rust(file: FileId, text: &str) -> Result<(), Diagnostic> {
+pub(crate) fn check_rust(file: FileId, text: &str) -> Result<(), Diagnostic> {
     scan(file, text, true)
 }
 

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use crate::diagnostics::{Diagnostic, FileId, SourceDb};
 
 /// Shader sources larger than this are refused (the biggest course shader is a few KiB).
-pub const MAX_FILE_BYTES: u64 = 4 << 20;
+pub(crate) const MAX_FILE_BYTES: u64 = 4 << 20;
 
 /// The shading language of a file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,14 +35,14 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub fn to_naga(self) -> naga::ShaderStage {
+    pub(crate) fn to_naga(self) -> naga::ShaderStage {
         match self {
             Stage::Vertex => naga::ShaderStage::Vertex,
             Stage::Fragment => naga::ShaderStage::Fragment,
             Stage::Compute => naga::ShaderStage::Compute,
         }
     }
-    pub fn from_naga(s: naga::ShaderStage) -> Option<Self> {
+    pub(crate) fn from_naga(s: naga::ShaderStage) -> Option<Self> {
         match s {
             naga::ShaderStage::Vertex => Some(Stage::Vertex),
             naga::ShaderStage::Fragment => Some(Stage::Fragment),
@@ -58,7 +58,7 @@ impl Stage {
         }
     }
     /// The extension glslangValidator and our GLSL writer use for this stage.
-    pub fn glsl_extension(self) -> &'static str {
+    pub(crate) fn glsl_extension(self) -> &'static str {
         match self {
             Stage::Vertex => "vert",
             Stage::Fragment => "frag",
@@ -176,7 +176,7 @@ pub fn classify(path: &Path, opts: &LoadOptions) -> Option<(Language, Option<Sta
 
 /// Reads one file into the database. Errors are diagnostics (code `io`, `too-large`, `encoding`,
 /// `stage`) so a batch can keep going.
-pub fn load_file(
+pub(crate) fn load_file(
     db: &mut SourceDb,
     path: &Path,
     opts: &LoadOptions,
@@ -262,7 +262,7 @@ pub fn load_file(
 }
 
 /// Shader files directly inside `dir`, sorted by name so runs are reproducible.
-pub fn shader_files_in(dir: &Path, opts: &LoadOptions) -> std::io::Result<Vec<PathBuf>> {
+pub(crate) fn shader_files_in(dir: &Path, opts: &LoadOptions) -> std::io::Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for entry in std::fs::read_dir(dir)? {
         let path = entry?.path();
@@ -365,9 +365,4 @@ pub fn load_programs(
         programs.push(Program { name, files: loose });
     }
     (programs, diags)
-}
-
-/// True when the diagnostic is an I/O-level failure (the CLI exits 2 for those).
-pub fn is_io_failure(d: &Diagnostic) -> bool {
-    d.code == "io" && d.primary.is_none()
 }

@@ -7,7 +7,8 @@
 //! error over the sphere's interior, mean absolute error inside the highlight, where the
 //! reference's specular term is over 0.05). The model (Phong or Blinn-Phong) and the shading
 //! stage come from the program: its name says `blinn`, and a fragment stage that reads no
-//! uniform only interpolates (Gouraud). [`cheapest_within`] answers the error-budget question.
+//! uniform only interpolates (Gouraud). The Pareto front
+//! ([`pareto_front`]) is the trade-off; [`choose_tessellation`] answers the error-budget question.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -312,14 +313,6 @@ pub fn pareto_front(samples: &[Sample]) -> Vec<usize> {
         }
     }
     front
-}
-
-/// The cheapest (fewest triangles) tessellation of `name` whose mean FLIP is within `budget`.
-pub fn cheapest_within<'a>(samples: &'a [Sample], name: &str, budget: f64) -> Option<&'a Sample> {
-    samples
-        .iter()
-        .filter(|s| s.program == name && s.mean_flip <= budget)
-        .min_by_key(|s| (s.triangles, s.width * s.height))
 }
 
 pub fn write_csv(samples: &[Sample], path: &Path) -> Result<(), SweepError> {
