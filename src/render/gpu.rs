@@ -960,38 +960,27 @@ struct Targets {
 
 impl Targets {
     fn new(device: &wgpu::Device, w: u32, h: u32, color_count: usize) -> Targets {
-        let colors: Vec<wgpu::Texture> = (0..color_count)
-            .map(|_| {
-                device.create_texture(&wgpu::TextureDescriptor {
-                    label: Some("color"),
-                    size: wgpu::Extent3d {
-                        width: w,
-                        height: h,
-                        depth_or_array_layers: 1,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format: wgpu::TextureFormat::Rgba32Float,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-                    view_formats: &[],
-                })
+        // A w x h render target that is copied out after the draw.
+        let target = |label, format| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
             })
+        };
+        let colors: Vec<wgpu::Texture> = (0..color_count)
+            .map(|_| target("color", wgpu::TextureFormat::Rgba32Float))
             .collect();
-        let depth = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("depth"),
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Depth32Float,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
+        let depth = target("depth", wgpu::TextureFormat::Depth32Float);
         let color_row = padded_row(w * 16);
         let depth_row = padded_row(w * 4);
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
