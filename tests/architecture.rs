@@ -340,10 +340,6 @@ fn no_import_cycle() {
 /// The functions over the limit when the check came in, to be split (`file`, `fn`): a function
 /// not listed here fails the test when it grows over the limit.
 const KNOWN_LONG: &[(&str, &str)] = &[
-    ("src/dialect/mod.rs", "rewrite_program"),
-    ("src/dialect/samplers.rs", "plan_struct_samplers"),
-    ("src/dialect/uniforms.rs", "rewrite_uniforms"),
-    ("src/dialect/varyings.rs", "rewrite_varyings"),
     ("src/front/mod.rs", "explain_glsl"),
     ("src/grade/batch.rs", "setup"),
     ("src/layout/bindings.rs", "unbound"),

@@ -174,207 +174,17 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
     let mut rw = Rewrite::default();
     let mut units: Vec<Unit> = Vec::new();
     for &(file, stage) in files {
-        let text = db.text(file);
-        let toks = scan::lex(text);
-        let tree = Brackets::of(&toks);
-        let scan = scan::scan_tokens(text, &toks);
-        let flavor = match &scan.version {
-            None => {
-                // GLSL ES 1.00 is what WebGL 1 and glslang read a file without `#version` as.
-                let at = if text.starts_with('\u{FEFF}') { 3 } else { 0 };
-                rw.diagnostics.push(
-                    Diagnostic::warning("version", "no `#version` directive: read as GLSL ES 1.00")
-                        .with_span(Span::new(file, at..at), "no `#version` here")
-                        .with_note("a file without `#version` is GLSL 1.00 ES to WebGL 1 and glslang (1.10 to a desktop GL driver)")
-                        .with_help("the course's shaders start with `#version 330 core`"),
-                );
-                Ok(Flavor::Gl { version: ES_100 })
-            }
-            Some(v) => {
-                let es = v.profile.as_deref() == Some("es");
-                match v.number {
-                    // GLSL ES 3.00 (WebGL 2) and 1.00 (WebGL 1): the GL dialect, with ES's rules.
-                    ES_300 if es => Some(Flavor::Gl { version: ES_300 }),
-                    ES_100 => Some(Flavor::Gl { version: ES_100 }),
-                    _ if es => None,
-                    110 | 120 | 130 | 140 | 150 => Some(Flavor::Gl { version: v.number }),
-                    330..=430 => Some(Flavor::Gl { version: v.number }),
-                    440..=460 => Some(Flavor::Vulkan { version: v.number }),
-                    _ => None,
-                }
-                .ok_or(v)
-            }
-        };
-        let flavor = match flavor {
-            Ok(f) => f,
-            Err(v) => {
-                rw.diagnostics.push(
-                    Diagnostic::error(
-                        "version",
-                        format!(
-                            "GLSL {}{} is not supported",
-                            v.number,
-                            v.profile.as_deref().map(|p| format!(" {p}")).unwrap_or_default()
-                        ),
-                    )
-                    .with_span(Span::new(file, v.line.clone()), "this version")
-                    .with_note(
-                        "shadecheck reads desktop GLSL 1.10 to 4.30 (the OpenGL 3.3 dialect), GLSL ES 1.00 and 3.00 (WebGL 1 and 2) and Vulkan-style 440 to 460",
-                    ),
-                );
-                continue;
-            }
-        };
-        let samplers: usize = scan
-            .decls
-            .iter()
-            .map(|d| match d {
-                Decl::Var {
-                    ty_name,
-                    declarators,
-                    ..
-                } if split_sampler(ty_name).is_some() => declarators.len(),
-                Decl::Struct { members, .. } => members
-                    .iter()
-                    .filter(|m| split_sampler(&m.ty_name).is_some())
-                    .count(),
-                _ => 0,
-            })
-            .sum();
-        if samplers > MAX_SAMPLERS {
-            // naga's reader takes time quadratic in the number of texture globals.
-            rw.diagnostics.push(
-                Diagnostic::error(
-                    "too-large",
-                    format!("{samplers} samplers declared; shadecheck reads at most {MAX_SAMPLERS} per file"),
-                )
-                .with_span(Span::new(file, 0..0), "")
-                .with_note("GL guarantees 16 texture units per stage and 80 in all (GL 4.x); real drivers give at most a few hundred"),
-            );
-            continue;
-        }
-        let mut edits = Vec::new();
-        if text.starts_with('\u{FEFF}') {
-            // Editors on Windows write one; GL drivers differ, naga's preprocessor rejects it.
-            let bom = 0..'\u{FEFF}'.len_utf8();
-            rw.diagnostics.push(
-                Diagnostic::warning("encoding", "the file starts with a UTF-8 byte-order mark")
-                    .with_span(Span::new(file, bom.clone()), "byte-order mark (U+FEFF)")
-                    .with_note("shadecheck reads the file without it; some GL drivers reject a byte-order mark before `#version`")
-                    .with_help("save the file as UTF-8 without a byte-order mark (\"UTF-8\", not \"UTF-8 with BOM\")"),
-            );
-            edits.push(Edit {
-                range: bom.clone(),
-                anchor: bom.start,
-                pieces: vec![],
-            });
-        }
-        units.push(Unit {
-            file,
-            stage,
-            text,
-            toks,
-            tree,
-            scan,
-            flavor,
-            edits,
-        });
+        units.extend(read_unit(db, file, stage, &mut rw.diagnostics));
     }
     // Vertex first, as a GL linker sees the pipeline.
     units.sort_by_key(|u| u.stage);
 
     for u in &mut units {
-        // `out gl_PerVertex { vec4 gl_Position; };` redeclares built-ins naga already has; naga
-        // would read it as a user block (and see no position written), so it goes.
-        for d in &u.scan.decls {
-            if let Decl::Block {
-                storage: Storage::In | Storage::Out,
-                name,
-                stmt,
-                ..
-            } = d
-            {
-                if name == "gl_PerVertex" {
-                    u.edits.push(Edit {
-                        range: stmt.clone(),
-                        anchor: stmt.start,
-                        pieces: vec![],
-                    });
-                } else if matches!(u.flavor, Flavor::Vulkan { .. }) {
-                    // GL files get theirs with the locations (`rewrite_varyings`).
-                    u.edits
-                        .extend(interface_block_edit(u.file, u.text, d, None));
-                }
-            }
-        }
+        interface_block_edits(u);
         if let Flavor::Gl { version } = u.flavor {
-            legacy_storage(u, version, &mut rw.diagnostics);
-            let bom = if u.text.starts_with('\u{FEFF}') { 3 } else { 0 };
-            match u.scan.version.as_ref() {
-                // `300 es`, `120`, `150 compatibility` become `450 core` (naga reads no other
-                // profile); the core versions keep theirs.
-                Some(v) => {
-                    let range = if version < 330 {
-                        v.number_range.start..v.line.end
-                    } else {
-                        v.number_range.clone()
-                    };
-                    let to = if version < 330 { "450 core" } else { "450" };
-                    u.edits.push(Edit {
-                        range: range.clone(),
-                        anchor: range.start,
-                        pieces: vec![Piece::Synth(to.into())],
-                    });
-                }
-                None => u.edits.push(insert(bom, "#version 450 core\n".into())),
-            }
-            if is_es(version) && u.stage == Stage::Fragment {
-                rw.diagnostics.extend(es_float_precision(u));
-            }
-            if version < 130 {
-                rw.diagnostics.extend(pre_130_storage(u));
-            }
-            legacy_builtins(u, version);
+            rewrite_gl_unit(u, version, &mut rw.diagnostics);
         } else {
-            for d in &u.scan.decls {
-                let (s, layout_idents, name, name_range) = match d {
-                    Decl::Var {
-                        storage: s @ (Storage::In | Storage::Out),
-                        layout_idents,
-                        declarators,
-                        ..
-                    } => (
-                        s,
-                        layout_idents,
-                        &declarators[0].name,
-                        declarators[0].name_range.clone(),
-                    ),
-                    Decl::Block {
-                        storage: s @ (Storage::In | Storage::Out),
-                        layout_idents,
-                        name,
-                        name_range,
-                        ..
-                    } if name != "gl_PerVertex" => (s, layout_idents, name, name_range.clone()),
-                    _ => continue,
-                };
-                {
-                    if !has(layout_idents, "location") {
-                        rw.diagnostics.push(
-                            Diagnostic::error(
-                                "location",
-                                format!(
-                                    "`{}` has no location; Vulkan-style GLSL needs `layout(location = N)` on every {}",
-                                    name,
-                                    if *s == Storage::In { "input" } else { "output" }
-                                ),
-                            )
-                            .with_span(Span::new(u.file, name_range), "no location")
-                            .with_help("add `layout(location = N)`, or use `#version 330 core` where GL links varyings by name"),
-                        );
-                    }
-                }
-            }
+            require_vulkan_locations(u, &mut rw.diagnostics);
         }
     }
 
@@ -398,6 +208,258 @@ pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
         });
     }
     rw
+}
+
+/// Lexes and scans one file and reads its version, with the edit dropping a byte-order mark.
+/// `None` (reported) for a version shadecheck does not read, or for more than [`MAX_SAMPLERS`]
+/// samplers.
+fn read_unit<'a>(
+    db: &'a SourceDb,
+    file: FileId,
+    stage: Stage,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<Unit<'a>> {
+    let text = db.text(file);
+    let toks = scan::lex(text);
+    let tree = Brackets::of(&toks);
+    let scan = scan::scan_tokens(text, &toks);
+    let flavor = read_flavor(file, text, &scan, diags)?;
+    if let Some(d) = too_many_samplers(file, &scan) {
+        diags.push(d);
+        return None;
+    }
+    let edits = drop_byte_order_mark(file, text, diags);
+    Some(Unit {
+        file,
+        stage,
+        text,
+        toks,
+        tree,
+        scan,
+        flavor,
+        edits,
+    })
+}
+
+/// How a file's `#version` directive is read: the GL dialect (desktop 1.10 to 4.30, GLSL ES 1.00
+/// and 3.00, and a file without `#version`, with a warning, as GLSL ES 1.00) or Vulkan-style
+/// (440 to 460). `None`, with an error, for any other version.
+fn read_flavor(
+    file: FileId,
+    text: &str,
+    scan: &scan::Scan,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<Flavor> {
+    let flavor = match &scan.version {
+        None => {
+            // GLSL ES 1.00 is what WebGL 1 and glslang read a file without `#version` as.
+            let at = if text.starts_with('\u{FEFF}') { 3 } else { 0 };
+            diags.push(
+                Diagnostic::warning("version", "no `#version` directive: read as GLSL ES 1.00")
+                    .with_span(Span::new(file, at..at), "no `#version` here")
+                    .with_note("a file without `#version` is GLSL 1.00 ES to WebGL 1 and glslang (1.10 to a desktop GL driver)")
+                    .with_help("the course's shaders start with `#version 330 core`"),
+            );
+            Ok(Flavor::Gl { version: ES_100 })
+        }
+        Some(v) => {
+            let es = v.profile.as_deref() == Some("es");
+            match v.number {
+                // GLSL ES 3.00 (WebGL 2) and 1.00 (WebGL 1): the GL dialect, with ES's rules.
+                ES_300 if es => Some(Flavor::Gl { version: ES_300 }),
+                ES_100 => Some(Flavor::Gl { version: ES_100 }),
+                _ if es => None,
+                110 | 120 | 130 | 140 | 150 => Some(Flavor::Gl { version: v.number }),
+                330..=430 => Some(Flavor::Gl { version: v.number }),
+                440..=460 => Some(Flavor::Vulkan { version: v.number }),
+                _ => None,
+            }
+            .ok_or(v)
+        }
+    };
+    match flavor {
+        Ok(f) => Some(f),
+        Err(v) => {
+            diags.push(
+                Diagnostic::error(
+                    "version",
+                    format!(
+                        "GLSL {}{} is not supported",
+                        v.number,
+                        v.profile.as_deref().map(|p| format!(" {p}")).unwrap_or_default()
+                    ),
+                )
+                .with_span(Span::new(file, v.line.clone()), "this version")
+                .with_note(
+                    "shadecheck reads desktop GLSL 1.10 to 4.30 (the OpenGL 3.3 dialect), GLSL ES 1.00 and 3.00 (WebGL 1 and 2) and Vulkan-style 440 to 460",
+                ),
+            );
+            None
+        }
+    }
+}
+
+/// The `too-large` error for a file declaring more than [`MAX_SAMPLERS`] combined samplers
+/// (struct members included).
+fn too_many_samplers(file: FileId, scan: &scan::Scan) -> Option<Diagnostic> {
+    let samplers: usize = scan
+        .decls
+        .iter()
+        .map(|d| match d {
+            Decl::Var {
+                ty_name,
+                declarators,
+                ..
+            } if split_sampler(ty_name).is_some() => declarators.len(),
+            Decl::Struct { members, .. } => members
+                .iter()
+                .filter(|m| split_sampler(&m.ty_name).is_some())
+                .count(),
+            _ => 0,
+        })
+        .sum();
+    if samplers <= MAX_SAMPLERS {
+        return None;
+    }
+    // naga's reader takes time quadratic in the number of texture globals.
+    Some(
+        Diagnostic::error(
+            "too-large",
+            format!("{samplers} samplers declared; shadecheck reads at most {MAX_SAMPLERS} per file"),
+        )
+        .with_span(Span::new(file, 0..0), "")
+        .with_note("GL guarantees 16 texture units per stage and 80 in all (GL 4.x); real drivers give at most a few hundred"),
+    )
+}
+
+/// The edit dropping a UTF-8 byte-order mark at the start of the file, with its `encoding`
+/// warning; none without one.
+fn drop_byte_order_mark(file: FileId, text: &str, diags: &mut Vec<Diagnostic>) -> Vec<Edit> {
+    let mut edits = Vec::new();
+    if text.starts_with('\u{FEFF}') {
+        // Editors on Windows write one; GL drivers differ, naga's preprocessor rejects it.
+        let bom = 0..'\u{FEFF}'.len_utf8();
+        diags.push(
+            Diagnostic::warning("encoding", "the file starts with a UTF-8 byte-order mark")
+                .with_span(Span::new(file, bom.clone()), "byte-order mark (U+FEFF)")
+                .with_note("shadecheck reads the file without it; some GL drivers reject a byte-order mark before `#version`")
+                .with_help("save the file as UTF-8 without a byte-order mark (\"UTF-8\", not \"UTF-8 with BOM\")"),
+        );
+        edits.push(Edit {
+            range: bom.clone(),
+            anchor: bom.start,
+            pieces: vec![],
+        });
+    }
+    edits
+}
+
+/// Drops a redeclared `out gl_PerVertex { vec4 gl_Position; };`, which redeclares built-ins naga
+/// already has (naga would read it as a user block, and see no position written); in a
+/// Vulkan-style file, writes its other interface blocks as [`interface_block_edit`] does (GL files
+/// get theirs with the locations, in `rewrite_varyings`).
+fn interface_block_edits(u: &mut Unit) {
+    for d in &u.scan.decls {
+        if let Decl::Block {
+            storage: Storage::In | Storage::Out,
+            name,
+            stmt,
+            ..
+        } = d
+        {
+            if name == "gl_PerVertex" {
+                u.edits.push(Edit {
+                    range: stmt.clone(),
+                    anchor: stmt.start,
+                    pieces: vec![],
+                });
+            } else if matches!(u.flavor, Flavor::Vulkan { .. }) {
+                // GL files get theirs with the locations (`rewrite_varyings`).
+                u.edits
+                    .extend(interface_block_edit(u.file, u.text, d, None));
+            }
+        }
+    }
+}
+
+/// The per-file rules of the GL dialect: legacy storage words, the `#version` line read as 450,
+/// GLSL ES's float precision, pre-1.30 storage, and the legacy built-ins.
+fn rewrite_gl_unit(u: &mut Unit, version: u16, diags: &mut Vec<Diagnostic>) {
+    legacy_storage(u, version, diags);
+    rewrite_version_line(u, version);
+    if is_es(version) && u.stage == Stage::Fragment {
+        diags.extend(es_float_precision(u));
+    }
+    if version < 130 {
+        diags.extend(pre_130_storage(u));
+    }
+    legacy_builtins(u, version);
+}
+
+/// The `#version` line as naga reads it, version 450 (a file without one gets `#version 450
+/// core` first).
+fn rewrite_version_line(u: &mut Unit, version: u16) {
+    let bom = if u.text.starts_with('\u{FEFF}') { 3 } else { 0 };
+    match u.scan.version.as_ref() {
+        // `300 es`, `120`, `150 compatibility` become `450 core` (naga reads no other
+        // profile); the core versions keep theirs.
+        Some(v) => {
+            let range = if version < 330 {
+                v.number_range.start..v.line.end
+            } else {
+                v.number_range.clone()
+            };
+            let to = if version < 330 { "450 core" } else { "450" };
+            u.edits.push(Edit {
+                range: range.clone(),
+                anchor: range.start,
+                pieces: vec![Piece::Synth(to.into())],
+            });
+        }
+        None => u.edits.push(insert(bom, "#version 450 core\n".into())),
+    }
+}
+
+/// Vulkan-style GLSL needs `layout(location = N)` on every `in`/`out` (variable or block): naga
+/// would silently give all of them location 0, so one without is a `location` error.
+fn require_vulkan_locations(u: &Unit, diags: &mut Vec<Diagnostic>) {
+    for d in &u.scan.decls {
+        let (s, layout_idents, name, name_range) = match d {
+            Decl::Var {
+                storage: s @ (Storage::In | Storage::Out),
+                layout_idents,
+                declarators,
+                ..
+            } => (
+                s,
+                layout_idents,
+                &declarators[0].name,
+                declarators[0].name_range.clone(),
+            ),
+            Decl::Block {
+                storage: s @ (Storage::In | Storage::Out),
+                layout_idents,
+                name,
+                name_range,
+                ..
+            } if name != "gl_PerVertex" => (s, layout_idents, name, name_range.clone()),
+            _ => continue,
+        };
+        if !has(layout_idents, "location") {
+            diags.push(
+                Diagnostic::error(
+                    "location",
+                    format!(
+                        "`{}` has no location; Vulkan-style GLSL needs `layout(location = N)` on every {}",
+                        name,
+                        if *s == Storage::In { "input" } else { "output" }
+                    ),
+                )
+                .with_span(Span::new(u.file, name_range), "no location")
+                .with_help("add `layout(location = N)`, or use `#version 330 core` where GL links varyings by name"),
+            );
+        }
+    }
 }
 
 fn binding_value(text: &str, d: &Decl) -> Option<u32> {

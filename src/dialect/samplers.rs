@@ -374,168 +374,224 @@ pub(super) struct StructSamplers {
 /// every read `material.diffuse` written `sampler2D(material_diffuse, material_diffuse_sampler)`.
 /// Reflection shows the GL name (`material.diffuse`).
 pub(super) fn plan_struct_samplers(units: &mut [Unit], gl: &[usize]) -> StructSamplers {
-    use scan::TokKind::{Ident, Punct};
     let mut out = StructSamplers::default();
     for &i in gl {
         let u = &mut units[i];
-        let toks = &u.toks;
-        let text = u.text;
-        let word = |k: usize| {
-            toks.get(k)
-                .filter(|t| t.kind == Ident)
-                .map(|t| &text[t.range.clone()])
-        };
-        let structs: Vec<(String, Range<usize>, Vec<scan::Member>)> = u
-            .scan
-            .decls
-            .iter()
-            .filter_map(|d| match d {
-                Decl::Struct {
-                    name,
-                    stmt,
-                    members,
-                } if members
-                    .iter()
-                    .any(|m| m.array.is_empty() && split_sampler(&m.ty_name).is_some()) =>
-                {
-                    Some((name.clone(), stmt.clone(), members.clone()))
-                }
-                _ => None,
-            })
-            .collect();
-        for (sname, stmt, members) in structs {
-            // Every use of the struct's name must be a non-array uniform's type.
-            let uniforms: Vec<(Range<usize>, Vec<scan::Declarator>)> = u
-                .scan
-                .decls
-                .iter()
-                .filter_map(|d| match d {
-                    Decl::Var {
-                        storage: Storage::Uniform,
-                        stmt,
-                        ty_name,
-                        declarators,
-                        ty,
-                        ..
-                    } if *ty_name == sname && !text[ty.clone()].contains('[') => {
-                        Some((stmt.clone(), declarators.clone()))
-                    }
-                    _ => None,
-                })
-                .collect();
-            let other_use = toks.iter().any(|t| {
-                t.kind == Ident
-                    && text[t.range.clone()] == sname
-                    && !(stmt.start <= t.range.start && t.range.end <= stmt.end)
-                    && !uniforms
-                        .iter()
-                        .any(|(r, _)| r.start <= t.range.start && t.range.end <= r.end)
-            });
-            let arrays = uniforms
-                .iter()
-                .any(|(_, dds)| dds.iter().any(|dd| !dd.array.is_empty()));
-            if other_use || arrays || uniforms.is_empty() {
+        for (sname, stmt, members) in structs_with_samplers(u) {
+            let uniforms = uniforms_of_type(u, &sname);
+            if !used_only_as_uniforms(u, &sname, &stmt, &uniforms) {
                 continue; // naga reports the sampler member
             }
             let samplers: Vec<&scan::Member> = members
                 .iter()
                 .filter(|m| m.array.is_empty() && split_sampler(&m.ty_name).is_some())
                 .collect();
-            // Each sampler member's statement: from after the previous `;` or `{` to its `;`.
-            let mut cut: Vec<Range<usize>> = Vec::new();
-            for m in &samplers {
-                let Some(k) = toks
-                    .iter()
-                    .position(|t| t.range.start == m.name_range.start)
-                else {
-                    continue;
-                };
-                let start = (0..k)
-                    .rev()
-                    .find(|&j| matches!(toks[j].kind, Punct(b';' | b'{')))
-                    .map_or(toks[k].range.start, |j| toks[j + 1].range.start);
-                let end = (k..toks.len())
-                    .find(|&j| toks[j].kind == Punct(b';'))
-                    .map_or(toks[k].range.end, |j| toks[j].range.end);
-                if !cut.contains(&(start..end)) {
-                    cut.push(start..end);
-                }
-            }
+            let cut = member_statements(&u.toks, &samplers);
             let emptied = samplers.len() == members.len();
             if emptied {
-                u.edits.push(Edit {
-                    range: stmt.clone(),
-                    anchor: stmt.start,
-                    pieces: vec![],
-                });
-                for (r, _) in &uniforms {
-                    u.edits.push(Edit {
-                        range: r.clone(),
-                        anchor: r.start,
-                        pieces: vec![],
-                    });
-                }
-                u.scan.decls.retain(|d| {
-                    !matches!(d, Decl::Var { storage: Storage::Uniform, ty_name, .. } if *ty_name == sname)
-                        && !matches!(d, Decl::Struct { name, .. } if *name == sname)
-                });
+                remove_struct(u, &sname, &stmt, &uniforms);
             } else {
-                for r in &cut {
-                    u.edits.push(Edit {
-                        range: r.clone(),
-                        anchor: r.start,
-                        pieces: vec![],
-                    });
-                }
-                for d in &mut u.scan.decls {
-                    if let Decl::Struct { name, members, .. } = d {
-                        if *name == sname {
-                            members.retain(|m| {
-                                !(m.array.is_empty() && split_sampler(&m.ty_name).is_some())
-                            });
-                        }
-                    }
-                }
+                remove_members(u, &sname, &cut);
                 out.skips.insert(sname.clone(), cut);
             }
-            for (r, dds) in &uniforms {
-                for dd in dds {
-                    for m in &samplers {
-                        let global = format!("{}_{}", dd.name, m.name);
-                        out.pending.push(StructSampler {
-                            unit: i,
-                            at: r.start,
-                            global: global.clone(),
-                            ty_name: m.ty_name.clone(),
+            move_to_globals(u, i, &uniforms, &samplers, &mut out);
+        }
+    }
+    out
+}
+
+/// The unit's struct declarations with a (non-array) sampler member: name, statement, members.
+fn structs_with_samplers(u: &Unit) -> Vec<(String, Range<usize>, Vec<scan::Member>)> {
+    u.scan
+        .decls
+        .iter()
+        .filter_map(|d| match d {
+            Decl::Struct {
+                name,
+                stmt,
+                members,
+            } if members
+                .iter()
+                .any(|m| m.array.is_empty() && split_sampler(&m.ty_name).is_some()) =>
+            {
+                Some((name.clone(), stmt.clone(), members.clone()))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// The unit's uniform declarations of struct type `sname` whose type has no array suffix:
+/// statement and declarators.
+fn uniforms_of_type(u: &Unit, sname: &str) -> Vec<(Range<usize>, Vec<scan::Declarator>)> {
+    let text = u.text;
+    u.scan
+        .decls
+        .iter()
+        .filter_map(|d| match d {
+            Decl::Var {
+                storage: Storage::Uniform,
+                stmt,
+                ty_name,
+                declarators,
+                ty,
+                ..
+            } if *ty_name == sname && !text[ty.clone()].contains('[') => {
+                Some((stmt.clone(), declarators.clone()))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// Whether every use of the struct's name (outside its own declaration) is the type of one of
+/// `uniforms`, none of them an array, and there is at least one.
+fn used_only_as_uniforms(
+    u: &Unit,
+    sname: &str,
+    stmt: &Range<usize>,
+    uniforms: &[(Range<usize>, Vec<scan::Declarator>)],
+) -> bool {
+    use scan::TokKind::Ident;
+    let text = u.text;
+    // Every use of the struct's name must be a non-array uniform's type.
+    let other_use = u.toks.iter().any(|t| {
+        t.kind == Ident
+            && text[t.range.clone()] == *sname
+            && !(stmt.start <= t.range.start && t.range.end <= stmt.end)
+            && !uniforms
+                .iter()
+                .any(|(r, _)| r.start <= t.range.start && t.range.end <= r.end)
+    });
+    let arrays = uniforms
+        .iter()
+        .any(|(_, dds)| dds.iter().any(|dd| !dd.array.is_empty()));
+    !(other_use || arrays || uniforms.is_empty())
+}
+
+/// Each sampler member's statement: from after the previous `;` or `{` to its `;`.
+fn member_statements(toks: &[scan::Token], samplers: &[&scan::Member]) -> Vec<Range<usize>> {
+    use scan::TokKind::Punct;
+    let mut cut: Vec<Range<usize>> = Vec::new();
+    for m in samplers {
+        let Some(k) = toks
+            .iter()
+            .position(|t| t.range.start == m.name_range.start)
+        else {
+            continue;
+        };
+        let start = (0..k)
+            .rev()
+            .find(|&j| matches!(toks[j].kind, Punct(b';' | b'{')))
+            .map_or(toks[k].range.start, |j| toks[j + 1].range.start);
+        let end = (k..toks.len())
+            .find(|&j| toks[j].kind == Punct(b';'))
+            .map_or(toks[k].range.end, |j| toks[j].range.end);
+        if !cut.contains(&(start..end)) {
+            cut.push(start..end);
+        }
+    }
+    cut
+}
+
+/// A struct of sampler members only: dropped with its uniforms, from the text and the scan.
+fn remove_struct(
+    u: &mut Unit,
+    sname: &str,
+    stmt: &Range<usize>,
+    uniforms: &[(Range<usize>, Vec<scan::Declarator>)],
+) {
+    u.edits.push(Edit {
+        range: stmt.clone(),
+        anchor: stmt.start,
+        pieces: vec![],
+    });
+    for (r, _) in uniforms {
+        u.edits.push(Edit {
+            range: r.clone(),
+            anchor: r.start,
+            pieces: vec![],
+        });
+    }
+    u.scan.decls.retain(|d| {
+        !matches!(d, Decl::Var { storage: Storage::Uniform, ty_name, .. } if *ty_name == sname)
+            && !matches!(d, Decl::Struct { name, .. } if *name == sname)
+    });
+}
+
+/// The sampler members' statements (`cut`) dropped from the struct's declaration, and the
+/// members from the scan.
+fn remove_members(u: &mut Unit, sname: &str, cut: &[Range<usize>]) {
+    for r in cut {
+        u.edits.push(Edit {
+            range: r.clone(),
+            anchor: r.start,
+            pieces: vec![],
+        });
+    }
+    for d in &mut u.scan.decls {
+        if let Decl::Struct { name, members, .. } = d {
+            if *name == sname {
+                members.retain(|m| !(m.array.is_empty() && split_sampler(&m.ty_name).is_some()));
+            }
+        }
+    }
+}
+
+/// Per uniform of the struct and sampler member, the global it becomes (`material_diffuse`,
+/// declared by [`rewrite_samplers`] before the uniform of unit `i`), its GL name, and each read
+/// `material.diffuse` (not `y.material.diffuse`) written `sampler2D(material_diffuse,
+/// material_diffuse_sampler)`.
+fn move_to_globals(
+    u: &mut Unit,
+    i: usize,
+    uniforms: &[(Range<usize>, Vec<scan::Declarator>)],
+    samplers: &[&scan::Member],
+    out: &mut StructSamplers,
+) {
+    use scan::TokKind::{Ident, Punct};
+    let toks = &u.toks;
+    let text = u.text;
+    let word = |k: usize| {
+        toks.get(k)
+            .filter(|t| t.kind == Ident)
+            .map(|t| &text[t.range.clone()])
+    };
+    for (r, dds) in uniforms {
+        for dd in dds {
+            for m in samplers {
+                let global = format!("{}_{}", dd.name, m.name);
+                out.pending.push(StructSampler {
+                    unit: i,
+                    at: r.start,
+                    global: global.clone(),
+                    ty_name: m.ty_name.clone(),
+                });
+                out.names
+                    .push((global.clone(), format!("{}.{}", dd.name, m.name)));
+                // Reads: `x.m` (not `y.x.m`).
+                for k in 0..toks.len().saturating_sub(2) {
+                    let hit = word(k) == Some(dd.name.as_str())
+                        && toks[k + 1].kind == Punct(b'.')
+                        && word(k + 2) == Some(m.name.as_str())
+                        && !(k > 0 && toks[k - 1].kind == Punct(b'.'));
+                    let inside = uniforms
+                        .iter()
+                        .any(|(r, _)| r.start <= toks[k].range.start && toks[k].range.end <= r.end);
+                    if hit && !inside {
+                        let at = toks[k].range.start..toks[k + 2].range.end;
+                        u.edits.push(Edit {
+                            range: at.clone(),
+                            anchor: at.start,
+                            pieces: vec![
+                                Piece::Synth(format!("{}(", m.ty_name)),
+                                Piece::SynthAt(global.clone(), u.file, at.start),
+                                Piece::Synth(format!(", {global}_sampler)")),
+                            ],
                         });
-                        out.names
-                            .push((global.clone(), format!("{}.{}", dd.name, m.name)));
-                        // Reads: `x.m` (not `y.x.m`).
-                        for k in 0..toks.len().saturating_sub(2) {
-                            let hit = word(k) == Some(dd.name.as_str())
-                                && toks[k + 1].kind == Punct(b'.')
-                                && word(k + 2) == Some(m.name.as_str())
-                                && !(k > 0 && toks[k - 1].kind == Punct(b'.'));
-                            let inside = uniforms.iter().any(|(r, _)| {
-                                r.start <= toks[k].range.start && toks[k].range.end <= r.end
-                            });
-                            if hit && !inside {
-                                let at = toks[k].range.start..toks[k + 2].range.end;
-                                u.edits.push(Edit {
-                                    range: at.clone(),
-                                    anchor: at.start,
-                                    pieces: vec![
-                                        Piece::Synth(format!("{}(", m.ty_name)),
-                                        Piece::SynthAt(global.clone(), u.file, at.start),
-                                        Piece::Synth(format!(", {global}_sampler)")),
-                                    ],
-                                });
-                            }
-                        }
                     }
                 }
             }
         }
     }
-    out
 }

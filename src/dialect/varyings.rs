@@ -121,214 +121,313 @@ fn members_locations(members: &[scan::Member], shapes: &Shapes, depth: u32) -> u
         .fold(0u32, u32::saturating_add)
 }
 
+/// The locations a unit's inputs and outputs are handed out from: one [`Allocator`] per
+/// storage, each skipping the locations written explicitly.
+struct Allocators {
+    inputs: Allocator,
+    outputs: Allocator,
+}
+
+impl Allocators {
+    /// The allocators of a unit, with the explicit locations of its variables and blocks taken.
+    fn of(u: &Unit, shapes: &Shapes) -> Self {
+        Allocators {
+            inputs: Allocator::new(explicit_locations(u, shapes, Storage::In)),
+            outputs: Allocator::new(explicit_locations(u, shapes, Storage::Out)),
+        }
+    }
+
+    fn take(&mut self, storage: Storage, count: u32) -> u32 {
+        match storage {
+            Storage::In => self.inputs.take(count),
+            _ => self.outputs.take(count),
+        }
+    }
+}
+
+/// The locations the unit's variables and blocks of storage `s` take explicitly
+/// (`layout(location = N)`), each with the count its type takes.
+fn explicit_locations(u: &Unit, shapes: &Shapes, s: Storage) -> Vec<Range<u32>> {
+    u.scan
+        .decls
+        .iter()
+        .filter_map(|d| match d {
+            Decl::Var {
+                storage,
+                stmt,
+                ty,
+                ty_name,
+                declarators,
+                ..
+            } if *storage == s => location_value(u.text, stmt).map(|l| {
+                let arrays = format!(
+                    "{}{}",
+                    type_array(u.text, ty, ty_name),
+                    declarators[0].array
+                );
+                l..l + type_locations(ty_name, &arrays, shapes, 0)
+            }),
+            Decl::Block {
+                storage,
+                stmt,
+                name,
+                name_range,
+                members,
+                instance_array,
+                ..
+            } if *storage == s && name != "gl_PerVertex" => {
+                location_value(u.text, &(stmt.start..name_range.start)).map(|l| {
+                    let n = members_locations(members, shapes, 0).saturating_mul(location_count(
+                        "",
+                        instance_array,
+                        &shapes.consts,
+                    ));
+                    l..l + n
+                })
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// What the vertex stage's outputs leave for the fragment stage to link by name.
+#[derive(Default)]
+struct VertexOutputs {
+    /// Locations of vertex outputs by name.
+    vars: HashMap<String, u32>,
+    /// Locations of vertex output blocks (`out VS_OUT { ... } vs_out;`) by block name, as GL
+    /// links them.
+    blocks: HashMap<String, u32>,
+    /// One past the last location a vertex output takes.
+    end: u32,
+}
+
+/// Writes the locations of the program's GL inputs and outputs and records them as
+/// [`VaryingDecl`]s (see the module doc).
 pub(super) fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrite) {
     // Locations of vertex outputs by name, so fragment inputs can follow them; interface blocks
     // (`out VS_OUT { ... } vs_out;`) link by block name, as GL links them.
-    let mut vs_out: HashMap<String, u32> = HashMap::new();
-    let mut vs_blocks: HashMap<String, u32> = HashMap::new();
-    let mut max_vs_out = 0u32;
+    let mut vs = VertexOutputs::default();
     for &i in gl {
         let u = &mut units[i];
         let shapes = Shapes {
             structs: struct_members(&u.scan),
             consts: consts::Constants::of(u.text),
         };
-        let mut per_storage: Vec<(Storage, Allocator)> = Vec::new();
-        for s in [Storage::In, Storage::Out] {
-            let explicit = u
-                .scan
-                .decls
-                .iter()
-                .filter_map(|d| match d {
-                    Decl::Var {
-                        storage,
-                        stmt,
-                        ty,
-                        ty_name,
-                        declarators,
-                        ..
-                    } if *storage == s => location_value(u.text, stmt).map(|l| {
-                        let arrays = format!(
-                            "{}{}",
-                            type_array(u.text, ty, ty_name),
-                            declarators[0].array
-                        );
-                        l..l + type_locations(ty_name, &arrays, &shapes, 0)
-                    }),
-                    Decl::Block {
-                        storage,
-                        stmt,
-                        name,
-                        name_range,
-                        members,
-                        instance_array,
-                        ..
-                    } if *storage == s && name != "gl_PerVertex" => {
-                        location_value(u.text, &(stmt.start..name_range.start)).map(|l| {
-                            let n = members_locations(members, &shapes, 0)
-                                .saturating_mul(location_count("", instance_array, &shapes.consts));
-                            l..l + n
-                        })
-                    }
-                    _ => None,
-                })
-                .collect();
-            per_storage.push((s, Allocator::new(explicit)));
-        }
+        let mut alloc = Allocators::of(u, &shapes);
         // Fragment inputs must not take a location a vertex output already has unless they match it.
         if u.stage == Stage::Fragment {
-            if let Some((_, a)) = per_storage.iter_mut().find(|(s, _)| *s == Storage::In) {
-                a.next = max_vs_out;
-            }
+            alloc.inputs.next = vs.end;
         }
-        let mut alloc = |storage: Storage, count: u32| {
-            per_storage
-                .iter_mut()
-                .find(|(s, _)| *s == storage)
-                .expect("both storages present")
-                .1
-                .take(count)
-        };
         let mut edits = Vec::new();
         for d in &u.scan.decls {
-            if let Decl::Block {
-                storage: storage @ (Storage::In | Storage::Out),
-                stmt,
-                name,
-                name_range,
-                members,
-                instance,
-                instance_array,
-                ..
-            } = d
-            {
-                if name == "gl_PerVertex" {
-                    continue;
-                }
-                let per_instance = members_locations(members, &shapes, 0);
-                let count =
-                    per_instance.saturating_mul(location_count("", instance_array, &shapes.consts));
-                let linked = u.stage == Stage::Fragment && *storage == Storage::In;
-                let (loc, explicit) = match location_value(u.text, &(stmt.start..name_range.start))
-                {
-                    Some(l) => (l, true),
-                    None => {
-                        let l = match vs_blocks.get(name) {
-                            Some(&l) if linked => l,
-                            _ => alloc(*storage, count.max(1)),
-                        };
-                        (l, false)
+            match d {
+                Decl::Block {
+                    storage: Storage::In | Storage::Out,
+                    name,
+                    ..
+                } => {
+                    if name == "gl_PerVertex" {
+                        continue;
                     }
-                };
-                edits.extend(interface_block_edit(
-                    u.file,
-                    u.text,
-                    d,
-                    (!explicit).then_some(loc),
-                ));
-                if u.stage == Stage::Vertex && *storage == Storage::Out {
-                    vs_blocks.insert(name.clone(), loc);
-                    max_vs_out = max_vs_out.max(loc + count);
+                    edits.extend(block_locations(u, d, &shapes, &mut alloc, &mut vs, rw));
                 }
-                let prefix = instance
-                    .as_ref()
-                    .map(|i| format!("{i}."))
-                    .unwrap_or_default();
-                let mut at = loc;
-                for m in members {
-                    rw.varyings.push(VaryingDecl {
-                        stage: u.stage,
-                        storage: *storage,
-                        name: format!("{prefix}{}", m.name),
-                        ty: format!("{}{}", m.ty_name, m.array),
-                        location: at,
-                        explicit,
-                        span: Span::new(u.file, m.name_range.clone()),
-                    });
-                    at += type_locations(&m.ty_name, &m.array, &shapes, 0);
-                }
-                continue;
-            }
-            let Decl::Var {
-                storage: storage @ (Storage::In | Storage::Out),
-                stmt,
-                head,
-                ty,
-                ty_name,
-                declarators,
-                legacy,
-                ..
-            } = d
-            else {
-                continue;
-            };
-            let ty_array = type_array(u.text, ty, ty_name);
-            let count_of = |dd: &scan::Declarator| {
-                type_locations(ty_name, &format!("{ty_array}{}", dd.array), &shapes, 0)
-            };
-            if let Some(l) = location_value(u.text, stmt) {
-                if let Some(w) = legacy {
-                    edits.push(Edit {
-                        range: w.clone(),
-                        anchor: w.start,
-                        pieces: head_pieces(u.file, w, legacy, *storage),
-                    });
-                }
-                let mut loc = l;
-                for dd in declarators {
-                    rw.varyings.push(VaryingDecl {
-                        stage: u.stage,
-                        storage: *storage,
-                        name: dd.name.clone(),
-                        ty: format!("{}{}", &u.text[ty.clone()], dd.array),
-                        location: loc,
-                        explicit: true,
-                        span: Span::new(u.file, dd.name_range.clone()),
-                    });
-                    let count = count_of(dd);
-                    if u.stage == Stage::Vertex && *storage == Storage::Out {
-                        vs_out.insert(dd.name.clone(), loc);
-                        max_vs_out = max_vs_out.max(loc + count);
+                Decl::Var {
+                    storage: Storage::In | Storage::Out,
+                    stmt,
+                    ..
+                } => match location_value(u.text, stmt) {
+                    Some(l) => {
+                        edits.extend(explicit_var_locations(u, d, l, &shapes, &mut vs, rw));
                     }
-                    loc += count;
-                }
-                continue;
+                    None => edits.extend(var_locations(u, d, &shapes, &mut alloc, &mut vs, rw)),
+                },
+                _ => {}
             }
-            let mut pieces = Vec::new();
-            for dd in declarators {
-                let count = count_of(dd);
-                let linked = u.stage == Stage::Fragment && *storage == Storage::In;
-                let loc = match vs_out.get(&dd.name) {
-                    Some(&l) if linked => l,
-                    _ => alloc(*storage, count),
-                };
-                if u.stage == Stage::Vertex && *storage == Storage::Out {
-                    vs_out.insert(dd.name.clone(), loc);
-                    max_vs_out = max_vs_out.max(loc + count);
-                }
-                rw.varyings.push(VaryingDecl {
-                    stage: u.stage,
-                    storage: *storage,
-                    name: dd.name.clone(),
-                    ty: format!("{}{}", &u.text[ty.clone()], dd.array),
-                    location: loc,
-                    explicit: false,
-                    span: Span::new(u.file, dd.name_range.clone()),
-                });
-                pieces.push(Piece::Synth(format!("layout(location = {loc}) ")));
-                pieces.extend(head_pieces(u.file, head, legacy, *storage));
-                pieces.push(Piece::Synth(" ".into()));
-                pieces.push(Piece::Copy(u.file, dd.range.clone()));
-                pieces.push(Piece::Synth(";".into()));
-            }
-            edits.push(Edit {
-                range: stmt.clone(),
-                anchor: stmt.start,
-                pieces,
-            });
         }
         u.edits.extend(edits);
     }
+}
+
+/// An interface block's location: written, the vertex output block's of the same name for a
+/// fragment input, or the next free; its edit ([`interface_block_edit`]) and a [`VaryingDecl`]
+/// per member at consecutive locations.
+fn block_locations(
+    u: &Unit,
+    d: &Decl,
+    shapes: &Shapes,
+    alloc: &mut Allocators,
+    vs: &mut VertexOutputs,
+    rw: &mut Rewrite,
+) -> Option<Edit> {
+    let Decl::Block {
+        storage,
+        stmt,
+        name,
+        name_range,
+        members,
+        instance,
+        instance_array,
+        ..
+    } = d
+    else {
+        return None;
+    };
+    let per_instance = members_locations(members, shapes, 0);
+    let count = per_instance.saturating_mul(location_count("", instance_array, &shapes.consts));
+    let linked = u.stage == Stage::Fragment && *storage == Storage::In;
+    let (loc, explicit) = match location_value(u.text, &(stmt.start..name_range.start)) {
+        Some(l) => (l, true),
+        None => {
+            let l = match vs.blocks.get(name) {
+                Some(&l) if linked => l,
+                _ => alloc.take(*storage, count.max(1)),
+            };
+            (l, false)
+        }
+    };
+    let edit = interface_block_edit(u.file, u.text, d, (!explicit).then_some(loc));
+    if u.stage == Stage::Vertex && *storage == Storage::Out {
+        vs.blocks.insert(name.clone(), loc);
+        vs.end = vs.end.max(loc + count);
+    }
+    let prefix = instance
+        .as_ref()
+        .map(|i| format!("{i}."))
+        .unwrap_or_default();
+    let mut at = loc;
+    for m in members {
+        rw.varyings.push(VaryingDecl {
+            stage: u.stage,
+            storage: *storage,
+            name: format!("{prefix}{}", m.name),
+            ty: format!("{}{}", m.ty_name, m.array),
+            location: at,
+            explicit,
+            span: Span::new(u.file, m.name_range.clone()),
+        });
+        at += type_locations(&m.ty_name, &m.array, shapes, 0);
+    }
+    edit
+}
+
+/// The locations a variable's declarator takes, by its type and both array suffixes.
+fn declarator_locations(
+    u: &Unit,
+    ty: &Range<usize>,
+    ty_name: &str,
+    dd: &scan::Declarator,
+    shapes: &Shapes,
+) -> u32 {
+    let ty_array = type_array(u.text, ty, ty_name);
+    type_locations(ty_name, &format!("{ty_array}{}", dd.array), shapes, 0)
+}
+
+/// A variable with its location written (`l`, its declarators at consecutive locations from
+/// there): recorded as [`VaryingDecl`]s; its edit, if any, writes a legacy storage word as
+/// `in`/`out`.
+fn explicit_var_locations(
+    u: &Unit,
+    d: &Decl,
+    l: u32,
+    shapes: &Shapes,
+    vs: &mut VertexOutputs,
+    rw: &mut Rewrite,
+) -> Option<Edit> {
+    let Decl::Var {
+        storage,
+        ty,
+        ty_name,
+        declarators,
+        legacy,
+        ..
+    } = d
+    else {
+        return None;
+    };
+    let edit = legacy.as_ref().map(|w| Edit {
+        range: w.clone(),
+        anchor: w.start,
+        pieces: head_pieces(u.file, w, legacy, *storage),
+    });
+    let mut loc = l;
+    for dd in declarators {
+        rw.varyings.push(VaryingDecl {
+            stage: u.stage,
+            storage: *storage,
+            name: dd.name.clone(),
+            ty: format!("{}{}", &u.text[ty.clone()], dd.array),
+            location: loc,
+            explicit: true,
+            span: Span::new(u.file, dd.name_range.clone()),
+        });
+        let count = declarator_locations(u, ty, ty_name, dd, shapes);
+        if u.stage == Stage::Vertex && *storage == Storage::Out {
+            vs.vars.insert(dd.name.clone(), loc);
+            vs.end = vs.end.max(loc + count);
+        }
+        loc += count;
+    }
+    edit
+}
+
+/// A variable without a location: each declarator gets the vertex output's of the same name (a
+/// fragment input) or the next free, and is declared alone with it (`layout(location = N) in
+/// vec3 a; layout(location = N + 1) in vec3 b;`), recorded as a [`VaryingDecl`]. Returns the
+/// edit replacing the declaration (`None` for a declaration that is no variable).
+fn var_locations(
+    u: &Unit,
+    d: &Decl,
+    shapes: &Shapes,
+    alloc: &mut Allocators,
+    vs: &mut VertexOutputs,
+    rw: &mut Rewrite,
+) -> Option<Edit> {
+    let Decl::Var {
+        storage,
+        stmt,
+        head,
+        ty,
+        ty_name,
+        declarators,
+        legacy,
+        ..
+    } = d
+    else {
+        return None;
+    };
+    let mut pieces = Vec::new();
+    for dd in declarators {
+        let count = declarator_locations(u, ty, ty_name, dd, shapes);
+        let linked = u.stage == Stage::Fragment && *storage == Storage::In;
+        let loc = match vs.vars.get(&dd.name) {
+            Some(&l) if linked => l,
+            _ => alloc.take(*storage, count),
+        };
+        if u.stage == Stage::Vertex && *storage == Storage::Out {
+            vs.vars.insert(dd.name.clone(), loc);
+            vs.end = vs.end.max(loc + count);
+        }
+        rw.varyings.push(VaryingDecl {
+            stage: u.stage,
+            storage: *storage,
+            name: dd.name.clone(),
+            ty: format!("{}{}", &u.text[ty.clone()], dd.array),
+            location: loc,
+            explicit: false,
+            span: Span::new(u.file, dd.name_range.clone()),
+        });
+        pieces.push(Piece::Synth(format!("layout(location = {loc}) ")));
+        pieces.extend(head_pieces(u.file, head, legacy, *storage));
+        pieces.push(Piece::Synth(" ".into()));
+        pieces.push(Piece::Copy(u.file, dd.range.clone()));
+        pieces.push(Piece::Synth(";".into()));
+    }
+    Some(Edit {
+        range: stmt.clone(),
+        anchor: stmt.start,
+        pieces,
+    })
 }
 
 /// The edit of an `in`/`out` interface block: its location written when `location` is given, and a
