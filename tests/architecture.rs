@@ -340,7 +340,6 @@ fn no_import_cycle() {
 /// The functions over the limit when the check came in, to be split (`file`, `fn`): a function
 /// not listed here fails the test when it grows over the limit.
 const KNOWN_LONG: &[(&str, &str)] = &[
-    ("src/front/mod.rs", "explain_glsl"),
     ("src/grade/batch.rs", "setup"),
     ("src/layout/bindings.rs", "unbound"),
     ("src/layout/compare.rs", "field"),

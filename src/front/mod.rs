@@ -269,81 +269,141 @@ fn validate_unit(
 
 /// Adds what a student needs to the common parse errors: a missing `;` is reported where it is
 /// missing (the end of the previous line), not at the next token; a call to a function defined
-/// further down says that GLSL reads top to bottom.
+/// further down says that GLSL reads top to bottom. Each step below explains one kind of error;
+/// the first that recognizes it gives the diagnostic, in the order they are tried here.
 fn explain_glsl(
     db: &SourceDb,
     d: Diagnostic,
     kind: &naga::front::glsl::ErrorKind,
     sp: Span,
 ) -> Diagnostic {
-    use naga::front::glsl::{ErrorKind as K, ExpectedToken, TokenValue};
     let text = db.text(sp.file);
-    if let K::InvalidToken(found, expected) = kind {
-        let wants_semicolon = expected.iter().any(|t| {
-            matches!(
-                t,
-                ExpectedToken::Token(naga::front::glsl::TokenValue::Semicolon)
-            )
-        });
-        let before = &text[..sp.range.start.min(text.len())];
-        let prev = before.trim_end();
-        if wants_semicolon && before[prev.len()..].contains('\n') && !prev.is_empty() {
-            let at = prev.len();
-            return Diagnostic::error("syntax", "expected `;` at the end of the line")
+    let token = text.get(sp.range.clone()).unwrap_or("").trim();
+    let rewritten = missing_semicolon(text, kind, &sp)
+        .or_else(|| qualifier_in_block(text, token, kind, &sp))
+        .or_else(|| stray_closer(kind, &sp))
+        .or_else(|| sampler_parameter(kind, &sp))
+        .or_else(|| combined_sampler(token, kind, &sp))
+        .or_else(|| unknown_qualifier(token, kind, &sp));
+    match rewritten {
+        Some(explained) => explained,
+        None => annotate_naga_error(d, text, kind, sp),
+    }
+}
+
+/// A `;` naga wanted before a token that starts a new line: reported at the end of the line
+/// before, where the `;` is missing.
+fn missing_semicolon(
+    text: &str,
+    kind: &naga::front::glsl::ErrorKind,
+    sp: &Span,
+) -> Option<Diagnostic> {
+    use naga::front::glsl::{ErrorKind as K, ExpectedToken};
+    let K::InvalidToken(found, expected) = kind else {
+        return None;
+    };
+    let wants_semicolon = expected.iter().any(|t| {
+        matches!(
+            t,
+            ExpectedToken::Token(naga::front::glsl::TokenValue::Semicolon)
+        )
+    });
+    let before = &text[..sp.range.start.min(text.len())];
+    let prev = before.trim_end();
+    if wants_semicolon && before[prev.len()..].contains('\n') && !prev.is_empty() {
+        let at = prev.len();
+        return Some(
+            Diagnostic::error("syntax", "expected `;` at the end of the line")
                 .with_span(Span::new(sp.file, at..at), "`;` missing here")
                 .with_label(
-                    sp,
+                    sp.clone(),
                     format!("the next line starts with {}", words::token(found)),
-                );
-        }
+                ),
+        );
     }
-    let token = text.get(sp.range.clone()).unwrap_or("").trim();
-    if let K::InvalidToken(
+    None
+}
+
+/// An interpolation or sampling qualifier on a member of an interface block, which naga's GLSL
+/// reader does not take: says to declare the varying outside the block.
+fn qualifier_in_block(
+    text: &str,
+    token: &str,
+    kind: &naga::front::glsl::ErrorKind,
+    sp: &Span,
+) -> Option<Diagnostic> {
+    use naga::front::glsl::ErrorKind as K;
+    let K::InvalidToken(
         naga::front::glsl::TokenValue::Interpolation(_)
         | naga::front::glsl::TokenValue::Sampling(_),
         _,
     ) = kind
-    {
-        if let Some(block) = open_interface_block(&text[..sp.range.start.min(text.len())]) {
-            return Diagnostic::error(
-                "unsupported",
-                format!("`{token}` on a member of the block `{block}` is not supported"),
+    else {
+        return None;
+    };
+    let block = open_interface_block(&text[..sp.range.start.min(text.len())])?;
+    Some(Diagnostic::error(
+        "unsupported",
+        format!("`{token}` on a member of the block `{block}` is not supported"),
+    )
+    .with_span(sp.clone(), "naga's GLSL reader takes no interpolation qualifiers inside blocks")
+    .with_help(format!(
+        "declare this varying outside the block, as `{token} out ...;` in the vertex shader and `{token} in ...;` in the fragment shader"
+    )))
+}
+
+/// A `}` or `;` where naga wants another global declaration or the end of the file: an unmatched
+/// brace, or a stray semicolon (GLSL before 4.60 has no empty declarations).
+fn stray_closer(kind: &naga::front::glsl::ErrorKind, sp: &Span) -> Option<Diagnostic> {
+    use naga::front::glsl::{ErrorKind as K, ExpectedToken, TokenValue};
+    let K::InvalidToken(found @ (TokenValue::RightBrace | TokenValue::Semicolon), expected) = kind
+    else {
+        return None;
+    };
+    // naga wants another global declaration or the end of the file here.
+    if !expected.iter().any(|t| matches!(t, ExpectedToken::Eof)) {
+        return None;
+    }
+    Some(if *found == TokenValue::RightBrace {
+        Diagnostic::error("syntax", "unmatched `}`: no block is open here")
+            .with_span(sp.clone(), "this `}` closes nothing")
+            .with_help("remove it, or add the `{` it was meant to close above")
+    } else {
+        Diagnostic::error("syntax", "stray `;` outside any function or declaration")
+            .with_span(sp.clone(), "")
+            .with_note(
+                "GLSL before 4.60 has no empty declarations: a function's closing `}` takes no `;`",
             )
-            .with_span(sp, "naga's GLSL reader takes no interpolation qualifiers inside blocks")
-            .with_help(format!(
-                "declare this varying outside the block, as `{token} out ...;` in the vertex shader and `{token} in ...;` in the fragment shader"
-            ));
-        }
-    }
-    if let K::InvalidToken(found @ (TokenValue::RightBrace | TokenValue::Semicolon), expected) =
-        kind
-    {
-        // naga wants another global declaration or the end of the file here.
-        if expected.iter().any(|t| matches!(t, ExpectedToken::Eof)) {
-            return if *found == TokenValue::RightBrace {
-                Diagnostic::error("syntax", "unmatched `}`: no block is open here")
-                    .with_span(sp, "this `}` closes nothing")
-                    .with_help("remove it, or add the `{` it was meant to close above")
-            } else {
-                Diagnostic::error("syntax", "stray `;` outside any function or declaration")
-                    .with_span(sp, "")
-                    .with_note("GLSL before 4.60 has no empty declarations: a function's closing `}` takes no `;`")
-                    .with_help("remove the `;`")
-            };
-        }
-    }
-    if let K::InvalidToken(TokenValue::Identifier(t), _) = kind {
-        if dialect::split_sampler(t).is_some() {
-            // Loose sampler uniforms are split by the dialect; a parameter cannot be.
-            return Diagnostic::error(
-                "unsupported",
-                format!("a combined sampler (`{t}`) as a function parameter is not supported"),
-            )
-            .with_span(sp, "naga's GLSL reader has no combined sampler types")
-            .with_note("shadecheck splits loose sampler uniforms into a texture and a sampler for naga; a parameter would need both passed")
-            .with_help("sample in the caller and pass the colour, or read the sampler uniform directly inside the function");
-        }
-    }
+            .with_help("remove the `;`")
+    })
+}
+
+/// A combined sampler type read where naga wanted a token: a sampler parameter the dialect left
+/// as written (it splits loose sampler uniforms only).
+fn sampler_parameter(kind: &naga::front::glsl::ErrorKind, sp: &Span) -> Option<Diagnostic> {
+    use naga::front::glsl::{ErrorKind as K, TokenValue};
+    let K::InvalidToken(TokenValue::Identifier(t), _) = kind else {
+        return None;
+    };
+    dialect::split_sampler(t)?;
+    // Loose sampler uniforms are split by the dialect; a parameter cannot be.
+    Some(Diagnostic::error(
+        "unsupported",
+        format!("a combined sampler (`{t}`) as a function parameter is not supported"),
+    )
+    .with_span(sp.clone(), "naga's GLSL reader has no combined sampler types")
+    .with_note("shadecheck splits loose sampler uniforms into a texture and a sampler for naga; a parameter would need both passed")
+    .with_help("sample in the caller and pass the colour, or read the sampler uniform directly inside the function"))
+}
+
+/// A combined sampler naga met as an unknown qualifier or type (a struct member, a parameter, an
+/// unsplit declaration): says how Vulkan-style GLSL declares the texture and the sampler apart.
+fn combined_sampler(
+    token: &str,
+    kind: &naga::front::glsl::ErrorKind,
+    sp: &Span,
+) -> Option<Diagnostic> {
+    use naga::front::glsl::ErrorKind as K;
     let sampler = |t: &str| {
         t.strip_prefix(['i', 'u'])
             .unwrap_or(t)
@@ -351,43 +411,71 @@ fn explain_glsl(
             .is_some_and(|rest| !rest.is_empty() && rest != "Shadow")
     };
     let as_type = matches!(kind, K::UnknownType(t) if sampler(t));
-    if matches!(kind, K::NotImplemented("variable qualifier")) && sampler(token) || as_type {
-        let d = Diagnostic::error(
-            "unsupported",
-            format!("combined image samplers such as `{token}` are not supported"),
-        )
-        .with_span(sp, "naga's GLSL reader has no combined sampler types")
-        .with_note("shadecheck reads GLSL with naga, which keeps textures and samplers apart (gfx-rs/wgpu#4342)");
-        return if as_type {
-            d.with_help(format!(
-                "in Vulkan-style GLSL, declare the texture and the sampler as uniforms of their own, not as struct members or parameters: `uniform texture2D tex; uniform sampler smp;`, sampled with `texture(sampler2D(tex, smp), uv)` (likewise for `{token}`)"
-            ))
-        } else {
-            d.with_help(format!(
-                "in Vulkan-style GLSL, declare `uniform texture2D tex; uniform sampler smp;` and sample with `texture(sampler2D(tex, smp), uv)` (likewise for `{token}`)"
-            ))
-        };
+    if !(matches!(kind, K::NotImplemented("variable qualifier")) && sampler(token) || as_type) {
+        return None;
     }
+    let d = Diagnostic::error(
+        "unsupported",
+        format!("combined image samplers such as `{token}` are not supported"),
+    )
+    .with_span(sp.clone(), "naga's GLSL reader has no combined sampler types")
+    .with_note("shadecheck reads GLSL with naga, which keeps textures and samplers apart (gfx-rs/wgpu#4342)");
+    Some(if as_type {
+        d.with_help(format!(
+            "in Vulkan-style GLSL, declare the texture and the sampler as uniforms of their own, not as struct members or parameters: `uniform texture2D tex; uniform sampler smp;`, sampled with `texture(sampler2D(tex, smp), uv)` (likewise for `{token}`)"
+        ))
+    } else {
+        d.with_help(format!(
+            "in Vulkan-style GLSL, declare `uniform texture2D tex; uniform sampler smp;` and sample with `texture(sampler2D(tex, smp), uv)` (likewise for `{token}`)"
+        ))
+    })
+}
+
+/// A word naga's GLSL reader does not know as a type or qualifier, or a qualifier it does not
+/// accept where it is written.
+fn unknown_qualifier(
+    token: &str,
+    kind: &naga::front::glsl::ErrorKind,
+    sp: &Span,
+) -> Option<Diagnostic> {
+    use naga::front::glsl::ErrorKind as K;
     if let K::NotImplemented("variable qualifier") = kind {
-        return Diagnostic::error(
-            "unsupported",
-            format!("`{token}` is not a type or qualifier naga's GLSL reader knows"),
-        )
-        .with_span(sp, "")
-        .with_note("it may be valid GLSL that naga does not implement, or a misspelled type");
+        return Some(
+            Diagnostic::error(
+                "unsupported",
+                format!("`{token}` is not a type or qualifier naga's GLSL reader knows"),
+            )
+            .with_span(sp.clone(), "")
+            .with_note("it may be valid GLSL that naga does not implement, or a misspelled type"),
+        );
     }
     if let K::SemanticError(m) = kind {
         if m == "Unexpected qualifier" && !token.is_empty() {
-            return Diagnostic::error(
-                "unsupported",
-                format!("the qualifier `{token}` is not accepted here"),
-            )
-            .with_span(sp, "")
-            .with_note(
-                "it is misplaced, or valid GLSL that naga's GLSL reader does not implement",
+            return Some(
+                Diagnostic::error(
+                    "unsupported",
+                    format!("the qualifier `{token}` is not accepted here"),
+                )
+                .with_span(sp.clone(), "")
+                .with_note(
+                    "it is misplaced, or valid GLSL that naga's GLSL reader does not implement",
+                ),
             );
         }
     }
+    None
+}
+
+/// naga's own diagnostic `d`, kept and given a note or help where the error is one a student
+/// meets (a 2-row matrix in std140, a built-in naga lacks, an unknown function); otherwise as
+/// it is, at `sp`.
+fn annotate_naga_error(
+    d: Diagnostic,
+    text: &str,
+    kind: &naga::front::glsl::ErrorKind,
+    sp: Span,
+) -> Diagnostic {
+    use naga::front::glsl::ErrorKind as K;
     if let K::UnsupportedMatrixWithTwoRowsInStd140 { .. } = kind {
         return d
             .with_span(sp, "")
@@ -414,60 +502,65 @@ fn explain_glsl(
             .strip_prefix("Unknown function '")
             .and_then(|r| r.strip_suffix('\''))
         {
-            let before = &text[..sp.range.start.min(text.len())];
-            if let Some(proto) = unnamed_prototype(before, name) {
-                return Diagnostic::error(
-                    "unsupported",
-                    format!("the prototype of `{name}` is not seen: its parameters have no names"),
-                )
-                .with_span(sp, format!("`{name}` is declared above, but naga does not see it"))
-                .with_note(format!(
-                    "naga's GLSL reader skips a prototype whose parameters have no names: `{proto}`"
-                ))
-                    .with_help(format!(
-                        "name the parameters in the prototype of `{name}`, or move its definition above this call"
-                    ));
-            }
-            if inside_definition(before, name) {
-                return Diagnostic::error(
-                    "recursion",
-                    format!("`{name}` calls itself: GLSL does not allow recursion"),
-                )
-                .with_span(sp, "recursive call")
-                .with_note(
-                    "GLSL functions cannot call themselves, directly or through other functions",
-                );
-            }
-            let called = format!("{name}(");
-            if text[..sp.range.start.min(text.len())].contains(&called) {
-                // Declared above: the call's argument types match no overload.
-                return Diagnostic::error(
-                    "type",
-                    format!("no function `{name}` takes these argument types"),
-                )
-                .with_span(sp, "no matching overload")
-                .with_help(format!(
-                    "compare the argument types with the declaration of `{name}`"
-                ));
-            }
-            let defined_later = text[sp.range.end.min(text.len())..]
-                .match_indices(name)
-                .any(|(i, _)| {
-                    text[sp.range.end + i + name.len()..]
-                        .trim_start()
-                        .starts_with('(')
-                });
-            let d = d.with_span(sp, format!("`{name}` is not declared before this call"));
-            return if defined_later {
-                d.with_help(format!(
-                    "GLSL reads top to bottom: move `{name}` above its first use, or declare its prototype before `main`"
-                ))
-            } else {
-                d
-            };
+            return unknown_function(d, text, name, sp);
         }
     }
     d.with_span(sp, "")
+}
+
+/// A call naga found no function for: a prototype it skipped (unnamed parameters), a recursive
+/// call, an overload the arguments do not match, or a function defined only further down (GLSL
+/// reads top to bottom).
+fn unknown_function(d: Diagnostic, text: &str, name: &str, sp: Span) -> Diagnostic {
+    let before = &text[..sp.range.start.min(text.len())];
+    if let Some(proto) = unnamed_prototype(before, name) {
+        return Diagnostic::error(
+            "unsupported",
+            format!("the prototype of `{name}` is not seen: its parameters have no names"),
+        )
+        .with_span(sp, format!("`{name}` is declared above, but naga does not see it"))
+        .with_note(format!(
+            "naga's GLSL reader skips a prototype whose parameters have no names: `{proto}`"
+        ))
+        .with_help(format!(
+            "name the parameters in the prototype of `{name}`, or move its definition above this call"
+        ));
+    }
+    if inside_definition(before, name) {
+        return Diagnostic::error(
+            "recursion",
+            format!("`{name}` calls itself: GLSL does not allow recursion"),
+        )
+        .with_span(sp, "recursive call")
+        .with_note("GLSL functions cannot call themselves, directly or through other functions");
+    }
+    let called = format!("{name}(");
+    if text[..sp.range.start.min(text.len())].contains(&called) {
+        // Declared above: the call's argument types match no overload.
+        return Diagnostic::error(
+            "type",
+            format!("no function `{name}` takes these argument types"),
+        )
+        .with_span(sp, "no matching overload")
+        .with_help(format!(
+            "compare the argument types with the declaration of `{name}`"
+        ));
+    }
+    let defined_later = text[sp.range.end.min(text.len())..]
+        .match_indices(name)
+        .any(|(i, _)| {
+            text[sp.range.end + i + name.len()..]
+                .trim_start()
+                .starts_with('(')
+        });
+    let d = d.with_span(sp, format!("`{name}` is not declared before this call"));
+    if defined_later {
+        d.with_help(format!(
+            "GLSL reads top to bottom: move `{name}` above its first use, or declare its prototype before `main`"
+        ))
+    } else {
+        d
+    }
 }
 
 /// The name of the `in`/`out` interface block that `text` ends inside of, if it does.
