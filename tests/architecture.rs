@@ -349,7 +349,6 @@ const KNOWN_LONG: &[(&str, &str)] = &[
     ("src/lint/analysis/interp.rs", "eval"),
     ("src/lint/analysis/interp.rs", "exec_block"),
     ("src/lint/analysis/interp/ops.rs", "math"),
-    ("src/reflect/mod.rs", "reflect"),
     ("src/render/bind.rs", "bind_roles"),
     ("src/render/gpu.rs", "prepare"),
     ("src/roles/mod.rs", "infer"),

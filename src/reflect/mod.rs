@@ -141,135 +141,154 @@ fn unit_stages(unit: &crate::front::Unit) -> Vec<Stage> {
 
 /// Reflects a validated program.
 pub fn reflect(program: &Program) -> Reflection {
+    let uniforms = reflect_uniforms(program);
+    let (vertex_inputs, varyings, fragment_outputs) = reflect_io(program);
+    let samplers = gl_samplers(program);
+    Reflection {
+        program: program.name.clone(),
+        uniforms,
+        samplers,
+        vertex_inputs,
+        varyings,
+        fragment_outputs,
+    }
+}
+
+/// Every uniform of the program's units, one entry per group, binding and name (with the stages
+/// of every unit that declares it), by group, binding and offset.
+fn reflect_uniforms(program: &Program) -> Vec<Uniform> {
     let mut uniforms: Vec<Uniform> = Vec::new();
     for unit in &program.units {
-        let glsl = unit.language == Language::Glsl;
-        let stages = unit_stages(unit);
-        let mut layouter = naga::proc::Layouter::default();
-        let _ = layouter.update(unit.module.to_ctx());
-        for (_, g) in unit.module.global_variables.iter() {
-            let Some(binding) = &g.binding else { continue };
-            let (rule, is_block) = match g.space {
-                naga::AddressSpace::Uniform if !glsl => (Rule::Wgsl, true),
-                naga::AddressSpace::Storage { .. } if !glsl => (Rule::Wgsl, true),
-                naga::AddressSpace::Uniform => (Rule::Std140, true),
-                naga::AddressSpace::Storage { .. } => (Rule::Std430, true),
-                naga::AddressSpace::Handle => (Rule::Opaque, false),
-                _ => continue,
+        unit_uniforms(program, unit, &mut uniforms);
+    }
+    uniforms.sort_by_key(|u| (u.group, u.binding, u.offset));
+    uniforms
+}
+
+/// The layout rule of a bound global in this address space, and whether it is a block (its
+/// members are the uniforms); `None` for a space that holds no uniforms.
+fn layout_rule(space: naga::AddressSpace, glsl: bool) -> Option<(Rule, bool)> {
+    Some(match space {
+        naga::AddressSpace::Uniform if !glsl => (Rule::Wgsl, true),
+        naga::AddressSpace::Storage { .. } if !glsl => (Rule::Wgsl, true),
+        naga::AddressSpace::Uniform => (Rule::Std140, true),
+        naga::AddressSpace::Storage { .. } => (Rule::Std430, true),
+        naga::AddressSpace::Handle => (Rule::Opaque, false),
+        _ => return None,
+    })
+}
+
+/// Adds the uniforms of one unit's bound globals to `uniforms`: the members of a block (the
+/// dialect's padding left out) or the global itself, laid out by its rule.
+fn unit_uniforms(program: &Program, unit: &crate::front::Unit, uniforms: &mut Vec<Uniform>) {
+    let glsl = unit.language == Language::Glsl;
+    let stages = unit_stages(unit);
+    let mut layouter = naga::proc::Layouter::default();
+    let _ = layouter.update(unit.module.to_ctx());
+    for (_, g) in unit.module.global_variables.iter() {
+        let Some(binding) = &g.binding else { continue };
+        let Some((rule, is_block)) = layout_rule(g.space, glsl) else {
+            continue;
+        };
+        let align_of = |ty| match rule {
+            Rule::Std140 => std_align(&unit.module, ty, true),
+            Rule::Std430 => std_align(&unit.module, ty, false),
+            Rule::Wgsl => layouter[ty].alignment * 1u32,
+            Rule::Opaque => 0,
+        };
+        let gty = &unit.module.types[g.ty];
+        let mut add = |name: String, block: Option<String>, ty, offset| {
+            let size = if rule == Rule::Opaque {
+                0
+            } else {
+                unit.module.types[ty].inner.size(unit.module.to_ctx())
             };
-            let align_of = |ty| match rule {
-                Rule::Std140 => std_align(&unit.module, ty, true),
-                Rule::Std430 => std_align(&unit.module, ty, false),
-                Rule::Wgsl => layouter[ty].alignment * 1u32,
-                Rule::Opaque => 0,
+            let entry = Uniform {
+                name,
+                ty: type_name(&unit.module, ty, glsl),
+                block,
+                group: binding.group,
+                binding: binding.binding,
+                offset,
+                size,
+                align: align_of(ty),
+                rule,
+                stages: stages.clone(),
             };
-            let gty = &unit.module.types[g.ty];
-            let mut add = |name: String, block: Option<String>, ty, offset| {
-                let size = if rule == Rule::Opaque {
-                    0
+            merge_uniform(uniforms, entry);
+        };
+        match (&gty.inner, is_block) {
+            (naga::TypeInner::Struct { members, .. }, true)
+                if glsl || g.space == naga::AddressSpace::Uniform =>
+            {
+                let block_name = gty.name.clone().filter(|n| n != DEFAULT_BLOCK);
+                let block_name = if glsl {
+                    block_name
                 } else {
-                    unit.module.types[ty].inner.size(unit.module.to_ctx())
+                    g.name.clone().or(block_name)
                 };
-                let entry = Uniform {
-                    name,
-                    ty: type_name(&unit.module, ty, glsl),
-                    block,
-                    group: binding.group,
-                    binding: binding.binding,
-                    offset,
-                    size,
-                    align: align_of(ty),
-                    rule,
-                    stages: stages.clone(),
-                };
-                if let Some(u) = uniforms.iter_mut().find(|u| {
-                    u.group == entry.group && u.binding == entry.binding && u.name == entry.name
-                }) {
-                    for s in entry.stages {
-                        if !u.stages.contains(&s) {
-                            u.stages.push(s);
-                        }
-                    }
-                } else {
-                    uniforms.push(entry);
-                }
-            };
-            match (&gty.inner, is_block) {
-                (naga::TypeInner::Struct { members, .. }, true)
-                    if glsl || g.space == naga::AddressSpace::Uniform =>
+                for m in members
+                    .iter()
+                    .filter(|m| !m.name.as_deref().is_some_and(crate::dialect::is_padding))
                 {
-                    let block_name = gty.name.clone().filter(|n| n != DEFAULT_BLOCK);
-                    let block_name = if glsl {
-                        block_name
-                    } else {
-                        g.name.clone().or(block_name)
-                    };
-                    for m in members
-                        .iter()
-                        .filter(|m| !m.name.as_deref().is_some_and(crate::dialect::is_padding))
-                    {
-                        add(
-                            m.name.clone().unwrap_or_default(),
-                            block_name.clone(),
-                            m.ty,
-                            m.offset,
-                        );
-                    }
-                    // Default-block members exist in every stage's copy of the block; report the
-                    // stages that declare them.
-                    if gty.name.as_deref() == Some(DEFAULT_BLOCK) {
-                        if let Some(block) = &program.default_block {
-                            for u in uniforms
-                                .iter_mut()
-                                .filter(|u| u.block.is_none() && u.rule != Rule::Opaque)
-                            {
-                                if let Some(m) = block.members.iter().find(|m| m.name == u.name) {
-                                    u.stages = m.stages.clone();
-                                }
-                            }
-                        }
-                    }
+                    add(
+                        m.name.clone().unwrap_or_default(),
+                        block_name.clone(),
+                        m.ty,
+                        m.offset,
+                    );
                 }
-                _ => add(g.name.clone().unwrap_or_default(), None, g.ty, 0),
+                if gty.name.as_deref() == Some(DEFAULT_BLOCK) {
+                    default_block_stages(program, uniforms);
+                }
+            }
+            _ => add(g.name.clone().unwrap_or_default(), None, g.ty, 0),
+        }
+    }
+}
+
+/// Adds `entry` to `uniforms`, or, where one with its group, binding and name is there already
+/// (the same block seen from another stage), adds its stages to that one.
+fn merge_uniform(uniforms: &mut Vec<Uniform>, entry: Uniform) {
+    if let Some(u) = uniforms
+        .iter_mut()
+        .find(|u| u.group == entry.group && u.binding == entry.binding && u.name == entry.name)
+    {
+        for s in entry.stages {
+            if !u.stages.contains(&s) {
+                u.stages.push(s);
+            }
+        }
+    } else {
+        uniforms.push(entry);
+    }
+}
+
+/// Default-block members exist in every stage's copy of the block; report the stages that
+/// declare them.
+fn default_block_stages(program: &Program, uniforms: &mut [Uniform]) {
+    if let Some(block) = &program.default_block {
+        for u in uniforms
+            .iter_mut()
+            .filter(|u| u.block.is_none() && u.rule != Rule::Opaque)
+        {
+            if let Some(m) = block.members.iter().find(|m| m.name == u.name) {
+                u.stages = m.stages.clone();
             }
         }
     }
-    uniforms.sort_by_key(|u| (u.group, u.binding, u.offset));
+}
 
+/// The program's vertex inputs, varyings (the vertex outputs, or the fragment inputs where there
+/// is no vertex stage) and fragment outputs, each by location.
+fn reflect_io(program: &Program) -> (Vec<Varying>, Vec<Varying>, Vec<Varying>) {
     let mut vertex_inputs = Vec::new();
     let mut varyings = Vec::new();
     let mut fragment_outputs = Vec::new();
-    let io = |unit: &crate::front::Unit,
-              list: Vec<check::Io>,
-              program: &Program,
-              stage: Stage,
-              out: bool,
-              varying: bool| {
-        list.into_iter()
-            .map(|io| {
-                let name = program
-                    .varyings
-                    .iter()
-                    .find(|v| {
-                        v.stage == stage
-                            && v.location == io.location
-                            && (v.storage == crate::dialect::Storage::Out) == out
-                    })
-                    .map(|v| v.name.clone())
-                    .unwrap_or(io.name.clone());
-                Varying {
-                    name,
-                    location: io.location,
-                    ty: check::type_name(unit, io.ty),
-                    interpolation: varying.then(|| interp(io.interpolation, io.sampling)),
-                }
-            })
-            .collect::<Vec<_>>()
-    };
     if let Some(vs) = program.entry(Stage::Vertex) {
         let unit = &program.units[vs.unit];
         let ep = program.entry_point(vs);
-        vertex_inputs = io(
+        vertex_inputs = io_list(
             unit,
             check::inputs(&unit.module, ep),
             program,
@@ -277,7 +296,7 @@ pub fn reflect(program: &Program) -> Reflection {
             false,
             false,
         );
-        varyings = io(
+        varyings = io_list(
             unit,
             check::outputs(&unit.module, ep),
             program,
@@ -290,7 +309,7 @@ pub fn reflect(program: &Program) -> Reflection {
         let unit = &program.units[fs.unit];
         let ep = program.entry_point(fs);
         if program.entry(Stage::Vertex).is_none() {
-            varyings = io(
+            varyings = io_list(
                 unit,
                 check::inputs(&unit.module, ep),
                 program,
@@ -299,7 +318,7 @@ pub fn reflect(program: &Program) -> Reflection {
                 true,
             );
         }
-        fragment_outputs = io(
+        fragment_outputs = io_list(
             unit,
             check::outputs(&unit.module, ep),
             program,
@@ -311,15 +330,40 @@ pub fn reflect(program: &Program) -> Reflection {
     for v in [&mut vertex_inputs, &mut varyings, &mut fragment_outputs] {
         v.sort_by_key(|v| v.location);
     }
-    let samplers = gl_samplers(program);
-    Reflection {
-        program: program.name.clone(),
-        uniforms,
-        samplers,
-        vertex_inputs,
-        varyings,
-        fragment_outputs,
-    }
+    (vertex_inputs, varyings, fragment_outputs)
+}
+
+/// One entry point's inputs or outputs (`out`) of `stage` as reflected: named as the GL file
+/// declares them where the dialect recorded a declaration at that location, with their
+/// interpolation when they are `varying`s.
+fn io_list(
+    unit: &crate::front::Unit,
+    list: Vec<check::Io>,
+    program: &Program,
+    stage: Stage,
+    out: bool,
+    varying: bool,
+) -> Vec<Varying> {
+    list.into_iter()
+        .map(|io| {
+            let name = program
+                .varyings
+                .iter()
+                .find(|v| {
+                    v.stage == stage
+                        && v.location == io.location
+                        && (v.storage == crate::dialect::Storage::Out) == out
+                })
+                .map(|v| v.name.clone())
+                .unwrap_or(io.name.clone());
+            Varying {
+                name,
+                location: io.location,
+                ty: check::type_name(unit, io.ty),
+                interpolation: varying.then(|| interp(io.interpolation, io.sampling)),
+            }
+        })
+        .collect::<Vec<_>>()
 }
 
 /// The combined samplers the GL dialect split: each texture of [`crate::dialect::SAMPLER_GROUP`]
