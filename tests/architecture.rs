@@ -340,11 +340,6 @@ fn no_import_cycle() {
 /// The functions over the limit when the check came in, to be split (`file`, `fn`): a function
 /// not listed here fails the test when it grows over the limit.
 const KNOWN_LONG: &[(&str, &str)] = &[
-    ("src/dialect/mod.rs", "plan_struct_samplers"),
-    ("src/dialect/mod.rs", "rewrite_program"),
-    ("src/dialect/mod.rs", "rewrite_uniforms"),
-    ("src/dialect/mod.rs", "rewrite_varyings"),
-    ("src/front/mod.rs", "explain_glsl"),
     ("src/layout/bindings.rs", "unbound"),
     ("src/layout/compare.rs", "field"),
     ("src/layout/compare.rs", "offset"),
@@ -353,7 +348,6 @@ const KNOWN_LONG: &[(&str, &str)] = &[
     ("src/lint/analysis/interp.rs", "eval"),
     ("src/lint/analysis/interp.rs", "exec_block"),
     ("src/lint/analysis/interp/ops.rs", "math"),
-    ("src/reflect/mod.rs", "reflect"),
 ];
 
 const MAX_FN_LINES: usize = 150;
