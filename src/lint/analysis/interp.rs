@@ -1652,7 +1652,9 @@ fn stored_slots(
     });
 }
 
-/// The globals `function` and the functions it calls store to (each function visited once).
+/// The globals `function` and the functions it calls store to (each function visited once),
+/// over every statement as [`crate::ir::walk`] visits them (the order does not matter: only
+/// whether a global is in `out` is read).
 fn callee_globals(
     module: &naga::Module,
     function: naga::Handle<naga::Function>,
@@ -1671,27 +1673,16 @@ fn callee_globals(
             _ => return None,
         }
     };
-    let mut stack: Vec<&naga::Block> = vec![&func.body];
-    while let Some(block) = stack.pop() {
-        for stmt in block.iter() {
-            match stmt {
-                S::Store { pointer, .. } => out.extend(root(*pointer)),
-                S::Call {
-                    function,
-                    arguments,
-                    ..
-                } => {
-                    out.extend(arguments.iter().filter_map(|a| root(*a)));
-                    callee_globals(module, *function, seen, out);
-                }
-                S::Block(b) => stack.push(b),
-                S::If { accept, reject, .. } => stack.extend([accept, reject]),
-                S::Switch { cases, .. } => stack.extend(cases.iter().map(|c| &c.body)),
-                S::Loop {
-                    body, continuing, ..
-                } => stack.extend([body, continuing]),
-                _ => {}
-            }
+    crate::ir::for_each_statement(&func.body, &mut |stmt, _| match stmt {
+        S::Store { pointer, .. } => out.extend(root(*pointer)),
+        S::Call {
+            function,
+            arguments,
+            ..
+        } => {
+            out.extend(arguments.iter().filter_map(|a| root(*a)));
+            callee_globals(module, *function, seen, out);
         }
-    }
+        _ => {}
+    });
 }
