@@ -374,6 +374,8 @@ impl<'a> Ctx<'a> {
         (f.ret.take(), env_out)
     }
 
+    /// Runs the statements of `block` in order from `env`; `None` when no path leaves the
+    /// block normally (it breaks, continues, returns or is killed on every path).
     fn exec_block(
         &mut self,
         f: &mut Frame<'a>,
@@ -388,67 +390,14 @@ impl<'a> Ctx<'a> {
                 return Some(env);
             }
             match stmt {
-                S::Emit(range) => {
-                    for h in range.clone() {
-                        let v = self.eval(f, h, &env);
-                        f.cache[h.index()] = Some(v);
-                    }
-                }
+                S::Emit(range) => self.exec_emit(f, range.clone(), &env),
                 S::Block(b) => env = self.exec_block(f, b, Some(env))?,
                 S::If {
                     condition,
                     accept,
                     reject,
-                } => {
-                    let cond = self.get(f, *condition, &env).val();
-                    let pc = self.control_tags(&cond);
-                    let branch =
-                        |this: &mut Self, f: &mut Frame<'a>, b: &'a naga::Block, truth: bool| {
-                            let refs = this.cond_refinements(f, *condition, &env, truth);
-                            let (nr, np) = (f.refine.len(), f.pc.len());
-                            f.refine.extend(refs);
-                            f.pc.extend(pc.iter().copied());
-                            let mut out = this.exec_block(f, b, Some(env.clone()));
-                            // What the branch knows holds for the values it leaves unchanged
-                            // (`if (d < 0.0) d = 0.0;` leaves d >= 0 either way).
-                            if let Some(e) = &mut out {
-                                for v in e.values_mut() {
-                                    v.map(&mut |x| this.refine_val(&f.refine, x));
-                                }
-                            }
-                            f.refine.truncate(nr);
-                            f.pc.truncate(np);
-                            out
-                        };
-                    let a = branch(self, f, accept, true);
-                    let r = branch(self, f, reject, false);
-                    match (&a, &r) {
-                        (None, Some(_)) => {
-                            let refs = self.cond_refinements(f, *condition, &env, false);
-                            f.refine.extend(refs);
-                        }
-                        (Some(_), None) => {
-                            let refs = self.cond_refinements(f, *condition, &env, true);
-                            f.refine.extend(refs);
-                        }
-                        _ => {}
-                    }
-                    env = join_env(a, r)?;
-                }
-                S::Switch { cases, .. } => {
-                    let mut out = None;
-                    let mut fall: Option<Env> = None;
-                    for case in cases {
-                        let start = join_env(Some(env.clone()), fall.take());
-                        let end = self.exec_block(f, &case.body, start);
-                        if case.fall_through {
-                            fall = end;
-                        } else {
-                            out = join_env(out, end);
-                        }
-                    }
-                    env = join_env(out, fall)?;
-                }
+                } => env = self.exec_if(f, *condition, accept, reject, env)?,
+                S::Switch { cases, .. } => env = self.exec_switch(f, cases, env)?,
                 S::Loop {
                     body,
                     continuing,
@@ -456,83 +405,209 @@ impl<'a> Ctx<'a> {
                 } => {
                     env = self.exec_loop(f, body, continuing, *break_if, env)?;
                 }
-                S::Break => {
-                    if let Some(l) = f.loops.last_mut() {
-                        l.breaks = join_env(l.breaks.take(), Some(env));
-                    }
-                    return None;
-                }
-                S::Continue => {
-                    if let Some(l) = f.loops.last_mut() {
-                        l.continues = join_env(l.continues.take(), Some(env));
-                    }
+                S::Break | S::Continue => {
+                    self.exec_jump(f, matches!(stmt, S::Break), env);
                     return None;
                 }
                 S::Return { value } => {
-                    if let Some(h) = value {
-                        let mut v = self.get(f, *h, &env);
-                        let site = self.stmt_site(span);
-                        if site.span.is_some() {
-                            v.map(&mut |x| {
-                                if x.at.is_none() {
-                                    x.at = Some(site.clone());
-                                }
-                            });
-                        }
-                        f.ret = Some(match f.ret.take() {
-                            Some(r) => r.join(&v),
-                            None => v,
-                        });
-                    }
-                    f.ret_env = join_env(f.ret_env.take(), Some(env));
+                    self.exec_return(f, *value, span, env);
                     return None;
                 }
                 S::Kill => return None,
                 S::Store { pointer, value } => {
-                    let p = self.get(f, *pointer, &env);
-                    let mut v = self.get(f, *value, &env);
-                    let site = self.stmt_site(span);
-                    let pc = f.pc.clone();
-                    v.map(&mut |x| {
-                        if site.span.is_some() {
-                            x.at = Some(site.clone());
-                        }
-                        // Implicit flow: what a branch stores depends on its condition.
-                        if !pc.is_empty() {
-                            x.tags = join_tags(&x.tags, &pc);
-                        }
-                    });
-                    self.store(&mut env, &p, v);
+                    self.exec_store(f, *pointer, *value, span, &mut env);
                 }
                 S::Call {
                     function,
                     arguments,
                     result,
-                } => {
-                    let args: Vec<Av> = arguments.iter().map(|a| self.get(f, *a, &env)).collect();
-                    let (ret, env2) = self.call(*function, args, env, f.refine.clone());
-                    env = env2;
-                    if let Some(r) = result {
-                        let mut v = ret.unwrap_or(Av::V(Val::top()));
-                        let name = self.module().functions[*function]
-                            .name
-                            .clone()
-                            .unwrap_or_default();
-                        let site = self.site(f, *r);
-                        if let Av::V(x) = &mut v {
-                            x.key = hash_of(("call", function.index(), x.key));
-                            if x.is_zero() && name.to_ascii_lowercase().contains("spec") {
-                                self.log.zero_specular_calls.push((site, name));
-                            }
-                        }
-                        f.cache[r.index()] = Some(v);
-                    }
-                }
+                } => env = self.exec_call(f, *function, arguments, *result, env),
                 // Barriers, atomics, image stores, ray queries: nothing a lighting lint reads.
                 _ => {}
             }
         }
         Some(env)
+    }
+
+    /// `Emit`: evaluates the expressions of `range` (where naga says they are computed) and
+    /// caches their values.
+    fn exec_emit(&mut self, f: &mut Frame<'a>, range: naga::Range<naga::Expression>, env: &Env) {
+        for h in range {
+            let v = self.eval(f, h, env);
+            f.cache[h.index()] = Some(v);
+        }
+    }
+
+    /// `if`: each branch under the refinements of its condition (and the condition's control
+    /// tags); a branch that cannot complete leaves the other's refinements in force after it.
+    fn exec_if(
+        &mut self,
+        f: &mut Frame<'a>,
+        condition: naga::Handle<naga::Expression>,
+        accept: &'a naga::Block,
+        reject: &'a naga::Block,
+        env: Env,
+    ) -> Option<Env> {
+        let cond = self.get(f, condition, &env).val();
+        let pc = self.control_tags(&cond);
+        let a = self.exec_branch(f, condition, accept, true, &env, &pc);
+        let r = self.exec_branch(f, condition, reject, false, &env, &pc);
+        match (&a, &r) {
+            (None, Some(_)) => {
+                let refs = self.cond_refinements(f, condition, &env, false);
+                f.refine.extend(refs);
+            }
+            (Some(_), None) => {
+                let refs = self.cond_refinements(f, condition, &env, true);
+                f.refine.extend(refs);
+            }
+            _ => {}
+        }
+        join_env(a, r)
+    }
+
+    /// One branch of an `if`: `block` run with `condition` being `truth`.
+    fn exec_branch(
+        &mut self,
+        f: &mut Frame<'a>,
+        condition: naga::Handle<naga::Expression>,
+        block: &'a naga::Block,
+        truth: bool,
+        env: &Env,
+        pc: &[Tag],
+    ) -> Option<Env> {
+        let refs = self.cond_refinements(f, condition, env, truth);
+        let (nr, np) = (f.refine.len(), f.pc.len());
+        f.refine.extend(refs);
+        f.pc.extend(pc.iter().copied());
+        let mut out = self.exec_block(f, block, Some(env.clone()));
+        // What the branch knows holds for the values it leaves unchanged
+        // (`if (d < 0.0) d = 0.0;` leaves d >= 0 either way).
+        if let Some(e) = &mut out {
+            for v in e.values_mut() {
+                v.map(&mut |x| self.refine_val(&f.refine, x));
+            }
+        }
+        f.refine.truncate(nr);
+        f.pc.truncate(np);
+        out
+    }
+
+    /// `switch`: every case from the entry (a falling-through case also from the one above),
+    /// the exits joined.
+    fn exec_switch(
+        &mut self,
+        f: &mut Frame<'a>,
+        cases: &'a [naga::SwitchCase],
+        env: Env,
+    ) -> Option<Env> {
+        let mut out = None;
+        let mut fall: Option<Env> = None;
+        for case in cases {
+            let start = join_env(Some(env.clone()), fall.take());
+            let end = self.exec_block(f, &case.body, start);
+            if case.fall_through {
+                fall = end;
+            } else {
+                out = join_env(out, end);
+            }
+        }
+        join_env(out, fall)
+    }
+
+    /// `break` (`is_break`) or `continue`: the state joins the innermost loop's exits or its
+    /// next iteration.
+    fn exec_jump(&mut self, f: &mut Frame<'a>, is_break: bool, env: Env) {
+        if let Some(l) = f.loops.last_mut() {
+            if is_break {
+                l.breaks = join_env(l.breaks.take(), Some(env));
+            } else {
+                l.continues = join_env(l.continues.take(), Some(env));
+            }
+        }
+    }
+
+    /// `return`: the value (placed at the statement when it has no place of its own) joins the
+    /// frame's result, the state its state at return.
+    fn exec_return(
+        &mut self,
+        f: &mut Frame<'a>,
+        value: Option<naga::Handle<naga::Expression>>,
+        span: &naga::Span,
+        env: Env,
+    ) {
+        if let Some(h) = value {
+            let mut v = self.get(f, h, &env);
+            let site = self.stmt_site(span);
+            if site.span.is_some() {
+                v.map(&mut |x| {
+                    if x.at.is_none() {
+                        x.at = Some(site.clone());
+                    }
+                });
+            }
+            f.ret = Some(match f.ret.take() {
+                Some(r) => r.join(&v),
+                None => v,
+            });
+        }
+        f.ret_env = join_env(f.ret_env.take(), Some(env));
+    }
+
+    /// `Store`: the value, placed at the statement and carrying the enclosing branches' control
+    /// tags, goes to the slot the pointer names.
+    fn exec_store(
+        &mut self,
+        f: &mut Frame<'a>,
+        pointer: naga::Handle<naga::Expression>,
+        value: naga::Handle<naga::Expression>,
+        span: &naga::Span,
+        env: &mut Env,
+    ) {
+        let p = self.get(f, pointer, env);
+        let mut v = self.get(f, value, env);
+        let site = self.stmt_site(span);
+        let pc = f.pc.clone();
+        v.map(&mut |x| {
+            if site.span.is_some() {
+                x.at = Some(site.clone());
+            }
+            // Implicit flow: what a branch stores depends on its condition.
+            if !pc.is_empty() {
+                x.tags = join_tags(&x.tags, &pc);
+            }
+        });
+        self.store(env, &p, v);
+    }
+
+    /// `Call`: the callee inlined with the argument values; its result is cached (a specular
+    /// helper that returns zero is logged) and its state at return is the state after.
+    fn exec_call(
+        &mut self,
+        f: &mut Frame<'a>,
+        function: naga::Handle<naga::Function>,
+        arguments: &[naga::Handle<naga::Expression>],
+        result: Option<naga::Handle<naga::Expression>>,
+        env: Env,
+    ) -> Env {
+        let args: Vec<Av> = arguments.iter().map(|a| self.get(f, *a, &env)).collect();
+        let (ret, env) = self.call(function, args, env, f.refine.clone());
+        if let Some(r) = result {
+            let mut v = ret.unwrap_or(Av::V(Val::top()));
+            let name = self.module().functions[function]
+                .name
+                .clone()
+                .unwrap_or_default();
+            let site = self.site(f, r);
+            if let Av::V(x) = &mut v {
+                x.key = hash_of(("call", function.index(), x.key));
+                if x.is_zero() && name.to_ascii_lowercase().contains("spec") {
+                    self.log.zero_specular_calls.push((site, name));
+                }
+            }
+            f.cache[r.index()] = Some(v);
+        }
+        env
     }
 
     fn exec_loop(
@@ -764,10 +839,38 @@ impl<'a> Ctx<'a> {
         Av::V(v)
     }
 
+    /// The value of expression `h`, computed afresh: dispatched by the family of the
+    /// expression.
     fn eval(&mut self, f: &mut Frame<'a>, h: naga::Handle<naga::Expression>, env: &Env) -> Av {
         self.steps += 1;
-        let e = &f.func.expressions[h];
-        match e {
+        match f.func.expressions[h] {
+            E::Literal(_)
+            | E::Constant(_)
+            | E::ZeroValue(_)
+            | E::Override(_)
+            | E::FunctionArgument(_)
+            | E::GlobalVariable(_)
+            | E::LocalVariable(_)
+            | E::CallResult(_) => self.eval_leaf(f, h),
+            E::Load { .. } | E::Access { .. } | E::AccessIndex { .. } => {
+                self.eval_memory(f, h, env)
+            }
+            E::Splat { .. } | E::Swizzle { .. } | E::Compose { .. } => self.eval_shape(f, h, env),
+            E::Unary { .. }
+            | E::Binary { .. }
+            | E::Select { .. }
+            | E::Derivative { .. }
+            | E::Relational { .. }
+            | E::Math { .. }
+            | E::As { .. } => self.eval_operation(f, h, env),
+            _ => Av::V(Val::top()),
+        }
+    }
+
+    /// Expressions that read no other expression: literals, constants, zero values,
+    /// overrides, arguments, variable pointers and call results (cached by their `Call`).
+    fn eval_leaf(&mut self, f: &Frame<'a>, h: naga::Handle<naga::Expression>) -> Av {
+        match &f.func.expressions[h] {
             E::Literal(l) => {
                 let mut v = Val::constant(lit_f64(l));
                 if self.is_scalar(f, h) {
@@ -794,26 +897,53 @@ impl<'a> Ctx<'a> {
                 slot: Slot::Local(f.id, *l),
                 path: Vec::new(),
             }),
+            E::CallResult(_) => f.cache[h.index()].clone().unwrap_or(Av::V(Val::top())),
+            // Not a leaf (`eval` sends none here).
+            _ => Av::V(Val::top()),
+        }
+    }
+
+    /// `Load`, `Access` and `AccessIndex`: reads through pointers and parts of values.
+    fn eval_memory(
+        &mut self,
+        f: &mut Frame<'a>,
+        h: naga::Handle<naga::Expression>,
+        env: &Env,
+    ) -> Av {
+        match f.func.expressions[h] {
             E::Load { pointer } => {
-                let p = self.get(f, *pointer, env);
+                let p = self.get(f, pointer, env);
                 let mut v = self.load(f, h, &p, env);
                 v.map(&mut |x| self.refine_val(&f.refine, x));
                 v
             }
             E::Access { base, index } => {
-                let b = self.get(f, *base, env);
-                let i = self.getv(f, *index, env);
+                let b = self.get(f, base, env);
+                let i = self.getv(f, index, env);
                 let idx = if i.lax.is_const() && i.lax.lo >= 0.0 {
                     Some(i.lax.lo as u32)
                 } else {
                     None
                 };
-                self.access(f, h, *base, b, idx, idx.is_none())
+                self.access(f, h, base, b, idx, idx.is_none())
             }
             E::AccessIndex { base, index } => {
-                let b = self.get(f, *base, env);
-                self.access(f, h, *base, b, Some(*index), false)
+                let b = self.get(f, base, env);
+                self.access(f, h, base, b, Some(index), false)
             }
+            // Not a read (`eval` sends none here).
+            _ => Av::V(Val::top()),
+        }
+    }
+
+    /// `Splat`, `Swizzle` and `Compose`: values built from the components of others.
+    fn eval_shape(
+        &mut self,
+        f: &mut Frame<'a>,
+        h: naga::Handle<naga::Expression>,
+        env: &Env,
+    ) -> Av {
+        match &f.func.expressions[h] {
             E::Splat { value, .. } => {
                 let mut v = self.getv(f, *value, env);
                 v.key = hash_of(("splat", v.key));
@@ -855,8 +985,22 @@ impl<'a> Ctx<'a> {
                 self.finish(f, v)
             }
             E::Compose { ty, components } => self.compose(f, h, *ty, components, env),
+            // Not a construction (`eval` sends none here).
+            _ => Av::V(Val::top()),
+        }
+    }
+
+    /// Operators, `select`, derivatives, relational and math functions, conversions: the
+    /// computations on values (arithmetic and the built-ins are in [`ops`]).
+    fn eval_operation(
+        &mut self,
+        f: &mut Frame<'a>,
+        h: naga::Handle<naga::Expression>,
+        env: &Env,
+    ) -> Av {
+        match f.func.expressions[h] {
             E::Unary { op, expr } => {
-                let mut v = self.getv(f, *expr, env);
+                let mut v = self.getv(f, expr, env);
                 v.at = None;
                 match op {
                     naga::UnaryOperator::Negate => {
@@ -875,22 +1019,22 @@ impl<'a> Ctx<'a> {
                 }
                 self.finish(f, v)
             }
-            E::Binary { op, left, right } => self.binary(f, h, *op, *left, *right, env),
+            E::Binary { op, left, right } => self.binary(f, h, op, left, right, env),
             E::Select {
                 condition,
                 accept,
                 reject,
             } => {
-                let cond = self.getv(f, *condition, env);
-                let a = self.under(f, *condition, true, *accept, env);
-                let r = self.under(f, *condition, false, *reject, env);
+                let cond = self.getv(f, condition, env);
+                let a = self.under(f, condition, true, accept, env);
+                let r = self.under(f, condition, false, reject, env);
                 let mut v = a.join(&r);
                 let pc = self.control_tags(&cond);
                 v.map(&mut |x| x.tags = join_tags(&x.tags, &pc));
                 v
             }
             E::Derivative { expr, .. } => {
-                let mut v = self.getv(f, *expr, env);
+                let mut v = self.getv(f, expr, env);
                 v.set_range(Iv::TOP);
                 v.lin = None;
                 v.unit = Unitness::Unknown;
@@ -898,7 +1042,7 @@ impl<'a> Ctx<'a> {
                 self.finish(f, v)
             }
             E::Relational { argument, .. } => {
-                let v = self.getv(f, *argument, env);
+                let v = self.getv(f, argument, env);
                 let mut out = Val::range(Iv::ZERO_ONE);
                 out.deps = v.deps;
                 out.key = hash_of(("rel", v.key));
@@ -911,19 +1055,19 @@ impl<'a> Ctx<'a> {
                 arg2,
                 arg3,
             } => {
-                let args: Vec<naga::Handle<naga::Expression>> = [Some(*arg), *arg1, *arg2, *arg3]
+                let args: Vec<naga::Handle<naga::Expression>> = [Some(arg), arg1, arg2, arg3]
                     .into_iter()
                     .flatten()
                     .collect();
-                self.math(f, h, *fun, &args, env)
+                self.math(f, h, fun, &args, env)
             }
             E::As { expr, .. } => {
-                let mut v = self.getv(f, *expr, env);
+                let mut v = self.getv(f, expr, env);
                 v.at = None;
                 v.key = hash_of(("as", v.key));
                 self.finish(f, v)
             }
-            E::CallResult(_) => f.cache[h.index()].clone().unwrap_or(Av::V(Val::top())),
+            // Not an operation (`eval` sends none here).
             _ => Av::V(Val::top()),
         }
     }
@@ -1415,6 +1559,7 @@ impl<'a> Ctx<'a> {
         }
     }
 
+    /// `Compose`: by the type built (a struct, an array, a matrix or a vector).
     fn compose(
         &mut self,
         f: &mut Frame<'a>,
@@ -1435,143 +1580,184 @@ impl<'a> Ctx<'a> {
                     .reduce(|a, b| a.join(&b))
                     .unwrap_or(Av::V(Val::top())),
             )),
-            TypeInner::Matrix { .. } => {
-                // `mat3(M)`: the columns are (swizzles of) the columns of one matrix, a value
-                // (`M[i].xyz` in GLSL) or a pointer (`u.M[i].xyz` in WGSL, loaded per column).
-                let column_of = |c: naga::Handle<naga::Expression>| {
-                    let c = match f.func.expressions[c] {
-                        E::Swizzle { vector, .. } => vector,
-                        _ => c,
-                    };
-                    let (c, through_pointer) = match f.func.expressions[c] {
-                        E::Load { pointer } => (pointer, true),
-                        _ => (c, false),
-                    };
-                    match f.func.expressions[c] {
-                        E::AccessIndex { base, index } => Some((base, index, through_pointer)),
-                        _ => None,
-                    }
-                };
-                let cols: Vec<_> = components.iter().map(|c| column_of(*c)).collect();
-                if let Some(Some((base, 0, by_ptr))) = cols.first().copied() {
-                    let first = self.get(f, base, env);
-                    let mut same = true;
-                    for (i, c) in cols.iter().enumerate() {
-                        same &= match c {
-                            Some((b, index, p)) if *index == i as u32 && *p == by_ptr => {
-                                let other = self.get(f, *b, env);
-                                match (&first, &other) {
-                                    (Av::P(x), Av::P(y)) => x == y,
-                                    (Av::V(x), Av::V(y)) => x.key == y.key,
-                                    _ => false,
-                                }
-                            }
-                            _ => false,
-                        };
-                    }
-                    if same {
-                        let m = if by_ptr {
-                            let p = self.get(f, base, env);
-                            Some(self.load(f, base, &p, env).val())
-                        } else if self.is_matrix(f, base) {
-                            Some(self.getv(f, base, env))
-                        } else {
-                            None
-                        };
-                        if let Some(mut v) = m.filter(|v| v.mat.is_some()) {
-                            if let Some(m) = &mut v.mat {
-                                m.linear = true;
-                            }
-                            v.key = hash_of(("mat3", v.key));
-                            v.at = None;
-                            return self.finish(f, v);
-                        }
-                    }
-                }
-                let vals: Vec<Val> = components.iter().map(|c| self.getv(f, *c, env)).collect();
-                let mut v = Val::top();
-                for x in &vals {
-                    v.deps |= x.deps;
-                    v.tags = join_tags(&v.tags, &x.tags);
-                }
-                v.mat = Some(Mat::unknown());
-                v.key = hash_of((
-                    "mcompose",
-                    h.index(),
-                    vals.iter().map(|x| x.key).collect::<Vec<_>>(),
-                ));
-                self.finish(f, v)
-            }
-            _ => {
-                // GLSL's `vec4(v, 1.0)` arrives as `(v.x, v.y, v.z, 1.0)`: regroup the
-                // components of one vector.
-                let mut parts: Vec<(naga::Handle<naga::Expression>, usize)> = Vec::new();
-                let mut i = 0;
-                while i < components.len() {
-                    if let E::AccessIndex { base, index: 0 } = f.func.expressions[components[i]] {
-                        let n = self.vec_size(f, base);
-                        let run = (0..n).all(|k| {
-                            components.get(i + k).is_some_and(|c| {
-                                matches!(f.func.expressions[*c], E::AccessIndex { base: b, index } if b == base && index as usize == k)
-                            })
-                        });
-                        if n > 1 && run && !self.is_matrix(f, base) {
-                            parts.push((base, n));
-                            i += n;
-                            continue;
-                        }
-                    }
-                    parts.push((components[i], self.vec_size(f, components[i])));
-                    i += 1;
-                }
-                let vals: Vec<Val> = parts.iter().map(|(p, _)| self.getv(f, *p, env)).collect();
-                let keys: Vec<u64> = vals.iter().map(|v| v.key).collect();
-                let key = hash_of(("compose", keys));
-                if let (Some(first), true) = (vals.first(), parts[0].1 > 1) {
-                    // A vector extended by scalars: the vector's meaning, the extra as `w`.
-                    let mut v = first.clone();
-                    for x in &vals[1..] {
-                        v.lax = v.lax.join(x.lax);
-                        v.strict = v.strict.join(x.strict);
-                        v.deps |= x.deps;
-                        v.tags = join_tags(&v.tags, &x.tags);
-                    }
-                    let extra = vals.len() > 1;
-                    v.hw = match (extra, vals.last()) {
-                        (true, Some(w)) if w.lax.is_const() => Some(w.lax.lo),
-                        (false, _) => first.hw,
-                        _ => None,
-                    };
-                    if extra && v.hw != Some(0.0) && v.unit == Unitness::Unit {
-                        v.unit = Unitness::Unknown;
-                    }
-                    v.at = None;
-                    v.key = key;
-                    return self.finish(f, v);
-                }
-                let mut v = vals
-                    .iter()
-                    .cloned()
-                    .reduce(|a, b| a.join(&b))
-                    .unwrap_or_else(Val::top);
-                v.lin = v.is_zero().then(|| Lin {
-                    terms: Vec::new(),
-                    scaled: false,
-                });
-                v.space = if vals.iter().all(|x| x.is_const()) {
-                    Sp::Any
-                } else {
-                    Sp::None
-                };
-                v.unit = Unitness::Unknown;
-                v.mat = None;
-                v.hw = None;
-                v.dist = None;
-                v.at = None;
-                v.key = key;
-                self.finish(f, v)
-            }
+            TypeInner::Matrix { .. } => self.compose_matrix(f, h, components, env),
+            _ => self.compose_vector(f, components, env),
         }
+    }
+
+    /// A matrix constructor: the linear part of one matrix when the columns are its columns
+    /// ([`Ctx::columns_of_one_matrix`]), else a matrix of unknown form.
+    fn compose_matrix(
+        &mut self,
+        f: &mut Frame<'a>,
+        h: naga::Handle<naga::Expression>,
+        components: &[naga::Handle<naga::Expression>],
+        env: &Env,
+    ) -> Av {
+        if let Some(v) = self.columns_of_one_matrix(f, components, env) {
+            return v;
+        }
+        let vals: Vec<Val> = components.iter().map(|c| self.getv(f, *c, env)).collect();
+        let mut v = Val::top();
+        for x in &vals {
+            v.deps |= x.deps;
+            v.tags = join_tags(&v.tags, &x.tags);
+        }
+        v.mat = Some(Mat::unknown());
+        v.key = hash_of((
+            "mcompose",
+            h.index(),
+            vals.iter().map(|x| x.key).collect::<Vec<_>>(),
+        ));
+        self.finish(f, v)
+    }
+
+    /// `mat3(M)`: the columns are (swizzles of) the columns of one matrix, in order, a value
+    /// (`M[i].xyz` in GLSL) or a pointer (`u.M[i].xyz` in WGSL, loaded per column); then the
+    /// value is that matrix's, marked linear.
+    fn columns_of_one_matrix(
+        &mut self,
+        f: &mut Frame<'a>,
+        components: &[naga::Handle<naga::Expression>],
+        env: &Env,
+    ) -> Option<Av> {
+        let column_of = |c: naga::Handle<naga::Expression>| {
+            let c = match f.func.expressions[c] {
+                E::Swizzle { vector, .. } => vector,
+                _ => c,
+            };
+            let (c, through_pointer) = match f.func.expressions[c] {
+                E::Load { pointer } => (pointer, true),
+                _ => (c, false),
+            };
+            match f.func.expressions[c] {
+                E::AccessIndex { base, index } => Some((base, index, through_pointer)),
+                _ => None,
+            }
+        };
+        let cols: Vec<_> = components.iter().map(|c| column_of(*c)).collect();
+        let Some(Some((base, 0, by_ptr))) = cols.first().copied() else {
+            return None;
+        };
+        let first = self.get(f, base, env);
+        let mut same = true;
+        for (i, c) in cols.iter().enumerate() {
+            same &= match c {
+                Some((b, index, p)) if *index == i as u32 && *p == by_ptr => {
+                    let other = self.get(f, *b, env);
+                    match (&first, &other) {
+                        (Av::P(x), Av::P(y)) => x == y,
+                        (Av::V(x), Av::V(y)) => x.key == y.key,
+                        _ => false,
+                    }
+                }
+                _ => false,
+            };
+        }
+        if !same {
+            return None;
+        }
+        let m = if by_ptr {
+            let p = self.get(f, base, env);
+            Some(self.load(f, base, &p, env).val())
+        } else if self.is_matrix(f, base) {
+            Some(self.getv(f, base, env))
+        } else {
+            None
+        };
+        let mut v = m.filter(|v| v.mat.is_some())?;
+        if let Some(m) = &mut v.mat {
+            m.linear = true;
+        }
+        v.key = hash_of(("mat3", v.key));
+        v.at = None;
+        Some(self.finish(f, v))
+    }
+
+    /// A vector constructor: a vector extended by scalars keeps the vector's meaning (the
+    /// extra as `w`); scalars alone make a vector of no space.
+    fn compose_vector(
+        &mut self,
+        f: &mut Frame<'a>,
+        components: &[naga::Handle<naga::Expression>],
+        env: &Env,
+    ) -> Av {
+        let parts = self.vector_parts(f, components);
+        let vals: Vec<Val> = parts.iter().map(|(p, _)| self.getv(f, *p, env)).collect();
+        let keys: Vec<u64> = vals.iter().map(|v| v.key).collect();
+        let key = hash_of(("compose", keys));
+        if let (Some(first), true) = (vals.first(), parts[0].1 > 1) {
+            // A vector extended by scalars: the vector's meaning, the extra as `w`.
+            let mut v = first.clone();
+            for x in &vals[1..] {
+                v.lax = v.lax.join(x.lax);
+                v.strict = v.strict.join(x.strict);
+                v.deps |= x.deps;
+                v.tags = join_tags(&v.tags, &x.tags);
+            }
+            let extra = vals.len() > 1;
+            v.hw = match (extra, vals.last()) {
+                (true, Some(w)) if w.lax.is_const() => Some(w.lax.lo),
+                (false, _) => first.hw,
+                _ => None,
+            };
+            if extra && v.hw != Some(0.0) && v.unit == Unitness::Unit {
+                v.unit = Unitness::Unknown;
+            }
+            v.at = None;
+            v.key = key;
+            return self.finish(f, v);
+        }
+        let mut v = vals
+            .iter()
+            .cloned()
+            .reduce(|a, b| a.join(&b))
+            .unwrap_or_else(Val::top);
+        v.lin = v.is_zero().then(|| Lin {
+            terms: Vec::new(),
+            scaled: false,
+        });
+        v.space = if vals.iter().all(|x| x.is_const()) {
+            Sp::Any
+        } else {
+            Sp::None
+        };
+        v.unit = Unitness::Unknown;
+        v.mat = None;
+        v.hw = None;
+        v.dist = None;
+        v.at = None;
+        v.key = key;
+        self.finish(f, v)
+    }
+
+    /// The components of a vector constructor with each run of one vector's components
+    /// regrouped (GLSL's `vec4(v, 1.0)` arrives as `(v.x, v.y, v.z, 1.0)`), with their sizes.
+    fn vector_parts(
+        &self,
+        f: &Frame<'a>,
+        components: &[naga::Handle<naga::Expression>],
+    ) -> Vec<(naga::Handle<naga::Expression>, usize)> {
+        let mut parts: Vec<(naga::Handle<naga::Expression>, usize)> = Vec::new();
+        let mut i = 0;
+        while i < components.len() {
+            if let E::AccessIndex { base, index: 0 } = f.func.expressions[components[i]] {
+                let n = self.vec_size(f, base);
+                let run = (0..n).all(|k| {
+                    components.get(i + k).is_some_and(|c| {
+                        matches!(f.func.expressions[*c], E::AccessIndex { base: b, index } if b == base && index as usize == k)
+                    })
+                });
+                if n > 1 && run && !self.is_matrix(f, base) {
+                    parts.push((base, n));
+                    i += n;
+                    continue;
+                }
+            }
+            parts.push((components[i], self.vec_size(f, components[i])));
+            i += 1;
+        }
+        parts
     }
 }
 
