@@ -350,7 +350,6 @@ const KNOWN_LONG: &[(&str, &str)] = &[
     ("src/layout/compare.rs", "field"),
     ("src/layout/compare.rs", "offset"),
     ("src/layout/mod.rs", "check_structs"),
-    ("src/lint/analysis/interp/ops.rs", "math"),
     ("src/reflect/mod.rs", "reflect"),
     ("src/render/bind.rs", "bind_roles"),
     ("src/render/gpu.rs", "prepare"),

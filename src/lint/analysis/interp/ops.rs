@@ -72,6 +72,65 @@ fn math_key(fun: M, keys: &[u64]) -> u64 {
     hash_of(("math", format!("{fun:?}"), keys.to_vec()))
 }
 
+/// Exponentials, roots, trigonometry and angle conversions: the range of the result of `x`.
+fn math_elementary(fun: M, x: &Val, v: &mut Val) {
+    match fun {
+        M::Exp | M::Exp2 => {
+            let e = |i: Iv| Iv::new(i.lo.exp(), i.hi.exp());
+            v.lax = e(x.lax);
+            v.strict = e(x.strict);
+            v.dist = x.dist;
+        }
+        M::Sqrt => {
+            let s = |i: Iv| Iv::new(i.lo.max(0.0).sqrt(), i.hi.max(0.0).sqrt());
+            v.lax = s(x.lax);
+            v.strict = s(x.strict);
+            v.dist = x.dist;
+        }
+        M::InverseSqrt => {
+            v.set_range(Iv::above(0.0, true));
+            v.dist = x.dist.map(|(l, m)| (l, m.flip()));
+        }
+        M::Cos if x.lax.lo >= 0.0 && x.lax.hi <= std::f64::consts::PI => {
+            // Decreasing on [0, pi]: `cos(radians(spotLightTotalWidth))` for a cone.
+            let c = |i: Iv| Iv::new(i.hi.cos(), i.lo.cos());
+            v.lax = c(x.lax);
+            v.strict = c(x.strict);
+        }
+        M::Sin | M::Cos => v.set_range(Iv::UNIT),
+        M::Acos => v.set_range(Iv::new(0.0, std::f64::consts::PI)),
+        M::Asin | M::Atan => v.set_range(Iv::new(
+            -std::f64::consts::FRAC_PI_2,
+            std::f64::consts::FRAC_PI_2,
+        )),
+        M::Atan2 => v.set_range(Iv::new(-std::f64::consts::PI, std::f64::consts::PI)),
+        M::Radians | M::Degrees => {
+            let k = if fun == M::Radians {
+                std::f64::consts::PI / 180.0
+            } else {
+                180.0 / std::f64::consts::PI
+            };
+            v.lax = x.lax.scale(k);
+            v.strict = x.strict.scale(k);
+        }
+        _ => {}
+    }
+}
+
+/// `floor`, `ceil`, `round`, `trunc`, `fract` and `sign`: the range of the result of `x`.
+fn math_rounding(fun: M, x: &Val, v: &mut Val) {
+    match fun {
+        M::Floor | M::Ceil | M::Round | M::Trunc => {
+            let g = |i: Iv| Iv::new(i.lo.floor(), i.hi.ceil());
+            v.lax = g(x.lax);
+            v.strict = g(x.strict);
+        }
+        M::Fract => v.set_range(Iv::ZERO_ONE),
+        M::Sign => v.set_range(Iv::UNIT),
+        _ => {}
+    }
+}
+
 impl<'a> Ctx<'a> {
     fn mix_event(
         &mut self,
@@ -449,6 +508,8 @@ impl<'a> Ctx<'a> {
 
     // ---- built-in functions ------------------------------------------------------------------
 
+    /// A built-in function: the facts every operand passes on ([`merged`]), then the
+    /// function's own, by family.
     pub(super) fn math(&mut self, f: &mut Frame<'a>, h: H, fun: M, args: &[H], env: &Env) -> Av {
         let vals: Vec<Val> = args.iter().map(|a| self.getv(f, *a, env)).collect();
         let refs: Vec<&Val> = vals.iter().collect();
@@ -466,10 +527,59 @@ impl<'a> Ctx<'a> {
         let mut v = merged(&refs, !geometric, self);
         v.key = math_key(fun, &vals.iter().map(|x| x.key).collect::<Vec<_>>());
         let x = vals[0].clone();
-        let nan_mask = |v: &mut Val, ctx: &Ctx<'_>| {
-            v.tags
-                .retain(|t| ctx.events.class(t.event) != TagClass::MaskableNan)
-        };
+        match fun {
+            M::Abs | M::Max | M::Min | M::Clamp | M::Saturate => {
+                self.math_bounds(fun, &vals, &mut v)
+            }
+            M::Pow => self.pow(f, h, args, &vals, &mut v),
+            M::Dot => self.dot(f, h, args, &vals, &mut v),
+            M::Normalize => self.normalize(f, h, args[0], &x, &mut v),
+            M::Length | M::Distance | M::Cross | M::Reflect | M::Refract | M::FaceForward => {
+                self.math_geometric(f, h, fun, args, &vals, &mut v)
+            }
+            M::Exp
+            | M::Exp2
+            | M::Sqrt
+            | M::InverseSqrt
+            | M::Sin
+            | M::Cos
+            | M::Acos
+            | M::Asin
+            | M::Atan
+            | M::Atan2
+            | M::Radians
+            | M::Degrees => math_elementary(fun, &x, &mut v),
+            M::SmoothStep | M::Step | M::Mix => self.math_interpolation(fun, &vals, &mut v),
+            M::Floor | M::Ceil | M::Round | M::Trunc | M::Fract | M::Sign => {
+                math_rounding(fun, &x, &mut v)
+            }
+            M::Inverse | M::Transpose => {
+                let m = x.mat.clone().unwrap_or_else(Mat::unknown);
+                v.mat = Some(if fun == M::Inverse {
+                    m.inverse()
+                } else {
+                    m.transpose()
+                });
+            }
+            M::Fma => {
+                let p = self.mul(f, h, &x, &vals[1], args[0], args[1]);
+                return Av::V(self.add(f, h, &p, &vals[2], args[0], args[2], false));
+            }
+            _ => {}
+        }
+        self.finish(f, v)
+    }
+
+    /// Drops the NaN tags a comparison masks (`max`, `min`, `clamp`, `step` return a number
+    /// for a NaN operand on GPUs).
+    fn mask_nans(&self, v: &mut Val) {
+        v.tags
+            .retain(|t| self.events.class(t.event) != TagClass::MaskableNan)
+    }
+
+    /// `abs`, `max`, `min`, `clamp` and `saturate`: the bounds of the result.
+    fn math_bounds(&self, fun: M, vals: &[Val], v: &mut Val) {
+        let x = &vals[0];
         match fun {
             M::Abs => {
                 v.lax = x.lax.abs();
@@ -487,7 +597,7 @@ impl<'a> Ctx<'a> {
                 } else {
                     (x.lax.min(y.lax), x.strict.min(y.strict))
                 };
-                let main = if x.is_const() { y } else { &x };
+                let main = if x.is_const() { y } else { x };
                 v.space = main.space;
                 v.dist = if x.is_const() || y.is_const() {
                     main.dist
@@ -496,7 +606,7 @@ impl<'a> Ctx<'a> {
                 };
                 v.lax = lo;
                 v.strict = hi;
-                nan_mask(&mut v, self);
+                self.mask_nans(v);
             }
             M::Clamp | M::Saturate => {
                 let (lo, hi) = match fun {
@@ -507,32 +617,46 @@ impl<'a> Ctx<'a> {
                 v.strict = x.strict.max(lo.strict).min(hi.strict);
                 v.space = x.space;
                 v.dist = x.dist;
-                nan_mask(&mut v, self);
+                self.mask_nans(v);
             }
-            M::Pow => self.pow(f, h, args, &vals, &mut v),
-            M::Dot => self.dot(f, h, args, &vals, &mut v),
-            M::Normalize => self.normalize(f, h, args[0], &x, &mut v),
+            _ => {}
+        }
+    }
+
+    /// `length`, `distance`, `cross`, `reflect`, `refract` and `faceForward`: spaces must
+    /// agree, normals must be unit, lengths are distances to lights where they can be.
+    fn math_geometric(
+        &mut self,
+        f: &Frame<'a>,
+        h: H,
+        fun: M,
+        args: &[H],
+        vals: &[Val],
+        v: &mut Val,
+    ) {
+        let x = &vals[0];
+        match fun {
             M::Length => {
-                self.length(&x, &mut v);
+                self.length(x, v);
             }
             M::Distance => {
-                let mut d = self.add(f, h, &x, &vals[1], args[0], args[1], true);
+                let mut d = self.add(f, h, x, &vals[1], args[0], args[1], true);
                 d.tags
                     .retain(|t| self.events.class(t.event) != TagClass::Magnitude);
                 v.tags = join_tags(&v.tags, &d.tags);
-                self.length(&d, &mut v);
+                self.length(&d, v);
             }
             M::Cross => {
-                self.combine_spaces(f, h, (&x, args[0]), (&vals[1], args[1]), &mut v);
-                self.check_units(f, h, &[(&x, args[0]), (&vals[1], args[1])], &mut v);
+                self.combine_spaces(f, h, (x, args[0]), (&vals[1], args[1]), v);
+                self.check_units(f, h, &[(x, args[0]), (&vals[1], args[1])], v);
             }
             M::Reflect | M::Refract | M::FaceForward => {
-                self.combine_spaces(f, h, (&x, args[0]), (&vals[1], args[1]), &mut v);
+                self.combine_spaces(f, h, (x, args[0]), (&vals[1], args[1]), v);
                 let n = &vals[1];
-                self.check_units(f, h, &[(n, args[1])], &mut v);
+                self.check_units(f, h, &[(n, args[1])], v);
                 if fun == M::Reflect {
                     v.deps |= dep::REFLECTED;
-                    v.lin = mirror_of(&x, n);
+                    v.lin = mirror_of(x, n);
                 }
                 if fun == M::Reflect && x.unit == Unitness::Unit && n.unit == Unitness::Unit {
                     v.unit = Unitness::Unit;
@@ -543,44 +667,14 @@ impl<'a> Ctx<'a> {
                     v.unit = x.unit.clone();
                 }
             }
-            M::Exp | M::Exp2 => {
-                let e = |i: Iv| Iv::new(i.lo.exp(), i.hi.exp());
-                v.lax = e(x.lax);
-                v.strict = e(x.strict);
-                v.dist = x.dist;
-            }
-            M::Sqrt => {
-                let s = |i: Iv| Iv::new(i.lo.max(0.0).sqrt(), i.hi.max(0.0).sqrt());
-                v.lax = s(x.lax);
-                v.strict = s(x.strict);
-                v.dist = x.dist;
-            }
-            M::InverseSqrt => {
-                v.set_range(Iv::above(0.0, true));
-                v.dist = x.dist.map(|(l, m)| (l, m.flip()));
-            }
-            M::Cos if x.lax.lo >= 0.0 && x.lax.hi <= std::f64::consts::PI => {
-                // Decreasing on [0, pi]: `cos(radians(spotLightTotalWidth))` for a cone.
-                let c = |i: Iv| Iv::new(i.hi.cos(), i.lo.cos());
-                v.lax = c(x.lax);
-                v.strict = c(x.strict);
-            }
-            M::Sin | M::Cos => v.set_range(Iv::UNIT),
-            M::Acos => v.set_range(Iv::new(0.0, std::f64::consts::PI)),
-            M::Asin | M::Atan => v.set_range(Iv::new(
-                -std::f64::consts::FRAC_PI_2,
-                std::f64::consts::FRAC_PI_2,
-            )),
-            M::Atan2 => v.set_range(Iv::new(-std::f64::consts::PI, std::f64::consts::PI)),
-            M::Radians | M::Degrees => {
-                let k = if fun == M::Radians {
-                    std::f64::consts::PI / 180.0
-                } else {
-                    180.0 / std::f64::consts::PI
-                };
-                v.lax = x.lax.scale(k);
-                v.strict = x.strict.scale(k);
-            }
+            _ => {}
+        }
+    }
+
+    /// `smoothstep`, `step` and `mix`: results in [0, 1], or between the ends.
+    fn math_interpolation(&self, fun: M, vals: &[Val], v: &mut Val) {
+        let x = &vals[0];
+        match fun {
             M::SmoothStep | M::Step => {
                 v.set_range(Iv::ZERO_ONE);
                 if fun == M::SmoothStep {
@@ -591,7 +685,7 @@ impl<'a> Ctx<'a> {
                         _ => None,
                     };
                 }
-                nan_mask(&mut v, self);
+                self.mask_nans(v);
             }
             M::Mix => {
                 let t = &vals[2];
@@ -601,28 +695,8 @@ impl<'a> Ctx<'a> {
                 }
                 v.space = x.space.join(vals[1].space);
             }
-            M::Floor | M::Ceil | M::Round | M::Trunc => {
-                let g = |i: Iv| Iv::new(i.lo.floor(), i.hi.ceil());
-                v.lax = g(x.lax);
-                v.strict = g(x.strict);
-            }
-            M::Fract => v.set_range(Iv::ZERO_ONE),
-            M::Sign => v.set_range(Iv::UNIT),
-            M::Inverse | M::Transpose => {
-                let m = x.mat.clone().unwrap_or_else(Mat::unknown);
-                v.mat = Some(if fun == M::Inverse {
-                    m.inverse()
-                } else {
-                    m.transpose()
-                });
-            }
-            M::Fma => {
-                let p = self.mul(f, h, &x, &vals[1], args[0], args[1]);
-                return Av::V(self.add(f, h, &p, &vals[2], args[0], args[2], false));
-            }
             _ => {}
         }
-        self.finish(f, v)
     }
 
     /// `unnormalized-normal` for operands of a cosine or reflection.
