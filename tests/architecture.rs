@@ -346,7 +346,6 @@ const KNOWN_LONG: &[(&str, &str)] = &[
     ("src/dialect/mod.rs", "rewrite_varyings"),
     ("src/front/mod.rs", "explain_glsl"),
     ("src/grade/batch.rs", "setup"),
-    ("src/layout/bindings.rs", "unbound"),
     ("src/layout/compare.rs", "field"),
     ("src/layout/compare.rs", "offset"),
     ("src/layout/mod.rs", "check_structs"),

@@ -523,6 +523,10 @@ fn suggest<'a>(name: &str, names: &[&'a str], declared: &[Named]) -> Option<&'a 
     did_you_mean(name, free.into_iter())
 }
 
+/// `unbound-uniform`, `uniform-type-mismatch` and `unknown-uniform` between the uniforms the
+/// program reads and what the provider sets: each uniform first, then (manifest only) the
+/// blocks the host must bind, the names it sets that no stage declares, and the blocks it
+/// binds that no stage declares.
 fn unbound(
     program: &Program,
     res: &[Resource],
@@ -544,103 +548,140 @@ fn unbound(
         )),
         Provider::Manifest(_) => None,
     };
-    let by_role = |name: &str| -> bool {
-        let Some(r) = &inferred else { return false };
-        let mut leaves = r.assigned.iter().filter(|a| {
-            a.path == name
-                || a.path
-                    .strip_prefix(name)
-                    .is_some_and(|rest| rest.starts_with(['.', '[']))
-        });
-        let near = r
-            .diagnostics
-            .iter()
-            .any(|d| d.code == "near-miss-name" && d.message.contains(&format!("`{name}`")));
-        let mut any = false;
-        let all = leaves.all(|a| {
-            any = true;
-            a.quantity.is_some()
-        });
-        any && all && !near
-    };
     // A uniform nothing reads needs no provider (`unused-uniform` says so).
     for n in declared.iter().filter(|n| !unread.contains(&n.name)) {
-        match provider {
+        let found = match provider {
             Provider::Profile(p) => {
-                if p.uniform(&n.name).is_some() || by_role(&n.name) {
+                if p.uniform(&n.name).is_some() || bound_by_role(inferred.as_ref(), &n.name) {
                     continue;
                 }
-                let d = Diagnostic::warning(
-                    "unbound-uniform",
-                    format!("uniform `{}` is not one the renderer's binding profile provides", n.name),
-                )
-                .with_note("`shadecheck render` binds uniforms by the course's names, then by the roles other names and their uses give (`shadecheck roles`); a host with other names can list what it sets in a manifest (--host FILE)");
-                let mut d = attach(d, n.span.clone(), "not in the binding profile", n.file);
-                if let Some(best) = suggest(&n.name, &names, &declared) {
-                    d = d.with_help(format!(
-                        "did you mean `{best}`? (uniform names are case-sensitive, as in GL)"
-                    ));
-                }
-                diags.push(d);
+                Some(not_in_profile(n, &names, &declared))
             }
             Provider::Manifest(m) => match m.uniform(&n.name) {
-                Some(hu) => {
-                    let want = canonical_type(&hu.ty);
-                    if want != n.ty {
-                        let d = Diagnostic::error(
-                            "uniform-type-mismatch",
-                            format!(
-                                "the host sets `{}` as `{}`, but the shader declares it `{}`",
-                                n.name, hu.ty, n.written
-                            ),
-                        )
-                        .with_label(hu.ty_span.clone(), format!("the host's `{}`", hu.ty))
-                        .with_note("GL refuses a glUniform* call of the wrong type (GL_INVALID_OPERATION): the uniform keeps its old value");
-                        diags.push(attach(
-                            d,
-                            n.span.clone(),
-                            format!("declared `{}`", n.written),
-                            n.file,
-                        ));
-                    }
-                }
-                None => {
-                    let d = Diagnostic::error(
-                        "unbound-uniform",
-                        format!(
-                            "uniform `{}` is declared but the host does not set it",
-                            n.name
-                        ),
-                    )
-                    .with_note(if n.written.starts_with("sampler") {
-                        "a sampler the host never sets samples texture unit 0 (whatever is bound there, or black)"
-                    } else {
-                        "a uniform the host never sets reads as zero"
-                    });
-                    let mut d = attach(d, n.span.clone(), "not in the host manifest", n.file);
-                    if let Some(best) = suggest(&n.name, &names, &declared) {
-                        suggested.push(best.to_string());
-                        let hu = m.uniform(best).map(|u| u.name_span.clone());
-                        if best.eq_ignore_ascii_case(&n.name) {
-                            d = d.with_help(format!(
-                                "the host sets `{best}`: names are case-sensitive, so glGetUniformLocation(\"{best}\") returns -1; rename one of them"
-                            ));
-                        } else {
-                            d = d.with_help(format!("did you mean `{best}`?"));
-                        }
-                        if let Some(s) = hu {
-                            d = d.with_label(s, format!("the host sets `{best}`"));
-                        }
-                    }
-                    diags.push(d);
-                }
+                Some(hu) => type_mismatch(n, hu),
+                None => Some(not_in_manifest(m, n, &names, &declared, &mut suggested)),
             },
-        }
+        };
+        diags.extend(found);
     }
     let Provider::Manifest(m) = provider else {
         return diags;
     };
-    // Blocks the host must bind.
+    let declared_blocks = unbound_blocks(program, res, m, skip, &mut diags);
+    diags.extend(unknown_uniforms(m, &declared, &suggested));
+    diags.extend(unknown_blocks(m, &declared_blocks));
+    diags
+}
+
+/// Whether the renderer binds `name` by roles: every leaf of it has a role, and no
+/// `near-miss-name` finding names it.
+fn bound_by_role(inferred: Option<&crate::roles::Roles>, name: &str) -> bool {
+    let Some(r) = inferred else { return false };
+    let mut leaves = r.assigned.iter().filter(|a| {
+        a.path == name
+            || a.path
+                .strip_prefix(name)
+                .is_some_and(|rest| rest.starts_with(['.', '[']))
+    });
+    let near = r
+        .diagnostics
+        .iter()
+        .any(|d| d.code == "near-miss-name" && d.message.contains(&format!("`{name}`")));
+    let mut any = false;
+    let all = leaves.all(|a| {
+        any = true;
+        a.quantity.is_some()
+    });
+    any && all && !near
+}
+
+/// `unbound-uniform` (a warning) for a uniform the binding profile does not provide.
+fn not_in_profile(n: &Named, names: &[&str], declared: &[Named]) -> Diagnostic {
+    let d = Diagnostic::warning(
+        "unbound-uniform",
+        format!("uniform `{}` is not one the renderer's binding profile provides", n.name),
+    )
+    .with_note("`shadecheck render` binds uniforms by the course's names, then by the roles other names and their uses give (`shadecheck roles`); a host with other names can list what it sets in a manifest (--host FILE)");
+    let mut d = attach(d, n.span.clone(), "not in the binding profile", n.file);
+    if let Some(best) = suggest(&n.name, names, declared) {
+        d = d.with_help(format!(
+            "did you mean `{best}`? (uniform names are case-sensitive, as in GL)"
+        ));
+    }
+    d
+}
+
+/// `uniform-type-mismatch` when the manifest sets uniform `n` with another type.
+fn type_mismatch(n: &Named, hu: &HostUniform) -> Option<Diagnostic> {
+    let want = canonical_type(&hu.ty);
+    if want == n.ty {
+        return None;
+    }
+    let d = Diagnostic::error(
+        "uniform-type-mismatch",
+        format!(
+            "the host sets `{}` as `{}`, but the shader declares it `{}`",
+            n.name, hu.ty, n.written
+        ),
+    )
+    .with_label(hu.ty_span.clone(), format!("the host's `{}`", hu.ty))
+    .with_note("GL refuses a glUniform* call of the wrong type (GL_INVALID_OPERATION): the uniform keeps its old value");
+    Some(attach(
+        d,
+        n.span.clone(),
+        format!("declared `{}`", n.written),
+        n.file,
+    ))
+}
+
+/// `unbound-uniform` (an error) for a uniform the manifest does not set; a host name it
+/// suggests instead goes to `suggested` (not reported as unknown then).
+fn not_in_manifest(
+    m: &Manifest,
+    n: &Named,
+    names: &[&str],
+    declared: &[Named],
+    suggested: &mut Vec<String>,
+) -> Diagnostic {
+    let d = Diagnostic::error(
+        "unbound-uniform",
+        format!(
+            "uniform `{}` is declared but the host does not set it",
+            n.name
+        ),
+    )
+    .with_note(if n.written.starts_with("sampler") {
+        "a sampler the host never sets samples texture unit 0 (whatever is bound there, or black)"
+    } else {
+        "a uniform the host never sets reads as zero"
+    });
+    let mut d = attach(d, n.span.clone(), "not in the host manifest", n.file);
+    if let Some(best) = suggest(&n.name, names, declared) {
+        suggested.push(best.to_string());
+        let hu = m.uniform(best).map(|u| u.name_span.clone());
+        if best.eq_ignore_ascii_case(&n.name) {
+            d = d.with_help(format!(
+                "the host sets `{best}`: names are case-sensitive, so glGetUniformLocation(\"{best}\") returns -1; rename one of them"
+            ));
+        } else {
+            d = d.with_help(format!("did you mean `{best}`?"));
+        }
+        if let Some(s) = hu {
+            d = d.with_label(s, format!("the host sets `{best}`"));
+        }
+    }
+    d
+}
+
+/// `unbound-uniform` for the blocks a stage uses that the manifest binds no buffer to (blocks
+/// a struct pairs with, `skip`, are left out); returns every name the used blocks go by.
+fn unbound_blocks(
+    program: &Program,
+    res: &[Resource],
+    m: &Manifest,
+    skip: &[ShaderBlock],
+    diags: &mut Vec<Diagnostic>,
+) -> Vec<String> {
     let block_names: Vec<&str> = m.blocks.iter().map(|(b, _)| b.as_str()).collect();
     let mut declared_blocks: Vec<String> = Vec::new();
     for r in res.iter().filter(|r| r.block && !r.stages.is_empty()) {
@@ -680,7 +721,13 @@ fn unbound(
         };
         diags.push(d);
     }
-    // Names the host sets that no stage declares.
+    declared_blocks
+}
+
+/// `unknown-uniform` for the names the manifest sets that no stage declares (those suggested
+/// for a misspelt uniform aside).
+fn unknown_uniforms(m: &Manifest, declared: &[Named], suggested: &[String]) -> Vec<Diagnostic> {
+    let mut diags = Vec::new();
     let shader_names: Vec<&str> = declared.iter().map(|n| n.name.as_str()).collect();
     for hu in &m.uniforms {
         if shader_names.contains(&hu.name.as_str()) || suggested.contains(&hu.name) {
@@ -700,18 +747,22 @@ fn unbound(
         }
         diags.push(d);
     }
-    for (b, span) in &m.blocks {
-        if !declared_blocks.contains(b) {
-            diags.push(
-                Diagnostic::warning(
-                    "unknown-uniform",
-                    format!("the host binds block `{b}`, which no stage declares"),
-                )
-                .with_span(span.clone(), "not in the program"),
-            );
-        }
-    }
     diags
+}
+
+/// `unknown-uniform` for the blocks the manifest binds that no stage declares.
+fn unknown_blocks(m: &Manifest, declared_blocks: &[String]) -> Vec<Diagnostic> {
+    m.blocks
+        .iter()
+        .filter(|(b, _)| !declared_blocks.contains(b))
+        .map(|(b, span)| {
+            Diagnostic::warning(
+                "unknown-uniform",
+                format!("the host binds block `{b}`, which no stage declares"),
+            )
+            .with_span(span.clone(), "not in the program")
+        })
+        .collect()
 }
 
 /// `unused-uniform` findings, and the loose uniforms nothing reads.
