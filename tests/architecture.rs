@@ -348,7 +348,6 @@ const KNOWN_LONG: &[(&str, &str)] = &[
     ("src/grade/batch.rs", "setup"),
     ("src/layout/compare.rs", "field"),
     ("src/layout/compare.rs", "offset"),
-    ("src/layout/mod.rs", "check_structs"),
     ("src/reflect/mod.rs", "reflect"),
     ("src/render/bind.rs", "bind_roles"),
     ("src/render/gpu.rs", "prepare"),

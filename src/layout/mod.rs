@@ -559,11 +559,35 @@ impl std::str::FromStr for MapEntry {
 pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry]) -> Report {
     let all = blocks(program);
     let mut report = Report::default();
+    let mut pairs = pairs_from_maps(structs, &all, maps, &mut report.diagnostics);
+    let mut why: HashMap<usize, String> = maps_why(&pairs);
+    pair_by_name(structs, &all, &mut pairs, &mut why, &mut report.diagnostics);
+    pair_default_block(structs, &all, &mut pairs, &mut why);
+    pairs.sort_by_key(|p| p.1);
+    for &(si, bi) in &pairs {
+        compare_pair(
+            program,
+            &structs[si],
+            &all[bi],
+            why.remove(&bi),
+            &mut report,
+        );
+    }
+    report
+}
+
+/// The `(struct, block)` pairs `--map` names, each struct and block once; `layout-block` for a
+/// struct or block that does not exist.
+fn pairs_from_maps(
+    structs: &[HostStruct],
+    all: &[ShaderBlock],
+    maps: &[MapEntry],
+    diagnostics: &mut Vec<Diagnostic>,
+) -> Vec<(usize, usize)> {
     let mut pairs: Vec<(usize, usize)> = Vec::new(); // (struct, block)
     for m in maps {
         let s = structs.iter().position(|s| s.name == m.rust);
-        let b =
-            find_block(&all, &m.block).and_then(|b| all.iter().position(|x| std::ptr::eq(x, b)));
+        let b = find_block(all, &m.block).and_then(|b| all.iter().position(|x| std::ptr::eq(x, b)));
         match (s, b) {
             (Some(s), Some(b)) => {
                 if !pairs.iter().any(|p| p.0 == s || p.1 == b) {
@@ -579,15 +603,24 @@ pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry
                 if let Some(best) = did_you_mean(&m.rust, names.iter().copied()) {
                     d = d.with_help(format!("did you mean `{best}`?"));
                 }
-                report.diagnostics.push(d);
+                diagnostics.push(d);
             }
-            (_, None) => report.diagnostics.push(no_block(&m.block, &all)),
+            (_, None) => diagnostics.push(no_block(&m.block, all)),
         }
     }
-    let mut why: HashMap<usize, String> = maps_why(&pairs);
-    // By name: whole blocks, then the elements of arrays of structs whose block no struct
-    // fills. The best free struct by (which name it matches, whether it is laid out for the
-    // GPU, file order); a choice between several is said in a `layout-pair` note.
+    pairs
+}
+
+/// Pairs by name: whole blocks, then the elements of arrays of structs whose block no struct
+/// fills. The best free struct by (which name it matches, whether it is laid out for the
+/// GPU, file order); a choice between several is said in a `layout-pair` note.
+fn pair_by_name(
+    structs: &[HostStruct],
+    all: &[ShaderBlock],
+    pairs: &mut Vec<(usize, usize)>,
+    why: &mut HashMap<usize, String>,
+    diagnostics: &mut Vec<Diagnostic>,
+) {
     let order: Vec<usize> = (0..all.len())
         .filter(|&i| all[i].element.is_none())
         .chain((0..all.len()).filter(|&i| all[i].element.is_some()))
@@ -606,23 +639,8 @@ pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry
             continue;
         }
         let keys = b.keys();
-        let rank = |s: &HostStruct| {
-            let (n, st) = (norm(&s.name), stem(&s.name));
-            keys.iter()
-                .position(|k| *k == n)
-                .or_else(|| keys.iter().position(|k| *k == st).map(|i| i + keys.len()))
-        };
-        let mut cands: Vec<(usize, usize, bool)> = structs
-            .iter()
-            .enumerate()
-            .filter(|(si, _)| !pairs.iter().any(|p| p.0 == *si))
-            .filter_map(|(si, s)| rank(s).map(|r| (si, r, gpu_ready(s))))
-            // A name that matches only without its suffix (`LightData`) is trusted only on a
-            // struct laid out for the GPU: a CPU-side struct is not the block's host.
-            .filter(|&(_, r, gpu)| gpu || r < keys.len())
-            .collect();
-        cands.sort_by_key(|&(si, r, gpu)| (!gpu, r, si));
-        let Some(&(si, r, gpu)) = cands.first() else {
+        let cands = name_candidates(structs, pairs, &keys);
+        let Some(&(si, r, _)) = cands.first() else {
             continue;
         };
         let how = match (r % keys.len().max(1), r >= keys.len()) {
@@ -638,85 +656,142 @@ pub fn check_structs(program: &Program, structs: &[HostStruct], maps: &[MapEntry
             ),
         };
         if cands.len() > 1 {
-            let others: Vec<String> = cands[1..]
-                .iter()
-                .map(|&(o, _, og)| {
-                    let s = &structs[o];
-                    if og || !gpu {
-                        format!("`{}`", s.name)
-                    } else {
-                        format!(
-                            "`{}` (not `#[repr(C)]`, `Pod` or `ShaderType`: a CPU-side struct?)",
-                            s.name
-                        )
-                    }
-                })
-                .collect();
-            let mut d = Diagnostic::note(
-                "layout-pair",
-                format!(
-                    "paired `{}` with {}: {how}{}; also matched: {}",
-                    structs[si].name,
-                    b.describe(),
-                    if gpu {
-                        ", and it is laid out for the GPU"
-                    } else {
-                        ""
-                    },
-                    others.join(", ")
-                ),
-            )
-            .with_help(format!(
-                "to pair another, name it: `--map Struct={}`",
-                b.name()
-            ));
-            if let Some(sp) = &structs[si].span {
-                d = d.with_span(sp.clone(), "paired with the block");
-            }
-            report.diagnostics.push(d);
+            diagnostics.push(pair_note(structs, b, &cands, &how));
         }
         why.insert(bi, how);
         pairs.push((si, bi));
     }
-    if let Some(bi) = all.iter().position(|b| b.default_block) {
-        if !pairs.iter().any(|p| p.1 == bi) {
-            let alias = ["uniforms", "globals"].iter().find_map(|a| {
-                structs.iter().enumerate().find(|(si, s)| {
-                    !pairs.iter().any(|p| p.0 == *si)
-                        && norm(&s.name) == *a
-                        && !all.iter().any(|b| b.keys().contains(&a.to_string()))
-                })
-            });
-            if let Some((si, _)) = alias {
-                why.insert(bi, "GL's loose uniforms pair with a struct named `Uniforms`, `Globals` or `DefaultUniforms`".into());
-                pairs.push((si, bi));
+}
+
+/// The free structs whose name matches one of a block's `keys`, best first, as (struct, rank,
+/// laid out for the GPU): rank `i` matches key `i` by the whole name, `keys.len() + i` by the
+/// name less its suffix.
+fn name_candidates(
+    structs: &[HostStruct],
+    pairs: &[(usize, usize)],
+    keys: &[String],
+) -> Vec<(usize, usize, bool)> {
+    let rank = |s: &HostStruct| {
+        let (n, st) = (norm(&s.name), stem(&s.name));
+        keys.iter()
+            .position(|k| *k == n)
+            .or_else(|| keys.iter().position(|k| *k == st).map(|i| i + keys.len()))
+    };
+    let mut cands: Vec<(usize, usize, bool)> = structs
+        .iter()
+        .enumerate()
+        .filter(|(si, _)| !pairs.iter().any(|p| p.0 == *si))
+        .filter_map(|(si, s)| rank(s).map(|r| (si, r, gpu_ready(s))))
+        // A name that matches only without its suffix (`LightData`) is trusted only on a
+        // struct laid out for the GPU: a CPU-side struct is not the block's host.
+        .filter(|&(_, r, gpu)| gpu || r < keys.len())
+        .collect();
+    cands.sort_by_key(|&(si, r, gpu)| (!gpu, r, si));
+    cands
+}
+
+/// The `layout-pair` note for a block several structs matched: which one was paired and how
+/// (`how`), and the others.
+fn pair_note(
+    structs: &[HostStruct],
+    b: &ShaderBlock,
+    cands: &[(usize, usize, bool)],
+    how: &str,
+) -> Diagnostic {
+    let (si, _, gpu) = cands[0];
+    let others: Vec<String> = cands[1..]
+        .iter()
+        .map(|&(o, _, og)| {
+            let s = &structs[o];
+            if og || !gpu {
+                format!("`{}`", s.name)
+            } else {
+                format!(
+                    "`{}` (not `#[repr(C)]`, `Pod` or `ShaderType`: a CPU-side struct?)",
+                    s.name
+                )
             }
-        }
+        })
+        .collect();
+    let mut d = Diagnostic::note(
+        "layout-pair",
+        format!(
+            "paired `{}` with {}: {how}{}; also matched: {}",
+            structs[si].name,
+            b.describe(),
+            if gpu {
+                ", and it is laid out for the GPU"
+            } else {
+                ""
+            },
+            others.join(", ")
+        ),
+    )
+    .with_help(format!(
+        "to pair another, name it: `--map Struct={}`",
+        b.name()
+    ));
+    if let Some(sp) = &structs[si].span {
+        d = d.with_span(sp.clone(), "paired with the block");
     }
-    pairs.sort_by_key(|p| p.1);
-    for &(si, bi) in &pairs {
-        let (s, b) = (&structs[si], &all[bi]);
-        let diags = compare::compare(program, b, s);
-        let unit = &program.units[b.unit];
-        report.pairs.push(PairReport {
-            rust: s.name.clone(),
-            block: b.name(),
-            rule: b.rule,
-            rust_size: s.size,
-            shader_size: unit.module.types[b.ty]
-                .inner
-                .try_size(unit.module.to_ctx())
-                .unwrap_or(0),
-            why: why.remove(&bi).unwrap_or_default(),
-            findings: diags
-                .iter()
-                .filter(|d| d.severity != crate::diagnostics::Severity::Note)
-                .count(),
-        });
-        report.diagnostics.extend(diags);
-        report.paired.push(b.clone());
+    d
+}
+
+/// GL's loose uniforms, when no struct pairs with them yet: a free struct named `Uniforms` or
+/// `Globals` (a name no block goes by).
+fn pair_default_block(
+    structs: &[HostStruct],
+    all: &[ShaderBlock],
+    pairs: &mut Vec<(usize, usize)>,
+    why: &mut HashMap<usize, String>,
+) {
+    let Some(bi) = all.iter().position(|b| b.default_block) else {
+        return;
+    };
+    if pairs.iter().any(|p| p.1 == bi) {
+        return;
     }
-    report
+    let alias = ["uniforms", "globals"].iter().find_map(|a| {
+        structs.iter().enumerate().find(|(si, s)| {
+            !pairs.iter().any(|p| p.0 == *si)
+                && norm(&s.name) == *a
+                && !all.iter().any(|b| b.keys().contains(&a.to_string()))
+        })
+    });
+    if let Some((si, _)) = alias {
+        why.insert(bi, "GL's loose uniforms pair with a struct named `Uniforms`, `Globals` or `DefaultUniforms`".into());
+        pairs.push((si, bi));
+    }
+}
+
+/// Compares struct `s` with block `b` (paired for `why`) into the report: its findings, its
+/// [`PairReport`] and the block as paired.
+fn compare_pair(
+    program: &Program,
+    s: &HostStruct,
+    b: &ShaderBlock,
+    why: Option<String>,
+    report: &mut Report,
+) {
+    let diags = compare::compare(program, b, s);
+    let unit = &program.units[b.unit];
+    report.pairs.push(PairReport {
+        rust: s.name.clone(),
+        block: b.name(),
+        rule: b.rule,
+        rust_size: s.size,
+        shader_size: unit.module.types[b.ty]
+            .inner
+            .try_size(unit.module.to_ctx())
+            .unwrap_or(0),
+        why: why.unwrap_or_default(),
+        findings: diags
+            .iter()
+            .filter(|d| d.severity != crate::diagnostics::Severity::Note)
+            .count(),
+    });
+    report.diagnostics.extend(diags);
+    report.paired.push(b.clone());
 }
 
 /// `unbound-uniform` warnings for the named blocks no struct of the file pairs with: their
