@@ -346,8 +346,6 @@ const KNOWN_LONG: &[(&str, &str)] = &[
     ("src/dialect/mod.rs", "rewrite_varyings"),
     ("src/front/mod.rs", "explain_glsl"),
     ("src/grade/batch.rs", "setup"),
-    ("src/layout/compare.rs", "field"),
-    ("src/layout/compare.rs", "offset"),
     ("src/reflect/mod.rs", "reflect"),
     ("src/render/bind.rs", "bind_roles"),
     ("src/render/gpu.rs", "prepare"),

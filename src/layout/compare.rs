@@ -942,6 +942,8 @@ impl Cmp<'_> {
         }
     }
 
+    /// `layout-offset` where the shift between the two sides changes (`local`: by how many
+    /// bytes, Rust minus shader), with a fix-it by the cause.
     fn offset(
         &mut self,
         host: &HostStruct,
@@ -953,133 +955,10 @@ impl Cmp<'_> {
     ) {
         let rule = self.rule();
         let mty = self.member_ty(m);
-        let align = self.align(m.ty);
         let help = if local < 0 {
-            let k = (-local) as u32;
-            let vec3_before = prev.filter(|(pf, pm)| {
-                pf.ty.size == 12
-                    && matches!(pf.ty.kind, HostKind::Vector { len: 3, .. })
-                    && matches!(
-                        self.module().types[pm.ty].inner,
-                        T::Vector {
-                            size: naga::VectorSize::Tri,
-                            ..
-                        }
-                    )
-            });
-            match vec3_before {
-                Some((pf, _)) => {
-                    let pad = self.next_pad(host);
-                    let wide = wide3(&pf.ty.name)
-                        .map(|w| format!("use `{w}`, or "))
-                        .unwrap_or_default();
-                    self.fix = Some(Fix::Insert {
-                        strukt: host.name.clone(),
-                        after: Some(pf.name.clone()),
-                        before: None,
-                        name: pad.clone(),
-                        ty: pad_type(k),
-                    });
-                    format!(
-                        "`{}` ends at {} but {rule} starts `{}` at {}: {wide}add `{pad}: {}` after `{}`",
-                        pf.ty.name,
-                        pf.offset + pf.ty.size,
-                        m.name,
-                        m.offset,
-                        pad_type(k),
-                        pf.name
-                    )
-                }
-                None => {
-                    let pad = self.next_pad(host);
-                    let why = if m.offset.is_multiple_of(align) && !f.offset.is_multiple_of(align) {
-                        format!("{rule} aligns `{mty}` to {align}")
-                    } else {
-                        format!("{rule} places `{}` {k} bytes later", m.name)
-                    };
-                    self.fix = Some(Fix::Insert {
-                        strukt: host.name.clone(),
-                        after: None,
-                        before: Some(f.name.clone()),
-                        name: pad.clone(),
-                        ty: pad_type(k),
-                    });
-                    format!("{why}: add `{pad}: {}` before `{}`", pad_type(k), f.name)
-                }
-            }
+            self.help_add_padding(host, f, m, prev, (-local) as u32)
         } else {
-            let k = local as u32;
-            let wide_before = prev.filter(|(pf, pm)| {
-                narrow3(&pf.ty.name).is_some()
-                    && matches!(
-                        self.module().types[pm.ty].inner,
-                        T::Vector {
-                            size: naga::VectorSize::Tri,
-                            ..
-                        }
-                    )
-                    && m.offset == pm.offset + 12
-            });
-            let pads: Vec<&HostField> = match prev {
-                Some((pf, _)) => host
-                    .fields
-                    .iter()
-                    .filter(|x| {
-                        is_pad(x) && x.offset >= pf.offset + pf.ty.size && x.offset < f.offset
-                    })
-                    .collect(),
-                None => host
-                    .fields
-                    .iter()
-                    .filter(|x| is_pad(x) && x.offset < f.offset)
-                    .collect(),
-            };
-            if let Some((pf, pm)) = wide_before {
-                self.fix = Some(Fix::Retype {
-                    strukt: host.name.clone(),
-                    field: pf.name.clone(),
-                    ty: narrow3(&pf.ty.name).unwrap_or("Vec3").into(),
-                });
-                format!(
-                    "`{}` is {} bytes, but {rule} packs `{}` right after the 12 bytes of `{}`: use `{}` for `{}`",
-                    pf.ty.name,
-                    pf.ty.size,
-                    m.name,
-                    pm.name,
-                    narrow3(&pf.ty.name).unwrap_or("Vec3"),
-                    pf.name
-                )
-            } else if !pads.is_empty() {
-                if let [one] = pads.as_slice() {
-                    self.fix = Some(if one.ty.size > k && one.ty.size.is_multiple_of(4) {
-                        Fix::Retype {
-                            strukt: host.name.clone(),
-                            field: one.name.clone(),
-                            ty: pad_type(one.ty.size - k),
-                        }
-                    } else {
-                        Fix::Remove {
-                            strukt: host.name.clone(),
-                            field: one.name.clone(),
-                        }
-                    });
-                }
-                let names: Vec<String> = pads.iter().map(|p| format!("`{}`", p.name)).collect();
-                format!(
-                    "{k} bytes too many before `{}`: shrink or remove {}",
-                    f.name,
-                    names.join(", ")
-                )
-            } else if f.ty.align > align {
-                format!(
-                    "`{}` is aligned to {} in Rust, but {rule} aligns `{mty}` to {align}: use a less aligned type (an array such as `[f32; N]`)",
-                    f.ty.name, f.ty.align
-                )
-            } else {
-                // Not a fix-it by itself: `verify_fixes` offers the reordered or rewritten
-                // struct instead.
-                format!("remove {k} bytes before `{}`", f.name)
-            }
+            self.help_remove_bytes(host, f, m, prev, local as u32)
         };
         let d = Diagnostic::error(
             "layout-offset",
@@ -1097,6 +976,157 @@ impl Cmp<'_> {
             format!("{rule} offset {} (`{mty}`)", m.offset),
         );
         self.push(d, self.member_range(m));
+    }
+
+    /// The help (and fix-it) for a Rust field `k` bytes before its member: padding after a
+    /// 12-byte `vec3` before it, or before the field.
+    fn help_add_padding(
+        &mut self,
+        host: &HostStruct,
+        f: &HostField,
+        m: &Member,
+        prev: Option<(&HostField, &Member)>,
+        k: u32,
+    ) -> String {
+        let rule = self.rule();
+        let mty = self.member_ty(m);
+        let align = self.align(m.ty);
+        let vec3_before = prev.filter(|(pf, pm)| {
+            pf.ty.size == 12
+                && matches!(pf.ty.kind, HostKind::Vector { len: 3, .. })
+                && matches!(
+                    self.module().types[pm.ty].inner,
+                    T::Vector {
+                        size: naga::VectorSize::Tri,
+                        ..
+                    }
+                )
+        });
+        match vec3_before {
+            Some((pf, _)) => {
+                let pad = self.next_pad(host);
+                let wide = wide3(&pf.ty.name)
+                    .map(|w| format!("use `{w}`, or "))
+                    .unwrap_or_default();
+                self.fix = Some(Fix::Insert {
+                    strukt: host.name.clone(),
+                    after: Some(pf.name.clone()),
+                    before: None,
+                    name: pad.clone(),
+                    ty: pad_type(k),
+                });
+                format!(
+                    "`{}` ends at {} but {rule} starts `{}` at {}: {wide}add `{pad}: {}` after `{}`",
+                    pf.ty.name,
+                    pf.offset + pf.ty.size,
+                    m.name,
+                    m.offset,
+                    pad_type(k),
+                    pf.name
+                )
+            }
+            None => {
+                let pad = self.next_pad(host);
+                let why = if m.offset.is_multiple_of(align) && !f.offset.is_multiple_of(align) {
+                    format!("{rule} aligns `{mty}` to {align}")
+                } else {
+                    format!("{rule} places `{}` {k} bytes later", m.name)
+                };
+                self.fix = Some(Fix::Insert {
+                    strukt: host.name.clone(),
+                    after: None,
+                    before: Some(f.name.clone()),
+                    name: pad.clone(),
+                    ty: pad_type(k),
+                });
+                format!("{why}: add `{pad}: {}` before `{}`", pad_type(k), f.name)
+            }
+        }
+    }
+
+    /// The help (and fix-it) for a Rust field `k` bytes after its member: a 16-byte vector
+    /// before it where the shader packs after 12 bytes, padding to shrink or remove, an
+    /// alignment Rust raises, or bytes to remove.
+    fn help_remove_bytes(
+        &mut self,
+        host: &HostStruct,
+        f: &HostField,
+        m: &Member,
+        prev: Option<(&HostField, &Member)>,
+        k: u32,
+    ) -> String {
+        let rule = self.rule();
+        let mty = self.member_ty(m);
+        let align = self.align(m.ty);
+        let wide_before = prev.filter(|(pf, pm)| {
+            narrow3(&pf.ty.name).is_some()
+                && matches!(
+                    self.module().types[pm.ty].inner,
+                    T::Vector {
+                        size: naga::VectorSize::Tri,
+                        ..
+                    }
+                )
+                && m.offset == pm.offset + 12
+        });
+        let pads: Vec<&HostField> = match prev {
+            Some((pf, _)) => host
+                .fields
+                .iter()
+                .filter(|x| is_pad(x) && x.offset >= pf.offset + pf.ty.size && x.offset < f.offset)
+                .collect(),
+            None => host
+                .fields
+                .iter()
+                .filter(|x| is_pad(x) && x.offset < f.offset)
+                .collect(),
+        };
+        if let Some((pf, pm)) = wide_before {
+            self.fix = Some(Fix::Retype {
+                strukt: host.name.clone(),
+                field: pf.name.clone(),
+                ty: narrow3(&pf.ty.name).unwrap_or("Vec3").into(),
+            });
+            format!(
+                "`{}` is {} bytes, but {rule} packs `{}` right after the 12 bytes of `{}`: use `{}` for `{}`",
+                pf.ty.name,
+                pf.ty.size,
+                m.name,
+                pm.name,
+                narrow3(&pf.ty.name).unwrap_or("Vec3"),
+                pf.name
+            )
+        } else if !pads.is_empty() {
+            if let [one] = pads.as_slice() {
+                self.fix = Some(if one.ty.size > k && one.ty.size.is_multiple_of(4) {
+                    Fix::Retype {
+                        strukt: host.name.clone(),
+                        field: one.name.clone(),
+                        ty: pad_type(one.ty.size - k),
+                    }
+                } else {
+                    Fix::Remove {
+                        strukt: host.name.clone(),
+                        field: one.name.clone(),
+                    }
+                });
+            }
+            let names: Vec<String> = pads.iter().map(|p| format!("`{}`", p.name)).collect();
+            format!(
+                "{k} bytes too many before `{}`: shrink or remove {}",
+                f.name,
+                names.join(", ")
+            )
+        } else if f.ty.align > align {
+            format!(
+                "`{}` is aligned to {} in Rust, but {rule} aligns `{mty}` to {align}: use a less aligned type (an array such as `[f32; N]`)",
+                f.ty.name, f.ty.align
+            )
+        } else {
+            // Not a fix-it by itself: `verify_fixes` offers the reordered or rewritten
+            // struct instead.
+            format!("remove {k} bytes before `{}`", f.name)
+        }
     }
 
     fn type_mismatch(&mut self, host: &HostStruct, f: &HostField, m: &Member, place: &str) {
@@ -1144,10 +1174,11 @@ impl Cmp<'_> {
         self.push(d, self.member_range(m));
     }
 
+    /// Compares a paired field and member by the kinds of their types (nested structs and
+    /// array elements are compared in turn).
     fn field(&mut self, host: &HostStruct, f: &HostField, m: &Member, place: &str) {
         let inner = self.module().types[m.ty].inner.clone();
         let written_bool = m.written.is_some();
-        let rule = self.rule();
         match (&f.ty.kind, &inner) {
             (HostKind::Scalar(Scalar::Bool), _)
             | (
@@ -1156,42 +1187,7 @@ impl Cmp<'_> {
                     ..
                 },
                 _,
-            ) => {
-                let mty = self.member_ty(m);
-                let stored = if written_bool && mty.starts_with("bvec") {
-                    format!("a GLSL `{mty}` uniform is stored as a `uvec{}`", &mty[4..])
-                } else if written_bool {
-                    "a GLSL `bool` uniform is stored as a 4-byte `uint`".to_string()
-                } else if self.block.rule == Rule::Wgsl {
-                    "the shader reads a 4-byte `u32` (WGSL has no host-shareable `bool`)".into()
-                } else {
-                    format!("{rule} reads 4 bytes per component")
-                };
-                let d = Diagnostic::error(
-                    "layout-type",
-                    format!(
-                        "`{}.{}` is `{}`, which has no host layout in {rule}: Rust's `bool` is 1 byte, and {stored}",
-                        host.name, f.name, f.ty.name
-                    ),
-                )
-                .with_help(format!(
-                    "use `{}` (0 or 1)",
-                    self.suggest(m.ty, m.written.as_deref())
-                ));
-                self.fix = Some(Fix::Retype {
-                    strukt: host.name.clone(),
-                    field: f.name.clone(),
-                    ty: self.suggest(m.ty, m.written.as_deref()),
-                });
-                let d = self.on_pair(
-                    d,
-                    f,
-                    format!("`{}`, {} byte(s)", f.ty.name, f.ty.size),
-                    m,
-                    format!("`{mty}`, {} bytes", self.size(m.ty)),
-                );
-                self.push(d, self.member_range(m));
-            }
+            ) => self.bool_field(host, f, m),
             (HostKind::Scalar(h), T::Scalar(s)) => {
                 if !scalar_fits(*h, *s, written_bool) {
                     self.type_mismatch(host, f, m, place);
@@ -1222,118 +1218,15 @@ impl Cmp<'_> {
                     ..
                 },
             ) => {
-                if *columns as u32 != *sc as u32 || *rows as u32 != *sr as u32 {
-                    self.type_mismatch(host, f, m, place);
-                    return;
-                }
-                let size = self.size(m.ty);
-                let stride = size / *sc as u32;
-                if *column_stride != stride {
-                    let mty = self.member_ty(m);
-                    let suggest = self.suggest(m.ty, None);
-                    self.layout_size(
-&host.name,
-                        f,
-                        m,
-                        format!(
-                            "`{}.{}` is `{}`, {} bytes with columns {} apart, but a {rule} `{mty}` is {size} bytes with columns {stride} apart",
-                            host.name, f.name, f.ty.name, f.ty.size, column_stride
-                        ),
-                        format!(
-                            "`{}` is {} bytes, a {rule} `{mty}` is {size}: use `{suggest}`{}",
-                            f.ty.name,
-                            f.ty.size,
-                            or_columns(*sc as u32, *sr as u32)
-                        ),
-                    );
-                }
+                let host_shape = (*columns as u32, *rows as u32, *column_stride);
+                self.matrix_field(host, f, m, place, host_shape, (*sc as u32, *sr as u32));
             }
             (HostKind::Array { elem, len }, T::Matrix { columns, rows, .. }) => {
-                let size = self.size(m.ty);
-                let (sc, sr) = (*columns as u32, *rows as u32);
-                let stride = size / sc;
-                let mty = self.member_ty(m);
-                let suggest = self.suggest(m.ty, None);
-                let column = match &elem.kind {
-                    HostKind::Vector {
-                        scalar: Scalar::F32,
-                        len,
-                    } => Some(*len as u32),
-                    HostKind::Array { elem: e, len } if e.kind == HostKind::Scalar(Scalar::F32) => {
-                        Some(*len)
-                    }
-                    _ => None,
-                };
-                match column {
-                    Some(n) if n >= sr && *len == sc => {
-                        if elem.size != stride {
-                            self.layout_size(
-&host.name,
-                                f,
-                                m,
-                                format!(
-                                    "`{}.{}` is `{}`, columns {} bytes apart, but a {rule} `{mty}` has columns {stride} apart",
-                                    host.name, f.name, f.ty.name, elem.size
-                                ),
-                                format!("use `{suggest}`{}", or_columns(sc, sr)),
-                            );
-                        }
-                    }
-                    None if elem.kind == HostKind::Scalar(Scalar::F32) => {
-                        if f.ty.size != size {
-                            self.layout_size(
-&host.name,
-                                f,
-                                m,
-                                format!(
-                                    "`{}.{}` is `{}`, {} bytes, but a {rule} `{mty}` is {size} bytes (each column padded to {stride})",
-                                    host.name, f.name, f.ty.name, f.ty.size
-                                ),
-                                format!(
-                                    "`{}` is {} bytes, a {rule} `{mty}` is {size}: use `{suggest}`{}",
-                                    f.ty.name,
-                                    f.ty.size,
-                                    or_columns(sc, sr)
-                                ),
-                            );
-                        }
-                    }
-                    _ => self.type_mismatch(host, f, m, place),
-                }
+                let shape = (*columns as u32, *rows as u32);
+                self.column_array_field(host, f, m, place, (elem, *len), shape);
             }
             (HostKind::Array { elem, len }, T::Array { base, size, stride }) => {
-                let count = match size {
-                    naga::ArraySize::Constant(n) => Some(n.get()),
-                    _ => None,
-                };
-                if let Some(n) = count {
-                    if *len != n {
-                        let mty = self.member_ty(m);
-                        let suggest = self.suggest(m.ty, None);
-                        self.layout_size(
-                            &host.name,
-                            f,
-                            m,
-                            format!(
-                                "`{}.{}` has {len} elements, but `{}` in {place} has {n} (`{mty}`)",
-                                host.name, f.name, m.name
-                            ),
-                            format!("use `{suggest}`"),
-                        );
-                        return;
-                    }
-                }
-                let outer = self.base;
-                self.base = outer + m.offset;
-                let fits = self.elem_fits(elem, *base);
-                self.base = outer;
-                if !fits {
-                    self.type_mismatch(host, f, m, place);
-                    return;
-                }
-                if elem.size != *stride {
-                    self.stride(host, f, m, elem, *base, *stride);
-                }
+                self.array_field(host, f, m, place, (elem, *len), (*base, *size, *stride));
             }
             (HostKind::Struct(hs), T::Struct { .. }) => {
                 let outer = self.base;
@@ -1342,6 +1235,195 @@ impl Cmp<'_> {
                 self.base = outer;
             }
             _ => self.type_mismatch(host, f, m, place),
+        }
+    }
+
+    /// `layout-type` for a Rust `bool` (or vector of them): 1 byte, where the shader reads 4.
+    fn bool_field(&mut self, host: &HostStruct, f: &HostField, m: &Member) {
+        let written_bool = m.written.is_some();
+        let rule = self.rule();
+        let mty = self.member_ty(m);
+        let stored = if written_bool && mty.starts_with("bvec") {
+            format!("a GLSL `{mty}` uniform is stored as a `uvec{}`", &mty[4..])
+        } else if written_bool {
+            "a GLSL `bool` uniform is stored as a 4-byte `uint`".to_string()
+        } else if self.block.rule == Rule::Wgsl {
+            "the shader reads a 4-byte `u32` (WGSL has no host-shareable `bool`)".into()
+        } else {
+            format!("{rule} reads 4 bytes per component")
+        };
+        let d = Diagnostic::error(
+            "layout-type",
+            format!(
+                "`{}.{}` is `{}`, which has no host layout in {rule}: Rust's `bool` is 1 byte, and {stored}",
+                host.name, f.name, f.ty.name
+            ),
+        )
+        .with_help(format!(
+            "use `{}` (0 or 1)",
+            self.suggest(m.ty, m.written.as_deref())
+        ));
+        self.fix = Some(Fix::Retype {
+            strukt: host.name.clone(),
+            field: f.name.clone(),
+            ty: self.suggest(m.ty, m.written.as_deref()),
+        });
+        let d = self.on_pair(
+            d,
+            f,
+            format!("`{}`, {} byte(s)", f.ty.name, f.ty.size),
+            m,
+            format!("`{mty}`, {} bytes", self.size(m.ty)),
+        );
+        self.push(d, self.member_range(m));
+    }
+
+    /// A glam matrix (`host`: columns, rows, column stride) against a shader matrix
+    /// (`shader`: columns, rows): the shape must agree, then the column stride.
+    fn matrix_field(
+        &mut self,
+        host: &HostStruct,
+        f: &HostField,
+        m: &Member,
+        place: &str,
+        (columns, rows, column_stride): (u32, u32, u32),
+        (sc, sr): (u32, u32),
+    ) {
+        if columns != sc || rows != sr {
+            self.type_mismatch(host, f, m, place);
+            return;
+        }
+        let rule = self.rule();
+        let size = self.size(m.ty);
+        let stride = size / sc;
+        if column_stride != stride {
+            let mty = self.member_ty(m);
+            let suggest = self.suggest(m.ty, None);
+            self.layout_size(
+                &host.name,
+                f,
+                m,
+                format!(
+                    "`{}.{}` is `{}`, {} bytes with columns {} apart, but a {rule} `{mty}` is {size} bytes with columns {stride} apart",
+                    host.name, f.name, f.ty.name, f.ty.size, column_stride
+                ),
+                format!(
+                    "`{}` is {} bytes, a {rule} `{mty}` is {size}: use `{suggest}`{}",
+                    f.ty.name,
+                    f.ty.size,
+                    or_columns(sc, sr)
+                ),
+            );
+        }
+    }
+
+    /// A Rust array (`array`: element, length) standing for a shader matrix (`shape`: columns,
+    /// rows): an array of columns must space them as the rule does, a flat `f32` array must be
+    /// as large as the padded matrix.
+    fn column_array_field(
+        &mut self,
+        host: &HostStruct,
+        f: &HostField,
+        m: &Member,
+        place: &str,
+        (elem, len): (&HostTy, u32),
+        (sc, sr): (u32, u32),
+    ) {
+        let rule = self.rule();
+        let size = self.size(m.ty);
+        let stride = size / sc;
+        let mty = self.member_ty(m);
+        let suggest = self.suggest(m.ty, None);
+        let column = match &elem.kind {
+            HostKind::Vector {
+                scalar: Scalar::F32,
+                len,
+            } => Some(*len as u32),
+            HostKind::Array { elem: e, len } if e.kind == HostKind::Scalar(Scalar::F32) => {
+                Some(*len)
+            }
+            _ => None,
+        };
+        match column {
+            Some(n) if n >= sr && len == sc => {
+                if elem.size != stride {
+                    self.layout_size(
+                        &host.name,
+                        f,
+                        m,
+                        format!(
+                            "`{}.{}` is `{}`, columns {} bytes apart, but a {rule} `{mty}` has columns {stride} apart",
+                            host.name, f.name, f.ty.name, elem.size
+                        ),
+                        format!("use `{suggest}`{}", or_columns(sc, sr)),
+                    );
+                }
+            }
+            None if elem.kind == HostKind::Scalar(Scalar::F32) => {
+                if f.ty.size != size {
+                    self.layout_size(
+                        &host.name,
+                        f,
+                        m,
+                        format!(
+                            "`{}.{}` is `{}`, {} bytes, but a {rule} `{mty}` is {size} bytes (each column padded to {stride})",
+                            host.name, f.name, f.ty.name, f.ty.size
+                        ),
+                        format!(
+                            "`{}` is {} bytes, a {rule} `{mty}` is {size}: use `{suggest}`{}",
+                            f.ty.name,
+                            f.ty.size,
+                            or_columns(sc, sr)
+                        ),
+                    );
+                }
+            }
+            _ => self.type_mismatch(host, f, m, place),
+        }
+    }
+
+    /// A Rust array (`array`: element, length) against a shader array (`shader`: element type,
+    /// size, stride): the length, then the elements, then the stride.
+    fn array_field(
+        &mut self,
+        host: &HostStruct,
+        f: &HostField,
+        m: &Member,
+        place: &str,
+        (elem, len): (&HostTy, u32),
+        (base, size, stride): (Handle<Type>, naga::ArraySize, u32),
+    ) {
+        let count = match size {
+            naga::ArraySize::Constant(n) => Some(n.get()),
+            _ => None,
+        };
+        if let Some(n) = count {
+            if len != n {
+                let mty = self.member_ty(m);
+                let suggest = self.suggest(m.ty, None);
+                self.layout_size(
+                    &host.name,
+                    f,
+                    m,
+                    format!(
+                        "`{}.{}` has {len} elements, but `{}` in {place} has {n} (`{mty}`)",
+                        host.name, f.name, m.name
+                    ),
+                    format!("use `{suggest}`"),
+                );
+                return;
+            }
+        }
+        let outer = self.base;
+        self.base = outer + m.offset;
+        let fits = self.elem_fits(elem, base);
+        self.base = outer;
+        if !fits {
+            self.type_mismatch(host, f, m, place);
+            return;
+        }
+        if elem.size != stride {
+            self.stride(host, f, m, elem, base, stride);
         }
     }
 
