@@ -570,8 +570,8 @@ impl<'a> Ctx<'a> {
         self.finish(f, v)
     }
 
-    /// Drops the NaN tags a comparison masks (`max`, `min`, `clamp`, `step` return a number
-    /// for a NaN operand on GPUs).
+    /// Drops the NaN tags that `max`, `min`, `clamp`, `step` and `smoothstep` remove
+    /// ([`TagClass::MaskableNan`]: they return the operand that is not NaN).
     fn mask_nans(&self, v: &mut Val) {
         v.tags
             .retain(|t| self.events.class(t.event) != TagClass::MaskableNan)
