@@ -337,19 +337,6 @@ fn no_import_cycle() {
     );
 }
 
-/// The functions over the limit when the check came in, to be split (`file`, `fn`): a function
-/// not listed here fails the test when it grows over the limit.
-const KNOWN_LONG: &[(&str, &str)] = &[
-    ("src/layout/bindings.rs", "unbound"),
-    ("src/layout/compare.rs", "field"),
-    ("src/layout/compare.rs", "offset"),
-    ("src/layout/mod.rs", "check_structs"),
-    ("src/lint/analysis/interp.rs", "compose"),
-    ("src/lint/analysis/interp.rs", "eval"),
-    ("src/lint/analysis/interp.rs", "exec_block"),
-    ("src/lint/analysis/interp/ops.rs", "math"),
-];
-
 const MAX_FN_LINES: usize = 150;
 
 /// `(name, first line, lines)` of every function with a body in rustfmt'd code, from its `fn`
@@ -419,7 +406,7 @@ fn no_function_over_150_lines_outside_tests() {
             .to_string();
         let text = std::fs::read_to_string(&file).expect("read");
         for (name, line, n) in functions(&text) {
-            if n > MAX_FN_LINES && !KNOWN_LONG.contains(&(shown.as_str(), name.as_str())) {
+            if n > MAX_FN_LINES {
                 long.push(format!("{shown}:{line}: fn {name} is {n} lines"));
             }
         }
