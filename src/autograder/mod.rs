@@ -29,7 +29,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Where the shipped binary goes in the bundle.
-pub const BINARY: &str = "bin/shadecheck";
+pub(crate) const BINARY: &str = "bin/shadecheck";
 
 /// What goes into a bundle.
 #[derive(Debug, Clone)]
@@ -95,9 +95,9 @@ pub enum AutograderError {
 
 /// Files over this size are refused when copied into a bundle (a reference, scenes, an OBJ):
 /// the binary is the only large file.
-pub const MAX_COPIED_BYTES: u64 = 64 << 20;
+pub(crate) const MAX_COPIED_BYTES: u64 = 64 << 20;
 /// Files copied from one folder, at most.
-pub const MAX_COPIED_FILES: usize = 4096;
+pub(crate) const MAX_COPIED_FILES: usize = 4096;
 
 fn write_file(path: &Path, bytes: &[u8], mode: u32) -> Result<(), AutograderError> {
     let err = |source| AutograderError::Write {
@@ -180,7 +180,7 @@ fn copy_tree(from: &Path, to: &Path, count: &mut usize) -> Result<(), Autograder
 }
 
 /// `setup.sh`: what Gradescope runs once when it builds the image.
-pub fn setup_script(b: &Bundle) -> String {
+pub(crate) fn setup_script(b: &Bundle) -> String {
     let reference_is_program = crate::source::shader_files_in(&b.reference, &Default::default())
         .is_ok_and(|f| !f.is_empty());
     let smoke = if reference_is_program {
@@ -296,7 +296,7 @@ pub fn required_grade_flags(b: &Bundle) -> Vec<&'static str> {
 }
 
 /// `run_autograder`: what Gradescope runs for each submission.
-pub fn run_script(b: &Bundle) -> String {
+pub(crate) fn run_script(b: &Bundle) -> String {
     let mut student = vec!["--gradescope-html".to_string()];
     if let Some(v) = &b.settings.visibility {
         student.push(format!("--gradescope-visibility {v}"));

@@ -23,7 +23,7 @@ struct Def {
 
 /// The integer constants a file defines, evaluated on demand.
 #[derive(Debug, Clone, Default)]
-pub struct Constants {
+pub(crate) struct Constants {
     text: String,
     defs: HashMap<String, Vec<Def>>,
 }
@@ -62,13 +62,13 @@ impl Constants {
     }
 
     /// The value of the expression `range` of this file, read with the definitions before it.
-    pub fn eval(&self, range: Range<usize>) -> Option<i64> {
+    pub(crate) fn eval(&self, range: Range<usize>) -> Option<i64> {
         self.eval_at(range.clone(), range.start, 0)
     }
 
     /// The value of an expression written elsewhere (an array suffix's text), read with all of
     /// this file's definitions.
-    pub fn eval_text(&self, expr: &str) -> Option<i64> {
+    pub(crate) fn eval_text(&self, expr: &str) -> Option<i64> {
         self.parse(expr, usize::MAX, 0)
     }
 

@@ -19,9 +19,9 @@ use crate::source::Stage;
 
 /// GLSL ES 3.00 (`#version 300 es`, WebGL 2) is read as [`Flavor::Gl`] with this version (no
 /// desktop GLSL has it).
-pub const ES_300: u16 = 300;
+pub(crate) const ES_300: u16 = 300;
 /// GLSL ES 1.00 (`#version 100`, WebGL 1, and a file without `#version`), read likewise.
-pub const ES_100: u16 = 100;
+pub(crate) const ES_100: u16 = 100;
 
 /// GLSL ES 3.00, 4.5.3: a fragment shader has no default precision for `float`, so one that
 /// declares a float-typed value without a precision qualifier and without a

@@ -53,18 +53,18 @@ use span_map::{apply, insert, Edit, Piece};
 use uniforms::rewrite_uniforms;
 use varyings::{interface_block_edit, rewrite_varyings};
 
-pub use legacy::{ES_100, ES_300};
-pub use samplers::{split_sampler, MAX_SAMPLERS, SAMPLER_GROUP};
+pub(crate) use legacy::{ES_100, ES_300};
+pub(crate) use samplers::{split_sampler, MAX_SAMPLERS, SAMPLER_GROUP};
 pub use span_map::SpanMap;
 
 /// Name of the synthesized block for loose uniforms (an identifier no course shader uses).
-pub const DEFAULT_BLOCK: &str = "_DefaultUniforms";
+pub(crate) const DEFAULT_BLOCK: &str = "_DefaultUniforms";
 
 /// Names of the padding members the default block gets around small structs (std140).
-pub const PAD_PREFIX: &str = "_shadecheck_pad";
+pub(crate) const PAD_PREFIX: &str = "_shadecheck_pad";
 
 /// Whether a block member is padding the dialect added.
-pub fn is_padding(name: &str) -> bool {
+pub(crate) fn is_padding(name: &str) -> bool {
     name.starts_with(PAD_PREFIX)
 }
 
@@ -79,7 +79,7 @@ pub enum Flavor {
 
 /// A GLSL file ready for naga.
 #[derive(Debug, Clone)]
-pub struct Rewritten {
+pub(crate) struct Rewritten {
     pub file: FileId,
     pub stage: Stage,
     pub flavor: Flavor,
@@ -134,7 +134,7 @@ pub struct VaryingDecl {
 
 /// The dialect pass's result for a program.
 #[derive(Debug, Clone, Default)]
-pub struct Rewrite {
+pub(crate) struct Rewrite {
     pub units: Vec<Rewritten>,
     pub default_block: Option<DefaultBlock>,
     pub varyings: Vec<VaryingDecl>,
@@ -170,7 +170,7 @@ impl Unit<'_> {
 
 /// Rewrites the GLSL files of one program. Files whose version cannot be read are reported and
 /// left out of `units`.
-pub fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
+pub(crate) fn rewrite_program(db: &SourceDb, files: &[(FileId, Stage)]) -> Rewrite {
     let mut rw = Rewrite::default();
     let mut units: Vec<Unit> = Vec::new();
     for &(file, stage) in files {

@@ -20,16 +20,16 @@ use super::span_map::{insert, Edit, Piece};
 use super::{binding_value, has, Storage, Unit};
 
 /// Combined samplers per file, at most (declared, struct members included).
-pub const MAX_SAMPLERS: usize = 256;
+pub(crate) const MAX_SAMPLERS: usize = 256;
 
 /// The bind group of the textures and samplers split from GL's combined samplers (group 0 holds
 /// the uniform blocks).
-pub const SAMPLER_GROUP: u32 = 1;
+pub(crate) const SAMPLER_GROUP: u32 = 1;
 
 /// A combined sampler type of GL, as naga's separate texture and sampler types: `(texture type,
 /// sampler type)`; the combined name is the constructor that joins them at each use
 /// (`sampler2D(tex, smp)`). `None` for the types naga cannot split (buffers, rectangles).
-pub fn split_sampler(ty_name: &str) -> Option<(String, &'static str)> {
+pub(crate) fn split_sampler(ty_name: &str) -> Option<(String, &'static str)> {
     let (prefix, rest) = match ty_name.strip_prefix(['i', 'u']) {
         Some(r) if r.starts_with("sampler") => (&ty_name[..1], r),
         _ => ("", ty_name),

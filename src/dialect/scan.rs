@@ -8,7 +8,7 @@ use std::ops::Range;
 use super::Storage;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TokKind {
+pub(crate) enum TokKind {
     Ident,
     Number,
     Punct(u8),
@@ -17,14 +17,14 @@ pub enum TokKind {
 }
 
 #[derive(Debug, Clone)]
-pub struct Token {
+pub(crate) struct Token {
     pub kind: TokKind,
     pub range: Range<usize>,
 }
 
 /// Whose lexical rules [`lex_as`] follows where GLSL and WGSL differ.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Syntax {
+pub(crate) enum Syntax {
     /// `#` lines are directives, block comments do not nest, a non-ASCII char is a `?` token.
     Glsl,
     /// No directives, block comments nest, a non-ASCII char is skipped.
@@ -32,12 +32,12 @@ pub enum Syntax {
 }
 
 /// GLSL tokens ([`lex_as`] with [`Syntax::Glsl`]).
-pub fn lex(text: &str) -> Vec<Token> {
+pub(crate) fn lex(text: &str) -> Vec<Token> {
     lex_as(text, Syntax::Glsl)
 }
 
 /// Tokens of `text`, comments skipped; every range lies on char boundaries of `text`.
-pub fn lex_as(text: &str, syntax: Syntax) -> Vec<Token> {
+pub(crate) fn lex_as(text: &str, syntax: Syntax) -> Vec<Token> {
     let b = text.as_bytes();
     let mut toks = Vec::new();
     // A UTF-8 byte-order mark is not part of the text (the dialect warns about it).
@@ -150,7 +150,7 @@ pub fn lex_as(text: &str, syntax: Syntax) -> Vec<Token> {
 
 /// One declared name in a declaration (`Ka`, `lights[4]`).
 #[derive(Debug, Clone)]
-pub struct Declarator {
+pub(crate) struct Declarator {
     pub name: String,
     pub name_range: Range<usize>,
     /// From the name to the end of its array suffix (initializer excluded).
@@ -162,7 +162,7 @@ pub struct Declarator {
 
 /// A global declaration the dialect cares about.
 #[derive(Debug, Clone)]
-pub enum Decl {
+pub(crate) enum Decl {
     /// `uniform vec3 Ka, Kd;` and `in vec3 N;`: variables outside any block.
     Var {
         storage: Storage,
@@ -203,19 +203,17 @@ pub enum Decl {
 /// One declared member of a block or struct (`vec3 a[2]` in `{ vec3 a[2], b; }` is one member,
 /// `b` another).
 #[derive(Debug, Clone)]
-pub struct Member {
+pub(crate) struct Member {
     pub ty_name: String,
     /// Array suffixes of the type and of the declarator together (`[2]`), empty if none.
     pub array: String,
     pub name: String,
     pub name_range: Range<usize>,
-    /// The member's own qualifiers (`flat`, `layout(...)`), as written; empty if none.
-    pub qualifiers: Vec<String>,
 }
 
 /// The `#version` directive.
 #[derive(Debug, Clone)]
-pub struct Version {
+pub(crate) struct Version {
     pub number: u16,
     pub number_range: Range<usize>,
     pub profile: Option<String>,
@@ -223,7 +221,7 @@ pub struct Version {
 }
 
 #[derive(Debug, Clone, Default)]
-pub struct Scan {
+pub(crate) struct Scan {
     pub version: Option<Version>,
     pub decls: Vec<Decl>,
 }
@@ -291,7 +289,7 @@ fn scan(text: &str) -> Scan {
 
 /// The declarations the dialect cares about, from `text` already lexed (`toks` is [`lex`] of
 /// `text`, which the dialect's passes share).
-pub fn scan_tokens(text: &str, toks: &[Token]) -> Scan {
+pub(crate) fn scan_tokens(text: &str, toks: &[Token]) -> Scan {
     let mut out = Scan::default();
     let mut i = 0;
     while i < toks.len() {
@@ -453,8 +451,6 @@ struct Parsed {
     /// The type's own array suffix (`[2]` in `vec3[2] a`).
     ty_array: String,
     declarators: Vec<Declarator>,
-    /// Qualifier words as written, `layout(...)` as one word.
-    qual_words: Vec<String>,
 }
 
 fn parse_decl(text: &str, toks: &[Token]) -> Option<Parsed> {
@@ -466,14 +462,6 @@ fn parse_decl(text: &str, toks: &[Token]) -> Option<Parsed> {
     if ty_tok.kind != TokKind::Ident {
         return None;
     }
-    let qual_words = if q.next == 0 {
-        Vec::new()
-    } else {
-        text[toks[0].range.start..toks[q.next - 1].range.end]
-            .split_whitespace()
-            .map(str::to_string)
-            .collect()
-    };
     let ty_name = text_of(text, ty_tok).to_string();
     let mut k = q.next + 1;
     while toks.get(k).is_some_and(|t| t.kind == TokKind::Punct(b'[')) {
@@ -533,7 +521,6 @@ fn parse_decl(text: &str, toks: &[Token]) -> Option<Parsed> {
         ty_name,
         ty_array,
         declarators,
-        qual_words,
     })
 }
 
@@ -573,7 +560,6 @@ fn members(text: &str, body: &[Token]) -> Vec<Member> {
                     array: format!("{}{}", p.ty_array, d.array),
                     name: d.name,
                     name_range: d.name_range,
-                    qualifiers: p.qual_words.clone(),
                 });
             }
         }

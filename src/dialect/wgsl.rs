@@ -23,9 +23,9 @@ use super::{apply, Edit, Piece, SpanMap};
 use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 
 /// The code of the warning an old-syntax file gets.
-pub const OLD_SYNTAX: &str = "wgsl-old-syntax";
+pub(crate) const OLD_SYNTAX: &str = "wgsl-old-syntax";
 /// The code of the warning a dropped `[[stride(N)]]` gets when current WGSL's stride differs.
-pub const STRIDE: &str = "wgsl-stride";
+pub(crate) const STRIDE: &str = "wgsl-stride";
 
 /// One attribute of an old list: `group(0)`, `block`.
 #[derive(Debug, Clone)]
@@ -186,7 +186,7 @@ fn list_message(old: &str, now: &str, list: &List) -> String {
 
 /// Rewrites `file` when it has old syntax; `None` when it has none. The warning is at the first
 /// attribute list (or, in a file without one, the first other old spelling).
-pub fn upgrade(db: &SourceDb, file: FileId) -> Option<Upgraded> {
+pub(crate) fn upgrade(db: &SourceDb, file: FileId) -> Option<Upgraded> {
     let text = db.text(file);
     let toks = lex_as(text, Syntax::Wgsl);
     let mut edits = Vec::new();
@@ -406,7 +406,7 @@ pub fn explain(db: &SourceDb, up: &Upgraded, mut d: Diagnostic) -> Diagnostic {
 /// Each dropped `[[stride(N)]]` against the stride current WGSL gives the array (`module`, parsed
 /// from [`Upgraded::text`]): a `wgsl-stride` warning where they differ, since a host buffer
 /// written with the old stride no longer lines up.
-pub fn stride_checks(module: &naga::Module, strides: &[Stride]) -> Vec<Diagnostic> {
+pub(crate) fn stride_checks(module: &naga::Module, strides: &[Stride]) -> Vec<Diagnostic> {
     let mut diags = Vec::new();
     for s in strides {
         let ty = match &s.owner {

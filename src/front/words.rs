@@ -10,7 +10,7 @@ use pp_rs::token::PreprocessorError;
 
 /// The message of a GLSL front-end error. `found` is the source text at the error's span, where
 /// it has one (the token as written).
-pub fn glsl_message(kind: &ErrorKind, found: Option<&str>) -> String {
+pub(crate) fn glsl_message(kind: &ErrorKind, found: Option<&str>) -> String {
     use ErrorKind as K;
     match kind {
         K::UnknownVariable(v) => format!("unknown variable `{v}`"),
@@ -164,7 +164,7 @@ fn expected_list(list: &[ExpectedToken]) -> String {
 }
 
 /// The GLSL preprocessor's errors (pp-rs), in the words of the GLSL spec's chapter 3.
-pub fn preprocessor(e: &PreprocessorError) -> String {
+pub(crate) fn preprocessor(e: &PreprocessorError) -> String {
     use PreprocessorError as P;
     let s = match e {
         P::IntegerOverflow => "this integer does not fit in 32 bits",
@@ -253,7 +253,7 @@ fn scalar(debug: &str) -> Option<&'static str> {
 
 /// Cuts Rust debug structures (`Name { a: b, .. }`, `Name(Name { .. })`) out of a message,
 /// keeping the words around them.
-pub fn strip_debug(m: &str) -> String {
+pub(crate) fn strip_debug(m: &str) -> String {
     let b = m.as_bytes();
     let mut out = String::with_capacity(m.len());
     let mut i = 0;

@@ -24,7 +24,7 @@ use super::{Role, Term, TermResult, Verdict};
 use crate::scene::Scene;
 
 /// One rendered term scene.
-pub struct Shot<'a> {
+pub(crate) struct Shot<'a> {
     pub scene_name: &'a str,
     pub scene: &'a Scene,
     pub reference: &'a RgbImage,
@@ -467,7 +467,7 @@ fn spot(shot: &Shot) -> TermResult {
 
 /// The diagnosis from the term scenes that were rendered; `untested` names why a term was not
 /// (from `why_untested`, else "no scene isolates it").
-pub fn diagnose(
+pub(crate) fn diagnose(
     shots: &BTreeMap<Role, Shot>,
     why_untested: &BTreeMap<Term, String>,
 ) -> Vec<TermResult> {

@@ -29,7 +29,7 @@ use super::report::{data_uri, esc, shrunk_png};
 use super::{round4, Job, OutDir, Status, SubmissionResult, Verdict};
 
 /// Largest width of an image in a student's `results.json` (about 5-15 KB per image as PNG).
-pub const THUMB_WIDTH: u32 = 128;
+pub(crate) const THUMB_WIDTH: u32 = 128;
 
 /// Gradescope's visibility values for a result or a test.
 pub const VISIBILITIES: [&str; 4] = ["visible", "hidden", "after_due_date", "after_published"];

@@ -77,7 +77,7 @@ pub use scenes::{LightKind, Role, SceneSpec, Term};
 pub const DEFAULT_TIMEOUT_S: f64 = 10.0;
 
 /// Bumped when [`Job`] or [`SubmissionResult`] change meaning, so old results are regraded.
-pub const FORMAT: u32 = 1;
+pub(crate) const FORMAT: u32 = 1;
 
 #[derive(Debug, thiserror::Error)]
 pub enum GradeError {
@@ -127,13 +127,6 @@ pub enum Status {
 }
 
 impl Status {
-    pub const ALL: [Status; 5] = [
-        Status::Pass,
-        Status::Fail,
-        Status::Error,
-        Status::Timeout,
-        Status::Crash,
-    ];
     pub fn word(self) -> &'static str {
         match self {
             Status::Pass => "pass",
@@ -428,7 +421,7 @@ pub struct SubmissionResult {
 
 /// [`SubmissionResult::phase`] while scenes are drawn: the scene is the one after those the
 /// result has.
-pub const PHASE_RENDERING: &str = "rendering";
+pub(crate) const PHASE_RENDERING: &str = "rendering";
 
 impl SubmissionResult {
     /// A result with nothing graded yet.
@@ -457,7 +450,7 @@ impl SubmissionResult {
 
 /// A hash of a program's shader texts, independent of file names and order, of line endings and
 /// of trailing blanks: two submissions with the same hash hand in the same code.
-pub fn sources_hash(db: &SourceDb, program: &crate::source::Program) -> String {
+pub(crate) fn sources_hash(db: &SourceDb, program: &crate::source::Program) -> String {
     // Per file: its text with line endings and trailing blanks normalized, then its binary
     // contents (SPIR-V) as they are.
     let mut files: Vec<(String, &[u8])> = program
@@ -735,7 +728,7 @@ impl Fnv {
 
 /// The fingerprint of a submission under a job: the job's JSON and the name and bytes of every
 /// file directly in the submission folder (what `source::load_programs` reads).
-pub fn fingerprint(job_json: &[u8], submission: &Path) -> String {
+pub(crate) fn fingerprint(job_json: &[u8], submission: &Path) -> String {
     let mut h = Fnv::default();
     h.write(job_json);
     let mut files: Vec<PathBuf> = std::fs::read_dir(submission)

@@ -39,7 +39,7 @@ use crate::scene::Scene;
 use crate::source::{self, LoadOptions};
 
 /// Test hook: lint panics for the submission of this name (no shader makes it panic on demand).
-pub const TEST_LINT_PANIC_ENV: &str = "SHADECHECK_TEST_LINT_PANIC";
+pub(crate) const TEST_LINT_PANIC_ENV: &str = "SHADECHECK_TEST_LINT_PANIC";
 
 /// What a general scene of the default set exposes, for the one-line message.
 fn exposes(scene: &str) -> Option<&'static str> {

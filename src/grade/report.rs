@@ -43,7 +43,7 @@ fn anchor(name: &str) -> String {
 }
 
 /// Largest width an image is embedded at (it is shown at 256 CSS pixels).
-pub const EMBED_WIDTH: u32 = 256;
+pub(crate) const EMBED_WIDTH: u32 = 256;
 
 /// Shrinks an image by an integer factor to at most `max_width` ([`EMBED_WIDTH`] in the report) wide: renders by averaging,
 /// heat maps (`keep_max`) by keeping each block's brightest pixel, so a one-pixel hot spot

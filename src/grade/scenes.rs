@@ -34,7 +34,7 @@ use crate::scene::texture::{MapKind, Sampling, SceneTexture, TextureImage};
 use crate::scene::{self, Light, Scene, SceneError};
 
 /// The default scene set, as shipped in `fixtures/grade-scenes/`.
-pub const DEFAULT_SET: &[(&str, &str)] = &[
+pub(crate) const DEFAULT_SET: &[(&str, &str)] = &[
     (
         "offaxis-rotated",
         include_str!("../../fixtures/grade-scenes/offaxis-rotated.toml"),
@@ -90,17 +90,18 @@ pub const DEFAULT_SET: &[(&str, &str)] = &[
 ];
 
 /// The scene graded only when the reference samples a texture.
-pub const TEXTURED_SCENE: (&str, &str) = (
+pub(crate) const TEXTURED_SCENE: (&str, &str) = (
     "textured",
     include_str!("../../fixtures/grade-scenes/textured.toml"),
 );
 
 /// The image the `textured` scene's maps sample (a 256 x 256 PNG, made by the generator in
 /// `src/grade/tests.rs`).
-pub const SHIPPED_MAP_PNG: &[u8] = include_bytes!("../../fixtures/grade-scenes/textured.png");
+pub(crate) const SHIPPED_MAP_PNG: &[u8] =
+    include_bytes!("../../fixtures/grade-scenes/textured.png");
 
 /// The shipped map, decoded once (one `Arc`, so a batch of scenes uploads it once).
-pub fn shipped_map() -> Arc<TextureImage> {
+pub(crate) fn shipped_map() -> Arc<TextureImage> {
     static MAP: OnceLock<Arc<TextureImage>> = OnceLock::new();
     MAP.get_or_init(|| {
         let img = image::load_from_memory_with_format(SHIPPED_MAP_PNG, image::ImageFormat::Png)
@@ -127,7 +128,7 @@ pub enum Term {
 }
 
 impl Term {
-    pub const ALL: [Term; 5] = [
+    pub(crate) const ALL: [Term; 5] = [
         Term::Ambient,
         Term::Diffuse,
         Term::Specular,
@@ -193,7 +194,8 @@ pub enum LightKind {
 }
 
 impl LightKind {
-    pub const ALL: [LightKind; 3] = [LightKind::Directional, LightKind::Point, LightKind::Spot];
+    pub(crate) const ALL: [LightKind; 3] =
+        [LightKind::Directional, LightKind::Point, LightKind::Spot];
     pub fn of(light: &Light) -> LightKind {
         match light {
             Light::Directional(_) => LightKind::Directional,
@@ -260,7 +262,7 @@ pub fn default_set() -> Vec<SceneSpec> {
 
 /// The shipped default set for a reference that does (`textured`) or does not sample a
 /// texture: the `textured` scene is added only for the first.
-pub fn default_set_for(textured: bool) -> Vec<SceneSpec> {
+pub(crate) fn default_set_for(textured: bool) -> Vec<SceneSpec> {
     let mut set = default_set();
     if textured {
         let (name, text) = TEXTURED_SCENE;

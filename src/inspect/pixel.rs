@@ -251,7 +251,7 @@ pub enum PixelError {
 
 /// The shader's named quantities, each rendered over the whole frame by [`rewrite`]: what
 /// [`report_at`] reads, reusable for every pixel of one scene.
-pub struct Quantities {
+pub(crate) struct Quantities {
     frames: Vec<(Class, Site, Frame)>,
 }
 
@@ -286,7 +286,13 @@ pub(crate) fn render_quantities(
 }
 
 /// The quantities at pixel `(x, y)` beside the f64 reference's.
-pub fn report_at(q: &Quantities, scene: &Scene, model: Model, x: u32, y: u32) -> PixelReport {
+pub(crate) fn report_at(
+    q: &Quantities,
+    scene: &Scene,
+    model: Model,
+    x: u32,
+    y: u32,
+) -> PixelReport {
     // The maps sampled at the pixel, as the reference image samples them.
     let terms = reference::terms_at_pixel(scene, model, x, y).ok().flatten();
     let mut shader = Vec::new();

@@ -1122,7 +1122,7 @@ fn block_mismatch(program: &Program) -> Vec<Diagnostic> {
 }
 
 /// Every binding check of the program against the provider (see the module doc).
-pub fn binding_checks(program: &Program, provider: Provider) -> Vec<Diagnostic> {
+pub(crate) fn binding_checks(program: &Program, provider: Provider) -> Vec<Diagnostic> {
     binding_checks_except(program, provider, &[])
 }
 

@@ -21,7 +21,7 @@ use naga::{Handle, Type, TypeInner as T};
 use super::{HostKind, HostStruct, HostTy, Scalar};
 
 /// Scalars flattened per side, at most (a 4096-element array of vec4 is 16,384).
-pub const MAX_LEAVES: usize = 1 << 16;
+pub(crate) const MAX_LEAVES: usize = 1 << 16;
 
 /// One scalar the shader reads.
 #[derive(Debug, Clone)]

@@ -48,7 +48,7 @@ use crate::front::Program;
 use crate::reflect::Rule;
 use crate::source::Language;
 
-pub use bindings::{binding_checks, Manifest, Provider};
+pub use bindings::{Manifest, Provider};
 pub use host::HostType;
 
 /// A scalar as the host stores it.
@@ -126,7 +126,7 @@ pub struct HostTy {
 }
 
 impl HostTy {
-    /// The type of a field whose type is a struct.
+    /// The type of a field whose type is a struct (public: `impl_host_type!` expands to it).
     pub fn structure(s: HostStruct) -> HostTy {
         HostTy {
             name: s.name.clone(),

@@ -16,7 +16,7 @@ use crate::diagnostics::{Diagnostic, FileId, SourceDb, Span};
 
 /// The math crates whose types shadecheck lays out, besides glam (the default for a bare
 /// `Vec3`). Each is `#[repr(C)]` over its scalars, aligned as the scalar is.
-pub const MATH_CRATES: [&str; 6] = [
+pub(crate) const MATH_CRATES: [&str; 6] = [
     "glam",
     "cgmath",
     "nalgebra",
@@ -27,7 +27,7 @@ pub const MATH_CRATES: [&str; 6] = [
 
 /// A generic argument of a math type: a scalar type, or a const (nalgebra's `SVector<f32, 3>`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Generic {
+pub(crate) enum Generic {
     Scalar(Scalar),
     Const(u32),
 }
@@ -905,9 +905,9 @@ fn repr(attrs: &[syn::Attribute]) -> (Repr, Option<u32>, Option<u32>) {
 }
 
 /// Rust files larger than this are refused unread (a host crate's file is a few tens of KiB).
-pub const MAX_RUST_BYTES: u64 = 1 << 20;
+pub(crate) const MAX_RUST_BYTES: u64 = 1 << 20;
 /// Structs nested inside structs, at most.
-pub const MAX_STRUCT_NESTING: usize = 64;
+pub(crate) const MAX_STRUCT_NESTING: usize = 64;
 
 /// Why a Rust file was not added (see [`add_file`]).
 #[derive(Debug, thiserror::Error)]
@@ -927,7 +927,7 @@ pub enum RustFileError {
 
 /// Adds a Rust file to `db` for [`read`]: refused over [`MAX_RUST_BYTES`] before it is read,
 /// and when nested deeper than syn can parse on the pipeline's stack (the depth guard).
-pub fn add_file(db: &mut SourceDb, path: &std::path::Path) -> Result<FileId, RustFileError> {
+pub(crate) fn add_file(db: &mut SourceDb, path: &std::path::Path) -> Result<FileId, RustFileError> {
     let read = |error| RustFileError::Read {
         path: path.to_path_buf(),
         error,
@@ -952,7 +952,7 @@ pub fn read(db: &SourceDb, file: FileId) -> Result<Vec<HostStruct>, Diagnostic> 
 
 /// Reads every struct of several Rust files of one crate, in file order: types, aliases and
 /// consts resolve across the files, `use`s within each file.
-pub fn read_all(db: &SourceDb, files: &[FileId]) -> Result<Vec<HostStruct>, Diagnostic> {
+pub(crate) fn read_all(db: &SourceDb, files: &[FileId]) -> Result<Vec<HostStruct>, Diagnostic> {
     read_crate(db, files, &[])
 }
 
@@ -1057,7 +1057,7 @@ pub fn add_used(db: &mut SourceDb, files: &[FileId]) -> Vec<FileId> {
 }
 
 /// Files of the crate at most, for [`add_crate`].
-pub const MAX_RUST_FILES: usize = 64;
+pub(crate) const MAX_RUST_FILES: usize = 64;
 
 /// Adds a Rust file and the files of the `mod name;` items it declares (and theirs), found as
 /// rustc finds them (`name.rs` or `name/mod.rs` beside a crate root or `mod.rs`, else in the

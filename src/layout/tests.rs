@@ -1,6 +1,7 @@
 use std::mem::{align_of, size_of};
 use std::path::Path;
 
+use super::bindings::binding_checks;
 use super::*;
 use crate::diagnostics::SourceDb;
 

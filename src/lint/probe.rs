@@ -37,8 +37,8 @@
 //!
 //! The probes are two tables, run in order: `SCENE_PROBES` on the probe scene with every light
 //! the program reads (NaN, `Ns = 0`, `Ks -> 0`), then `LIGHT_PROBES` on each light alone,
-//! diffuse only. Each entry names the codes it gives evidence for ([`probed_codes`]) and its
-//! function; a new probe is a function and an entry.
+//! diffuse only. Each entry names the codes it gives evidence for (a test holds each to a lint
+//! rule) and its function; a new probe is a function and an entry.
 
 use glam::Vec3;
 
@@ -443,6 +443,8 @@ enum Flow {
 /// One probe: the lint codes it gives evidence for (confirmed or contradicted) and the function
 /// that renders and judges, on the baseline `B` it shares with the others of its table.
 struct Probe<B> {
+    // Read by the test that holds every probed code to a lint rule.
+    #[cfg_attr(not(test), allow(dead_code))]
     codes: &'static [&'static str],
     run: fn(&mut Prober<'_>, &Setup<'_>, &B, &mut Outcomes) -> Result<Flow, String>,
 }
@@ -500,7 +502,8 @@ const LIGHT_PROBES: &[Probe<LightBase>] = &[
 
 /// The lint codes the render probes give evidence for (confirmed or contradicted), each once,
 /// in the order the probes run.
-pub fn probed_codes() -> Vec<&'static str> {
+#[cfg(test)]
+fn probed_codes() -> Vec<&'static str> {
     let scene = SCENE_PROBES.iter().flat_map(|p| p.codes);
     let light = LIGHT_PROBES.iter().flat_map(|p| p.codes);
     let mut codes: Vec<&'static str> = Vec::new();

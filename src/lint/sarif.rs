@@ -13,7 +13,7 @@ use serde_json::{json, Value};
 use super::{Finding, RULES};
 use crate::diagnostics::{self, Diagnostic, Severity, SourceDb, Span};
 
-pub const SCHEMA: &str = "https://json.schemastore.org/sarif-2.1.0.json";
+pub(crate) const SCHEMA: &str = "https://json.schemastore.org/sarif-2.1.0.json";
 
 /// Short descriptions of `check`'s codes, for the SARIF rule table.
 const CHECK_CODES: &[(&str, &str)] = &[

@@ -34,7 +34,7 @@ use crate::source;
 
 /// The lecture's `MoveLeft`/`MoveRight`/`MoveUp`/`MoveDown`: `position += moveSpeed * (±0.1, ...)`,
 /// with `lightMoveSpeed` 1.
-pub const LIGHT_STEP: f32 = 0.1;
+pub(crate) const LIGHT_STEP: f32 = 0.1;
 
 #[derive(Debug, thiserror::Error)]
 pub enum LiveError {
@@ -161,7 +161,7 @@ pub struct FileView {
 
 /// A good program with the sources it was built from, shared by the session and the renders
 /// that draw it (a render runs without the session's lock, see [`server`]).
-pub struct Built {
+pub(crate) struct Built {
     db: SourceDb,
     program: Program,
 }
@@ -310,7 +310,7 @@ impl Compiler {
 }
 
 /// Everything one render reads, taken from the session so it can run without it.
-pub struct RenderJob {
+pub(crate) struct RenderJob {
     built: Option<Arc<Built>>,
     scene: Scene,
     profile: Arc<Profile>,
@@ -402,7 +402,7 @@ impl RenderJob {
 }
 
 /// What the pixel inspector reads, taken from the session so its renders run without it.
-pub struct PixelJob {
+pub(crate) struct PixelJob {
     built: Arc<Built>,
     scene: Scene,
     profile: Arc<Profile>,
@@ -664,7 +664,7 @@ impl Session {
     }
 
     /// Shows what a render drew; a render that failed keeps the last image.
-    pub fn apply(&mut self, r: Rendered) {
+    pub(crate) fn apply(&mut self, r: Rendered) {
         let b = &mut self.build;
         b.version += 1;
         b.render_error = None;

@@ -29,15 +29,15 @@ use std::time::Duration;
 use super::watch::Watcher;
 use super::{Compiled, Control, Rendered, Session, LIGHT_STEP};
 
-pub const MAX_HEAD: usize = 16 * 1024;
-pub const MAX_REQUEST_LINE: usize = 2048;
-pub const MAX_BODY: usize = 4096;
-pub const MAX_HEADERS: usize = 64;
+pub(crate) const MAX_HEAD: usize = 16 * 1024;
+pub(crate) const MAX_REQUEST_LINE: usize = 2048;
+pub(crate) const MAX_BODY: usize = 4096;
+pub(crate) const MAX_HEADERS: usize = 64;
 
 /// Test hook: each rebuild after a save, once it has read the files, sleeps this many
 /// milliseconds (as a slow check or lint would take), so a test can hold a rebuild open and show
 /// that the server answers meanwhile and drops stale saves (nothing real is reliably slow).
-pub const TEST_REBUILD_DELAY_ENV: &str = "SHADECHECK_TEST_REBUILD_DELAY_MS";
+pub(crate) const TEST_REBUILD_DELAY_ENV: &str = "SHADECHECK_TEST_REBUILD_DELAY_MS";
 
 static PAGE: &str = include_str!("../../assets/preview.html");
 

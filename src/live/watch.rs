@@ -17,7 +17,7 @@ use notify::{EventKind, RecursiveMode, Watcher as _};
 use crate::source::{self, LoadOptions};
 
 /// How long the events of one save are gathered.
-pub const SETTLE: Duration = Duration::from_millis(60);
+pub(crate) const SETTLE: Duration = Duration::from_millis(60);
 
 #[derive(Debug, thiserror::Error)]
 #[error("cannot watch {path}: {message}")]

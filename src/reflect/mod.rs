@@ -84,7 +84,11 @@ impl Serialize for Stage {
 }
 
 /// std140 (`round_to_16`) or std430 base alignment of a type.
-pub fn std_align(module: &naga::Module, ty: naga::Handle<naga::Type>, round_to_16: bool) -> u32 {
+pub(crate) fn std_align(
+    module: &naga::Module,
+    ty: naga::Handle<naga::Type>,
+    round_to_16: bool,
+) -> u32 {
     use naga::TypeInner as T;
     let r16 = |a: u32| if round_to_16 { a.max(16) } else { a };
     match &module.types[ty].inner {

@@ -55,12 +55,12 @@ impl Iv {
         lo: f64::NEG_INFINITY,
         hi: f64::INFINITY,
     };
-    pub const NONNEG: Iv = Iv {
+    pub(crate) const NONNEG: Iv = Iv {
         lo: 0.0,
         hi: f64::INFINITY,
     };
-    pub const UNIT: Iv = Iv { lo: -1.0, hi: 1.0 };
-    pub const ZERO_ONE: Iv = Iv { lo: 0.0, hi: 1.0 };
+    pub(crate) const UNIT: Iv = Iv { lo: -1.0, hi: 1.0 };
+    pub(crate) const ZERO_ONE: Iv = Iv { lo: 0.0, hi: 1.0 };
 
     pub fn new(lo: f64, hi: f64) -> Iv {
         Iv {
@@ -442,7 +442,7 @@ impl Lin {
         Some(out)
     }
     /// The single sense this vector points in (with its sign), if it is one.
-    pub fn sense(&self, space: Sp) -> Option<(Sense, f64, bool)> {
+    pub(crate) fn sense(&self, space: Sp) -> Option<(Sense, f64, bool)> {
         let t = self.terms(space)?;
         match t.as_slice() {
             [one] => Some((one.sense, one.coeff.signum(), one.unit)),
@@ -486,7 +486,7 @@ pub enum Form {
 
 /// The effect of a matrix on a vector it multiplies.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Effect {
+pub(crate) struct Effect {
     pub from: Option<Space>,
     pub to: Option<Space>,
     pub point_ok: bool,
@@ -533,7 +533,7 @@ impl Mat {
             form: Form::Direct,
         }
     }
-    pub fn effect(&self) -> Effect {
+    pub(crate) fn effect(&self) -> Effect {
         let (from, to, point_ok, normal_ok) = match self.form {
             Form::Direct => (self.from, self.to, self.point_ok, self.normal_ok),
             Form::Inverse => (self.to, self.from, self.point_ok, self.rigid),
@@ -664,30 +664,30 @@ pub mod dep {
     // One bit per quantity below bit 49 (49 is "none"), the flags from bit 50.
     const _: () = assert!(Quantity::NAME.len() <= 49);
 
-    pub const ATTR_POSITION: u64 = 1 << 50;
-    pub const ATTR_NORMAL: u64 = 1 << 51;
+    pub(crate) const ATTR_POSITION: u64 = 1 << 50;
+    pub(crate) const ATTR_NORMAL: u64 = 1 << 51;
     /// Depends on the direction to the viewer.
-    pub const VIEW: u64 = 1 << 52;
+    pub(crate) const VIEW: u64 = 1 << 52;
     /// A specular contribution: `Ks`, or a `pow` of a view-dependent cosine or with `Ns`.
-    pub const SPEC: u64 = 1 << 53;
+    pub(crate) const SPEC: u64 = 1 << 53;
     /// Lighting (a cosine of a normal and a light direction) computed in the vertex stage.
-    pub const LIT_VERTEX: u64 = 1 << 54;
+    pub(crate) const LIT_VERTEX: u64 = 1 << 54;
     /// ... in the fragment stage.
-    pub const LIT_FRAGMENT: u64 = 1 << 55;
-    pub const UNKNOWN_UNIFORM: u64 = 1 << 56;
+    pub(crate) const LIT_FRAGMENT: u64 = 1 << 55;
+    pub(crate) const UNKNOWN_UNIFORM: u64 = 1 << 56;
     /// A lighting cosine that is not `N·L` (`R·V`, `N·H`, `N·V`), until a `pow` makes it a
     /// highlight: where it scales `Kd`, the diffuse term uses the wrong vectors.
-    pub const COS_OTHER: u64 = 1 << 57;
+    pub(crate) const COS_OTHER: u64 = 1 << 57;
     /// Made by `reflect` (the Phong reflection vector `R`).
-    pub const REFLECTED: u64 = 1 << 58;
+    pub(crate) const REFLECTED: u64 = 1 << 58;
     /// A point or spot light's position itself, normalized or not, where a direction belongs.
-    pub const POSITION_AS_DIRECTION: u64 = 1 << 59;
+    pub(crate) const POSITION_AS_DIRECTION: u64 = 1 << 59;
     /// Three bits: a cosine of vectors that is no highlight's base ([`SpecPair`]), until a
     /// `pow` raises it (`specular-vectors`) or another `dot` replaces it.
     ///
     /// [`SpecPair`]: crate::lint::analysis::events::SpecPair
-    pub const SPEC_PAIR_SHIFT: u32 = 60;
-    pub const SPEC_PAIR: u64 = 0b111 << SPEC_PAIR_SHIFT;
+    pub(crate) const SPEC_PAIR_SHIFT: u32 = 60;
+    pub(crate) const SPEC_PAIR: u64 = 0b111 << SPEC_PAIR_SHIFT;
 
     pub fn q(q: Quantity) -> u64 {
         let i = Quantity::NAME
@@ -717,8 +717,8 @@ pub mod dep {
 
 /// Per light: some of its intensity reaches the value without a distance falloff (`UNATT`), or
 /// with one (`ATT`).
-pub const UNATT: u8 = 1;
-pub const ATT: u8 = 2;
+pub(crate) const UNATT: u8 = 1;
+pub(crate) const ATT: u8 = 2;
 
 /// A light intensity that reaches a value, and where it was read.
 #[derive(Debug, Clone, PartialEq)]
@@ -906,7 +906,7 @@ pub(crate) fn join_lights(a: &[LightUse], b: &[LightUse]) -> Vec<LightUse> {
 /// A value tree: what a naga expression evaluates to.
 #[derive(Debug, Clone, PartialEq)]
 #[allow(clippy::large_enum_variant)] // leaves dominate; boxing them would cost more than it saves
-pub enum Av {
+pub(crate) enum Av {
     V(Val),
     /// Struct members.
     S(Vec<Av>),
@@ -917,14 +917,14 @@ pub enum Av {
 
 /// A storage slot: a local of one call frame, or a global.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Slot {
+pub(crate) enum Slot {
     Local(u32, naga::Handle<naga::LocalVariable>),
     Global(naga::Handle<naga::GlobalVariable>),
 }
 
 /// A path into a slot; `None` elements are dynamic array indices.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Ptr {
+pub(crate) struct Ptr {
     pub slot: Slot,
     pub path: Vec<Option<u32>>,
 }

@@ -192,10 +192,10 @@ pub struct Event {
 }
 
 /// Identifies an expression of a function of a unit, so an inlined helper's events merge.
-pub type EventKey = (&'static str, usize, u32, usize);
+pub(crate) type EventKey = (&'static str, usize, u32, usize);
 
 #[derive(Debug, Default)]
-pub struct Events {
+pub(crate) struct Events {
     pub list: Vec<Event>,
     index: HashMap<EventKey, u32>,
 }

@@ -24,7 +24,7 @@ use crate::front::{Program, Unit};
 use crate::roles::profile::{Attribute, Profile, Quantity, Space, SpaceRole};
 use crate::source::Stage;
 
-pub type Env = BTreeMap<Slot, Av>;
+pub(crate) type Env = BTreeMap<Slot, Av>;
 
 /// Deepest call chain inlined (GLSL has no recursion; this bounds pathological inputs).
 const MAX_DEPTH: u32 = 24;
@@ -35,10 +35,10 @@ const LOOP_ROUNDS: usize = 3;
 /// nesting: each iterated level multiplies the passes of the levels inside it by up to 4.
 const ITERATED_LOOP_NESTING: u32 = 2;
 /// Interpreter steps for one program before the analysis stops with what it has.
-pub const MAX_STEPS: u64 = 2_000_000;
+pub(crate) const MAX_STEPS: u64 = 2_000_000;
 
 /// Shared state of one program's analysis.
-pub struct Ctx<'a> {
+pub(crate) struct Ctx<'a> {
     pub db: &'a SourceDb,
     pub program: &'a Program,
     pub profile: &'a Profile,
