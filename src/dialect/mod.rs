@@ -467,9 +467,14 @@ fn binding_value(text: &str, d: &Decl) -> Option<u32> {
         Decl::Var { stmt, .. } | Decl::Block { stmt, .. } => stmt,
         _ => return None,
     };
-    let s = &text[stmt.clone()];
-    let at = s.find("binding")?;
-    let rest = s[at + "binding".len()..]
+    layout_value(text, stmt, "binding")
+}
+
+/// The number a layout qualifier gives `key` in `text[range]` (`location = 3`, `binding = 1`).
+fn layout_value(text: &str, range: &std::ops::Range<usize>, key: &str) -> Option<u32> {
+    let s = &text[range.clone()];
+    let at = s.find(key)?;
+    let rest = s[at + key.len()..]
         .trim_start()
         .strip_prefix('=')?
         .trim_start();

@@ -15,7 +15,7 @@ use std::ops::Range;
 use super::legacy::head_pieces;
 use super::scan::{self, Decl};
 use super::span_map::{Edit, Piece};
-use super::{consts, Rewrite, Storage, Unit, VaryingDecl};
+use super::{consts, layout_value, Rewrite, Storage, Unit, VaryingDecl};
 use crate::diagnostics::{FileId, Span};
 use crate::source::Stage;
 
@@ -41,17 +41,7 @@ fn location_count(ty_name: &str, arrays: &str, consts: &consts::Constants) -> u3
 }
 
 fn location_value(text: &str, stmt: &Range<usize>) -> Option<u32> {
-    let s = &text[stmt.clone()];
-    let at = s.find("location")?;
-    let rest = s[at + "location".len()..]
-        .trim_start()
-        .strip_prefix('=')?
-        .trim_start();
-    rest.chars()
-        .take_while(char::is_ascii_digit)
-        .collect::<String>()
-        .parse()
-        .ok()
+    layout_value(text, stmt, "location")
 }
 
 /// Locations handed out in declaration order, skipping those written explicitly.

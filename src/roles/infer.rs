@@ -285,7 +285,7 @@ impl Lights {
             g.elements = g.elements.max(element.map_or(1, |i| i + 1));
         }
         for g in groups.values_mut() {
-            g.kind = g.kind.or(Some(kind_from_fields(&g.fields)));
+            g.kind = g.kind.or_else(|| Some(kind_from_fields(&g.fields)));
         }
         let array_kinds: Vec<Kind> = groups
             .iter()
