@@ -10,6 +10,6 @@ fn main() {
         && var("CARGO_CFG_TARGET_ARCH") == "x86_64"
         && var("CARGO_CFG_TARGET_ENV") == "gnu"
     {
-        println!("cargo:rustc-link-arg-bin=shadecheck=-no-pie");
+        println!("cargo:rustc-link-arg-bins=-no-pie");
     }
 }

@@ -1,49 +1,65 @@
-//! The `shadecheck` command line: parses arguments, runs the command (one module each under
-//! `cmd`), reports errors and exits with the command's code (0 clean, 1 findings or failures,
-//! 2 usage or I/O error).
+//! `shadecheck`, the command line: parses arguments and runs the commands that need no renderer
+//! (check, layout, reflect, roles, transpile, reference, compare) here; a command that draws
+//! runs in `shadecheck-wgpu`, which this process becomes (see `cmd::start`). Exits with the
+//! command's code (0 clean, 1 findings or failures, 2 usage or I/O error).
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use anyhow::{Context, Result};
 
+// Every command's arguments are parsed here, so the drawing commands' modules are compiled in
+// and their code is left unused (it runs in `shadecheck-wgpu`, whose build reports dead code).
+#[allow(dead_code)]
 mod cmd;
 mod output;
 
 fn main() -> ExitCode {
-    // The Vulkan loader prints an error line when XDG_RUNTIME_DIR is unset (CI, containers).
-    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+    one_heap();
+    cmd::start::main(|cli| cmd::run_front(cli).unwrap_or_else(|_| forward()))
+}
+
+/// One malloc heap for the whole process (glibc). The pipeline's thread would otherwise get an
+/// arena of its own, grown a few pages at a time (a system call and fresh page faults each):
+/// that measured a fifth of a `check` of the lecture's demo (scripts/bench-front.sh).
+/// `shadecheck-wgpu` keeps an arena per thread for the renderer's and grade's threads.
+fn one_heap() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: called first thing in `main`, before any other thread exists.
+    unsafe {
+        libc::mallopt(libc::M_ARENA_MAX, 1);
     }
-    // Panics the library catches (naga's) stay quiet; any other is said where it happened.
-    output::install_panic_hook();
-    // Test hook: a panic in a thread of its own, as one in the preview server's threads would be.
-    if let Some(m) = std::env::var_os("SHADECHECK_TEST_THREAD_PANIC") {
-        let m = m.to_string_lossy().into_owned();
-        let t = std::thread::Builder::new().name("test-panic".into());
-        let _ = t.spawn(move || panic!("{m}")).map(|h| h.join());
+}
+
+/// Runs the command line as it was given in `shadecheck-wgpu` beside this binary: on Unix the
+/// process becomes it (same streams; its exit code is the command's), elsewhere it waits for it
+/// and returns its exit code.
+fn forward() -> Result<u8> {
+    let exe = std::env::current_exe().context("cannot find the running binary")?;
+    let target = cmd::start::wgpu_beside(&exe);
+    if !target.is_file() {
+        anyhow::bail!(
+            "this command draws, and runs in {}, which is not beside this binary (expected {}): build both (`cargo build --release`) or install both",
+            cmd::start::WGPU_BINARY,
+            target.display()
+        );
     }
-    // The pipeline runs on a thread with a stack sized for the depth guard's limits: naga's
-    // parsers and back ends recurse once per nesting level (the main thread has 8 MiB).
-    let work =
-        || std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| cmd::run(cmd::Cli::parse())));
-    let outcome = std::thread::Builder::new()
-        .name("shadecheck".into())
-        .stack_size(shadecheck::source::guard::STACK_BYTES)
-        .spawn(work)
-        .map(|h| h.join().unwrap_or_else(Err))
-        .unwrap_or_else(|_| work());
-    match outcome {
-        Ok(Ok(code)) => ExitCode::from(code),
-        Ok(Err(e)) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
-        Err(_) => {
-            // The panic hook has said what and where.
-            eprintln!(
-                "error: stopped by an internal error (set SHADECHECK_BACKTRACE=1 for a backtrace)"
-            );
-            ExitCode::from(2)
-        }
+    let mut args = std::env::args_os();
+    let arg0 = args.next().unwrap_or_else(|| "shadecheck".into());
+    let mut command = std::process::Command::new(&target);
+    command.args(args);
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::CommandExt;
+        // Usage lines and errors name the binary as the user typed it.
+        let e = command.arg0(arg0).exec();
+        Err(e).with_context(|| format!("cannot run {}", target.display()))
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = arg0;
+        let status = command
+            .status()
+            .with_context(|| format!("cannot run {}", target.display()))?;
+        Ok(status.code().map_or(2, |c| c.clamp(0, 255) as u8))
     }
 }

@@ -234,3 +234,36 @@ fn a_panic_in_a_thread_is_reported_with_its_place() {
     // A panic the front end catches (naga's) stays a diagnostic: nothing else is printed, which
     // tests/fuzz.rs checks over its corpus.
 }
+
+/// `shadecheck` runs the commands that need no renderer itself and hands the ones that draw to
+/// `shadecheck-wgpu` beside it: alone in a folder, it still checks, and a drawing command says
+/// which binary is missing (exit 2) instead of failing somewhere in the renderer.
+#[test]
+fn the_front_binary_checks_alone_and_names_the_missing_renderer() {
+    let dir = std::env::temp_dir().join(format!("shadecheck-front-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let alone = dir.join("shadecheck");
+    std::fs::copy(common::bin(), &alone).unwrap();
+    let run = |args: &[&str]| {
+        Command::new(&alone)
+            .args(args)
+            .env("NO_COLOR", "1")
+            .current_dir(root())
+            .output()
+            .expect("run the copied shadecheck")
+    };
+    let check = run(&["check", "shaders/glsl/phong"]);
+    assert_eq!(check.status.code(), Some(0), "{}", text(&check.stderr));
+    let render = run(&["render", "shaders/glsl/phong", "-o", "unused.png"]);
+    let err = text(&render.stderr);
+    assert_eq!(render.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(
+            "this command draws, and runs in shadecheck-wgpu, which is not beside this binary"
+        ),
+        "{err}"
+    );
+    // Beside it (as built), the drawing commands run there: tests/render.rs and the others run
+    // them through `shadecheck`.
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -67,7 +67,11 @@ pub fn run(cmd: AutograderCommand, out: Output) -> Result<u8> {
 
 fn init(args: InitArgs, out: Output) -> Result<u8> {
     let binary = match &args.binary {
-        Some(b) => b.clone(),
+        // `shadecheck` hands grading to `shadecheck-wgpu` beside it: ship that one, the whole
+        // command line in one file.
+        Some(b) => Some(super::start::wgpu_beside(b))
+            .filter(|w| w.is_file())
+            .unwrap_or_else(|| b.clone()),
         None => std::env::current_exe().context("cannot find the shadecheck binary")?,
     };
     let profile = args

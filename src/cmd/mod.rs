@@ -29,6 +29,7 @@ pub mod reference;
 pub mod reflect;
 pub mod render;
 pub mod roles;
+pub mod start;
 pub mod sweep;
 pub mod transpile;
 
@@ -46,8 +47,19 @@ pub struct Cli {
     color: ColorChoice,
 }
 
+/// Every command: those `shadecheck` runs itself, then those that draw (run by
+/// `shadecheck-wgpu`, see [`start`]).
 #[derive(Subcommand)]
 enum Command {
+    #[command(flatten)]
+    Front(FrontCommand),
+    #[command(flatten)]
+    Drawing(DrawingCommand),
+}
+
+/// The commands that need no renderer.
+#[derive(Subcommand)]
+enum FrontCommand {
     /// Parse, validate and link-check programs, and check their bindings.
     Check(check::Args),
     /// Check uniform and storage blocks against the Rust structs that fill them, and the bindings.
@@ -58,6 +70,15 @@ enum Command {
     Roles(roles::Args),
     /// Translate programs to WGSL, GLSL or SPIR-V.
     Transpile(transpile::Args),
+    /// The exact f64 reference image (ray-sphere, per pixel) of a scene.
+    Reference(reference::Args),
+    /// Compare two images: FLIP (mean, percentiles), PSNR, max abs difference, share over tolerance.
+    Compare(compare::Args),
+}
+
+/// The commands that draw (wgpu), and grade's, whose children draw.
+#[derive(Subcommand)]
+enum DrawingCommand {
     /// Render a program on the scene's object offscreen (wgpu; lavapipe without a GPU).
     Render(render::Args),
     /// Re-run check, lint and render on every save of a program; write the preview PNG.
@@ -69,10 +90,6 @@ enum Command {
     Inspect(inspect::Args),
     /// Speed against error: sweep tessellation and resolution for programs, write CSV and plots.
     Sweep(sweep::Args),
-    /// The exact f64 reference image (ray-sphere, per pixel) of a scene.
-    Reference(reference::Args),
-    /// Compare two images: FLIP (mean, percentiles), PSNR, max abs difference, share over tolerance.
-    Compare(compare::Args),
     /// The findings of `check` plus lighting lints (missing specular, unclamped pow, mixed
     /// spaces, ...), each with its evidence.
     Lint(lint::Args),
@@ -88,27 +105,56 @@ enum Command {
     GradeOne(grade::GradeOneArgs),
 }
 
-/// Runs the command; its exit code (0 clean, 1 findings or failures, 2 usage or I/O error).
+/// `shadecheck-wgpu`: runs any command; its exit code (0 clean, 1 findings or failures, 2 usage
+/// or I/O error).
 pub fn run(cli: Cli) -> Result<u8> {
+    run_front(cli).unwrap_or_else(|drawing| {
+        let Drawing(command, out) = *drawing;
+        command.run(out)
+    })
+}
+
+/// A command that draws, as parsed, with its output settings.
+pub struct Drawing(DrawingCommand, Output);
+
+/// Runs a command that needs no renderer (what `shadecheck` runs itself); gives back one that
+/// draws.
+pub fn run_front(cli: Cli) -> Result<Result<u8>, Box<Drawing>> {
     let out = Output::new(cli.color);
     match cli.command {
-        Command::Check(a) => check::run(a, out),
-        Command::Layout(a) => layout::run(a, out),
-        Command::Reflect(a) => reflect::run(a, out),
-        Command::Roles(a) => roles::run(a, out),
-        Command::Transpile(a) => transpile::run(a, out),
-        Command::Render(a) => render::run(a, out),
-        Command::Watch(a) => live::watch(a),
-        Command::Preview(a) => live::preview(a),
-        Command::Inspect(a) => inspect::run(a, out),
-        Command::Sweep(a) => sweep::run(a, out),
-        Command::Reference(a) => reference::run(a, out),
-        Command::Compare(a) => compare::run(a, out),
-        Command::Lint(a) => lint::run(a, out),
-        Command::Grade(a) => grade::grade(a, out),
-        Command::Merge(a) => grade::merge(a, out),
-        Command::Autograder(c) => autograder::run(c, out),
-        Command::GradeOne(a) => grade::grade_one(a),
+        Command::Front(c) => Ok(c.run(out)),
+        Command::Drawing(c) => Err(Box::new(Drawing(c, out))),
+    }
+}
+
+impl FrontCommand {
+    fn run(self, out: Output) -> Result<u8> {
+        match self {
+            FrontCommand::Check(a) => check::run(a, out),
+            FrontCommand::Layout(a) => layout::run(a, out),
+            FrontCommand::Reflect(a) => reflect::run(a, out),
+            FrontCommand::Roles(a) => roles::run(a, out),
+            FrontCommand::Transpile(a) => transpile::run(a, out),
+            FrontCommand::Reference(a) => reference::run(a, out),
+            FrontCommand::Compare(a) => compare::run(a, out),
+        }
+    }
+}
+
+impl DrawingCommand {
+    fn run(self, out: Output) -> Result<u8> {
+        match self {
+            DrawingCommand::Render(a) => render::run(a, out),
+            DrawingCommand::Watch(a) => live::watch(a),
+            DrawingCommand::Preview(a) => live::preview(a),
+            DrawingCommand::Inspect(a) => inspect::run(a, out),
+            DrawingCommand::Sweep(a) => sweep::run(a, out),
+            DrawingCommand::Lint(a) => lint::run(a, out),
+            DrawingCommand::Grade(a) => grade::grade(a, out),
+            DrawingCommand::Merge(a) => grade::merge(a, out),
+            DrawingCommand::Autograder(c) => autograder::run(c, out),
+            DrawingCommand::GradeOne(a) => grade::grade_one(a),
+        }
     }
 }
 
