@@ -59,6 +59,7 @@ enum Command {
 
 /// The commands that need no renderer.
 #[derive(Subcommand)]
+#[command(defer = true)]
 enum FrontCommand {
     /// Parse, validate and link-check programs, and check their bindings.
     Check(check::Args),
@@ -78,6 +79,7 @@ enum FrontCommand {
 
 /// The commands that draw (wgpu), and grade's, whose children draw.
 #[derive(Subcommand)]
+#[command(defer = true)]
 enum DrawingCommand {
     /// Render a program on the scene's object offscreen (wgpu; lavapipe without a GPU).
     Render(render::Args),

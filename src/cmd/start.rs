@@ -37,15 +37,13 @@ pub fn main(run: fn(Cli) -> Result<u8>) -> ExitCode {
         let t = std::thread::Builder::new().name("test-panic".into());
         let _ = t.spawn(move || panic!("{m}")).map(|h| h.join());
     }
-    // The pipeline runs on a thread with a stack sized for the depth guard's limits: naga's
-    // parsers and back ends recurse once per nesting level (the main thread has 8 MiB).
-    let work = move || std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(Cli::parse())));
-    let outcome = std::thread::Builder::new()
-        .name("shadecheck".into())
-        .stack_size(shadecheck::source::guard::STACK_BYTES)
-        .spawn(work)
-        .map(|h| h.join().unwrap_or_else(Err))
-        .unwrap_or_else(|_| work());
+    // The pipeline runs on a stack sized for the depth guard's limits (naga's parsers and back
+    // ends recurse once per nesting level; the main thread has 8 MiB), switched to on this
+    // thread: a thread of its own cost `check` a millisecond more, most of it waiting for the
+    // new thread to be scheduled (scripts/bench-front.sh).
+    let outcome = stacker::grow(shadecheck::source::guard::STACK_BYTES, || {
+        std::panic::catch_unwind(|| run(Cli::parse()))
+    });
     match outcome {
         Ok(Ok(code)) => ExitCode::from(code),
         Ok(Err(e)) => {
