@@ -10,8 +10,11 @@ Each command runs --runs times (default 31, at least 30) after 3 warm-up runs; t
 comparison alternate run by run, so drift in machine load hits both sides alike. Prints each
 median (and the spread: min and 90th percentile) in milliseconds, and the ratio shadecheck/glslang.
 
-Builds `cargo build --release` first (skip with --no-build). Usage:
-  scripts/bench-front.sh [--runs N] [--no-build] [--program DIR]
+Times target/dist/shadecheck, built first by scripts/build-release.sh (skip with --no-build):
+`check` and `transpile` run in it, whole-program LTO and, on x86-64 GNU/Linux, linked
+statically. With --dynamic, it also times the same build linked dynamically (the same profile,
+copied aside before the static link), side by side. Usage:
+  scripts/bench-front.sh [--runs N] [--no-build] [--dynamic] [--program DIR]
 """
 
 import argparse
@@ -64,13 +67,21 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=31)
     ap.add_argument("--no-build", action="store_true")
+    ap.add_argument("--dynamic", action="store_true")
     ap.add_argument("--program", default=str(ROOT / "fixtures" / "programs" / "gouraud_demo"))
     args = ap.parse_args()
     if args.runs < 30:
         sys.exit("--runs must be at least 30")
+    shadecheck = ROOT / "target" / "dist" / "shadecheck"
+    dynamic = None
+    if args.dynamic:
+        subprocess.run(["cargo", "build", "--profile", "release-lto", "--bin", "shadecheck"],
+                       cwd=ROOT, check=True)
+        dynamic = Path(tempfile.mkdtemp()) / "shadecheck-dynamic"
+        shutil.copyfile(ROOT / "target" / "release-lto" / "shadecheck", dynamic)
+        dynamic.chmod(0o755)
     if not args.no_build:
-        subprocess.run(["cargo", "build", "--release"], cwd=ROOT, check=True)
-    shadecheck = ROOT / "target" / "release" / "shadecheck"
+        subprocess.run([ROOT / "scripts" / "build-release.sh"], cwd=ROOT, check=True)
     glslang = shutil.which("glslangValidator") or sys.exit("glslangValidator is not on PATH")
 
     program = Path(args.program)
@@ -84,18 +95,23 @@ def main():
             copies.append(dst)
         print(f"program: {program} ({', '.join(f.name for f in sources)}); {args.runs} runs each")
         print(f"{subprocess.run([glslang, '--version'], capture_output=True, text=True).stdout.splitlines()[0]}")
+        linking = subprocess.run(["file", "-b", shadecheck], capture_output=True, text=True).stdout
+        print(f"shadecheck: {'statically' if 'statically linked' in linking else 'dynamically'} linked")
 
         print("\n(a) parse + validate + link check")
-        a = bench(
-            {
-                "shadecheck check a.vs a.fs": [shadecheck, "check", *sources],
-                "glslangValidator -l a.vert a.frag": [glslang, "-l", *copies],
-            },
-            args.runs,
-        )
-        ours_a = describe("shadecheck check a.vs a.fs", a["shadecheck check a.vs a.fs"])
-        theirs_a = describe("glslangValidator -l a.vert a.frag", a["glslangValidator -l a.vert a.frag"])
-        print(f"  ratio shadecheck / glslang: {ours_a / theirs_a:.2f}")
+        cmds = {
+            "shadecheck check a.vs a.fs": [shadecheck, "check", *sources],
+            "glslangValidator -l a.vert a.frag": [glslang, "-l", *copies],
+        }
+        if dynamic:
+            cmds["the same check, linked dynamically"] = [dynamic, "check", *sources]
+        a = bench(cmds, args.runs)
+        meds = {name: describe(name, t) for name, t in a.items()}
+        ours_a = meds["shadecheck check a.vs a.fs"]
+        theirs_a = meds["glslangValidator -l a.vert a.frag"]
+        print(f"  ratio shadecheck / glslang: {ours_a / theirs_a:.3f} (glslang / shadecheck: {theirs_a / ours_a:.1f}x)")
+        if dynamic:
+            print(f"  ratio static / dynamic: {ours_a / meds['the same check, linked dynamically']:.2f}")
 
         print("\n(b) GLSL to SPIR-V, both stages")
         cmds = {"shadecheck transpile DIR --to spv -o OUT": [
@@ -108,7 +124,7 @@ def main():
         ours_b = meds.pop("shadecheck transpile DIR --to spv -o OUT")
         theirs_b = sum(meds.values())
         print(f"  {'glslangValidator, both stages (sum of medians)':<44} median {ms(theirs_b)} ms")
-        print(f"  ratio shadecheck / glslang: {ours_b / theirs_b:.2f}")
+        print(f"  ratio shadecheck / glslang: {ours_b / theirs_b:.3f} (glslang / shadecheck: {theirs_b / ours_b:.1f}x)")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ use super::Size;
 use crate::output::Output;
 
 #[derive(clap::Subcommand)]
+#[command(defer = true)]
 pub enum AutograderCommand {
     /// Write a Gradescope autograder bundle: DIR (setup.sh, run_autograder, the binary, the
     /// reference, scenes, profile) and its zip, to upload as the assignment's autograder.
