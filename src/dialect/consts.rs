@@ -29,8 +29,13 @@ pub(crate) struct Constants {
 }
 
 impl Constants {
+    #[cfg(test)]
     pub fn of(text: &str) -> Self {
-        let toks = scan::lex(text);
+        Self::from_tokens(text, &scan::lex(text))
+    }
+
+    /// The definitions of a file already lexed (`toks` from [`scan::lex`] of `text`).
+    pub(crate) fn from_tokens(text: &str, toks: &[scan::Token]) -> Self {
         let mut defs: HashMap<String, Vec<Def>> = HashMap::new();
         let mut depth = 0usize;
         let mut k = 0;
@@ -48,7 +53,7 @@ impl Constants {
                 TokKind::Punct(b'{') => depth += 1,
                 TokKind::Punct(b'}') => depth = depth.saturating_sub(1),
                 TokKind::Ident if depth == 0 && &text[t.range.clone()] == "const" => {
-                    k = const_decl(text, &toks, k + 1, &mut defs);
+                    k = const_decl(text, toks, k + 1, &mut defs);
                     continue;
                 }
                 _ => {}

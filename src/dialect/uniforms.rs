@@ -60,7 +60,10 @@ pub(super) fn rewrite_uniforms<'a>(
         gl.iter().map(|&i| (units[i].file, units[i].text)).collect();
     let consts: HashMap<FileId, consts::Constants> = gl
         .iter()
-        .map(|&i| (units[i].file, consts::Constants::of(units[i].text)))
+        .map(|&i| {
+            let u = &units[i];
+            (u.file, consts::Constants::from_tokens(u.text, &u.toks))
+        })
         .collect();
     let loose = collect_loose_uniforms(units, gl, &consts, rw);
 

@@ -202,7 +202,7 @@ pub(super) fn rewrite_varyings(units: &mut [Unit], gl: &[usize], rw: &mut Rewrit
         let u = &mut units[i];
         let shapes = Shapes {
             structs: struct_members(&u.scan),
-            consts: consts::Constants::of(u.text),
+            consts: consts::Constants::from_tokens(u.text, &u.toks),
         };
         let mut alloc = Allocators::of(u, &shapes);
         // Fragment inputs must not take a location a vertex output already has unless they match it.

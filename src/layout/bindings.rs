@@ -540,19 +540,19 @@ fn unbound(
     let mut suggested: Vec<String> = Vec::new();
     // The renderer binds by roles: a uniform whose every leaf has one is provided, unless its
     // name is one edit from a profile name (a host setting that name by name leaves it zero).
-    let inferred = match provider {
-        Provider::Profile(p) => Some(crate::roles::infer(
-            program,
-            p,
-            crate::roles::Options::ROLES,
-        )),
-        Provider::Manifest(_) => None,
-    };
+    // Inferred only for a uniform the profile does not name (the course's programs: none).
+    let inferred = std::cell::OnceCell::new();
     // A uniform nothing reads needs no provider (`unused-uniform` says so).
     for n in declared.iter().filter(|n| !unread.contains(&n.name)) {
         let found = match provider {
             Provider::Profile(p) => {
-                if p.uniform(&n.name).is_some() || bound_by_role(inferred.as_ref(), &n.name) {
+                if p.uniform(&n.name).is_some() {
+                    continue;
+                }
+                let roles = inferred.get_or_init(|| {
+                    crate::roles::infer(program, p, crate::roles::Options::ROLES)
+                });
+                if bound_by_role(roles, &n.name) {
                     continue;
                 }
                 Some(not_in_profile(n, &names, &declared))
@@ -575,8 +575,7 @@ fn unbound(
 
 /// Whether the renderer binds `name` by roles: every leaf of it has a role, and no
 /// `near-miss-name` finding names it.
-fn bound_by_role(inferred: Option<&crate::roles::Roles>, name: &str) -> bool {
-    let Some(r) = inferred else { return false };
+fn bound_by_role(r: &crate::roles::Roles, name: &str) -> bool {
     let mut leaves = r.assigned.iter().filter(|a| {
         a.path == name
             || a.path
