@@ -11,7 +11,8 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh
 export VK_ICD_FILENAMES=${VK_ICD_FILENAMES:-/usr/share/vulkan/icd.d/lvp_icd.x86_64.json}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
-cargo build --release -q
+# The shipped build (target/dist), as bench-front.sh measures it.
+scripts/build-release.sh
 echo "== 1. front end vs glslangValidator"
 scripts/bench-front.sh --no-build
 echo "== 2. SPIR-V validation vs spirv-val"
@@ -19,11 +20,11 @@ python3 - <<'PY'
 import statistics, subprocess, tempfile, time, pathlib
 root = pathlib.Path.cwd()
 out = pathlib.Path(tempfile.mkdtemp())
-subprocess.run(["target/release/shadecheck", "transpile", "shaders/glsl/phong", "--to", "spv", "-o", str(out)], check=True, stderr=subprocess.DEVNULL)
+subprocess.run(["target/dist/shadecheck", "transpile", "shaders/glsl/phong", "--to", "spv", "-o", str(out)], check=True, stderr=subprocess.DEVNULL)
 spv = str(out / "phong.frag.spv")
 def t(cmd):
     s = time.perf_counter(); subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL); return time.perf_counter() - s
-cmds = {"shadecheck check": ["target/release/shadecheck", "check", spv], "spirv-val": ["spirv-val", "--target-env", "vulkan1.0", spv]}
+cmds = {"shadecheck check": ["target/dist/shadecheck", "check", spv], "spirv-val": ["spirv-val", "--target-env", "vulkan1.0", spv]}
 times = {k: [] for k in cmds}
 for _ in range(3):
     for c in cmds.values(): t(c)

@@ -38,7 +38,11 @@ pub fn run(args: Args, out: Output) -> Result<u8> {
         Some(m) => Provider::Manifest(m),
         None => Provider::Profile(&profile),
     };
-    let (_, diags) = build_all(&mut db, &args.inputs, Some(&mut provider));
+    let (programs, diags) = build_all(&mut db, &args.inputs, Some(&mut provider));
     out.diagnostics(&db, &diags);
+    // The process ends after this and its memory goes with it: the sources and the programs'
+    // modules are not freed one allocation at a time (as compilers leave theirs, clang's
+    // -disable-free).
+    std::mem::forget((db, programs));
     Ok(Output::exit_code(&diags))
 }
