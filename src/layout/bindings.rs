@@ -549,9 +549,8 @@ fn unbound(
                 if p.uniform(&n.name).is_some() {
                     continue;
                 }
-                let roles = inferred.get_or_init(|| {
-                    crate::roles::infer(program, p, crate::roles::Options::ROLES)
-                });
+                let roles = inferred
+                    .get_or_init(|| crate::roles::infer(program, p, crate::roles::Options::ROLES));
                 if bound_by_role(roles, &n.name) {
                     continue;
                 }
