@@ -6,9 +6,15 @@ On the course program fixtures/programs/gouraud_demo (copied to .vert/.frag for 
   (b) SPIR-V:    `shadecheck transpile DIR --to spv -o OUT` vs `glslangValidator -V -R --aml --amb
                  -o out.spv a.vert` (and the same for a.frag: one process per stage, as glslang
                  takes one output per run; the two per-stage medians are summed)
-Each command runs --runs times (default 31, at least 30) after 3 warm-up runs; the commands of one
-comparison alternate run by run, so drift in machine load hits both sides alike. Prints each
-median (and the spread: min and 90th percentile) in milliseconds, and the ratio shadecheck/glslang.
+Each command runs --runs times (default 31, at least 30), in blocks: a round runs each command of
+a comparison BLOCK times in a row (the first run of a block is a warm-up, not counted), then the
+next command, and rounds repeat until every command has its runs, so drift in machine load hits
+both sides alike (as run-by-run alternation does) while each counted run follows a run of the
+same command, as a command run again and again does (and as hyperfine times one). Alternating
+run by run instead charges the first run after glslang's 45 ms process with the caches and page
+lists it leaves behind: `check` measured 2.07 ms there against 1.55 and 1.46 ms for the next two
+runs of the same binary in one round, while glslang's own time does not move. Prints each median
+(and the spread: min and 90th percentile) in milliseconds, and the ratio shadecheck/glslang.
 
 Times target/dist/shadecheck, built first by scripts/build-release.sh (skip with --no-build):
 `check` and `transpile` run in it, whole-program LTO and, on x86-64 GNU/Linux, linked
@@ -39,15 +45,17 @@ def run_once(cmd):
     return elapsed
 
 
-def bench(commands, runs, warmup=3):
-    """Runs each named command `runs` times, interleaved. Returns {name: [seconds]}."""
-    for _ in range(warmup):
-        for cmd in commands.values():
-            run_once(cmd)
+BLOCK = 5
+
+
+def bench(commands, runs):
+    """Runs each named command `runs` times (counted), in blocks. Returns {name: [seconds]}."""
     times = {name: [] for name in commands}
-    for _ in range(runs):
+    while any(len(t) < runs for t in times.values()):
         for name, cmd in commands.items():
-            times[name].append(run_once(cmd))
+            run_once(cmd)  # the block's warm-up
+            for _ in range(min(BLOCK - 1, runs - len(times[name]))):
+                times[name].append(run_once(cmd))
     return times
 
 

@@ -82,7 +82,9 @@ impl Output {
                     .filter(|d| d.severity == Severity::Warning)
                     .count();
                 if errors + warnings > 0 {
-                    eprintln!("{errors} error(s), {warnings} warning(s)");
+                    // One write (stderr is unbuffered: `eprintln!` writes each piece).
+                    let line = format!("{errors} error(s), {warnings} warning(s)\n");
+                    let _ = std::io::Write::write_all(&mut std::io::stderr(), line.as_bytes());
                 }
             }
         }
