@@ -14,20 +14,7 @@ mod cmd;
 mod output;
 
 fn main() -> ExitCode {
-    one_heap();
     cmd::start::main(|cli| cmd::run_front(cli).unwrap_or_else(|_| forward()))
-}
-
-/// One malloc heap for the whole process (glibc). The pipeline's thread would otherwise get an
-/// arena of its own, grown a few pages at a time (a system call and fresh page faults each):
-/// that measured a fifth of a `check` of the lecture's demo (scripts/bench-front.sh).
-/// `shadecheck-wgpu` keeps an arena per thread for the renderer's and grade's threads.
-fn one_heap() {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: called first thing in `main`, before any other thread exists.
-    unsafe {
-        libc::mallopt(libc::M_ARENA_MAX, 1);
-    }
 }
 
 /// Runs the command line as it was given in `shadecheck-wgpu` beside this binary: on Unix the

@@ -70,9 +70,14 @@ fn init(args: InitArgs, out: Output) -> Result<u8> {
     let binary = match &args.binary {
         // `shadecheck` hands grading to `shadecheck-wgpu` beside it: ship that one, the whole
         // command line in one file.
-        Some(b) => Some(super::start::wgpu_beside(b))
-            .filter(|w| w.is_file())
-            .unwrap_or_else(|| b.clone()),
+        Some(b) => {
+            let whole = super::start::wgpu_beside(b);
+            if whole.is_file() {
+                whole
+            } else {
+                b.clone()
+            }
+        }
         None => std::env::current_exe().context("cannot find the shadecheck binary")?,
     };
     let profile = args

@@ -1,5 +1,5 @@
-//! How both binaries run a command: the panic hook, the thread with a stack for deep inputs, and
-//! the exit code; and how `shadecheck` hands a command that draws to `shadecheck-wgpu`.
+//! How both binaries run a command: the panic hook, the stack for deep inputs, and the exit code;
+//! and where `shadecheck` finds `shadecheck-wgpu`, to which it hands a command that draws.
 //!
 //! Two binaries because starting one costs: `shadecheck` links no wgpu (so it can be linked
 //! statically, with no dynamic loader at start) and runs every command that does not draw
@@ -22,8 +22,8 @@ use crate::output;
 /// The binary that runs the commands that draw, beside `shadecheck`.
 pub const WGPU_BINARY: &str = "shadecheck-wgpu";
 
-/// Parses the arguments and runs `run` on them, on a thread whose stack fits the depth guard's
-/// limits; maps its outcome to the exit code (an error or a panic: 2).
+/// Parses the arguments and runs `run` on them, on a stack that fits the depth guard's limits;
+/// maps its outcome to the exit code (an error or a panic: 2).
 pub fn main(run: fn(Cli) -> Result<u8>) -> ExitCode {
     // The Vulkan loader prints an error line when XDG_RUNTIME_DIR is unset (CI, containers).
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
